@@ -1,0 +1,228 @@
+//! Forward kinematics, geometric Jacobians, `Jdot qd` and `dJ/dq` (Woolfrey et al., eqs. 1-3, 9, 30).
+//!
+//! The model is a serial chain, so joint `j` moves body `b` exactly when `j <= b`.
+//! All Jacobians are geometric, rows `[linear; angular]`, in base-frame axes, taken at a point fixed
+//! on a frame (the frame origin plus an offset in frame coordinates). For a revolute joint `j` with
+//! base-frame axis `z_j` through the point `o_j`, and a prismatic joint:
+//!
+//! ```text
+//! J_j = [ z_j x (p - o_j) ; z_j ]        J_j = [ z_j ; 0 ]
+//! ```
+
+use crate::data::Data;
+use crate::error::ModelError;
+use crate::model::{FrameId, JointKind, Model};
+use crate::spatial::Transform;
+use nalgebra::{Matrix3, Vector3, Vector6};
+
+/// Joint placement `parent_from_body` for one joint at position `q` (rad or m).
+#[inline]
+pub(crate) fn joint_transform(model: &Model, i: usize, q: f64) -> Transform {
+    let joint = &model.joints[i];
+    let motion = match joint.kind {
+        JointKind::Revolute => Transform {
+            rotation: Transform::rotation_about(&joint.axis, q),
+            translation: Vector3::zeros(),
+        },
+        JointKind::Prismatic => {
+            Transform { rotation: Matrix3::identity(), translation: joint.axis.into_inner() * q }
+        }
+    };
+    joint.placement.compose(&motion)
+}
+
+/// Fills `data.parent_from_body` only (what RNEA and CRBA need).
+pub(crate) fn update_joint_placements(model: &Model, data: &mut Data, q: &[f64]) {
+    for (i, &qi) in q.iter().enumerate() {
+        data.parent_from_body[i] = joint_transform(model, i, qi);
+    }
+}
+
+/// Forward kinematics (eq. 1): poses of every body and the base-frame joint axes.
+///
+/// Fills `data.parent_from_body`, `data.base_from_body` and `data.world_axes`. Frame poses then come
+/// from [`frame_pose`].
+pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) -> Result<(), ModelError> {
+    model.check_vector("q", q)?;
+    update_joint_placements(model, data, q);
+    for i in 0..model.nv() {
+        let pose = match model.joints[i].parent {
+            Some(p) => data.base_from_body[p].compose(&data.parent_from_body[i]),
+            None => data.parent_from_body[i],
+        };
+        data.base_from_body[i] = pose;
+        data.world_axes[i] = pose.rotation * model.joints[i].axis.into_inner();
+    }
+    Ok(())
+}
+
+/// Forward kinematics plus body velocities in base coordinates (eq. 2).
+///
+/// Fills what [`forward_kinematics`] fills and `data.world_angular_velocity`,
+/// `data.world_origin_velocity`, needed by [`frame_jdot_qd`] and [`frame_velocity`].
+pub fn forward_velocities(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -> Result<(), ModelError> {
+    forward_kinematics(model, data, q)?;
+    model.check_vector("qd", qd)?;
+    for i in 0..model.nv() {
+        let z = data.world_axes[i];
+        let (mut omega, mut origin_velocity) = match model.joints[i].parent {
+            Some(p) => {
+                let lever = data.base_from_body[i].translation - data.base_from_body[p].translation;
+                let wp = data.world_angular_velocity[p];
+                (wp, data.world_origin_velocity[p] + wp.cross(&lever))
+            }
+            None => (Vector3::zeros(), Vector3::zeros()),
+        };
+        match model.joints[i].kind {
+            JointKind::Revolute => omega += z * qd[i],
+            JointKind::Prismatic => origin_velocity += z * qd[i],
+        }
+        data.world_angular_velocity[i] = omega;
+        data.world_origin_velocity[i] = origin_velocity;
+        data.joint_velocity[i] = qd[i];
+    }
+    Ok(())
+}
+
+/// `base_from_frame` after [`forward_kinematics`].
+#[inline]
+pub fn frame_pose(model: &Model, data: &Data, frame: FrameId) -> Transform {
+    let f = model.frame(frame);
+    match f.body {
+        Some(b) => data.base_from_body[b].compose(&f.placement),
+        None => f.placement,
+    }
+}
+
+/// Rotation `R_0^i` of a frame in the base frame (eq. 12), after [`forward_kinematics`].
+#[inline]
+pub fn frame_rotation(model: &Model, data: &Data, frame: FrameId) -> Matrix3<f64> {
+    frame_pose(model, data, frame).rotation
+}
+
+/// Number of joints that move the frame (joints `0..count`).
+#[inline]
+pub(crate) fn supporting_joints(model: &Model, frame: FrameId) -> usize {
+    model.frame(frame).body.map_or(0, |b| b + 1)
+}
+
+/// The point `frame origin + offset` (offset in frame coordinates), in base coordinates.
+#[inline]
+pub fn frame_point(model: &Model, data: &Data, frame: FrameId, offset: &Vector3<f64>) -> Vector3<f64> {
+    frame_pose(model, data, frame).transform_point(offset)
+}
+
+/// Geometric Jacobian of a point fixed on `frame` (eq. 2): `[p_dot; omega] = J qd`.
+///
+/// `offset` is the point in frame coordinates (zero for the origin). Needs
+/// [`forward_kinematics`]; the result is stored in `data.jacobian` (6 x n) and returned.
+///
+/// ```
+/// use brace_control::{Data, Model, forward_kinematics, frame_jacobian};
+/// let model = Model::from_urdf_file(
+///     concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/arm6.urdf"), "base_link", "frame6").unwrap();
+/// let mut data = Data::new(&model);
+/// forward_kinematics(&model, &mut data, &[0.0; 6]).unwrap();
+/// let j = frame_jacobian(&model, &mut data, model.tip, &nalgebra::Vector3::zeros());
+/// // Joint 1 turns about the base z axis: its angular column is (0, 0, 1).
+/// approx::assert_relative_eq!(j[(5, 0)], 1.0, epsilon = 1e-12);
+/// ```
+pub fn frame_jacobian<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    frame: FrameId,
+    offset: &Vector3<f64>,
+) -> &'d nalgebra::Matrix6xX<f64> {
+    let p = frame_point(model, data, frame, offset);
+    let count = supporting_joints(model, frame);
+    data.jacobian.fill(0.0);
+    for j in 0..count {
+        let z = data.world_axes[j];
+        let (linear, angular) = match model.joints[j].kind {
+            JointKind::Revolute => (z.cross(&(p - data.base_from_body[j].translation)), z),
+            JointKind::Prismatic => (z, Vector3::zeros()),
+        };
+        let mut column = data.jacobian.column_mut(j);
+        column.fixed_rows_mut::<3>(0).copy_from(&linear);
+        column.fixed_rows_mut::<3>(3).copy_from(&angular);
+    }
+    &data.jacobian
+}
+
+/// Velocity `[p_dot; omega]` of a point fixed on `frame`, after [`forward_velocities`].
+pub fn frame_velocity(model: &Model, data: &Data, frame: FrameId, offset: &Vector3<f64>) -> Vector6<f64> {
+    let f = model.frame(frame);
+    let Some(b) = f.body else { return Vector6::zeros() };
+    let p = frame_point(model, data, frame, offset);
+    let omega = data.world_angular_velocity[b];
+    let velocity = data.world_origin_velocity[b] + omega.cross(&(p - data.base_from_body[b].translation));
+    Vector6::new(velocity.x, velocity.y, velocity.z, omega.x, omega.y, omega.z)
+}
+
+/// `Jdot(q, qd) qd` of a point fixed on `frame` (eq. 3): the classical acceleration
+/// `[p_ddot; omega_dot]` of the point when `qdd = 0`.
+///
+/// Uses `d/dt z_j = omega_j x z_j` and `d/dt (z_j x (p - o_j)) = z_j' x (p - o_j) + z_j x (p' - o_j')`.
+/// Needs [`forward_velocities`]; stored in `data.jdot_qd` and returned.
+pub fn frame_jdot_qd(model: &Model, data: &mut Data, frame: FrameId, offset: &Vector3<f64>) -> Vector6<f64> {
+    let count = supporting_joints(model, frame);
+    let p = frame_point(model, data, frame, offset);
+    let p_dot = frame_velocity(model, data, frame, offset).fixed_rows::<3>(0).into_owned();
+    let mut linear = Vector3::zeros();
+    let mut angular = Vector3::zeros();
+    for j in 0..count {
+        let z = data.world_axes[j];
+        let z_dot = data.world_angular_velocity[j].cross(&z);
+        let qd = data.joint_velocity[j];
+        match model.joints[j].kind {
+            JointKind::Revolute => {
+                let o = data.base_from_body[j].translation;
+                let o_dot = data.world_origin_velocity[j];
+                linear += (z_dot.cross(&(p - o)) + z.cross(&(p_dot - o_dot))) * qd;
+                angular += z_dot * qd;
+            }
+            JointKind::Prismatic => linear += z_dot * qd,
+        }
+    }
+    data.jdot_qd = Vector6::new(linear.x, linear.y, linear.z, angular.x, angular.y, angular.z);
+    data.jdot_qd
+}
+
+/// Analytic partial derivatives `dJ/dq_k`, k = 0..n, of the Jacobian of a point on `frame`
+/// (needed by eq. 30).
+///
+/// For columns `j` and `k` both moving the point (`j, k <= b`): if `k <= j` and joint `k` is
+/// revolute, the whole column turns with it, `dJ_j/dq_k = z_k x J_j` (both rows); if `k > j`, only
+/// the point moves, `d(z_j x (p - o_j))/dq_k = z_j x J_k,lin` for revolute `j`. Other entries are 0.
+/// Needs [`forward_kinematics`]; fills `data.jacobian` and `data.jacobian_derivatives`.
+pub fn frame_jacobian_derivatives(model: &Model, data: &mut Data, frame: FrameId, offset: &Vector3<f64>) {
+    frame_jacobian(model, data, frame, offset);
+    let count = supporting_joints(model, frame);
+    for k in 0..model.nv() {
+        let dj = &mut data.jacobian_derivatives[k];
+        dj.fill(0.0);
+        if k >= count {
+            continue;
+        }
+        let zk = data.world_axes[k];
+        let jk_linear: Vector3<f64> = data.jacobian.fixed_view::<3, 1>(0, k).into_owned();
+        for j in 0..count {
+            let jj_linear: Vector3<f64> = data.jacobian.fixed_view::<3, 1>(0, j).into_owned();
+            let jj_angular: Vector3<f64> = data.jacobian.fixed_view::<3, 1>(3, j).into_owned();
+            let (linear, angular) = if k <= j {
+                match model.joints[k].kind {
+                    JointKind::Revolute => (zk.cross(&jj_linear), zk.cross(&jj_angular)),
+                    JointKind::Prismatic => continue,
+                }
+            } else {
+                match model.joints[j].kind {
+                    JointKind::Revolute => (data.world_axes[j].cross(&jk_linear), Vector3::zeros()),
+                    JointKind::Prismatic => continue,
+                }
+            };
+            let mut column = dj.column_mut(j);
+            column.fixed_rows_mut::<3>(0).copy_from(&linear);
+            column.fixed_rows_mut::<3>(3).copy_from(&angular);
+        }
+    }
+}

@@ -1,0 +1,185 @@
+//! Linear algebra of redundancy resolution on nalgebra's decompositions (Woolfrey et al., eqs. 4-7).
+//!
+//! Everything works in preallocated buffers: after construction nothing allocates.
+//!
+//! | function | equation |
+//! |---|---|
+//! | [`weighted_pseudoinverse`] | `J_W^+ = W^-1 J^T (J W^-1 J^T + lambda I)^-1` (eqs. 5, 7) |
+//! | [`null_space_projector`] | `N_W = I - J_W^+ J` (eq. 6) |
+//! | [`CholeskyFactor::solve_mut`] | `M^-1 b` through `M = L L^T` |
+//!
+//! The paper prints eq. (7) as `(J W^-1 J^T - lambda I)^-1`; damped least squares (its refs. [21],
+//! [22]) adds the damping, `+ lambda I`, which is what we do: subtracting would push the smallest
+//! eigenvalue towards zero instead of away from it.
+
+use crate::error::ModelError;
+use nalgebra::{Cholesky, DMatrix, Dyn, Matrix6, Matrix6xX, MatrixXx6, SymmetricEigen};
+
+/// A reusable Cholesky factorisation `A = L L^T` of an n x n symmetric positive-definite matrix.
+#[derive(Clone, Debug)]
+pub struct CholeskyFactor {
+    factor: Option<Cholesky<f64, Dyn>>,
+    storage: DMatrix<f64>,
+}
+
+impl CholeskyFactor {
+    /// Space for an n x n factor.
+    pub fn new(n: usize) -> Self {
+        Self { factor: None, storage: DMatrix::zeros(n, n) }
+    }
+
+    /// Factors `a` (only its lower triangle is read) in place of the previous factor.
+    ///
+    /// Fails with [`ModelError::NotPositiveDefinite`] naming `what` when a pivot is not positive;
+    /// the factor is then unusable until the next successful call.
+    pub fn factor(&mut self, a: &DMatrix<f64>, what: &'static str) -> Result<(), ModelError> {
+        let mut buffer = match self.factor.take() {
+            Some(f) => f.unpack_dirty(),
+            None => std::mem::replace(&mut self.storage, DMatrix::zeros(0, 0)),
+        };
+        if buffer.shape() != a.shape() {
+            return Err(ModelError::WrongLength { what, expected: buffer.nrows(), actual: a.nrows() });
+        }
+        buffer.copy_from(a);
+        // new_unchecked keeps the storage whatever happens; we check the pivots ourselves.
+        let factor = Cholesky::new_unchecked(buffer);
+        let ok = factor.l_dirty().diagonal().iter().all(|d| d.is_finite() && *d > 0.0);
+        if ok {
+            self.factor = Some(factor);
+            Ok(())
+        } else {
+            self.storage = factor.unpack_dirty();
+            Err(ModelError::NotPositiveDefinite { what })
+        }
+    }
+
+    /// Whether the last [`CholeskyFactor::factor`] succeeded.
+    pub fn is_factored(&self) -> bool {
+        self.factor.is_some()
+    }
+
+    /// `b <- A^-1 b` for a vector or matrix `b` with n rows. Does nothing useful (returns false)
+    /// when no valid factor is held.
+    pub fn solve_mut<C: nalgebra::Dim, S>(&self, b: &mut nalgebra::Matrix<f64, Dyn, C, S>) -> bool
+    where
+        S: nalgebra::StorageMut<f64, Dyn, C>,
+    {
+        match &self.factor {
+            Some(f) => {
+                f.solve_mut(b);
+                true
+            }
+            None => false,
+        }
+    }
+}
+
+/// The weighting matrix `W` of eq. (5).
+#[derive(Clone, Copy, Debug)]
+pub enum Weighting<'a> {
+    /// `W = I`: the ordinary Moore-Penrose pseudoinverse (eq. 16).
+    Identity,
+    /// A factored positive-definite `W` (e.g. `M`, eq. 14, or eqs. 33-34, 37).
+    Factored(&'a CholeskyFactor),
+}
+
+/// Singularity-dependent damping for eq. (7) after Chiaverini et al. (the paper's ref. [22]):
+/// `lambda = lambda_max (1 - (sigma_min / epsilon)^2)` when the smallest singular value `sigma_min`
+/// of `J W^-1/2` is below `epsilon`, else 0. `lambda` enters as `J W^-1 J^T + lambda I`, so it
+/// plays the role of the squared damping factor.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Damping {
+    /// Singular-value threshold `epsilon` below which damping starts.
+    pub threshold: f64,
+    /// Damping at a singularity, `lambda_max`.
+    pub max: f64,
+}
+
+impl Damping {
+    /// No damping: the exact pseudoinverse of eq. (5).
+    pub const NONE: Damping = Damping { threshold: 0.0, max: 0.0 };
+
+    /// `lambda` for the smallest singular value `sigma_min`.
+    #[inline]
+    pub fn lambda(&self, sigma_min: f64) -> f64 {
+        if sigma_min >= self.threshold || self.threshold <= 0.0 {
+            0.0
+        } else {
+            let r = sigma_min / self.threshold;
+            self.max * (1.0 - r * r)
+        }
+    }
+}
+
+/// Workspace and result of [`weighted_pseudoinverse`] for a 6 x n Jacobian.
+#[derive(Clone, Debug)]
+pub struct PseudoInverse {
+    /// `J_W^+` (n x 6).
+    pub matrix: MatrixXx6<f64>,
+    /// `W^-1 J^T` (n x 6).
+    pub weighted_transpose: MatrixXx6<f64>,
+    /// `J W^-1 J^T` before damping (6 x 6).
+    pub gram: Matrix6<f64>,
+    /// Smallest singular value of `J W^-1/2` (the square root of the smallest eigenvalue of the gram).
+    pub min_singular_value: f64,
+    /// Damping `lambda` that was added (0 when none).
+    pub damping: f64,
+}
+
+impl PseudoInverse {
+    /// Buffers for n joints.
+    pub fn new(n: usize) -> Self {
+        Self {
+            matrix: MatrixXx6::zeros(n),
+            weighted_transpose: MatrixXx6::zeros(n),
+            gram: Matrix6::zeros(),
+            min_singular_value: 0.0,
+            damping: 0.0,
+        }
+    }
+}
+
+/// Weighted (and damped) pseudoinverse `J_W^+ = W^-1 J^T (J W^-1 J^T + lambda I)^-1`
+/// (eqs. 5 and 7), into `out.matrix`.
+///
+/// Fails when `J W^-1 J^T + lambda I` is singular (a rank-deficient `J` without damping) or when
+/// `W` is not factored.
+///
+/// ```
+/// use brace_control::linalg::{weighted_pseudoinverse, Damping, PseudoInverse, Weighting};
+/// let j = nalgebra::Matrix6xX::from_fn(7, |r, c| ((r * 7 + c) as f64).sin() + if r == c { 2.0 } else { 0.0 });
+/// let mut pinv = PseudoInverse::new(7);
+/// weighted_pseudoinverse(&j, Weighting::Identity, Damping::NONE, &mut pinv).unwrap();
+/// approx::assert_relative_eq!(&j * &pinv.matrix, nalgebra::Matrix6::identity(), epsilon = 1e-10);
+/// ```
+pub fn weighted_pseudoinverse(
+    jacobian: &Matrix6xX<f64>,
+    weighting: Weighting<'_>,
+    damping: Damping,
+    out: &mut PseudoInverse,
+) -> Result<(), ModelError> {
+    jacobian.transpose_to(&mut out.weighted_transpose);
+    if let Weighting::Factored(w) = weighting {
+        if !w.solve_mut(&mut out.weighted_transpose) {
+            return Err(ModelError::NotPositiveDefinite { what: "W" });
+        }
+    }
+    jacobian.mul_to(&out.weighted_transpose, &mut out.gram);
+    // Symmetrise against round-off before the eigen-decomposition.
+    let gram = (out.gram + out.gram.transpose()) * 0.5;
+    out.gram = gram;
+    let smallest = SymmetricEigen::new(gram).eigenvalues.min().max(0.0);
+    out.min_singular_value = smallest.sqrt();
+    out.damping = damping.lambda(out.min_singular_value);
+    let damped = gram + Matrix6::identity() * out.damping;
+    let factor = Cholesky::new(damped).ok_or(ModelError::NotPositiveDefinite { what: "J W^-1 J^T + lambda I" })?;
+    let inverse = factor.inverse();
+    out.weighted_transpose.mul_to(&inverse, &mut out.matrix);
+    Ok(())
+}
+
+/// Null-space projector `N_W = I - J_W^+ J` (eq. 6), into `out` (n x n).
+pub fn null_space_projector(pinv: &MatrixXx6<f64>, jacobian: &Matrix6xX<f64>, out: &mut DMatrix<f64>) {
+    out.fill_with_identity();
+    out.gemm(-1.0, pinv, jacobian, 1.0);
+}
