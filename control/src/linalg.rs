@@ -8,6 +8,9 @@
 //! | [`null_space_projector`] | `N_W = I - J_W^+ J` (eq. 6) |
 //! | [`CholeskyFactor::solve_mut`] | `M^-1 b` through `M = L L^T` |
 //!
+//! Matrix products are done column by column with `gemv`: nalgebra's `gemm` and `mul_to` on these
+//! sizes go through `matrixmultiply`, which allocates packing buffers on every call.
+//!
 //! The paper prints eq. (7) as `(J W^-1 J^T - lambda I)^-1`; damped least squares (its refs. [21],
 //! [22]) adds the damping, `+ lambda I`, which is what we do: subtracting would push the smallest
 //! eigenvalue towards zero instead of away from it.
@@ -43,7 +46,8 @@ impl CholeskyFactor {
         buffer.copy_from(a);
         // new_unchecked keeps the storage whatever happens; we check the pivots ourselves.
         let factor = Cholesky::new_unchecked(buffer);
-        let ok = factor.l_dirty().diagonal().iter().all(|d| d.is_finite() && *d > 0.0);
+        let l = factor.l_dirty();
+        let ok = (0..l.nrows()).all(|i| l[(i, i)].is_finite() && l[(i, i)] > 0.0);
         if ok {
             self.factor = Some(factor);
             Ok(())
@@ -164,7 +168,9 @@ pub fn weighted_pseudoinverse(
             return Err(ModelError::NotPositiveDefinite { what: "W" });
         }
     }
-    jacobian.mul_to(&out.weighted_transpose, &mut out.gram);
+    for c in 0..6 {
+        out.gram.column_mut(c).gemv(1.0, jacobian, &out.weighted_transpose.column(c), 0.0);
+    }
     // Symmetrise against round-off before the eigen-decomposition.
     let gram = (out.gram + out.gram.transpose()) * 0.5;
     out.gram = gram;
@@ -174,12 +180,16 @@ pub fn weighted_pseudoinverse(
     let damped = gram + Matrix6::identity() * out.damping;
     let factor = Cholesky::new(damped).ok_or(ModelError::NotPositiveDefinite { what: "J W^-1 J^T + lambda I" })?;
     let inverse = factor.inverse();
-    out.weighted_transpose.mul_to(&inverse, &mut out.matrix);
+    for c in 0..6 {
+        out.matrix.column_mut(c).gemv(1.0, &out.weighted_transpose, &inverse.column(c), 0.0);
+    }
     Ok(())
 }
 
 /// Null-space projector `N_W = I - J_W^+ J` (eq. 6), into `out` (n x n).
 pub fn null_space_projector(pinv: &MatrixXx6<f64>, jacobian: &Matrix6xX<f64>, out: &mut DMatrix<f64>) {
     out.fill_with_identity();
-    out.gemm(-1.0, pinv, jacobian, 1.0);
+    for c in 0..out.ncols() {
+        out.column_mut(c).gemv(-1.0, pinv, &jacobian.column(c), 1.0);
+    }
 }

@@ -1,0 +1,83 @@
+//! After `Data::new`, the kernels allocate nothing on the heap. A counting global allocator
+//! counts allocations made by the current thread while the kernels run.
+
+mod common;
+
+use brace_control::linalg::*;
+use brace_control::*;
+use nalgebra::{DMatrix, Vector3};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|a| a.set(a.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|a| a.set(a.get() + 1));
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations_during(f: impl FnOnce()) -> usize {
+    let before = ALLOCATIONS.with(|a| a.get());
+    f();
+    ALLOCATIONS.with(|a| a.get()) - before
+}
+
+#[test]
+fn kernels_allocate_nothing() {
+    for (name, model) in common::all_models() {
+        let n = model.nv();
+        let mut data = Data::new(&model);
+        let q: Vec<f64> = (0..n).map(|i| 0.1 * i as f64 - 0.2).collect();
+        let qd: Vec<f64> = (0..n).map(|i| 0.3 - 0.05 * i as f64).collect();
+        let qdd: Vec<f64> = (0..n).map(|i| 0.2 * (i as f64).sin()).collect();
+        let nu = ExternalWrench::force_at(model.tip, WrenchAxes::Frame(model.tip), Vector3::new(0.0, 0.0, 30.0));
+        let weight = TorqueWeight::Identity;
+        let mut factor = CholeskyFactor::new(n);
+        let mut pinv = PseudoInverse::new(n);
+        let mut projector = DMatrix::zeros(n, n);
+        let spd = DMatrix::<f64>::identity(n, n) * 2.0;
+        let count = allocations_during(|| {
+            for _ in 0..3 {
+                forward_velocities(&model, &mut data, &q, &qd).unwrap();
+                frame_jacobian(&model, &mut data, model.tip, &Vector3::zeros());
+                frame_jdot_qd(&model, &mut data, model.tip, &Vector3::zeros());
+                frame_jacobian_derivatives(&model, &mut data, model.tip, &Vector3::zeros());
+                rnea(&model, &mut data, &q, &qd, &qdd).unwrap();
+                rnea_with_wrench(&model, &mut data, &q, &qd, &qdd, &nu).unwrap();
+                crba(&model, &mut data, &q).unwrap();
+                gravity_torque(&model, &mut data, &q).unwrap();
+                coriolis(&model, &mut data, &q, &qd).unwrap();
+                external_torque(&model, &mut data, &q, &nu).unwrap();
+                torque_cost_gradient(&model, &mut data, &q, &nu, &weight).unwrap();
+                factor.factor(&spd, "W").unwrap();
+                forward_kinematics(&model, &mut data, &q).unwrap();
+                frame_jacobian(&model, &mut data, model.tip, &Vector3::zeros());
+                weighted_pseudoinverse(&data.jacobian, Weighting::Factored(&factor), Damping { threshold: 0.05, max: 0.01 }, &mut pinv).unwrap();
+                null_space_projector(&pinv.matrix, &data.jacobian, &mut projector);
+                let _ = factor.factor(&-&spd, "W"); // the error path keeps its storage
+                factor.factor(&spd, "W").unwrap();
+            }
+        });
+        // The negated matrix above is built outside the kernels by `-&spd`: count it separately.
+        let negation = allocations_during(|| {
+            let _ = -&spd;
+        });
+        assert_eq!(count, 3 * negation, "{name}: kernels allocated {} times", count - 3 * negation);
+    }
+}
