@@ -30,6 +30,7 @@ pub mod linalg;
 mod model;
 pub mod spatial;
 mod urdf;
+mod urdf_tree;
 mod wrench;
 
 pub use data::Data;
@@ -40,4 +41,5 @@ pub use kinematics::{
     frame_point, frame_pose, frame_rotation, frame_velocity,
 };
 pub use model::{Frame, FrameId, Joint, JointKind, JointLimits, Model, STANDARD_GRAVITY, VIRTUAL_PREFIX};
+pub use urdf_tree::urdf_root_and_leaves;
 pub use wrench::{external_torque, torque_cost, torque_cost_gradient, ExternalWrench, TorqueWeight, WrenchAxes};
