@@ -1,1 +1,39 @@
-fn main() {}
+//! `brace`: the command-line window into the brace controller library.
+
+mod bench;
+mod inspect;
+mod robot_args;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Brace: torque-minimising control of redundant arms under large external forces.
+#[derive(Parser)]
+#[command(name = "brace", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print a robot model and its kinematics and dynamics at a state.
+    Inspect(inspect::InspectArgs),
+    /// Time the library's kernels and print the median nanoseconds per call.
+    Bench(bench::BenchArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Inspect(args) => inspect::run(&args),
+        Command::Bench(args) => bench::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("error: {message}");
+            ExitCode::FAILURE
+        }
+    }
+}

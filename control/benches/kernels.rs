@@ -1,1 +1,69 @@
-fn main() {}
+//! Criterion benchmarks of the kernels. Robot: `BRACE_BENCH_ROBOT` = sawyer (default), arm6 or
+//! arm6-ball. Inputs are made outside the timed closures; `empty` times the input selection alone
+//! as a floor.
+
+use brace_control::*;
+use criterion::{criterion_group, criterion_main, Criterion};
+use nalgebra::Vector3;
+use std::hint::black_box;
+
+fn fixture() -> (Model, Vec<Vec<f64>>, ExternalWrench) {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/");
+    let which = std::env::var("BRACE_BENCH_ROBOT").unwrap_or_else(|_| "sawyer".into());
+    let (file, base, tip) = match which.as_str() {
+        "arm6" => ("arm6.urdf", "base_link", "frame6"),
+        "arm6-ball" => ("arm6-ball.urdf", "base_link", "virtual_ee"),
+        _ => ("sawyer.urdf", "right_arm_base_link", "right_hand"),
+    };
+    let model = Model::from_urdf_file(format!("{root}{file}"), base, tip).unwrap();
+    let states = (0..16)
+        .map(|s| {
+            model
+                .joints
+                .iter()
+                .enumerate()
+                .map(|(i, j)| {
+                    let (lo, hi) = (j.limits.lower.max(-3.0), j.limits.upper.min(3.0));
+                    lo + (hi - lo) * (0.5 + 0.4 * ((s * 7 + i * 3) as f64).sin())
+                })
+                .collect()
+        })
+        .collect();
+    let wrench = ExternalWrench::force_at(model.tip, WrenchAxes::Base, Vector3::new(0.0, 0.0, 60.0));
+    (model, states, wrench)
+}
+
+fn kernels(c: &mut Criterion) {
+    let (model, states, wrench) = fixture();
+    let n = model.nv();
+    let mut data = Data::new(&model);
+    let qd: Vec<f64> = (0..n).map(|i| (i as f64).cos()).collect();
+    let qdd: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
+    let mut i = 0usize;
+    let mut next = move || {
+        i = (i + 1) % 16;
+        i
+    };
+    c.bench_function("empty", |b| b.iter(|| black_box(&states[next()])));
+    c.bench_function("fk_jacobian", |b| {
+        b.iter(|| {
+            forward_kinematics(&model, &mut data, black_box(&states[next()])).unwrap();
+            black_box(frame_jacobian(&model, &mut data, model.tip, &Vector3::zeros()));
+        })
+    });
+    c.bench_function("rnea", |b| {
+        b.iter(|| black_box(rnea(&model, &mut data, black_box(&states[next()]), &qd, &qdd).unwrap()[0]))
+    });
+    c.bench_function("crba", |b| b.iter(|| black_box(crba(&model, &mut data, black_box(&states[next()])).unwrap()[(0, 0)])));
+    c.bench_function("grad_h", |b| {
+        b.iter(|| {
+            black_box(
+                torque_cost_gradient(&model, &mut data, black_box(&states[next()]), &wrench, &TorqueWeight::Identity)
+                    .unwrap(),
+            )
+        })
+    });
+}
+
+criterion_group!(benches, kernels);
+criterion_main!(benches);

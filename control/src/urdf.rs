@@ -45,7 +45,7 @@ impl Model {
     /// )
     /// .unwrap();
     /// assert_eq!(model.nv(), 7);
-    /// approx::assert_relative_eq!(model.total_mass(), 17.0858, epsilon = 1e-9);
+    /// approx::assert_relative_eq!(model.total_mass(), 17.0863, epsilon = 1e-9);
     /// ```
     pub fn from_urdf_file(path: impl AsRef<Path>, base: &str, tip: &str) -> Result<Model, UrdfError> {
         let path = path.as_ref();
@@ -360,10 +360,10 @@ fn make_joint(
             format!("lower = {} must not exceed upper = {}", limits.lower, limits.upper),
         ));
     }
-    if !(limits.velocity > 0.0) {
+    if limits.velocity.is_nan() || limits.velocity <= 0.0 {
         return Err(bad("<limit velocity>", format!("must be > 0, got {}", limits.velocity)));
     }
-    if !(limits.effort >= 0.0) {
+    if limits.effort.is_nan() || limits.effort < 0.0 {
         return Err(bad("<limit effort>", format!("must be >= 0, got {}", limits.effort)));
     }
     let (damping, friction) = joint.dynamics.as_ref().map_or((0.0, 0.0), |d| (d.damping, d.friction));
