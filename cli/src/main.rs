@@ -2,7 +2,9 @@
 
 mod bench;
 mod inspect;
+mod plots;
 mod robot_args;
+mod simulate;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -21,6 +23,10 @@ enum Command {
     Inspect(inspect::InspectArgs),
     /// Time the library's kernels and print the median nanoseconds per call.
     Bench(bench::BenchArgs),
+    /// Run one controller on a scenario: timeseries.csv, summary.json and plots.
+    Simulate(simulate::SimulateArgs),
+    /// Run every controller on a scenario: a table, comparison.json and the paper's plots.
+    Compare(simulate::CompareArgs),
 }
 
 fn main() -> ExitCode {
@@ -28,6 +34,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Inspect(args) => inspect::run(&args),
         Command::Bench(args) => bench::run(&args),
+        Command::Simulate(args) => simulate::run_simulate(&args),
+        Command::Compare(args) => simulate::run_compare(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -188,6 +188,36 @@ pub fn frame_jdot_qd(model: &Model, data: &mut Data, frame: FrameId, offset: &Ve
     data.jdot_qd
 }
 
+/// Time derivative `Jdot(q, qd)` of the Jacobian of a point fixed on `frame`, column by column:
+/// `d/dt [z_j x (p - o_j); z_j] = [z_j' x (p - o_j) + z_j x (p' - o_j'); z_j']` with
+/// `z_j' = omega_j x z_j`. Needs [`forward_velocities`]; written into `out` (6 x n).
+pub fn frame_jacobian_time_derivative(
+    model: &Model,
+    data: &Data,
+    frame: FrameId,
+    offset: &Vector3<f64>,
+    out: &mut nalgebra::Matrix6xX<f64>,
+) {
+    let count = supporting_joints(model, frame);
+    let p = frame_point(model, data, frame, offset);
+    let p_dot = frame_velocity(model, data, frame, offset).fixed_rows::<3>(0).into_owned();
+    out.fill(0.0);
+    for j in 0..count {
+        let z = data.world_axes[j];
+        let z_dot = data.world_angular_velocity[j].cross(&z);
+        let (linear, angular) = match model.joints[j].kind {
+            JointKind::Revolute => {
+                let o = data.base_from_body[j].translation;
+                (z_dot.cross(&(p - o)) + z.cross(&(p_dot - data.world_origin_velocity[j])), z_dot)
+            }
+            JointKind::Prismatic => (z_dot, Vector3::zeros()),
+        };
+        let mut column = out.column_mut(j);
+        column.fixed_rows_mut::<3>(0).copy_from(&linear);
+        column.fixed_rows_mut::<3>(3).copy_from(&angular);
+    }
+}
+
 /// Analytic partial derivatives `dJ/dq_k`, k = 0..n, of the Jacobian of a point on `frame`
 /// (needed by eq. 30).
 ///

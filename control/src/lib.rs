@@ -22,22 +22,29 @@
 
 #![warn(missing_docs)]
 
+pub mod controllers;
 mod data;
 mod dynamics;
 mod error;
+pub mod ik;
 mod kinematics;
 pub mod linalg;
 mod model;
+pub mod plant;
+pub mod scenario;
+pub mod simulation;
 pub mod spatial;
+pub mod trajectory;
 mod urdf;
 mod urdf_tree;
+pub mod weighting;
 mod wrench;
 
 pub use data::Data;
 pub use dynamics::{coriolis, crba, gravity_torque, rnea, rnea_with_wrench};
 pub use error::{Location, ModelError, UrdfError};
 pub use kinematics::{
-    forward_kinematics, forward_velocities, frame_jacobian, frame_jacobian_derivatives, frame_jdot_qd,
+    forward_kinematics, forward_velocities, frame_jacobian, frame_jacobian_derivatives, frame_jacobian_time_derivative, frame_jdot_qd,
     frame_point, frame_pose, frame_rotation, frame_velocity,
 };
 pub use model::{Frame, FrameId, Joint, JointKind, JointLimits, Model, STANDARD_GRAVITY, VIRTUAL_PREFIX};

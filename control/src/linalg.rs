@@ -128,6 +128,8 @@ pub struct PseudoInverse {
     pub min_singular_value: f64,
     /// Damping `lambda` that was added (0 when none).
     pub damping: f64,
+    /// `(J W^-1 J^T + lambda I)^-1` (6 x 6).
+    pub gram_inverse: Matrix6<f64>,
 }
 
 impl PseudoInverse {
@@ -139,6 +141,7 @@ impl PseudoInverse {
             gram: Matrix6::zeros(),
             min_singular_value: 0.0,
             damping: 0.0,
+            gram_inverse: Matrix6::zeros(),
         }
     }
 }
@@ -180,6 +183,7 @@ pub fn weighted_pseudoinverse(
     let damped = gram + Matrix6::identity() * out.damping;
     let factor = Cholesky::new(damped).ok_or(ModelError::NotPositiveDefinite { what: "J W^-1 J^T + lambda I" })?;
     let inverse = factor.inverse();
+    out.gram_inverse = inverse;
     for c in 0..6 {
         out.matrix.column_mut(c).gemv(1.0, &out.weighted_transpose, &inverse.column(c), 0.0);
     }
@@ -192,4 +196,40 @@ pub fn null_space_projector(pinv: &MatrixXx6<f64>, jacobian: &Matrix6xX<f64>, ou
     for c in 0..out.ncols() {
         out.column_mut(c).gemv(-1.0, pinv, &jacobian.column(c), 1.0);
     }
+}
+
+/// Time derivative of the pseudoinverse applied to a task vector, `d/dt(J_W^+) v`, for `W` and
+/// `lambda` held constant over the step:
+///
+/// ```text
+/// X = W^-1 J^T,  G = J X + lambda I,  J_W^+ = X G^-1
+/// d/dt(J_W^+) = (Xdot - J_W^+ Gdot) G^-1,   Xdot = W^-1 Jdot^T,   Gdot = Jdot X + (Jdot X)^T
+/// ```
+///
+/// Needs the `pinv` of the same step, `Jdot` (6 x n) and, for a weighted pseudoinverse, the factor
+/// of `W`. `scratch` has n entries. Result into `out` (n). Used by eqs. (17) and (25).
+pub fn pseudoinverse_rate_times(
+    pinv: &PseudoInverse,
+    jacobian_dot: &Matrix6xX<f64>,
+    weighting: Weighting<'_>,
+    v: &nalgebra::Vector6<f64>,
+    scratch: &mut nalgebra::DVector<f64>,
+    out: &mut nalgebra::DVector<f64>,
+) -> Result<(), ModelError> {
+    let w = pinv.gram_inverse * v;
+    // Xdot w = W^-1 Jdot^T w.
+    out.gemv_tr(1.0, jacobian_dot, &w, 0.0);
+    if let Weighting::Factored(f) = weighting {
+        if !f.solve_mut(out) {
+            return Err(ModelError::NotPositiveDefinite { what: "W" });
+        }
+    }
+    // Gdot w = Jdot (X w) + X^T (Jdot^T w).
+    scratch.gemv(1.0, &pinv.weighted_transpose, &w, 0.0);
+    let mut gdot_w = nalgebra::Vector6::zeros();
+    gdot_w.gemv(1.0, jacobian_dot, scratch, 0.0);
+    scratch.gemv_tr(1.0, jacobian_dot, &w, 0.0);
+    gdot_w.gemv_tr(1.0, &pinv.weighted_transpose, scratch, 1.0);
+    out.gemv(-1.0, &pinv.matrix, &gdot_w, 1.0);
+    Ok(())
 }

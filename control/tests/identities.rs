@@ -87,6 +87,15 @@ fn jdot_qd_matches_time_derivative_of_j_qd() {
                 let fd = (plus - minus) / (2.0 * STEP);
                 let err = max_abs_diff(ours.iter(), fd.iter());
                 assert!(err < 1e-7, "{name}: Jdot qd differs from FD by {err:e}");
+                // The whole Jdot matrix against d/dt J(q + t qd), and Jdot qd = (Jdot) qd.
+                let mut jdot = Matrix6xX::zeros(model.nv());
+                frame_jacobian_time_derivative(&model, &data, frame, &offset, &mut jdot);
+                let jdot_fd = (jacobian_of(&model, &along(STEP), frame, &offset)
+                    - jacobian_of(&model, &along(-STEP), frame, &offset))
+                    / (2.0 * STEP);
+                let err = max_abs_diff(jdot.iter(), jdot_fd.iter());
+                assert!(err < 1e-7, "{name}: Jdot differs from FD by {err:e}");
+                assert!(max_abs_diff((&jdot * &qd_vec).iter(), ours.iter()) < 1e-12);
                 // And J qd is the frame velocity.
                 let v = frame_velocity(&model, &data, frame, &offset);
                 let jv = jacobian_of(&model, &q, frame, &offset) * &qd_vec;

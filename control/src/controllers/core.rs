@@ -1,0 +1,182 @@
+//! What every method computes each step: dynamics terms, the task Jacobian and its derivative,
+//! the task-space acceleration command, `J^+` and the final torque.
+
+use super::{ControlError, ControlInput, ControlOutput, ControllerParams};
+use crate::data::Data;
+use crate::dynamics::{coriolis, crba, gravity_torque};
+use crate::kinematics::{forward_velocities, frame_jacobian, frame_jacobian_time_derivative, frame_pose};
+use crate::linalg::{null_space_projector, weighted_pseudoinverse, CholeskyFactor, PseudoInverse, Weighting};
+use crate::model::Model;
+use crate::trajectory::orientation_error;
+use crate::wrench::{external_torque, torque_cost_gradient};
+use nalgebra::{DMatrix, DVector, Matrix6xX, Vector6};
+
+/// Workspace shared by the methods; sized once for a model.
+#[derive(Clone, Debug)]
+pub(crate) struct Core {
+    pub params: ControllerParams,
+    pub data: Data,
+    /// Task Jacobian J (6 x n).
+    pub jacobian: Matrix6xX<f64>,
+    /// Its time derivative Jdot (6 x n).
+    pub jacobian_dot: Matrix6xX<f64>,
+    /// Jdot qd.
+    pub jdot_qd: Vector6<f64>,
+    /// Task twist J qd.
+    pub twist: Vector6<f64>,
+    /// Commanded task acceleration xdd = xdd_d + Kd (xd_d - xd) + Kp e.
+    pub task_acceleration: Vector6<f64>,
+    /// M(q), the true (possibly singular) mass matrix.
+    pub mass: DMatrix<f64>,
+    /// M with `virtual_inertia` on the virtual joints' diagonal, for inversion.
+    pub mass_regularised: DMatrix<f64>,
+    /// Cholesky factor of `mass_regularised`.
+    pub mass_factor: CholeskyFactor,
+    pub coriolis: DVector<f64>,
+    pub gravity: DVector<f64>,
+    pub tau_external: DVector<f64>,
+    /// grad h (only filled when asked).
+    pub gradient: DVector<f64>,
+    pub torque_cost: f64,
+    /// Unweighted (damped) J^+ and N.
+    pub pinv: PseudoInverse,
+    pub projector: DMatrix<f64>,
+    /// qd as a vector.
+    pub joint_velocity: DVector<f64>,
+    /// Scratch vectors (n).
+    pub scratch_a: DVector<f64>,
+    pub scratch_b: DVector<f64>,
+}
+
+impl Core {
+    pub fn new(model: &Model, params: ControllerParams) -> Self {
+        let n = model.nv();
+        Self {
+            params,
+            data: Data::new(model),
+            jacobian: Matrix6xX::zeros(n),
+            jacobian_dot: Matrix6xX::zeros(n),
+            jdot_qd: Vector6::zeros(),
+            twist: Vector6::zeros(),
+            task_acceleration: Vector6::zeros(),
+            mass: DMatrix::zeros(n, n),
+            mass_regularised: DMatrix::zeros(n, n),
+            mass_factor: CholeskyFactor::new(n),
+            coriolis: DVector::zeros(n),
+            gravity: DVector::zeros(n),
+            tau_external: DVector::zeros(n),
+            gradient: DVector::zeros(n),
+            torque_cost: 0.0,
+            pinv: PseudoInverse::new(n),
+            projector: DMatrix::zeros(n, n),
+            joint_velocity: DVector::zeros(n),
+            scratch_a: DVector::zeros(n),
+            scratch_b: DVector::zeros(n),
+        }
+    }
+
+    /// Fills every shared quantity for this step. `with_gradient` also computes grad h (eqs. 29-30).
+    pub fn prepare(
+        &mut self,
+        model: &Model,
+        input: &ControlInput<'_>,
+        out: &mut ControlOutput,
+        with_gradient: bool,
+    ) -> Result<(), ControlError> {
+        let (q, qd) = (input.q, input.qd);
+        model.check_vector("q", q)?;
+        model.check_vector("qd", qd)?;
+        let p = &self.params;
+        // tau_R (eq. 11) and, for the proposed methods, h and grad h (eqs. 28-30).
+        if with_gradient {
+            self.torque_cost =
+                torque_cost_gradient(model, &mut self.data, q, &p.wrench, &p.torque_weight)?;
+            self.gradient.copy_from(&self.data.torque_cost_gradient);
+        } else {
+            external_torque(model, &mut self.data, q, &p.wrench)?;
+            let tau_r = &self.data.external_torque;
+            p.torque_weight.apply(tau_r, &mut self.scratch_a);
+            self.torque_cost = 0.5 * tau_r.dot(&self.scratch_a);
+        }
+        self.tau_external.copy_from(&self.data.external_torque);
+
+        // Task kinematics (eqs. 2-3).
+        forward_velocities(model, &mut self.data, q, qd)?;
+        frame_jacobian(model, &mut self.data, p.task_frame, &p.task_offset);
+        self.jacobian.copy_from(&self.data.jacobian);
+        frame_jacobian_time_derivative(model, &self.data, p.task_frame, &p.task_offset, &mut self.jacobian_dot);
+        self.joint_velocity.copy_from_slice(qd);
+        self.jdot_qd.gemv(1.0, &self.jacobian_dot, &self.joint_velocity, 0.0);
+        self.twist.gemv(1.0, &self.jacobian, &self.joint_velocity, 0.0);
+
+        // Task-space tracking: xdd = xdd_d + Kd (xd_d - xd) + Kp e, e = [p_d - p; log(R_d R^T)].
+        let pose = frame_pose(model, &self.data, p.task_frame);
+        let position = pose.transform_point(&p.task_offset);
+        let reference = input.reference;
+        let position_error = reference.position - position;
+        let rotation_error = orientation_error(&reference.rotation, &pose.rotation);
+        let error = Vector6::new(
+            position_error.x,
+            position_error.y,
+            position_error.z,
+            rotation_error.x,
+            rotation_error.y,
+            rotation_error.z,
+        );
+        self.task_acceleration = reference.acceleration
+            + p.kd.component_mul(&(reference.twist - self.twist))
+            + p.kp.component_mul(&error);
+        out.position_error = position_error.norm();
+        out.orientation_error = rotation_error.norm();
+
+        // Dynamics (eq. 8).
+        crba(model, &mut self.data, q)?;
+        self.mass.copy_from(&self.data.mass_matrix);
+        self.mass_regularised.copy_from(&self.mass);
+        for (i, joint) in model.joints.iter().enumerate() {
+            if joint.is_virtual {
+                self.mass_regularised[(i, i)] += p.virtual_inertia;
+            }
+        }
+        self.mass_factor.factor(&self.mass_regularised, "M")?;
+        coriolis(model, &mut self.data, q, qd)?;
+        self.coriolis.copy_from(&self.data.coriolis);
+        gravity_torque(model, &mut self.data, q)?;
+        self.gravity.copy_from(&self.data.gravity);
+
+        // Unweighted, damped J^+ and N (eqs. 5-7 with W = I).
+        weighted_pseudoinverse(&self.jacobian, Weighting::Identity, p.singularity_damping, &mut self.pinv)?;
+        null_space_projector(&self.pinv.matrix, &self.jacobian, &mut self.projector);
+        self.scratch_b.gemv(1.0, &self.projector, &self.joint_velocity, 0.0);
+        out.null_space_velocity = self.scratch_b.norm();
+        out.min_singular_value = self.pinv.min_singular_value;
+        out.singularity_damping = self.pinv.damping;
+        out.torque_cost = self.torque_cost;
+        out.tau_external.copy_from(&self.tau_external);
+        Ok(())
+    }
+
+    /// `tau = M qdd + c + g + tau_R (+ D (qd + qdd T/2))` (eq. 8) into `out.tau`, `qdd` taken from `out.qdd`.
+    /// Refuses non-finite results.
+    pub fn finish(&self, model: &Model, qd: &[f64], out: &mut ControlOutput) -> Result<(), ControlError> {
+        out.tau.gemv(1.0, &self.mass, &out.qdd, 0.0);
+        out.tau += &self.coriolis;
+        out.tau += &self.gravity;
+        out.tau += &self.tau_external;
+        if self.params.compensate_damping {
+            // The torque is held for one period while the velocity changes by about qdd T: use the
+            // mid-period velocity, else light joints with strong damping see an error of D qdd T / M_ii.
+            let half = 0.5 * self.params.control_period;
+            for (i, joint) in model.joints.iter().enumerate() {
+                out.tau[i] += joint.damping * (qd[i] + half * out.qdd[i]);
+            }
+        }
+        if let Some(joint) = out.qdd.iter().position(|v| !v.is_finite()) {
+            return Err(ControlError::NonFiniteOutput { what: "qdd", joint });
+        }
+        if let Some(joint) = out.tau.iter().position(|v| !v.is_finite()) {
+            return Err(ControlError::NonFiniteOutput { what: "tau", joint });
+        }
+        Ok(())
+    }
+}

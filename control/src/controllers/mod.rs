@@ -1,0 +1,314 @@
+//! The paper's controllers and its baselines, each one type behind [`Controller`].
+//!
+//! | method | type | equations |
+//! |---|---|---|
+//! | `mke` | [`Mke`] | minimum kinetic energy, eq. (14): `W = M`, `zdd = M^-1 (c + tau_R)` |
+//! | `mke-damped` | [`MkeDamped`] | eq. (15): null-space damping `beta qd` (the paper's baseline) |
+//! | `proposed` | [`Proposed`] | null-space velocity control (16)-(18) towards the WLN motion (24)-(25), `ydot = alpha1 grad h` (26), `ydd` from (31), `W` from (32)-(34) or (37), DLS (7) |
+//! | `proposed-descent` | [`ProposedDescent`] | as `proposed` with `ydot = alpha1 W^-1 grad h`, a descent direction of `h` for any `W` |
+//!
+//! All produce `tau = M qdd + c + g + tau_R` (eq. 8), plus `D qd` when the model's joint damping is
+//! compensated. A controller is built for one model and owns its workspace: a step allocates nothing.
+//! Its memory (the previous null-space velocity, for the backward difference of eq. 31) is explicit,
+//! resettable and serialisable ([`ControllerMemory`]).
+
+mod core;
+mod mke;
+mod proposed;
+
+pub use mke::{Mke, MkeDamped};
+pub use proposed::{Proposed, ProposedDescent};
+
+use crate::error::ModelError;
+use crate::linalg::Damping;
+use crate::model::{FrameId, Model};
+use crate::trajectory::TaskReference;
+use crate::wrench::{ExternalWrench, TorqueWeight};
+use nalgebra::{DVector, Vector3, Vector6};
+use serde::{Deserialize, Serialize};
+
+/// The controllers we ship.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Method {
+    /// Eq. (14).
+    #[serde(rename = "mke")]
+    Mke,
+    /// Eq. (15).
+    #[serde(rename = "mke-damped")]
+    MkeDamped,
+    /// Sec. 5, literally.
+    #[serde(rename = "proposed")]
+    Proposed,
+    /// Sec. 5 with `ydot = alpha1 W^-1 grad h`.
+    #[serde(rename = "proposed-descent")]
+    ProposedDescent,
+}
+
+impl Method {
+    /// Every method, in the order reports list them.
+    pub const ALL: [Method; 4] = [Method::Mke, Method::MkeDamped, Method::Proposed, Method::ProposedDescent];
+
+    /// The name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Mke => "mke",
+            Method::MkeDamped => "mke-damped",
+            Method::Proposed => "proposed",
+            Method::ProposedDescent => "proposed-descent",
+        }
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Method::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| {
+            format!(
+                "unknown method '{s}'; methods are: {}",
+                Method::ALL.map(Method::name).join(", ")
+            )
+        })
+    }
+}
+
+/// Every parameter of every controller. One table: the scenario files, the FMU and the service fill
+/// it; a method ignores the entries it does not use.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ControllerParams {
+    /// Task frame (the end effector whose pose is tracked).
+    pub task_frame: FrameId,
+    /// Task point on the task frame, in its coordinates (m).
+    pub task_offset: Vector3<f64>,
+    /// The wrench the robot must exert (eqs. 11, 35, 38).
+    pub wrench: ExternalWrench,
+    /// Task stiffness `Kp` per axis `[x y z rx ry rz]` (1/s^2).
+    pub kp: Vector6<f64>,
+    /// Task damping `Kd` per axis (1/s).
+    pub kd: Vector6<f64>,
+    /// Null-space velocity gain `K_N` (1/s), eq. (17).
+    pub null_space_gain: f64,
+    /// `alpha_1` of eqs. (26) and (31) (negative to minimise `h`).
+    pub alpha1: f64,
+    /// `alpha_2` of eq. (31).
+    pub alpha2: f64,
+    /// Null-space damping `beta` (1/s) of eq. (15).
+    pub beta: f64,
+    /// Singularity damping of eq. (7).
+    pub singularity_damping: Damping,
+    /// `gamma` of eq. (32).
+    pub joint_limit_gamma: f64,
+    /// `A` of eq. (28).
+    pub torque_weight: TorqueWeight,
+    /// Scale `alpha_1`, `alpha_2` by the share of `||tau_R||` and `||c||` in the load (Sec. 7.1). Off by default.
+    pub adaptive_alphas: bool,
+    /// Add the model's joint damping to the torque, `D (qd + qdd T/2)`: the velocity expected at the
+    /// middle of the control period `T` over which the torque is held. On by default: the plant has it.
+    pub compensate_damping: bool,
+    /// Control period `T` (s): the time a torque is held (zero-order hold) before the next step.
+    pub control_period: f64,
+    /// Bound on the null-space desired velocity `N_W ydot` (eq. 24) as a fraction of each joint's
+    /// velocity limit: when a joint would exceed it, the whole vector is scaled down (its direction,
+    /// hence the descent property, is kept). `None` (the default) leaves eq. (24) as the paper has it.
+    pub null_velocity_limit: Option<f64>,
+    /// Inertia (kg m^2) added to the diagonal of `M` for virtual joints where `M` must be inverted
+    /// (the paper's "miniscule values", Sec. 6.2). Torques always use the true `M`.
+    pub virtual_inertia: f64,
+}
+
+impl ControllerParams {
+    /// Case-study defaults for a model: Table 2 gains where the paper gives them, our own otherwise.
+    pub fn new(model: &Model, wrench: ExternalWrench) -> Self {
+        Self {
+            task_frame: model.tip,
+            task_offset: Vector3::zeros(),
+            wrench,
+            kp: Vector6::repeat(400.0),
+            kd: Vector6::repeat(40.0),
+            null_space_gain: 4.0,
+            alpha1: -10.0 / wrench.force.norm_squared().max(1.0),
+            alpha2: 0.05,
+            beta: 1.0,
+            singularity_damping: Damping { threshold: 0.04, max: 0.01 },
+            joint_limit_gamma: 1.0,
+            torque_weight: TorqueWeight::Identity,
+            adaptive_alphas: false,
+            compensate_damping: true,
+            control_period: 1e-3,
+            null_velocity_limit: None,
+            virtual_inertia: 1e-4,
+        }
+    }
+
+    /// Checks sizes and signs against the model.
+    pub fn validate(&self, model: &Model) -> Result<(), ControlError> {
+        let bad = |field: &'static str, problem: String| Err(ControlError::BadParameter { field, problem });
+        if self.task_frame.0 >= model.frames.len() {
+            return bad("task_frame", format!("frame #{} does not exist", self.task_frame.0));
+        }
+        self.wrench.validate().map_err(ControlError::Model)?;
+        self.torque_weight.check(model).map_err(ControlError::Model)?;
+        if self.kp.iter().chain(self.kd.iter()).any(|v| !(v.is_finite() && *v >= 0.0)) {
+            return bad("kp/kd", "gains must be finite and >= 0".into());
+        }
+        for (field, v) in [("null_space_gain", self.null_space_gain), ("beta", self.beta), ("joint_limit_gamma", self.joint_limit_gamma)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(field, format!("must be finite and >= 0, got {v}"));
+            }
+        }
+        if self.joint_limit_gamma == 0.0 {
+            return bad("joint_limit_gamma", "must be > 0".into());
+        }
+        for (field, v) in [("alpha1", self.alpha1), ("alpha2", self.alpha2)] {
+            if !v.is_finite() {
+                return bad(field, format!("must be finite, got {v}"));
+            }
+        }
+        if let Some(f) = self.null_velocity_limit {
+            if !(f.is_finite() && f > 0.0) {
+                return bad("null_velocity_limit", format!("must be a positive fraction of the velocity limits, got {f}"));
+            }
+        }
+        if !(self.control_period.is_finite() && self.control_period > 0.0) {
+            return bad("control_period", format!("must be > 0, got {}", self.control_period));
+        }
+        if !(self.virtual_inertia.is_finite() && self.virtual_inertia > 0.0) {
+            return bad("virtual_inertia", format!("must be > 0, got {}", self.virtual_inertia));
+        }
+        let d = self.singularity_damping;
+        if !(d.threshold.is_finite() && d.threshold >= 0.0 && d.max.is_finite() && d.max >= 0.0) {
+            return bad("singularity_damping", "threshold and max must be finite and >= 0".into());
+        }
+        Ok(())
+    }
+}
+
+/// What a controller reads each step.
+#[derive(Clone, Copy, Debug)]
+pub struct ControlInput<'a> {
+    /// Time (s); backward differences use the time between steps.
+    pub time: f64,
+    /// Joint positions (n).
+    pub q: &'a [f64],
+    /// Joint velocities (n).
+    pub qd: &'a [f64],
+    /// Desired pose, twist and acceleration of the task frame.
+    pub reference: &'a TaskReference,
+}
+
+/// What a controller writes each step. Sized once by [`ControlOutput::new`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct ControlOutput {
+    /// Joint torques `tau` (N m; 0 for virtual joints), eq. (8).
+    pub tau: DVector<f64>,
+    /// Commanded joint accelerations `qdd` (rad/s^2); the plant integrates virtual joints from these.
+    pub qdd: DVector<f64>,
+    /// `tau_R = J^T R_i nu_i` (eq. 11).
+    pub tau_external: DVector<f64>,
+    /// Torque cost `h` (eq. 28).
+    pub torque_cost: f64,
+    /// Task position error `|p_d - p|` (m).
+    pub position_error: f64,
+    /// Task orientation error `|log(R_d R^T)|` (rad).
+    pub orientation_error: f64,
+    /// `|N qd|`, the joint velocity in the null space of `J` (rad/s).
+    pub null_space_velocity: f64,
+    /// Smallest singular value of the task Jacobian.
+    pub min_singular_value: f64,
+    /// DLS damping applied to `J^+` (eq. 7).
+    pub singularity_damping: f64,
+}
+
+impl ControlOutput {
+    /// Buffers for n joints.
+    pub fn new(n: usize) -> Self {
+        Self {
+            tau: DVector::zeros(n),
+            qdd: DVector::zeros(n),
+            tau_external: DVector::zeros(n),
+            torque_cost: 0.0,
+            position_error: 0.0,
+            orientation_error: 0.0,
+            null_space_velocity: 0.0,
+            min_singular_value: 0.0,
+            singularity_damping: 0.0,
+        }
+    }
+}
+
+/// Why a step failed. The controller's state is unchanged by a failed step.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ControlError {
+    /// Wrong sizes, NaN inputs, a matrix that should be positive definite is not.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// A parameter out of range.
+    #[error("parameter {field}: {problem}")]
+    BadParameter {
+        /// Which parameter.
+        field: &'static str,
+        /// What is wrong.
+        problem: String,
+    },
+    /// The computed torque is not finite (never returned as a torque).
+    #[error("computed {what} is not finite at joint {joint}")]
+    NonFiniteOutput {
+        /// `tau` or `qdd`.
+        what: &'static str,
+        /// Joint index.
+        joint: usize,
+    },
+    /// Memory from another method or model.
+    #[error("controller memory does not fit: {0}")]
+    BadMemory(String),
+}
+
+/// Version of [`ControllerMemory`]'s layout.
+pub const MEMORY_VERSION: u32 = 1;
+
+/// A controller's own state between steps, for save and restore (FMU state, service snapshots).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ControllerMemory {
+    /// Layout version, [`MEMORY_VERSION`].
+    pub version: u32,
+    /// The method that wrote it.
+    pub method: Method,
+    /// Whether a previous step exists (else backward differences are zero).
+    pub has_previous: bool,
+    /// Time of the previous step (s).
+    pub previous_time: f64,
+    /// Previous null-space desired velocity `N_W ydot` (eq. 24), n entries; empty for MKE.
+    pub previous_null_velocity: Vec<f64>,
+    /// Previous eq. (34) pattern: which joints were approaching a limit; empty for MKE.
+    pub previous_limit_pattern: Vec<bool>,
+}
+
+/// One control law: state and target in, joint torques and diagnostics out.
+pub trait Controller: Send {
+    /// Which method this is.
+    fn method(&self) -> Method;
+    /// Computes one step into `out`. Allocation-free; on error `out` is unspecified and the memory unchanged.
+    fn step(&mut self, model: &Model, input: &ControlInput<'_>, out: &mut ControlOutput) -> Result<(), ControlError>;
+    /// Forgets the memory (as at the first step).
+    fn reset(&mut self);
+    /// A copy of the memory.
+    fn memory(&self) -> ControllerMemory;
+    /// Restores memory saved by [`Controller::memory`] of the same method and model size.
+    fn restore(&mut self, memory: &ControllerMemory) -> Result<(), ControlError>;
+}
+
+/// Builds the controller for `method` (allocates its workspace once).
+pub fn make_controller(method: Method, model: &Model, params: ControllerParams) -> Result<Box<dyn Controller>, ControlError> {
+    params.validate(model)?;
+    Ok(match method {
+        Method::Mke => Box::new(Mke::new(model, params)),
+        Method::MkeDamped => Box::new(MkeDamped::new(model, params)),
+        Method::Proposed => Box::new(Proposed::new(model, params)),
+        Method::ProposedDescent => Box::new(ProposedDescent::new(model, params)),
+    })
+}

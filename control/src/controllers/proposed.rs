@@ -1,0 +1,278 @@
+//! The paper's method (Sec. 5): null-space velocity control (eqs. 16-18) towards the
+//! weighted-least-norm desired motion (eqs. 24-25) that descends the torque cost (eqs. 26-31).
+//!
+//! Per step, with `J^+`, `N` unweighted (and damped, eq. 7) and `J_W^+`, `N_W` weighted by `W`
+//! (eqs. 32-34, or 37 with virtual joints):
+//!
+//! ```text
+//! ydot   = alpha1 grad h                  (26)        [proposed-descent: alpha1 W^-1 grad h]
+//! ydd    = alpha1 d/dt(grad h) - alpha2 M^-1 (c + tau_R)      (31)
+//! qd_d   = J_W^+ xd + N_W ydot                                 (24)
+//! qdd_d  = J_W^+ (xdd - Jdot ydot) + Jdot_W^+ (xd - J ydot) + N_W ydd    (25)
+//!        = J_W^+ xdd + Jdot_W^+ xd + d/dt(N_W ydot) - alpha2 N_W M^-1 (c + tau_R)   (same, rearranged)
+//! e_N    = N (qd_d - qd)                                       (18)
+//! zdd_N  = N (qdd_d + K_N e_N) - (Jdot^+ + J^+ Jdot J^+) J (qd_d - qd)  (17)
+//! qdd    = J^+ (xdd - Jdot qd) + zdd_N                         (16)
+//! ```
+//!
+//! `ydot` is taken from (26) at every step rather than integrated from `ydd` (integrating drifts;
+//! docs/method.md). The time derivative in (31) is a backward difference, applied to `N_W ydot`
+//! as a whole (the rearranged form), so the unprojected `ydot`, which can be large in directions
+//! `N_W` removes, never enters a product with `J` or `Jdot`. `Jdot^+` (17) and `Jdot_W^+` (25) are
+//! analytic, from `Jdot`, with `W` and the DLS damping held constant over the step
+//! ([`crate::linalg::pseudoinverse_rate_times`]). `xd` is the reference twist, `xdd` the tracking
+//! command.
+
+use super::core::Core;
+use super::{ControlError, ControlInput, ControlOutput, Controller, ControllerMemory, ControllerParams, Method, MEMORY_VERSION};
+use crate::linalg::{null_space_projector, pseudoinverse_rate_times, weighted_pseudoinverse, CholeskyFactor, PseudoInverse, Weighting};
+use crate::model::Model;
+use crate::weighting::{approaching_limit, weighting_matrix, WeightingRule};
+use nalgebra::{DMatrix, DVector, Vector6};
+
+#[derive(Clone, Debug)]
+struct NullSpaceCore {
+    core: Core,
+    descent: bool,
+    rule: WeightingRule,
+    weight: DMatrix<f64>,
+    weight_factor: CholeskyFactor,
+    weighted_pinv: PseudoInverse,
+    weighted_projector: DMatrix<f64>,
+    // Memory for backward differences.
+    has_previous: bool,
+    previous_time: f64,
+    previous_null_velocity: DVector<f64>,
+    previous_limit_pattern: Vec<bool>,
+    // Scratch.
+    limit_pattern: Vec<bool>,
+    y_velocity: DVector<f64>,
+    null_velocity: DVector<f64>,
+    desired_velocity: DVector<f64>,
+    desired_acceleration: DVector<f64>,
+    velocity_error: DVector<f64>,
+    null_error: DVector<f64>,
+    vector_a: DVector<f64>,
+    vector_b: DVector<f64>,
+}
+
+impl NullSpaceCore {
+    fn new(model: &Model, params: ControllerParams, descent: bool) -> Self {
+        let n = model.nv();
+        Self {
+            core: Core::new(model, params),
+            descent,
+            rule: WeightingRule::for_model(model),
+            weight: DMatrix::zeros(n, n),
+            weight_factor: CholeskyFactor::new(n),
+            weighted_pinv: PseudoInverse::new(n),
+            weighted_projector: DMatrix::zeros(n, n),
+            has_previous: false,
+            previous_time: 0.0,
+            previous_null_velocity: DVector::zeros(n),
+            previous_limit_pattern: vec![false; n],
+            limit_pattern: vec![false; n],
+            y_velocity: DVector::zeros(n),
+            null_velocity: DVector::zeros(n),
+            desired_velocity: DVector::zeros(n),
+            desired_acceleration: DVector::zeros(n),
+            velocity_error: DVector::zeros(n),
+            null_error: DVector::zeros(n),
+            vector_a: DVector::zeros(n),
+            vector_b: DVector::zeros(n),
+        }
+    }
+
+    fn method(&self) -> Method {
+        if self.descent {
+            Method::ProposedDescent
+        } else {
+            Method::Proposed
+        }
+    }
+
+    /// `(alpha1, alpha2)`, scaled by the load shares when `adaptive_alphas` is on (Sec. 7.1).
+    fn alphas(&self) -> (f64, f64) {
+        let p = &self.core.params;
+        if !p.adaptive_alphas {
+            return (p.alpha1, p.alpha2);
+        }
+        let external = self.core.tau_external.norm();
+        let dynamic = self.core.coriolis.norm();
+        let share = external / (external + dynamic + 1e-12);
+        (p.alpha1 * share, p.alpha2 * (1.0 - share))
+    }
+
+    fn step(&mut self, model: &Model, input: &ControlInput<'_>, out: &mut ControlOutput) -> Result<(), ControlError> {
+        self.core.prepare(model, input, out, true)?;
+        let (alpha1, alpha2) = self.alphas();
+        let c = &self.core;
+
+        // W (eqs. 32-34 or 37) and the weighted pseudoinverse (eq. 5) and projector (eq. 6).
+        weighting_matrix(model, self.rule, input.q, input.qd, &c.mass, c.params.joint_limit_gamma, &mut self.weight);
+        self.weight_factor.factor(&self.weight, "W")?;
+        weighted_pseudoinverse(&c.jacobian, Weighting::Factored(&self.weight_factor), c.params.singularity_damping, &mut self.weighted_pinv)?;
+        null_space_projector(&self.weighted_pinv.matrix, &c.jacobian, &mut self.weighted_projector);
+
+        // ydot = alpha1 grad h (26), or alpha1 W^-1 grad h (proposed-descent).
+        self.y_velocity.copy_from(&c.gradient);
+        if self.descent {
+            self.weight_factor.solve_mut(&mut self.y_velocity);
+        }
+        self.y_velocity *= alpha1;
+        // Its null-space part N_W ydot, the second term of (24).
+        self.null_velocity.gemv(1.0, &self.weighted_projector, &self.y_velocity, 0.0);
+        if let Some(fraction) = c.params.null_velocity_limit {
+            // Uniform scaling keeps the direction (and the descent property of proposed-descent).
+            let mut scale: f64 = 1.0;
+            for (i, joint) in model.joints.iter().enumerate() {
+                let limit = fraction * joint.limits.velocity;
+                let v = self.null_velocity[i].abs();
+                if v > limit && limit.is_finite() {
+                    scale = scale.min(limit / v);
+                }
+            }
+            self.null_velocity *= scale;
+        }
+        for (i, joint) in model.joints.iter().enumerate() {
+            self.limit_pattern[i] = approaching_limit(input.q[i], input.qd[i], joint.limits.lower, joint.limits.upper);
+        }
+
+        // (25) rearranged exactly: with Ndot_W = -(Jdot_W^+ J + J_W^+ Jdot) and ydd of (31),
+        //   qdd_d = J_W^+ xdd + Jdot_W^+ xd + d/dt(N_W ydot) - alpha2 N_W M^-1 (c + tau_R).
+        // d/dt(N_W ydot) is a backward difference over the time since the previous step: it holds
+        // alpha1 N_W d/dt(grad h) of (31) and the Ndot_W ydot terms of (25), without ever forming
+        // J ydot for the unprojected ydot. It is zero at the first step and when W switches (a joint
+        // turned towards or away from a limit, eq. 34), where the difference would be an impulse.
+        let dt = input.time - self.previous_time;
+        let same_weighting = self.limit_pattern == self.previous_limit_pattern;
+        let differentiate = self.has_previous && same_weighting && dt > 0.0 && dt.is_finite();
+        let reference_twist = input.reference.twist;
+        // qd_d = J_W^+ xd + N_W ydot   (24)
+        self.desired_velocity.gemv(1.0, &self.weighted_pinv.matrix, &reference_twist, 0.0);
+        self.desired_velocity += &self.null_velocity;
+        // qdd_d.
+        self.desired_acceleration.gemv(1.0, &self.weighted_pinv.matrix, &c.task_acceleration, 0.0);
+        pseudoinverse_rate_times(&self.weighted_pinv, &c.jacobian_dot, Weighting::Factored(&self.weight_factor), &reference_twist, &mut self.vector_b, &mut self.vector_a)?;
+        self.desired_acceleration += &self.vector_a;
+        if differentiate {
+            self.desired_acceleration.axpy(1.0 / dt, &self.null_velocity, 1.0);
+            self.desired_acceleration.axpy(-1.0 / dt, &self.previous_null_velocity, 1.0);
+        }
+        if alpha2 != 0.0 {
+            self.vector_a.copy_from(&c.coriolis);
+            self.vector_a += &c.tau_external;
+            c.mass_factor.solve_mut(&mut self.vector_a);
+            self.desired_acceleration.gemv(-alpha2, &self.weighted_projector, &self.vector_a, 1.0);
+        }
+        // e_N = N (qd_d - qd)   (18)
+        self.velocity_error.copy_from(&self.desired_velocity);
+        self.velocity_error -= &c.joint_velocity;
+        self.null_error.gemv(1.0, &c.projector, &self.velocity_error, 0.0);
+        // zdd_N = N (qdd_d + K_N e_N) - (Jdot^+ + J^+ Jdot J^+) J (qd_d - qd)   (17)
+        self.vector_a.copy_from(&self.desired_acceleration);
+        self.vector_a.axpy(c.params.null_space_gain, &self.null_error, 1.0);
+        out.qdd.gemv(1.0, &c.projector, &self.vector_a, 0.0);
+        let mut task_velocity_error = Vector6::zeros();
+        task_velocity_error.gemv(1.0, &c.jacobian, &self.velocity_error, 0.0);
+        pseudoinverse_rate_times(&c.pinv, &c.jacobian_dot, Weighting::Identity, &task_velocity_error, &mut self.vector_a, &mut self.vector_b)?;
+        out.qdd -= &self.vector_b;
+        self.vector_b.gemv(1.0, &c.pinv.matrix, &task_velocity_error, 0.0);
+        let mut jdot_b = Vector6::zeros();
+        jdot_b.gemv(1.0, &c.jacobian_dot, &self.vector_b, 0.0);
+        out.qdd.gemv(-1.0, &c.pinv.matrix, &jdot_b, 1.0);
+        // qdd = J^+ (xdd - Jdot qd) + zdd_N   (16)
+        let task: Vector6<f64> = c.task_acceleration - c.jdot_qd;
+        out.qdd.gemv(1.0, &c.pinv.matrix, &task, 1.0);
+        c.finish(model, input.qd, out)?;
+
+        // Only a successful step updates the memory.
+        self.has_previous = true;
+        self.previous_time = input.time;
+        self.previous_null_velocity.copy_from(&self.null_velocity);
+        self.previous_limit_pattern.copy_from_slice(&self.limit_pattern);
+        Ok(())
+    }
+
+    fn reset(&mut self) {
+        self.has_previous = false;
+        self.previous_time = 0.0;
+        self.previous_null_velocity.fill(0.0);
+        self.previous_limit_pattern.fill(false);
+    }
+
+    fn memory(&self) -> ControllerMemory {
+        ControllerMemory {
+            version: MEMORY_VERSION,
+            method: self.method(),
+            has_previous: self.has_previous,
+            previous_time: self.previous_time,
+            previous_null_velocity: self.previous_null_velocity.as_slice().to_vec(),
+            previous_limit_pattern: self.previous_limit_pattern.clone(),
+        }
+    }
+
+    fn restore(&mut self, m: &ControllerMemory) -> Result<(), ControlError> {
+        let n = self.previous_null_velocity.len();
+        if m.version != MEMORY_VERSION || m.method != self.method() {
+            return Err(ControlError::BadMemory(format!(
+                "memory of {} version {}, expected {} version {MEMORY_VERSION}",
+                m.method,
+                m.version,
+                self.method()
+            )));
+        }
+        if m.previous_null_velocity.len() != n || m.previous_limit_pattern.len() != n {
+            return Err(ControlError::BadMemory(format!("sizes do not match a {n}-joint model")));
+        }
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        if !(m.previous_time.is_finite() && finite(&m.previous_null_velocity)) {
+            return Err(ControlError::BadMemory("non-finite entries".into()));
+        }
+        self.has_previous = m.has_previous;
+        self.previous_time = m.previous_time;
+        self.previous_null_velocity.copy_from_slice(&m.previous_null_velocity);
+        self.previous_limit_pattern.copy_from_slice(&m.previous_limit_pattern);
+        Ok(())
+    }
+}
+
+macro_rules! null_space_controller {
+    ($name:ident, $descent:expr, $doc:literal) => {
+        #[doc = $doc]
+        #[derive(Clone, Debug)]
+        pub struct $name(NullSpaceCore);
+
+        impl $name {
+            /// Builds the controller and its workspace for `model`.
+            pub fn new(model: &Model, params: ControllerParams) -> Self {
+                Self(NullSpaceCore::new(model, params, $descent))
+            }
+        }
+
+        impl Controller for $name {
+            fn method(&self) -> Method {
+                self.0.method()
+            }
+            fn step(&mut self, model: &Model, input: &ControlInput<'_>, out: &mut ControlOutput) -> Result<(), ControlError> {
+                self.0.step(model, input, out)
+            }
+            fn reset(&mut self) {
+                self.0.reset()
+            }
+            fn memory(&self) -> ControllerMemory {
+                self.0.memory()
+            }
+            fn restore(&mut self, memory: &ControllerMemory) -> Result<(), ControlError> {
+                self.0.restore(memory)
+            }
+        }
+    };
+}
+
+null_space_controller!(Proposed, false, "The paper's method (Sec. 5), with `ydot = alpha1 grad h` (eq. 26).");
+null_space_controller!(
+    ProposedDescent,
+    true,
+    "The paper's method with `ydot = alpha1 W^-1 grad h`: `N_W W^-1` is symmetric positive semi-definite, so the null-space motion descends `h` for any `W`."
+);

@@ -1,0 +1,223 @@
+//! A built-in plant: the physical robot, integrated in time.
+//!
+//! Real joints follow the forward dynamics `M qdd = tau - c - g - J^T nu - D qd` (the environment
+//! pushes back with `-nu` on the robot, which must exert `nu`; `D` is the model's joint damping).
+//! Virtual joints (Sec. 6.2) have no dynamics: they are integrated kinematically from the
+//! commanded accelerations. The plant records joint-limit and torque-limit violations; it never
+//! clips a position or a torque.
+
+use crate::data::Data;
+use crate::dynamics::{crba, rnea_with_wrench};
+use crate::error::ModelError;
+use crate::linalg::CholeskyFactor;
+use crate::model::Model;
+use crate::wrench::ExternalWrench;
+use nalgebra::{DMatrix, DVector};
+
+/// Time integration scheme.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Integrator {
+    /// Semi-implicit Euler with the damping implicit: `(M + h D) qd' = M qd + h (tau - b)`,
+    /// `q' = q + h qd'`. Stable for the stiff damping of light wrists at any step.
+    SemiImplicitEuler,
+    /// Classical fourth-order Runge-Kutta, damping explicit (needs a step well below `M_ii / D_ii`).
+    Rk4,
+}
+
+impl std::str::FromStr for Integrator {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "semi-implicit-euler" => Ok(Integrator::SemiImplicitEuler),
+            "rk4" => Ok(Integrator::Rk4),
+            other => Err(format!("unknown integrator '{other}'; expected 'semi-implicit-euler' or 'rk4'")),
+        }
+    }
+}
+
+/// The largest excursion past a limit seen for one joint.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Violation {
+    /// Joint index.
+    pub joint: usize,
+    /// Largest amount past the limit (rad, m, N m or N).
+    pub amount: f64,
+}
+
+/// The simulated robot.
+#[derive(Clone, Debug)]
+pub struct Plant {
+    /// Joint positions.
+    pub q: DVector<f64>,
+    /// Joint velocities.
+    pub qd: DVector<f64>,
+    /// Simulated time (s).
+    pub time: f64,
+    /// The wrench the robot must exert on its environment (the environment applies `-nu`).
+    pub wrench: ExternalWrench,
+    integrator: Integrator,
+    step: f64,
+    dynamics: ForwardDynamics,
+    joint_excess: Vec<f64>,
+    torque_excess: Vec<f64>,
+    // RK4 stages.
+    k_q: [DVector<f64>; 4],
+    k_qd: [DVector<f64>; 4],
+    q_stage: DVector<f64>,
+    qd_stage: DVector<f64>,
+}
+
+/// Workspace of the forward dynamics.
+#[derive(Clone, Debug)]
+struct ForwardDynamics {
+    data: Data,
+    real: Vec<usize>,
+    real_mass: DMatrix<f64>,
+    factor: CholeskyFactor,
+    bias_acceleration: DVector<f64>,
+    rhs: DVector<f64>,
+    qdd: DVector<f64>,
+}
+
+impl Plant {
+    /// A plant at rest at `q0` (or moving with `qd0`), stepping `rate` times per second.
+    pub fn new(model: &Model, q0: &[f64], qd0: &[f64], wrench: ExternalWrench, integrator: Integrator, rate: f64) -> Result<Self, ModelError> {
+        model.check_vector("q0", q0)?;
+        model.check_vector("qd0", qd0)?;
+        if !(rate.is_finite() && rate > 0.0) {
+            return Err(ModelError::NonFinite { what: "plant rate", index: 0, value: rate });
+        }
+        let n = model.nv();
+        let real: Vec<usize> = (0..n).filter(|&i| !model.joints[i].is_virtual).collect();
+        let nr = real.len();
+        let zeros = || DVector::zeros(n);
+        Ok(Self {
+            q: DVector::from_column_slice(q0),
+            qd: DVector::from_column_slice(qd0),
+            time: 0.0,
+            wrench,
+            integrator,
+            step: 1.0 / rate,
+            dynamics: ForwardDynamics {
+                data: Data::new(model),
+                real,
+                real_mass: DMatrix::zeros(nr, nr),
+                factor: CholeskyFactor::new(nr),
+                bias_acceleration: zeros(),
+                rhs: DVector::zeros(nr),
+                qdd: zeros(),
+            },
+            joint_excess: vec![0.0; n],
+            torque_excess: vec![0.0; n],
+            k_q: [zeros(), zeros(), zeros(), zeros()],
+            k_qd: [zeros(), zeros(), zeros(), zeros()],
+            q_stage: zeros(),
+            qd_stage: zeros(),
+        })
+    }
+
+    /// Advances by `duration` (s) under constant `tau` (zero-order hold), virtual joints following
+    /// `commanded` accelerations. Records violations.
+    pub fn advance(&mut self, model: &Model, tau: &DVector<f64>, commanded: &DVector<f64>, duration: f64) -> Result<(), ModelError> {
+        for (i, joint) in model.joints.iter().enumerate() {
+            if !joint.is_virtual && joint.limits.effort > 0.0 {
+                let excess = tau[i].abs() - joint.limits.effort;
+                self.torque_excess[i] = self.torque_excess[i].max(excess);
+            }
+        }
+        let steps = ((duration / self.step).round() as usize).max(1);
+        let h = duration / steps as f64;
+        for _ in 0..steps {
+            match self.integrator {
+                Integrator::SemiImplicitEuler => {
+                    self.dynamics.accelerations(model, &self.wrench, &self.q, &self.qd, tau, commanded, h)?;
+                    self.qd.axpy(h, &self.dynamics.qdd, 1.0);
+                    self.q.axpy(h, &self.qd, 1.0);
+                }
+                Integrator::Rk4 => self.rk4_step(model, tau, commanded, h)?,
+            }
+            self.time += h;
+            for (i, joint) in model.joints.iter().enumerate() {
+                let excess = (joint.limits.lower - self.q[i]).max(self.q[i] - joint.limits.upper);
+                self.joint_excess[i] = self.joint_excess[i].max(excess);
+            }
+        }
+        if let Some(index) = self.q.iter().chain(self.qd.iter()).position(|v| !v.is_finite()) {
+            return Err(ModelError::NonFinite { what: "plant state", index, value: f64::NAN });
+        }
+        Ok(())
+    }
+
+    fn rk4_step(&mut self, model: &Model, tau: &DVector<f64>, commanded: &DVector<f64>, h: f64) -> Result<(), ModelError> {
+        let weights = [0.0, 0.5, 0.5, 1.0];
+        for s in 0..4 {
+            self.q_stage.copy_from(&self.q);
+            self.qd_stage.copy_from(&self.qd);
+            if s > 0 {
+                self.q_stage.axpy(weights[s] * h, &self.k_q[s - 1], 1.0);
+                self.qd_stage.axpy(weights[s] * h, &self.k_qd[s - 1], 1.0);
+            }
+            self.dynamics.accelerations(model, &self.wrench, &self.q_stage, &self.qd_stage, tau, commanded, 0.0)?;
+            self.k_q[s].copy_from(&self.qd_stage);
+            self.k_qd[s].copy_from(&self.dynamics.qdd);
+        }
+        for s in 0..4 {
+            let w = if s == 0 || s == 3 { h / 6.0 } else { h / 3.0 };
+            self.q.axpy(w, &self.k_q[s], 1.0);
+            self.qd.axpy(w, &self.k_qd[s], 1.0);
+        }
+        Ok(())
+    }
+
+    /// Joints that went past a position limit, with the largest excursion (rad or m).
+    pub fn joint_limit_violations(&self) -> Vec<Violation> {
+        violations(&self.joint_excess)
+    }
+
+    /// Joints whose commanded torque exceeded the effort limit, with the largest excess (N m or N).
+    pub fn torque_limit_violations(&self) -> Vec<Violation> {
+        violations(&self.torque_excess)
+    }
+}
+
+impl ForwardDynamics {
+    /// Joint accelerations at `(q, qd)` under `tau`, into `self.qdd`; `implicit_step` adds `h D` to
+    /// the real-joint mass matrix (semi-implicit damping).
+    #[allow(clippy::too_many_arguments)]
+    fn accelerations(&mut self, model: &Model, wrench: &ExternalWrench, q: &DVector<f64>, qd: &DVector<f64>, tau: &DVector<f64>, commanded: &DVector<f64>, implicit_step: f64) -> Result<(), ModelError> {
+        // Virtual joints: commanded; their (massless) motion still enters the bias.
+        self.bias_acceleration.fill(0.0);
+        for (i, joint) in model.joints.iter().enumerate() {
+            if joint.is_virtual {
+                self.bias_acceleration[i] = commanded[i];
+            }
+        }
+        rnea_with_wrench(model, &mut self.data, q.as_slice(), qd.as_slice(), self.bias_acceleration.as_slice(), wrench)?;
+        crba(model, &mut self.data, q.as_slice())?;
+        for (r, &i) in self.real.iter().enumerate() {
+            let joint = &model.joints[i];
+            self.rhs[r] = tau[i] - self.data.tau[i] - joint.damping * qd[i];
+            for (c, &j) in self.real.iter().enumerate() {
+                self.real_mass[(r, c)] = self.data.mass_matrix[(i, j)];
+            }
+            self.real_mass[(r, r)] += implicit_step * joint.damping;
+        }
+        self.factor.factor(&self.real_mass, "M (plant)")?;
+        self.factor.solve_mut(&mut self.rhs);
+        self.qdd.copy_from(&self.bias_acceleration);
+        for (r, &i) in self.real.iter().enumerate() {
+            self.qdd[i] = self.rhs[r];
+        }
+        Ok(())
+    }
+
+}
+
+fn violations(excess: &[f64]) -> Vec<Violation> {
+    excess
+        .iter()
+        .enumerate()
+        .filter(|(_, a)| **a > 0.0)
+        .map(|(joint, &amount)| Violation { joint, amount })
+        .collect()
+}

@@ -1,0 +1,352 @@
+//! Scenario files (TOML): robot, task, wrench, gains, start configuration, timing.
+//!
+//! A scenario is read into [`ScenarioFile`] (the file's exact shape, unknown keys rejected) and
+//! resolved into a [`Scenario`] (a loaded model, a trajectory, controller parameters). Every error
+//! names the field and the expected form. Paths are relative to the scenario file.
+
+use crate::controllers::ControllerParams;
+use crate::ik::inverse_kinematics;
+use crate::kinematics::{forward_kinematics, frame_pose};
+use crate::linalg::Damping;
+use crate::model::Model;
+use crate::plant::Integrator;
+use crate::trajectory::{Trajectory, Waypoint};
+use crate::wrench::{ExternalWrench, TorqueWeight, WrenchAxes};
+use crate::Data;
+use nalgebra::{DVector, Rotation3, Vector3, Vector6};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// A scenario file that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("{file}: cannot read scenario: {source}")]
+    Io {
+        /// The file.
+        file: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// TOML syntax or shape (the message names the key, line and expected type).
+    #[error("{file}: {message}")]
+    Parse {
+        /// The file.
+        file: PathBuf,
+        /// Parser message.
+        message: String,
+    },
+    /// A field with a wrong value.
+    #[error("{file}: field `{field}`: {problem}")]
+    Field {
+        /// The file.
+        file: PathBuf,
+        /// Dotted field path.
+        field: String,
+        /// What is wrong and the expected form.
+        problem: String,
+    },
+    /// The robot file.
+    #[error(transparent)]
+    Urdf(#[from] crate::UrdfError),
+}
+
+/// `[wrench]`: what the robot must exert, eqs. (35) and (38).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WrenchSpec {
+    /// Frame (link) the wrench acts at.
+    pub frame: String,
+    /// `"base"` or the name of the frame whose axes `force` and `moment` are given in.
+    pub axes: String,
+    /// Force (N).
+    pub force: [f64; 3],
+    /// Moment (N m).
+    #[serde(default)]
+    pub moment: [f64; 3],
+}
+
+/// `[start]`: the initial configuration, given directly or as a pose solved by IK.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StartSpec {
+    /// Joint positions (rad).
+    pub q: Option<Vec<f64>>,
+    /// Task-frame position (m, base frame) for IK.
+    pub position: Option<[f64; 3]>,
+    /// Task-frame orientation, URDF roll-pitch-yaw (rad), for IK.
+    pub rpy: Option<[f64; 3]>,
+    /// IK seed (rad).
+    pub seed: Option<Vec<f64>>,
+}
+
+/// One `[[waypoints]]` entry.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WaypointSpec {
+    /// Time (s).
+    pub time: f64,
+    /// Displacement from the start position (m, base axes). Exclusive with `position`.
+    pub offset: Option<[f64; 3]>,
+    /// Absolute position (m, base frame).
+    pub position: Option<[f64; 3]>,
+    /// Orientation as roll-pitch-yaw (rad); the start orientation when absent.
+    pub rpy: Option<[f64; 3]>,
+}
+
+/// `[controller]`: gains and method parameters (Tables 2 and 4).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerSpec {
+    /// Task stiffness per axis [x y z rx ry rz] (1/s^2).
+    pub kp: [f64; 6],
+    /// Task damping per axis (1/s).
+    pub kd: [f64; 6],
+    /// K_N of eq. (17) (1/s).
+    pub null_space_gain: f64,
+    /// alpha_1 times F_R^2: alpha_1 = alpha1_fr2 / |F_R|^2 (Tables 2 and 4 give it so).
+    pub alpha1_fr2: f64,
+    /// alpha_2 of eq. (31).
+    pub alpha2: f64,
+    /// beta of eq. (15) (1/s).
+    pub beta: f64,
+    /// gamma of eq. (32).
+    pub joint_limit_gamma: f64,
+    /// DLS threshold on the smallest singular value (eq. 7).
+    pub dls_threshold: f64,
+    /// DLS damping at a singularity (eq. 7).
+    pub dls_max: f64,
+    /// `"identity"` (Tables 2, 4) or `"capacity"` (A = diag(1 / tau_max^2)).
+    #[serde(default = "default_weight")]
+    pub torque_weight: String,
+    /// Sec. 7.1 adaptive alphas.
+    #[serde(default)]
+    pub adaptive_alphas: bool,
+    /// Compensate the model's joint damping.
+    #[serde(default = "default_true")]
+    pub compensate_damping: bool,
+    /// Bound on the null-space desired velocity, as a fraction of the joint velocity limits (off when absent).
+    #[serde(default)]
+    pub null_velocity_limit: Option<f64>,
+    /// Regularising inertia of virtual joints (kg m^2).
+    #[serde(default = "default_virtual_inertia")]
+    pub virtual_inertia: f64,
+}
+
+fn default_weight() -> String {
+    "identity".into()
+}
+fn default_true() -> bool {
+    true
+}
+fn default_virtual_inertia() -> f64 {
+    1e-4
+}
+
+/// `[timing]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimingSpec {
+    /// Simulated duration (s).
+    pub duration: f64,
+    /// Controller rate (Hz).
+    pub control_rate: f64,
+    /// Plant integration rate (Hz), a multiple of the control rate.
+    pub plant_rate: f64,
+    /// `"semi-implicit-euler"` or `"rk4"`.
+    pub integrator: String,
+    /// Rate of the rows written to timeseries.csv (Hz).
+    pub record_rate: f64,
+}
+
+/// The file as written.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// Short name.
+    pub name: String,
+    /// One line on what it is.
+    pub description: String,
+    /// URDF path, relative to the scenario file.
+    pub robot: String,
+    /// Base frame.
+    pub base: String,
+    /// Task frame (the tracked end effector; also the tip of the chain).
+    pub task_frame: String,
+    /// Timing.
+    pub timing: TimingSpec,
+    /// Load.
+    pub wrench: WrenchSpec,
+    /// Start.
+    pub start: StartSpec,
+    /// Waypoints of the task frame.
+    pub waypoints: Vec<WaypointSpec>,
+    /// Gains.
+    pub controller: ControllerSpec,
+}
+
+/// A resolved scenario, ready to simulate.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    /// Name.
+    pub name: String,
+    /// Description.
+    pub description: String,
+    /// Where it came from.
+    pub file: PathBuf,
+    /// The robot.
+    pub model: Model,
+    /// Controller parameters shared by every method.
+    pub params: ControllerParams,
+    /// Task trajectory.
+    pub trajectory: Trajectory,
+    /// Start configuration.
+    pub q0: Vec<f64>,
+    /// Duration (s).
+    pub duration: f64,
+    /// Controller rate (Hz).
+    pub control_rate: f64,
+    /// Plant rate (Hz).
+    pub plant_rate: f64,
+    /// Plant integrator.
+    pub integrator: Integrator,
+    /// Recording rate (Hz).
+    pub record_rate: f64,
+}
+
+impl Scenario {
+    /// Reads and resolves a scenario file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { file: path.to_path_buf(), source })?;
+        Self::from_str(&text, path)
+    }
+
+    /// Resolves scenario text; `path` locates the robot file and labels errors.
+    pub fn from_str(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
+        let spec: ScenarioFile =
+            toml::from_str(text).map_err(|e| ScenarioError::Parse { file: path.to_path_buf(), message: e.to_string() })?;
+        resolve(spec, path)
+    }
+}
+
+fn resolve(spec: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioError> {
+    let field = |name: &str, problem: String| ScenarioError::Field { file: path.to_path_buf(), field: name.to_string(), problem };
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let model = Model::from_urdf_file(dir.join(&spec.robot), &spec.base, &spec.task_frame)?;
+    let n = model.nv();
+    let frame = |name: &str, key: &str| {
+        model.frame_id(name).map_err(|e| field(key, e.to_string()))
+    };
+
+    let t = &spec.timing;
+    for (key, v) in [("timing.duration", t.duration), ("timing.control_rate", t.control_rate), ("timing.plant_rate", t.plant_rate), ("timing.record_rate", t.record_rate)] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(field(key, format!("expected a positive number, got {v}")));
+        }
+    }
+    let ratio = t.plant_rate / t.control_rate;
+    if (ratio - ratio.round()).abs() > 1e-9 || ratio < 1.0 {
+        return Err(field("timing.plant_rate", format!("expected a whole multiple of control_rate ({}), got {}", t.control_rate, t.plant_rate)));
+    }
+    let integrator: Integrator = t.integrator.parse().map_err(|e| field("timing.integrator", e))?;
+
+    let w = &spec.wrench;
+    let at = frame(&w.frame, "wrench.frame")?;
+    let axes = if w.axes == "base" { WrenchAxes::Base } else { WrenchAxes::Frame(frame(&w.axes, "wrench.axes")?) };
+    let wrench = ExternalWrench {
+        at,
+        offset: Vector3::zeros(),
+        axes,
+        force: Vector3::from(w.force),
+        moment: Vector3::from(w.moment),
+    };
+    wrench.validate().map_err(|e| field("wrench", e.to_string()))?;
+
+    let c = &spec.controller;
+    let mut params = ControllerParams::new(&model, wrench);
+    params.kp = Vector6::from(c.kp);
+    params.kd = Vector6::from(c.kd);
+    params.null_space_gain = c.null_space_gain;
+    let f2 = wrench.force.norm_squared();
+    params.alpha1 = if f2 > 0.0 { c.alpha1_fr2 / f2 } else { 0.0 };
+    params.alpha2 = c.alpha2;
+    params.beta = c.beta;
+    params.joint_limit_gamma = c.joint_limit_gamma;
+    params.singularity_damping = Damping { threshold: c.dls_threshold, max: c.dls_max };
+    params.torque_weight = match c.torque_weight.as_str() {
+        "identity" => TorqueWeight::Identity,
+        "capacity" => TorqueWeight::diagonal(DVector::from_iterator(
+            n,
+            model.joints.iter().map(|j| if j.limits.effort > 0.0 { 1.0 / (j.limits.effort * j.limits.effort) } else { 1.0 }),
+        ))
+        .map_err(|e| field("controller.torque_weight", e.to_string()))?,
+        other => return Err(field("controller.torque_weight", format!("expected \"identity\" or \"capacity\", got \"{other}\""))),
+    };
+    params.adaptive_alphas = c.adaptive_alphas;
+    params.compensate_damping = c.compensate_damping;
+    params.control_period = 1.0 / t.control_rate;
+    params.virtual_inertia = c.virtual_inertia;
+    params.null_velocity_limit = c.null_velocity_limit;
+    params.validate(&model).map_err(|e| field("controller", e.to_string()))?;
+
+    // Start configuration.
+    let s = &spec.start;
+    let q0 = match (&s.q, &s.position) {
+        (Some(q), None) => {
+            if q.len() != n {
+                return Err(field("start.q", format!("has {} values, expected {n} ({})", q.len(), model.joint_names().join(", "))));
+            }
+            q.clone()
+        }
+        (None, Some(position)) => {
+            let rpy = s.rpy.ok_or_else(|| field("start.rpy", "expected [roll, pitch, yaw] (rad) with start.position".into()))?;
+            let seed = s.seed.clone().ok_or_else(|| field("start.seed", format!("expected {n} joint values with start.position")))?;
+            if seed.len() != n {
+                return Err(field("start.seed", format!("has {} values, expected {n}", seed.len())));
+            }
+            let rotation = Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2]);
+            inverse_kinematics(&model, model.tip, &Vector3::from(*position), rotation.matrix(), &seed)
+                .map_err(|e| field("start.position", e.to_string()))?
+        }
+        _ => return Err(field("start", "give either q = [...] or position, rpy and seed".into())),
+    };
+    model.check_vector("start.q", &q0).map_err(|e| field("start.q", e.to_string()))?;
+    if let Some(&(i, amount)) = model.limit_excursions(&q0).first() {
+        return Err(field("start.q", format!("joint {} = {} is outside its limits by {amount:+.4}", model.joints[i].name, q0[i])));
+    }
+
+    // Waypoints, relative to the start pose where asked.
+    let mut data = Data::new(&model);
+    forward_kinematics(&model, &mut data, &q0).map_err(|e| field("start.q", e.to_string()))?;
+    let start_pose = frame_pose(&model, &data, model.tip);
+    let start_rotation = Rotation3::from_matrix_unchecked(start_pose.rotation);
+    if spec.waypoints.is_empty() {
+        return Err(field("waypoints", "expected at least one [[waypoints]] entry".into()));
+    }
+    let mut waypoints = Vec::with_capacity(spec.waypoints.len());
+    for (i, wp) in spec.waypoints.iter().enumerate() {
+        let position = match (wp.offset, wp.position) {
+            (Some(o), None) => start_pose.translation + Vector3::from(o),
+            (None, Some(p)) => Vector3::from(p),
+            _ => return Err(field(&format!("waypoints[{i}]"), "expected exactly one of offset = [dx, dy, dz] or position = [x, y, z]".into())),
+        };
+        let rotation = wp.rpy.map_or(start_rotation, |r| Rotation3::from_euler_angles(r[0], r[1], r[2]));
+        waypoints.push(Waypoint { time: wp.time, position, rotation });
+    }
+    let trajectory = Trajectory::new(waypoints).map_err(|e| field("waypoints", e.to_string()))?;
+    Ok(Scenario {
+        name: spec.name,
+        description: spec.description,
+        file: path.to_path_buf(),
+        model,
+        params,
+        trajectory,
+        q0,
+        duration: t.duration,
+        control_rate: t.control_rate,
+        plant_rate: t.plant_rate,
+        integrator,
+        record_rate: t.record_rate,
+    })
+}
