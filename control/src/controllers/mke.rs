@@ -54,7 +54,7 @@ fn stateless_memory(method: Method) -> ControllerMemory {
         method,
         has_previous: false,
         previous_time: 0.0,
-        previous_null_velocity: Vec::new(),
+        previous_desired_velocity: Vec::new(),
         previous_limit_pattern: Vec::new(),
     }
 }

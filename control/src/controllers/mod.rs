@@ -9,7 +9,7 @@
 //!
 //! All produce `tau = M qdd + c + g + tau_R` (eq. 8), plus `D qd` when the model's joint damping is
 //! compensated. A controller is built for one model and owns its workspace: a step allocates nothing.
-//! Its memory (the previous null-space velocity, for the backward difference of eq. 31) is explicit,
+//! Its memory (the previous desired velocity, for the backward difference of eq. 25) is explicit,
 //! resettable and serialisable ([`ControllerMemory`]).
 
 mod core;
@@ -282,8 +282,8 @@ pub struct ControllerMemory {
     pub has_previous: bool,
     /// Time of the previous step (s).
     pub previous_time: f64,
-    /// Previous null-space desired velocity `N_W ydot` (eq. 24), n entries; empty for MKE.
-    pub previous_null_velocity: Vec<f64>,
+    /// Previous desired joint velocity `qd_d` (eq. 24), n entries; empty for MKE.
+    pub previous_desired_velocity: Vec<f64>,
     /// Previous eq. (34) pattern: which joints were approaching a limit; empty for MKE.
     pub previous_limit_pattern: Vec<bool>,
 }

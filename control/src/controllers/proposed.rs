@@ -9,19 +9,18 @@
 //! ydd    = alpha1 d/dt(grad h) - alpha2 M^-1 (c + tau_R)      (31)
 //! qd_d   = J_W^+ xd + N_W ydot                                 (24)
 //! qdd_d  = J_W^+ (xdd - Jdot ydot) + Jdot_W^+ (xd - J ydot) + N_W ydd    (25)
-//!        = J_W^+ xdd + Jdot_W^+ xd + d/dt(N_W ydot) - alpha2 N_W M^-1 (c + tau_R)   (same, rearranged)
+//!        = d/dt qd_d - alpha2 N_W M^-1 (c + tau_R),  d/dt by backward difference
 //! e_N    = N (qd_d - qd)                                       (18)
 //! zdd_N  = N (qdd_d + K_N e_N) - (Jdot^+ + J^+ Jdot J^+) J (qd_d - qd)  (17)
 //! qdd    = J^+ (xdd - Jdot qd) + zdd_N                         (16)
 //! ```
 //!
 //! `ydot` is taken from (26) at every step rather than integrated from `ydd` (integrating drifts;
-//! docs/method.md). The time derivative in (31) is a backward difference, applied to `N_W ydot`
-//! as a whole (the rearranged form), so the unprojected `ydot`, which can be large in directions
-//! `N_W` removes, never enters a product with `J` or `Jdot`. `Jdot^+` (17) and `Jdot_W^+` (25) are
-//! analytic, from `Jdot`, with `W` and the DLS damping held constant over the step
-//! ([`crate::linalg::pseudoinverse_rate_times`]). `xd` is the reference twist, `xdd` the tracking
-//! command.
+//! docs/method.md). (25) is the exact time derivative of (24), so we evaluate it as a backward
+//! difference of `qd_d`: the `alpha1 d/dt(grad h)` of (31) is inside it, and so is the change of
+//! `W`, which an analytic (25) with `W` held constant would miss. `Jdot^+` in (17) is analytic
+//! ([`crate::linalg::pseudoinverse_rate_times`] with `W = I`). `xd` is the reference twist, `xdd`
+//! the tracking command.
 
 use super::core::Core;
 use super::{ControlError, ControlInput, ControlOutput, Controller, ControllerMemory, ControllerParams, Method, MEMORY_VERSION};
@@ -42,7 +41,7 @@ struct NullSpaceCore {
     // Memory for backward differences.
     has_previous: bool,
     previous_time: f64,
-    previous_null_velocity: DVector<f64>,
+    previous_desired_velocity: DVector<f64>,
     previous_limit_pattern: Vec<bool>,
     // Scratch.
     limit_pattern: Vec<bool>,
@@ -69,7 +68,7 @@ impl NullSpaceCore {
             weighted_projector: DMatrix::zeros(n, n),
             has_previous: false,
             previous_time: 0.0,
-            previous_null_velocity: DVector::zeros(n),
+            previous_desired_velocity: DVector::zeros(n),
             previous_limit_pattern: vec![false; n],
             limit_pattern: vec![false; n],
             y_velocity: DVector::zeros(n),
@@ -138,26 +137,27 @@ impl NullSpaceCore {
             self.limit_pattern[i] = approaching_limit(input.q[i], input.qd[i], joint.limits.lower, joint.limits.upper);
         }
 
-        // (25) rearranged exactly: with Ndot_W = -(Jdot_W^+ J + J_W^+ Jdot) and ydd of (31),
-        //   qdd_d = J_W^+ xdd + Jdot_W^+ xd + d/dt(N_W ydot) - alpha2 N_W M^-1 (c + tau_R).
-        // d/dt(N_W ydot) is a backward difference over the time since the previous step: it holds
-        // alpha1 N_W d/dt(grad h) of (31) and the Ndot_W ydot terms of (25), without ever forming
-        // J ydot for the unprojected ydot. It is zero at the first step and when W switches (a joint
-        // turned towards or away from a limit, eq. 34), where the difference would be an impulse.
+        // qd_d = J_W^+ xd + N_W ydot   (24)
+        let reference_twist = input.reference.twist;
+        self.desired_velocity.gemv(1.0, &self.weighted_pinv.matrix, &reference_twist, 0.0);
+        self.desired_velocity += &self.null_velocity;
+
+        // (25) is the time derivative of (24), with alpha1 d/dt(grad h) of (31) inside it. We take it
+        // as a backward difference of qd_d over the time since the previous step: that includes the
+        // change of W (M(q) and the joint-limit terms of eqs. 32-34), which the analytic (25) with W
+        // held constant misses, and the e_N dynamics (19)-(21) need qdd_d = d/dt qd_d. It is zero at
+        // the first step and when W switches (a joint turned towards or away from a limit, eq. 34),
+        // where the difference would be an impulse; e_N then absorbs the step through K_N.
+        // The -alpha2 M^-1 (c + tau_R) part of (31) enters through N_W, as in (25).
         let dt = input.time - self.previous_time;
         let same_weighting = self.limit_pattern == self.previous_limit_pattern;
         let differentiate = self.has_previous && same_weighting && dt > 0.0 && dt.is_finite();
-        let reference_twist = input.reference.twist;
-        // qd_d = J_W^+ xd + N_W ydot   (24)
-        self.desired_velocity.gemv(1.0, &self.weighted_pinv.matrix, &reference_twist, 0.0);
-        self.desired_velocity += &self.null_velocity;
-        // qdd_d.
-        self.desired_acceleration.gemv(1.0, &self.weighted_pinv.matrix, &c.task_acceleration, 0.0);
-        pseudoinverse_rate_times(&self.weighted_pinv, &c.jacobian_dot, Weighting::Factored(&self.weight_factor), &reference_twist, &mut self.vector_b, &mut self.vector_a)?;
-        self.desired_acceleration += &self.vector_a;
         if differentiate {
-            self.desired_acceleration.axpy(1.0 / dt, &self.null_velocity, 1.0);
-            self.desired_acceleration.axpy(-1.0 / dt, &self.previous_null_velocity, 1.0);
+            self.desired_acceleration.copy_from(&self.desired_velocity);
+            self.desired_acceleration -= &self.previous_desired_velocity;
+            self.desired_acceleration /= dt;
+        } else {
+            self.desired_acceleration.fill(0.0);
         }
         if alpha2 != 0.0 {
             self.vector_a.copy_from(&c.coriolis);
@@ -189,7 +189,7 @@ impl NullSpaceCore {
         // Only a successful step updates the memory.
         self.has_previous = true;
         self.previous_time = input.time;
-        self.previous_null_velocity.copy_from(&self.null_velocity);
+        self.previous_desired_velocity.copy_from(&self.desired_velocity);
         self.previous_limit_pattern.copy_from_slice(&self.limit_pattern);
         Ok(())
     }
@@ -197,7 +197,7 @@ impl NullSpaceCore {
     fn reset(&mut self) {
         self.has_previous = false;
         self.previous_time = 0.0;
-        self.previous_null_velocity.fill(0.0);
+        self.previous_desired_velocity.fill(0.0);
         self.previous_limit_pattern.fill(false);
     }
 
@@ -207,13 +207,13 @@ impl NullSpaceCore {
             method: self.method(),
             has_previous: self.has_previous,
             previous_time: self.previous_time,
-            previous_null_velocity: self.previous_null_velocity.as_slice().to_vec(),
+            previous_desired_velocity: self.previous_desired_velocity.as_slice().to_vec(),
             previous_limit_pattern: self.previous_limit_pattern.clone(),
         }
     }
 
     fn restore(&mut self, m: &ControllerMemory) -> Result<(), ControlError> {
-        let n = self.previous_null_velocity.len();
+        let n = self.previous_desired_velocity.len();
         if m.version != MEMORY_VERSION || m.method != self.method() {
             return Err(ControlError::BadMemory(format!(
                 "memory of {} version {}, expected {} version {MEMORY_VERSION}",
@@ -222,16 +222,16 @@ impl NullSpaceCore {
                 self.method()
             )));
         }
-        if m.previous_null_velocity.len() != n || m.previous_limit_pattern.len() != n {
+        if m.previous_desired_velocity.len() != n || m.previous_limit_pattern.len() != n {
             return Err(ControlError::BadMemory(format!("sizes do not match a {n}-joint model")));
         }
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
-        if !(m.previous_time.is_finite() && finite(&m.previous_null_velocity)) {
+        if !(m.previous_time.is_finite() && finite(&m.previous_desired_velocity)) {
             return Err(ControlError::BadMemory("non-finite entries".into()));
         }
         self.has_previous = m.has_previous;
         self.previous_time = m.previous_time;
-        self.previous_null_velocity.copy_from_slice(&m.previous_null_velocity);
+        self.previous_desired_velocity.copy_from_slice(&m.previous_desired_velocity);
         self.previous_limit_pattern.copy_from_slice(&m.previous_limit_pattern);
         Ok(())
     }
