@@ -5,6 +5,8 @@
 //! loop over the same inputs is timed the same way as a floor (`empty_ns`).
 
 use crate::robot_args::RobotArgs;
+use brace_control::controllers::{make_controller, ControlInput, ControlOutput, ControllerParams, Method};
+use brace_control::trajectory::TaskReference;
 use brace_control::*;
 use clap::Args;
 use nalgebra::Vector3;
@@ -108,11 +110,33 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         let (q, _, _) = pick(i);
         black_box(torque_cost_gradient(&model, &mut data, black_box(q), &wrench, &weight).ok());
     });
+    // One control step of each method on the heavy-lift load (eq. 35), tracking a moving target.
+    let mut step_ns = |method: Method| -> Result<f64, String> {
+        let params = ControllerParams::new(&model, wrench);
+        let mut controller = make_controller(method, &model, params).map_err(|e| e.to_string())?;
+        let mut out = ControlOutput::new(n);
+        let q0 = &states[0].0;
+        forward_kinematics(&model, &mut data, q0).map_err(|e| e.to_string())?;
+        let pose = frame_pose(&model, &data, model.tip);
+        let mut reference = TaskReference::hold(pose.translation, pose.rotation);
+        reference.twist[2] = 0.1;
+        let mut time = 0.0;
+        Ok(time_per_call(args.batches, |i| {
+            time += 1e-3;
+            let (q, qd, _) = pick(i);
+            let input = ControlInput { time, q, qd, reference: &reference };
+            black_box(controller.step(&model, black_box(&input), &mut out).ok());
+        }))
+    };
+    let proposed_step_ns = step_ns(Method::Proposed)?;
+    let mke_step_ns = step_ns(Method::Mke)?;
     let results = [
         ("fk_jacobian_ns", fk_jacobian_ns),
         ("rnea_ns", rnea_ns),
         ("crba_ns", crba_ns),
         ("grad_h_ns", grad_h_ns),
+        ("proposed_step_ns", proposed_step_ns),
+        ("mke_step_ns", mke_step_ns),
         ("empty_ns", empty_ns),
     ];
     if args.json {

@@ -2,6 +2,10 @@
 //!
 //! `Data::new(&model)` sizes every buffer once; no algorithm allocates afterwards (a test with a
 //! counting allocator checks this). Results live here: read them after the call that fills them.
+//!
+//! The joint placements and body poses depend on q alone; they are cached against the q they were
+//! computed for (bitwise), so a control step that calls several algorithms at the same q computes
+//! the joint transforms once.
 
 use crate::model::Model;
 use crate::spatial::{Force, Motion, SpatialInertia, Transform};
@@ -50,6 +54,12 @@ pub struct Data {
     pub joint_velocity: DVector<f64>,
     /// Scratch vector (dim n).
     pub(crate) scratch: DVector<f64>,
+    /// The q that `parent_from_body` was computed for (dim n); see `placements_valid`.
+    pub(crate) placement_q: DVector<f64>,
+    /// Whether `parent_from_body` holds the placements for `placement_q`.
+    pub(crate) placements_valid: bool,
+    /// Whether `base_from_body` and `world_axes` hold the poses for `placement_q`.
+    pub(crate) poses_valid: bool,
 }
 
 impl Data {
@@ -77,6 +87,9 @@ impl Data {
             torque_cost_gradient: DVector::zeros(n),
             joint_velocity: DVector::zeros(n),
             scratch: DVector::zeros(n),
+            placement_q: DVector::zeros(n),
+            placements_valid: false,
+            poses_valid: false,
         }
     }
 }

@@ -31,11 +31,19 @@ pub(crate) fn joint_transform(model: &Model, i: usize, q: f64) -> Transform {
     joint.placement.compose(&motion)
 }
 
-/// Fills `data.parent_from_body` only (what RNEA and CRBA need).
+/// Fills `data.parent_from_body` only (what RNEA and CRBA need); skipped when `q` is bitwise the
+/// q of the cached placements.
 pub(crate) fn update_joint_placements(model: &Model, data: &mut Data, q: &[f64]) {
+    let same = data.placements_valid && data.placement_q.iter().zip(q).all(|(a, b)| a.to_bits() == b.to_bits());
+    if same {
+        return;
+    }
     for (i, &qi) in q.iter().enumerate() {
         data.parent_from_body[i] = joint_transform(model, i, qi);
+        data.placement_q[i] = qi;
     }
+    data.placements_valid = true;
+    data.poses_valid = false;
 }
 
 /// Forward kinematics (eq. 1): poses of every body and the base-frame joint axes.
@@ -45,6 +53,9 @@ pub(crate) fn update_joint_placements(model: &Model, data: &mut Data, q: &[f64])
 pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) -> Result<(), ModelError> {
     model.check_vector("q", q)?;
     update_joint_placements(model, data, q);
+    if data.poses_valid {
+        return Ok(());
+    }
     for i in 0..model.nv() {
         let pose = match model.joints[i].parent {
             Some(p) => data.base_from_body[p].compose(&data.parent_from_body[i]),
@@ -53,6 +64,7 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) -> Result<(
         data.base_from_body[i] = pose;
         data.world_axes[i] = pose.rotation * model.joints[i].axis.into_inner();
     }
+    data.poses_valid = true;
     Ok(())
 }
 

@@ -233,3 +233,113 @@ pub fn pseudoinverse_rate_times(
     out.gemv(-1.0, &pinv.matrix, &gdot_w, 1.0);
     Ok(())
 }
+
+/// The pseudoinverse of eqs. (5) and (7) kept in factored form, `J_W^+ = X G^-1` with
+/// `X = W^-1 J^T` (n x 6) and `G = J X + lambda I = L L^T` (6 x 6), for the controllers, which only
+/// ever need `J_W^+` and `N_W` applied to vectors: `J_W^+ u = X (G^-1 u)` and
+/// `N_W v = v - J_W^+ (J v)` (eq. 6) cost O(6 n) each, with no n x n projector formed.
+///
+/// The damping decision needs the smallest singular value `sigma_min` of `J W^-1/2`. Since
+/// `tr(G^-1) = sum 1/sigma_i^2 >= 1/sigma_min^2`, `sigma_low = tr(G^-1)^-1/2` is a lower bound
+/// from the factor we have anyway; only when it falls below the damping threshold do we pay for
+/// the eigenvalues of `G`. `min_singular_value` is therefore exact when damping may apply and a
+/// lower bound (within a factor sqrt(6)) otherwise.
+#[derive(Clone, Debug)]
+pub struct FactoredPseudoInverse {
+    /// `X = W^-1 J^T` (n x 6).
+    pub weighted_transpose: MatrixXx6<f64>,
+    gram_factor: Matrix6<f64>,
+    /// `sigma_min` of `J W^-1/2`, or a lower bound of it (see the type docs).
+    pub min_singular_value: f64,
+    /// Damping `lambda` added to `G`.
+    pub damping: f64,
+}
+
+impl FactoredPseudoInverse {
+    /// Buffers for n joints.
+    pub fn new(n: usize) -> Self {
+        Self { weighted_transpose: MatrixXx6::zeros(n), gram_factor: Matrix6::identity(), min_singular_value: 0.0, damping: 0.0 }
+    }
+
+    /// Factors `J_W^+` for this step (eqs. 5, 7).
+    pub fn compute(&mut self, jacobian: &Matrix6xX<f64>, weighting: Weighting<'_>, damping: Damping) -> Result<(), ModelError> {
+        jacobian.transpose_to(&mut self.weighted_transpose);
+        if let Weighting::Factored(w) = weighting {
+            if !w.solve_mut(&mut self.weighted_transpose) {
+                return Err(ModelError::NotPositiveDefinite { what: "W" });
+            }
+        }
+        let mut gram = Matrix6::zeros();
+        for c in 0..6 {
+            gram.column_mut(c).gemv(1.0, jacobian, &self.weighted_transpose.column(c), 0.0);
+        }
+        let gram = (gram + gram.transpose()) * 0.5;
+        // Undamped factor first: its inverse trace bounds sigma_min from below.
+        let mut lambda = 0.0;
+        let mut factor = Cholesky::new(gram);
+        let low = factor.as_ref().map_or(0.0, |f| {
+            let l_inv = f.l().solve_lower_triangular(&Matrix6::identity()).unwrap_or_else(Matrix6::zeros);
+            let trace = l_inv.norm_squared();
+            if trace > 0.0 { (1.0 / trace).sqrt() } else { 0.0 }
+        });
+        self.min_singular_value = low;
+        if factor.is_none() || low < damping.threshold {
+            let sigma_min = SymmetricEigen::new(gram).eigenvalues.min().max(0.0).sqrt();
+            self.min_singular_value = sigma_min;
+            lambda = damping.lambda(sigma_min);
+            if lambda > 0.0 {
+                factor = Cholesky::new(gram + Matrix6::identity() * lambda);
+            }
+        }
+        let factor = factor.ok_or(ModelError::NotPositiveDefinite { what: "J W^-1 J^T + lambda I" })?;
+        self.gram_factor = factor.unpack();
+        self.damping = lambda;
+        Ok(())
+    }
+
+    /// `G^-1 u`.
+    pub fn gram_solve(&self, u: &nalgebra::Vector6<f64>) -> nalgebra::Vector6<f64> {
+        let l = &self.gram_factor;
+        let y = l.solve_lower_triangular(u).unwrap_or_else(nalgebra::Vector6::zeros);
+        l.tr_solve_lower_triangular(&y).unwrap_or_else(nalgebra::Vector6::zeros)
+    }
+
+    /// `out = alpha J_W^+ u + beta out`.
+    pub fn apply(&self, alpha: f64, u: &nalgebra::Vector6<f64>, beta: f64, out: &mut nalgebra::DVector<f64>) {
+        let w = self.gram_solve(u);
+        out.gemv(alpha, &self.weighted_transpose, &w, beta);
+    }
+
+    /// `out = N_W v = v - J_W^+ (J v)` (eq. 6).
+    pub fn project_null(&self, jacobian: &Matrix6xX<f64>, v: &nalgebra::DVector<f64>, out: &mut nalgebra::DVector<f64>) {
+        let mut jv = nalgebra::Vector6::zeros();
+        jv.gemv(1.0, jacobian, v, 0.0);
+        out.copy_from(v);
+        self.apply(-1.0, &jv, 1.0, out);
+    }
+
+    /// `out = d/dt(J_W^+) u` for `W` and `lambda` held constant, as [`pseudoinverse_rate_times`].
+    pub fn rate_times(
+        &self,
+        jacobian_dot: &Matrix6xX<f64>,
+        weighting: Weighting<'_>,
+        u: &nalgebra::Vector6<f64>,
+        scratch: &mut nalgebra::DVector<f64>,
+        out: &mut nalgebra::DVector<f64>,
+    ) -> Result<(), ModelError> {
+        let w = self.gram_solve(u);
+        out.gemv_tr(1.0, jacobian_dot, &w, 0.0);
+        if let Weighting::Factored(f) = weighting {
+            if !f.solve_mut(out) {
+                return Err(ModelError::NotPositiveDefinite { what: "W" });
+            }
+        }
+        scratch.gemv(1.0, &self.weighted_transpose, &w, 0.0);
+        let mut gdot_w = nalgebra::Vector6::zeros();
+        gdot_w.gemv(1.0, jacobian_dot, scratch, 0.0);
+        scratch.gemv_tr(1.0, jacobian_dot, &w, 0.0);
+        gdot_w.gemv_tr(1.0, &self.weighted_transpose, scratch, 1.0);
+        self.apply(-1.0, &gdot_w, 1.0, out);
+        Ok(())
+    }
+}

@@ -81,3 +81,41 @@ fn kernels_allocate_nothing() {
         assert_eq!(count, 3 * negation, "{name}: kernels allocated {} times", count - 3 * negation);
     }
 }
+
+#[test]
+fn control_steps_allocate_nothing() {
+    use brace_control::controllers::{make_controller, ControlInput, ControlOutput, ControllerParams, Method};
+    use brace_control::trajectory::{Trajectory, Waypoint};
+    for (name, model) in [("sawyer", common::sawyer()), ("arm6-ball", common::arm6_ball())] {
+        let n = model.nv();
+        let q: Vec<f64> = if n == 7 {
+            vec![0.1, -0.9, 0.2, 1.9, -0.3, 0.6, 1.0]
+        } else {
+            vec![-0.47, -0.49, -0.32, 2.53, -0.99, -0.38, -2.76, -0.09, 0.41]
+        };
+        let qd: Vec<f64> = (0..n).map(|i| 0.05 * i as f64 - 0.1).collect();
+        let mut data = Data::new(&model);
+        forward_kinematics(&model, &mut data, &q).unwrap();
+        let pose = frame_pose(&model, &data, model.tip);
+        let start = Waypoint { time: 0.0, position: pose.translation, rotation: nalgebra::Rotation3::from_matrix_unchecked(pose.rotation) };
+        let end = Waypoint { time: 1.0, position: pose.translation + Vector3::new(0.0, 0.05, 0.02), ..start };
+        let trajectory = Trajectory::new(vec![start, end]).unwrap();
+        let nu = ExternalWrench::force_at(model.tip, WrenchAxes::Frame(model.tip), Vector3::new(0.0, 0.0, 30.0));
+        for method in Method::ALL {
+            let mut params = ControllerParams::new(&model, nu);
+            params.null_velocity_limit = Some(0.3);
+            params.adaptive_alphas = method == Method::ProposedDescent;
+            let mut controller = make_controller(method, &model, params).unwrap();
+            let mut out = ControlOutput::new(n);
+            let count = allocations_during(|| {
+                for k in 0..5 {
+                    let time = 0.1 + k as f64 * 1e-3;
+                    let reference = trajectory.sample(time);
+                    let input = ControlInput { time, q: &q, qd: &qd, reference: &reference };
+                    controller.step(&model, &input, &mut out).unwrap();
+                }
+            });
+            assert_eq!(count, 0, "{name} {method}: a control step allocated {count} times");
+        }
+    }
+}

@@ -3,9 +3,9 @@
 
 use super::{ControlError, ControlInput, ControlOutput, ControllerParams};
 use crate::data::Data;
-use crate::dynamics::{coriolis, crba, gravity_torque};
+use crate::dynamics::{coriolis, crba, rnea};
 use crate::kinematics::{forward_velocities, frame_jacobian, frame_jacobian_time_derivative, frame_pose};
-use crate::linalg::{null_space_projector, weighted_pseudoinverse, CholeskyFactor, PseudoInverse, Weighting};
+use crate::linalg::{CholeskyFactor, FactoredPseudoInverse, Weighting};
 use crate::model::Model;
 use crate::trajectory::orientation_error;
 use crate::wrench::{external_torque, torque_cost_gradient};
@@ -32,15 +32,14 @@ pub(crate) struct Core {
     pub mass_regularised: DMatrix<f64>,
     /// Cholesky factor of `mass_regularised`.
     pub mass_factor: CholeskyFactor,
+    /// c(q, qd), when asked for.
     pub coriolis: DVector<f64>,
-    pub gravity: DVector<f64>,
     pub tau_external: DVector<f64>,
     /// grad h (only filled when asked).
     pub gradient: DVector<f64>,
     pub torque_cost: f64,
-    /// Unweighted (damped) J^+ and N.
-    pub pinv: PseudoInverse,
-    pub projector: DMatrix<f64>,
+    /// Unweighted (damped) J^+, factored.
+    pub pinv: FactoredPseudoInverse,
     /// qd as a vector.
     pub joint_velocity: DVector<f64>,
     /// Scratch vectors (n).
@@ -63,25 +62,25 @@ impl Core {
             mass_regularised: DMatrix::zeros(n, n),
             mass_factor: CholeskyFactor::new(n),
             coriolis: DVector::zeros(n),
-            gravity: DVector::zeros(n),
             tau_external: DVector::zeros(n),
             gradient: DVector::zeros(n),
             torque_cost: 0.0,
-            pinv: PseudoInverse::new(n),
-            projector: DMatrix::zeros(n, n),
+            pinv: FactoredPseudoInverse::new(n),
             joint_velocity: DVector::zeros(n),
             scratch_a: DVector::zeros(n),
             scratch_b: DVector::zeros(n),
         }
     }
 
-    /// Fills every shared quantity for this step. `with_gradient` also computes grad h (eqs. 29-30).
+    /// Fills every shared quantity for this step. `with_gradient` also computes grad h (eqs. 29-30),
+    /// `with_coriolis` the vector c(q, qd).
     pub fn prepare(
         &mut self,
         model: &Model,
         input: &ControlInput<'_>,
         out: &mut ControlOutput,
         with_gradient: bool,
+        with_coriolis: bool,
     ) -> Result<(), ControlError> {
         let (q, qd) = (input.q, input.qd);
         model.check_vector("q", q)?;
@@ -139,15 +138,14 @@ impl Core {
             }
         }
         self.mass_factor.factor(&self.mass_regularised, "M")?;
-        coriolis(model, &mut self.data, q, qd)?;
-        self.coriolis.copy_from(&self.data.coriolis);
-        gravity_torque(model, &mut self.data, q)?;
-        self.gravity.copy_from(&self.data.gravity);
+        if with_coriolis {
+            coriolis(model, &mut self.data, q, qd)?;
+            self.coriolis.copy_from(&self.data.coriolis);
+        }
 
-        // Unweighted, damped J^+ and N (eqs. 5-7 with W = I).
-        weighted_pseudoinverse(&self.jacobian, Weighting::Identity, p.singularity_damping, &mut self.pinv)?;
-        null_space_projector(&self.pinv.matrix, &self.jacobian, &mut self.projector);
-        self.scratch_b.gemv(1.0, &self.projector, &self.joint_velocity, 0.0);
+        // Unweighted, damped J^+ (eqs. 5-7 with W = I); |N qd| as a diagnostic.
+        self.pinv.compute(&self.jacobian, Weighting::Identity, p.singularity_damping)?;
+        self.pinv.project_null(&self.jacobian, &self.joint_velocity, &mut self.scratch_b);
         out.null_space_velocity = self.scratch_b.norm();
         out.min_singular_value = self.pinv.min_singular_value;
         out.singularity_damping = self.pinv.damping;
@@ -156,12 +154,14 @@ impl Core {
         Ok(())
     }
 
-    /// `tau = M qdd + c + g + tau_R (+ D (qd + qdd T/2))` (eq. 8) into `out.tau`, `qdd` taken from `out.qdd`.
-    /// Refuses non-finite results.
-    pub fn finish(&self, model: &Model, qd: &[f64], out: &mut ControlOutput) -> Result<(), ControlError> {
-        out.tau.gemv(1.0, &self.mass, &out.qdd, 0.0);
-        out.tau += &self.coriolis;
-        out.tau += &self.gravity;
+    /// `tau = M qdd + c + g + tau_R (+ D (qd + qdd T/2))` (eq. 8) into `out.tau`, `qdd` taken from
+    /// `out.qdd`; `M qdd + c + g` in one RNEA pass. Refuses non-finite results.
+    pub fn finish(&mut self, model: &Model, q: &[f64], qd: &[f64], out: &mut ControlOutput) -> Result<(), ControlError> {
+        if let Some(joint) = out.qdd.iter().position(|v| !v.is_finite()) {
+            return Err(ControlError::NonFiniteOutput { what: "qdd", joint });
+        }
+        rnea(model, &mut self.data, q, qd, out.qdd.as_slice())?;
+        out.tau.copy_from(&self.data.tau);
         out.tau += &self.tau_external;
         if self.params.compensate_damping {
             // The torque is held for one period while the velocity changes by about qdd T: use the
@@ -170,9 +170,6 @@ impl Core {
             for (i, joint) in model.joints.iter().enumerate() {
                 out.tau[i] += joint.damping * (qd[i] + half * out.qdd[i]);
             }
-        }
-        if let Some(joint) = out.qdd.iter().position(|v| !v.is_finite()) {
-            return Err(ControlError::NonFiniteOutput { what: "qdd", joint });
         }
         if let Some(joint) = out.tau.iter().position(|v| !v.is_finite()) {
             return Err(ControlError::NonFiniteOutput { what: "tau", joint });

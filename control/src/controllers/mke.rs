@@ -2,18 +2,17 @@
 
 use super::core::Core;
 use super::{ControlError, ControlInput, ControlOutput, Controller, ControllerMemory, ControllerParams, Method, MEMORY_VERSION};
-use crate::linalg::{null_space_projector, weighted_pseudoinverse, PseudoInverse, Weighting};
+use crate::linalg::{FactoredPseudoInverse, Weighting};
 use crate::model::Model;
-use nalgebra::{DMatrix, DVector, Vector6};
+use nalgebra::{DVector, Vector6};
 
 /// Shared body of [`Mke`] and [`MkeDamped`].
 #[derive(Clone, Debug)]
 struct MkeCore {
     core: Core,
-    mass_pinv: PseudoInverse,
-    mass_projector: DMatrix<f64>,
+    mass_pinv: FactoredPseudoInverse,
     null_term: DVector<f64>,
-    product: DVector<f64>,
+    projected: DVector<f64>,
 }
 
 impl MkeCore {
@@ -21,30 +20,28 @@ impl MkeCore {
         let n = model.nv();
         Self {
             core: Core::new(model, params),
-            mass_pinv: PseudoInverse::new(n),
-            mass_projector: DMatrix::zeros(n, n),
+            mass_pinv: FactoredPseudoInverse::new(n),
             null_term: DVector::zeros(n),
-            product: DVector::zeros(n),
+            projected: DVector::zeros(n),
         }
     }
 
     /// `qdd = J_M^+ (xdd - Jdot qd) - N_M (M^-1 (c + tau_R) + beta qd)` (eqs. 14, 15).
     fn step(&mut self, model: &Model, input: &ControlInput<'_>, out: &mut ControlOutput, beta: f64) -> Result<(), ControlError> {
-        self.core.prepare(model, input, out, false)?;
+        self.core.prepare(model, input, out, false, true)?;
         let c = &mut self.core;
         // W = M (with the virtual-joint regularisation, Sec. 6.2).
-        weighted_pseudoinverse(&c.jacobian, Weighting::Factored(&c.mass_factor), c.params.singularity_damping, &mut self.mass_pinv)?;
-        null_space_projector(&self.mass_pinv.matrix, &c.jacobian, &mut self.mass_projector);
+        self.mass_pinv.compute(&c.jacobian, Weighting::Factored(&c.mass_factor), c.params.singularity_damping)?;
         // zdd = M^-1 (c + tau_R) + beta qd.
         self.null_term.copy_from(&c.coriolis);
         self.null_term += &c.tau_external;
         c.mass_factor.solve_mut(&mut self.null_term);
         self.null_term.axpy(beta, &c.joint_velocity, 1.0);
         let task: Vector6<f64> = c.task_acceleration - c.jdot_qd;
-        out.qdd.gemv(1.0, &self.mass_pinv.matrix, &task, 0.0);
-        self.product.gemv(1.0, &self.mass_projector, &self.null_term, 0.0);
-        out.qdd -= &self.product;
-        c.finish(model, input.qd, out)
+        self.mass_pinv.apply(1.0, &task, 0.0, &mut out.qdd);
+        self.mass_pinv.project_null(&c.jacobian, &self.null_term, &mut self.projected);
+        out.qdd -= &self.projected;
+        c.finish(model, input.q, input.qd, out)
     }
 }
 

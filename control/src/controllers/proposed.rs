@@ -19,12 +19,12 @@
 //! docs/method.md). (25) is the exact time derivative of (24), so we evaluate it as a backward
 //! difference of `qd_d`: the `alpha1 d/dt(grad h)` of (31) is inside it, and so is the change of
 //! `W`, which an analytic (25) with `W` held constant would miss. `Jdot^+` in (17) is analytic
-//! ([`crate::linalg::pseudoinverse_rate_times`] with `W = I`). `xd` is the reference twist, `xdd`
+//! (in closed form, see the comment at (17)). `xd` is the reference twist, `xdd`
 //! the tracking command.
 
 use super::core::Core;
 use super::{ControlError, ControlInput, ControlOutput, Controller, ControllerMemory, ControllerParams, Method, MEMORY_VERSION};
-use crate::linalg::{null_space_projector, pseudoinverse_rate_times, weighted_pseudoinverse, CholeskyFactor, PseudoInverse, Weighting};
+use crate::linalg::{CholeskyFactor, FactoredPseudoInverse, Weighting};
 use crate::model::Model;
 use crate::weighting::{approaching_limit, weighting_matrix, WeightingRule};
 use nalgebra::{DMatrix, DVector, Vector6};
@@ -36,8 +36,7 @@ struct NullSpaceCore {
     rule: WeightingRule,
     weight: DMatrix<f64>,
     weight_factor: CholeskyFactor,
-    weighted_pinv: PseudoInverse,
-    weighted_projector: DMatrix<f64>,
+    weighted_pinv: FactoredPseudoInverse,
     // Memory for backward differences.
     has_previous: bool,
     previous_time: f64,
@@ -64,8 +63,7 @@ impl NullSpaceCore {
             rule: WeightingRule::for_model(model),
             weight: DMatrix::zeros(n, n),
             weight_factor: CholeskyFactor::new(n),
-            weighted_pinv: PseudoInverse::new(n),
-            weighted_projector: DMatrix::zeros(n, n),
+            weighted_pinv: FactoredPseudoInverse::new(n),
             has_previous: false,
             previous_time: 0.0,
             previous_desired_velocity: DVector::zeros(n),
@@ -103,15 +101,15 @@ impl NullSpaceCore {
     }
 
     fn step(&mut self, model: &Model, input: &ControlInput<'_>, out: &mut ControlOutput) -> Result<(), ControlError> {
-        self.core.prepare(model, input, out, true)?;
+        let with_coriolis = self.core.params.alpha2 != 0.0 || self.core.params.adaptive_alphas;
+        self.core.prepare(model, input, out, true, with_coriolis)?;
         let (alpha1, alpha2) = self.alphas();
-        let c = &self.core;
+        let c = &mut self.core;
 
-        // W (eqs. 32-34 or 37) and the weighted pseudoinverse (eq. 5) and projector (eq. 6).
+        // W (eqs. 32-34 or 37) and the weighted pseudoinverse (eq. 5), kept factored.
         weighting_matrix(model, self.rule, input.q, input.qd, &c.mass, c.params.joint_limit_gamma, &mut self.weight);
         self.weight_factor.factor(&self.weight, "W")?;
-        weighted_pseudoinverse(&c.jacobian, Weighting::Factored(&self.weight_factor), c.params.singularity_damping, &mut self.weighted_pinv)?;
-        null_space_projector(&self.weighted_pinv.matrix, &c.jacobian, &mut self.weighted_projector);
+        self.weighted_pinv.compute(&c.jacobian, Weighting::Factored(&self.weight_factor), c.params.singularity_damping)?;
 
         // ydot = alpha1 grad h (26), or alpha1 W^-1 grad h (proposed-descent).
         self.y_velocity.copy_from(&c.gradient);
@@ -120,7 +118,7 @@ impl NullSpaceCore {
         }
         self.y_velocity *= alpha1;
         // Its null-space part N_W ydot, the second term of (24).
-        self.null_velocity.gemv(1.0, &self.weighted_projector, &self.y_velocity, 0.0);
+        self.weighted_pinv.project_null(&c.jacobian, &self.y_velocity, &mut self.null_velocity);
         if let Some(fraction) = c.params.null_velocity_limit {
             // Uniform scaling keeps the direction (and the descent property of proposed-descent).
             let mut scale: f64 = 1.0;
@@ -139,7 +137,7 @@ impl NullSpaceCore {
 
         // qd_d = J_W^+ xd + N_W ydot   (24)
         let reference_twist = input.reference.twist;
-        self.desired_velocity.gemv(1.0, &self.weighted_pinv.matrix, &reference_twist, 0.0);
+        self.weighted_pinv.apply(1.0, &reference_twist, 0.0, &mut self.desired_velocity);
         self.desired_velocity += &self.null_velocity;
 
         // (25) is the time derivative of (24), with alpha1 d/dt(grad h) of (31) inside it. We take it
@@ -163,28 +161,29 @@ impl NullSpaceCore {
             self.vector_a.copy_from(&c.coriolis);
             self.vector_a += &c.tau_external;
             c.mass_factor.solve_mut(&mut self.vector_a);
-            self.desired_acceleration.gemv(-alpha2, &self.weighted_projector, &self.vector_a, 1.0);
+            self.weighted_pinv.project_null(&c.jacobian, &self.vector_a, &mut self.vector_b);
+            self.desired_acceleration.axpy(-alpha2, &self.vector_b, 1.0);
         }
         // e_N = N (qd_d - qd)   (18)
         self.velocity_error.copy_from(&self.desired_velocity);
         self.velocity_error -= &c.joint_velocity;
-        self.null_error.gemv(1.0, &c.projector, &self.velocity_error, 0.0);
-        // zdd_N = N (qdd_d + K_N e_N) - (Jdot^+ + J^+ Jdot J^+) J (qd_d - qd)   (17)
+        c.pinv.project_null(&c.jacobian, &self.velocity_error, &mut self.null_error);
+        // (17) into (16). With W = I, J^+ = J^T G^-1, and G = J J^T + lambda I held over the step,
+        //   (Jdot^+ + J^+ Jdot J^+) s = Jdot^T w - J^+ (J Jdot^T w),   w = G^-1 s,  s = J (qd_d - qd),
+        // so qdd = N (qdd_d + K_N e_N) - Jdot^T w + J^+ (J Jdot^T w + xdd - Jdot qd),
+        // four products with G^-1 in all.
         self.vector_a.copy_from(&self.desired_acceleration);
         self.vector_a.axpy(c.params.null_space_gain, &self.null_error, 1.0);
-        out.qdd.gemv(1.0, &c.projector, &self.vector_a, 0.0);
+        c.pinv.project_null(&c.jacobian, &self.vector_a, &mut out.qdd);
         let mut task_velocity_error = Vector6::zeros();
         task_velocity_error.gemv(1.0, &c.jacobian, &self.velocity_error, 0.0);
-        pseudoinverse_rate_times(&c.pinv, &c.jacobian_dot, Weighting::Identity, &task_velocity_error, &mut self.vector_a, &mut self.vector_b)?;
+        let w = c.pinv.gram_solve(&task_velocity_error);
+        self.vector_b.gemv_tr(1.0, &c.jacobian_dot, &w, 0.0);
         out.qdd -= &self.vector_b;
-        self.vector_b.gemv(1.0, &c.pinv.matrix, &task_velocity_error, 0.0);
-        let mut jdot_b = Vector6::zeros();
-        jdot_b.gemv(1.0, &c.jacobian_dot, &self.vector_b, 0.0);
-        out.qdd.gemv(-1.0, &c.pinv.matrix, &jdot_b, 1.0);
-        // qdd = J^+ (xdd - Jdot qd) + zdd_N   (16)
-        let task: Vector6<f64> = c.task_acceleration - c.jdot_qd;
-        out.qdd.gemv(1.0, &c.pinv.matrix, &task, 1.0);
-        c.finish(model, input.qd, out)?;
+        let mut combined: Vector6<f64> = c.task_acceleration - c.jdot_qd;
+        combined.gemv(1.0, &c.jacobian, &self.vector_b, 1.0);
+        c.pinv.apply(1.0, &combined, 1.0, &mut out.qdd);
+        c.finish(model, input.q, input.qd, out)?;
 
         // Only a successful step updates the memory.
         self.has_previous = true;
