@@ -1,9 +1,15 @@
 #!/usr/bin/env bash
-# The main job: build brace in release mode and inspect the Sawyer at its neutral pose.
-# (Becomes the case-study comparison once the controllers land.)
+# The main job: build brace in release mode and compare every controller on both case studies
+# (tables on stdout; comparison.json, per-method timeseries and the paper's plots under out/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+if ! fc-list 2>/dev/null | grep -qi dejavu || ! pkg-config --exists fontconfig 2>/dev/null; then
+    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+        apt-get update -qq && apt-get install -y -qq libfontconfig1-dev fonts-dejavu-core pkg-config >/dev/null
+    fi
+fi
 cargo build --release --locked -p brace-cli
-./target/release/brace inspect --robot robots/sawyer.urdf --tip right_hand \
-    --q 0,-1.18,0,2.18,0,0.57,3.3161 --qd 0.2,0.2,0.2,0.2,0.2,0.2,0.2 --qdd 0.5,0.5,0.5,0.5,0.5,0.5,0.5
-./target/release/brace bench
+for scenario in blasting-b blasting-a heavy-lift; do
+    ./target/release/brace compare "robots/scenarios/$scenario.toml" --out "out/$scenario"
+    echo
+done

@@ -8,8 +8,19 @@ if ! command -v cargo >/dev/null 2>&1; then
     echo "error: cargo (Rust toolchain) not found; install it with rustup" >&2
     exit 1
 fi
+# The plots (plotters) render text through fontconfig and need a font.
+if ! fc-list 2>/dev/null | grep -qi dejavu || ! pkg-config --exists fontconfig 2>/dev/null; then
+    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+        apt-get update -qq && apt-get install -y -qq libfontconfig1-dev fonts-dejavu-core pkg-config >/dev/null
+    else
+        echo "error: install libfontconfig1-dev, fonts-dejavu-core and pkg-config (apt-get)" >&2
+        exit 1
+    fi
+fi
 
 # Rust: library, CLI, doc tests, property tests, bad-URDF cases, reference vectors.
 cargo test --workspace --locked
+# The case studies end to end (slow in a debug build, so in release).
+cargo test --release --locked -p brace-control --test case_studies
 # The benchmarks must keep compiling (they are run by hand: cargo bench -p brace-control).
 cargo build --locked --benches -p brace-control

@@ -130,3 +130,101 @@ fn bench_json_has_the_kernel_keys() {
         assert!(v > 0.0 && v.is_finite(), "{key} = {v}");
     }
 }
+
+/// A 1.5 s version of the poor-start blasting scenario, written to a temporary directory.
+fn short_scenario(tag: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+    let text = std::fs::read_to_string(format!("{root}/robots/scenarios/blasting-b.toml")).unwrap();
+    let robot = format!("{root}/robots/arm6-ball.urdf");
+    let text = text
+        .replace("robot = \"../arm6-ball.urdf\"", &format!("robot = {robot:?}"))
+        .replace("duration = 10.0", "duration = 1.5");
+    let dir = std::env::temp_dir().join(format!("brace-cli-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("short.toml");
+    std::fs::write(&path, text).unwrap();
+    (path, dir.join("out"))
+}
+
+fn is_png(path: &std::path::Path) -> bool {
+    std::fs::read(path).map(|b| b.len() > 5000 && b.starts_with(b"\x89PNG\r\n\x1a\n")).unwrap_or(false)
+}
+
+const SUMMARY_KEYS: [&str; 12] = [
+    "method", "mean_sum_abs_tau", "integral_sum_abs_tau", "final_sum_abs_tau", "peak_abs_tau",
+    "torque_limit_violations", "joint_limit_violations", "max_position_error_m",
+    "max_orientation_error_rad", "max_null_space_velocity", "steps", "wall_time_s",
+];
+
+#[test]
+fn simulate_writes_timeseries_summary_and_plots() {
+    let (scenario, out) = short_scenario("simulate");
+    let run = brace(&["simulate", scenario.to_str().unwrap(), "--method", "proposed", "--out", out.to_str().unwrap()]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let summary: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in SUMMARY_KEYS {
+        assert!(summary.get(key).is_some(), "summary.json lacks {key}");
+    }
+    assert_eq!(summary["method"], "proposed");
+    assert_eq!(summary["steps"], 1500);
+    assert_eq!(summary["peak_abs_tau"].as_array().unwrap().len(), 9);
+    assert!(summary["max_position_error_m"].as_f64().unwrap() < 1e-3);
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header[0], "t");
+    for column in ["q_joint1", "qd_virtual_joint9", "tau_joint6", "tau_R_joint2", "h", "sum_abs_tau", "position_error_m", "orientation_error_rad"] {
+        assert!(header.contains(&column), "timeseries.csv lacks {column}");
+    }
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 151, "1.5 s at 100 Hz plus the last step");
+    assert!(rows.iter().all(|r| r.split(',').count() == header.len()));
+    for png in ["sum_abs_tau.png", "joint_torques.png", "joint_angles.png"] {
+        assert!(is_png(&out.join(png)), "{png} missing or empty");
+    }
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(stdout.contains("proposed") && stdout.contains("mean|tau|"), "{stdout}");
+}
+
+#[test]
+fn compare_writes_one_summary_per_method() {
+    let (scenario, out) = short_scenario("compare");
+    let run = brace(&["compare", scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "--methods", "mke-damped,proposed"]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let comparison: Value = serde_json::from_str(&std::fs::read_to_string(out.join("comparison.json")).unwrap()).unwrap();
+    let methods: Vec<&String> = comparison.as_object().unwrap().keys().collect();
+    assert_eq!(methods, ["mke-damped", "proposed"]);
+    for (name, summary) in comparison.as_object().unwrap() {
+        assert_eq!(&summary["method"], name);
+        for key in SUMMARY_KEYS {
+            assert!(summary.get(key).is_some(), "{name} lacks {key}");
+        }
+        assert!(out.join(name).join("timeseries.csv").exists());
+    }
+    for png in ["sum_abs_tau.png", "joint_torques.png", "joint_angles.png"] {
+        assert!(is_png(&out.join(png)), "{png} missing or empty");
+    }
+    let table = String::from_utf8_lossy(&run.stdout);
+    assert!(table.contains("ratio") && table.contains("1.000"), "{table}");
+}
+
+#[test]
+fn simulate_and_compare_reject_bad_input_clearly() {
+    let (scenario, out) = short_scenario("errors");
+    let run = brace(&["simulate", scenario.to_str().unwrap(), "--method", "fastest", "--out", out.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success() && err.contains("unknown method 'fastest'") && err.contains("proposed-descent"), "{err}");
+    let run = brace(&["compare", "robots/scenarios/missing.toml", "--out", out.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success() && err.contains("missing.toml: cannot read scenario"), "{err}");
+    let text = std::fs::read_to_string(&scenario).unwrap().replace("kp = [", "kp = [1.0, ");
+    std::fs::write(&scenario, text).unwrap();
+    let run = brace(&["compare", scenario.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success() && err.contains("field `controller.kp`: expected 6 numbers"), "{err}");
+    let text = std::fs::read_to_string(&scenario).unwrap().replace("kp = [1.0, ", "kp = \"stiff\" #");
+    std::fs::write(&scenario, text).unwrap();
+    let run = brace(&["compare", scenario.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success() && err.contains("line") && err.contains("kp"), "{err}");
+}

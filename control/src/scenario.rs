@@ -46,9 +46,14 @@ pub enum ScenarioError {
         /// What is wrong and the expected form.
         problem: String,
     },
-    /// The robot file.
-    #[error(transparent)]
-    Urdf(#[from] crate::UrdfError),
+    /// The robot file named by the scenario.
+    #[error("{file}: field `robot`: {source}")]
+    Urdf {
+        /// The scenario file.
+        file: PathBuf,
+        /// What is wrong with the robot.
+        source: crate::UrdfError,
+    },
 }
 
 /// `[wrench]`: what the robot must exert, eqs. (35) and (38).
@@ -60,10 +65,10 @@ pub struct WrenchSpec {
     /// `"base"` or the name of the frame whose axes `force` and `moment` are given in.
     pub axes: String,
     /// Force (N).
-    pub force: [f64; 3],
+    pub force: Vec<f64>,
     /// Moment (N m).
     #[serde(default)]
-    pub moment: [f64; 3],
+    pub moment: Option<Vec<f64>>,
 }
 
 /// `[start]`: the initial configuration, given directly or as a pose solved by IK.
@@ -73,9 +78,9 @@ pub struct StartSpec {
     /// Joint positions (rad).
     pub q: Option<Vec<f64>>,
     /// Task-frame position (m, base frame) for IK.
-    pub position: Option<[f64; 3]>,
+    pub position: Option<Vec<f64>>,
     /// Task-frame orientation, URDF roll-pitch-yaw (rad), for IK.
-    pub rpy: Option<[f64; 3]>,
+    pub rpy: Option<Vec<f64>>,
     /// IK seed (rad).
     pub seed: Option<Vec<f64>>,
 }
@@ -87,11 +92,11 @@ pub struct WaypointSpec {
     /// Time (s).
     pub time: f64,
     /// Displacement from the start position (m, base axes). Exclusive with `position`.
-    pub offset: Option<[f64; 3]>,
+    pub offset: Option<Vec<f64>>,
     /// Absolute position (m, base frame).
-    pub position: Option<[f64; 3]>,
+    pub position: Option<Vec<f64>>,
     /// Orientation as roll-pitch-yaw (rad); the start orientation when absent.
-    pub rpy: Option<[f64; 3]>,
+    pub rpy: Option<Vec<f64>>,
 }
 
 /// `[controller]`: gains and method parameters (Tables 2 and 4).
@@ -99,9 +104,9 @@ pub struct WaypointSpec {
 #[serde(deny_unknown_fields)]
 pub struct ControllerSpec {
     /// Task stiffness per axis [x y z rx ry rz] (1/s^2).
-    pub kp: [f64; 6],
+    pub kp: Vec<f64>,
     /// Task damping per axis (1/s).
-    pub kd: [f64; 6],
+    pub kd: Vec<f64>,
     /// K_N of eq. (17) (1/s).
     pub null_space_gain: f64,
     /// alpha_1 times F_R^2: alpha_1 = alpha1_fr2 / |F_R|^2 (Tables 2 and 4 give it so).
@@ -230,10 +235,23 @@ impl Scenario {
     }
 }
 
+/// A fixed-length list of finite numbers, or an error naming the field and the expected form.
+fn fixed<const N: usize>(path: &Path, field: &str, form: &str, values: &[f64]) -> Result<[f64; N], ScenarioError> {
+    let error = |problem: String| ScenarioError::Field { file: path.to_path_buf(), field: field.to_string(), problem };
+    let array: [f64; N] = values
+        .try_into()
+        .map_err(|_| error(format!("expected {N} numbers {form}, got {}", values.len())))?;
+    if let Some(v) = array.iter().find(|v| !v.is_finite()) {
+        return Err(error(format!("expected finite numbers {form}, got {v}")));
+    }
+    Ok(array)
+}
+
 fn resolve(spec: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioError> {
     let field = |name: &str, problem: String| ScenarioError::Field { file: path.to_path_buf(), field: name.to_string(), problem };
     let dir = path.parent().unwrap_or(Path::new("."));
-    let model = Model::from_urdf_file(dir.join(&spec.robot), &spec.base, &spec.task_frame)?;
+    let model = Model::from_urdf_file(dir.join(&spec.robot), &spec.base, &spec.task_frame)
+        .map_err(|source| ScenarioError::Urdf { file: path.to_path_buf(), source })?;
     let n = model.nv();
     let frame = |name: &str, key: &str| {
         model.frame_id(name).map_err(|e| field(key, e.to_string()))
@@ -258,15 +276,18 @@ fn resolve(spec: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioError> {
         at,
         offset: Vector3::zeros(),
         axes,
-        force: Vector3::from(w.force),
-        moment: Vector3::from(w.moment),
+        force: Vector3::from(fixed::<3>(path, "wrench.force", "[fx, fy, fz] (N)", &w.force)?),
+        moment: Vector3::from(match &w.moment {
+            Some(m) => fixed::<3>(path, "wrench.moment", "[mx, my, mz] (N m)", m)?,
+            None => [0.0; 3],
+        }),
     };
     wrench.validate().map_err(|e| field("wrench", e.to_string()))?;
 
     let c = &spec.controller;
     let mut params = ControllerParams::new(&model, wrench);
-    params.kp = Vector6::from(c.kp);
-    params.kd = Vector6::from(c.kd);
+    params.kp = Vector6::from(fixed::<6>(path, "controller.kp", "[x, y, z, rx, ry, rz] (1/s^2)", &c.kp)?);
+    params.kd = Vector6::from(fixed::<6>(path, "controller.kd", "[x, y, z, rx, ry, rz] (1/s)", &c.kd)?);
     params.null_space_gain = c.null_space_gain;
     let f2 = wrench.force.norm_squared();
     params.alpha1 = if f2 > 0.0 { c.alpha1_fr2 / f2 } else { 0.0 };
@@ -300,13 +321,15 @@ fn resolve(spec: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioError> {
             q.clone()
         }
         (None, Some(position)) => {
-            let rpy = s.rpy.ok_or_else(|| field("start.rpy", "expected [roll, pitch, yaw] (rad) with start.position".into()))?;
+            let position = fixed::<3>(path, "start.position", "[x, y, z] (m)", position)?;
+            let rpy = s.rpy.as_ref().ok_or_else(|| field("start.rpy", "expected [roll, pitch, yaw] (rad) with start.position".into()))?;
+            let rpy = fixed::<3>(path, "start.rpy", "[roll, pitch, yaw] (rad)", rpy)?;
             let seed = s.seed.clone().ok_or_else(|| field("start.seed", format!("expected {n} joint values with start.position")))?;
             if seed.len() != n {
                 return Err(field("start.seed", format!("has {} values, expected {n}", seed.len())));
             }
             let rotation = Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2]);
-            inverse_kinematics(&model, model.tip, &Vector3::from(*position), rotation.matrix(), &seed)
+            inverse_kinematics(&model, model.tip, &Vector3::from(position), rotation.matrix(), &seed)
                 .map_err(|e| field("start.position", e.to_string()))?
         }
         _ => return Err(field("start", "give either q = [...] or position, rpy and seed".into())),
@@ -326,12 +349,19 @@ fn resolve(spec: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioError> {
     }
     let mut waypoints = Vec::with_capacity(spec.waypoints.len());
     for (i, wp) in spec.waypoints.iter().enumerate() {
-        let position = match (wp.offset, wp.position) {
-            (Some(o), None) => start_pose.translation + Vector3::from(o),
-            (None, Some(p)) => Vector3::from(p),
+        let key = |name: &str| format!("waypoints[{i}].{name}");
+        let position = match (&wp.offset, &wp.position) {
+            (Some(o), None) => start_pose.translation + Vector3::from(fixed::<3>(path, &key("offset"), "[dx, dy, dz] (m)", o)?),
+            (None, Some(p)) => Vector3::from(fixed::<3>(path, &key("position"), "[x, y, z] (m)", p)?),
             _ => return Err(field(&format!("waypoints[{i}]"), "expected exactly one of offset = [dx, dy, dz] or position = [x, y, z]".into())),
         };
-        let rotation = wp.rpy.map_or(start_rotation, |r| Rotation3::from_euler_angles(r[0], r[1], r[2]));
+        let rotation = match &wp.rpy {
+            Some(r) => {
+                let r = fixed::<3>(path, &key("rpy"), "[roll, pitch, yaw] (rad)", r)?;
+                Rotation3::from_euler_angles(r[0], r[1], r[2])
+            }
+            None => start_rotation,
+        };
         waypoints.push(Waypoint { time: wp.time, position, rotation });
     }
     let trajectory = Trajectory::new(waypoints).map_err(|e| field("waypoints", e.to_string()))?;

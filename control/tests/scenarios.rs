@@ -1,0 +1,71 @@
+//! Scenario files: ours load, and a bad one gets an error naming the field and the expected form.
+
+use brace_control::scenario::Scenario;
+use std::path::Path;
+
+fn scenario_dir() -> String {
+    format!("{}/../robots/scenarios", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn load_variant(edit: impl Fn(String) -> String) -> Result<Scenario, String> {
+    let path = format!("{}/blasting-b.toml", scenario_dir());
+    let text = edit(std::fs::read_to_string(&path).unwrap());
+    Scenario::from_str(&text, Path::new(&path)).map_err(|e| e.to_string())
+}
+
+#[test]
+fn shipped_scenarios_load() {
+    for name in ["heavy-lift", "blasting-a", "blasting-b"] {
+        let s = Scenario::load(format!("{}/{name}.toml", scenario_dir())).unwrap();
+        assert_eq!(s.name, name);
+        // Each task returns to its start pose (case 2) or ends 700 mm away (case 1).
+        let w = s.trajectory.waypoints();
+        let travel = (w.last().unwrap().position - w[0].position).norm();
+        if name == "heavy-lift" {
+            assert!((travel - 0.70).abs() < 1e-9, "{travel}");
+            assert!((s.params.alpha1 - (-10.0 / 3600.0)).abs() < 1e-15);
+        } else {
+            assert!(travel < 1e-12);
+            assert!((s.params.alpha1 - (-4.0 / 900.0)).abs() < 1e-15);
+            assert!(s.model.has_virtual_joints());
+        }
+        assert!(s.trajectory.end_time() < s.duration);
+    }
+}
+
+#[test]
+fn the_two_blasting_starts_differ_only_in_configuration() {
+    let a = Scenario::load(format!("{}/blasting-a.toml", scenario_dir())).unwrap();
+    let b = Scenario::load(format!("{}/blasting-b.toml", scenario_dir())).unwrap();
+    assert!(a.q0.iter().zip(&b.q0).any(|(x, y)| (x - y).abs() > 0.1));
+    let (wa, wb) = (a.trajectory.waypoints(), b.trajectory.waypoints());
+    for (x, y) in wa.iter().zip(wb) {
+        assert!((x.position - y.position).norm() < 1e-9, "same task from both starts");
+    }
+}
+
+#[test]
+fn bad_scenarios_name_the_field_and_the_expected_form() {
+    let cases: Vec<(Box<dyn Fn(String) -> String>, &str)> = vec![
+        (Box::new(|s| s.replace("duration = 10.0", "duration = \"ten\"")), "duration"),
+        (Box::new(|s| s.replace("duration = 10.0", "duration = -1.0")), "field `timing.duration`: expected a positive number"),
+        (Box::new(|s| s.replace("plant_rate = 2000.0", "plant_rate = 1500.0")), "field `timing.plant_rate`: expected a whole multiple"),
+        (Box::new(|s| s.replace("integrator = \"semi-implicit-euler\"", "integrator = \"euler\"")), "expected 'semi-implicit-euler' or 'rk4'"),
+        (Box::new(|s| s.replace("axes = \"frame6\"", "axes = \"frame66\"")), "field `wrench.axes`: no frame named 'frame66'"),
+        (Box::new(|s| s.replace("force = [0.0, 0.0, 30.0]", "force = [0.0, 30.0]")), "field `wrench.force`: expected 3 numbers [fx, fy, fz] (N), got 2"),
+        (Box::new(|s| s.replace("kp = [", "kp = [1.0, ")), "field `controller.kp`: expected 6 numbers [x, y, z, rx, ry, rz] (1/s^2), got 7"),
+        (Box::new(|s| s.replace("offset = [0.0, 0.30, 0.0]", "offset = [0.0, 0.30]")), "field `waypoints[1].offset`: expected 3 numbers"),
+        (Box::new(|s| s.replace("torque_weight = \"identity\"", "torque_weight = \"heavy\"")), "expected \"identity\" or \"capacity\""),
+        (Box::new(|s| s.replace("null_space_gain = 5.0", "null_space_gain = 5.0\nnull_space_gian = 1.0")), "unknown field `null_space_gian`"),
+        (Box::new(|s| s.replace("time = 4.0", "time = 2.5")), "waypoint 2: time 2.5 s must be later"),
+        (Box::new(|s| s.replace("seed = [-0.4706, -0.4891, -0.3188, 2.5281, -0.9926, -0.3794, -2.7639, -0.0854, 0.4109]", "seed = [0.0, 0.0]")), "field `start.seed`: has 2 values, expected 9"),
+        (Box::new(|s| s.replace("position = [0.65, -0.15, 0.15]", "position = [3.0, 0.0, 0.15]")), "field `start.position`: inverse kinematics did not converge"),
+        (Box::new(|s| s.replace("robot = \"../arm6-ball.urdf\"", "robot = \"../nope.urdf\"")), "nope.urdf"),
+        (Box::new(|s| s.replace("joint_limit_gamma = 1.0", "joint_limit_gamma = 0.0")), "joint_limit_gamma"),
+    ];
+    for (edit, expected) in cases {
+        let err = load_variant(edit).err().unwrap_or_else(|| panic!("expected an error containing {expected:?}"));
+        assert!(err.contains(expected), "error {err:?} does not contain {expected:?}");
+        assert!(err.contains("blasting-b.toml"), "error {err:?} does not name the file");
+    }
+}
