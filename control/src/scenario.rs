@@ -52,7 +52,7 @@ pub enum ScenarioError {
         /// The scenario file.
         file: PathBuf,
         /// What is wrong with the robot.
-        source: crate::UrdfError,
+        source: Box<crate::UrdfError>,
     },
 }
 
@@ -251,7 +251,7 @@ fn resolve(spec: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioError> {
     let field = |name: &str, problem: String| ScenarioError::Field { file: path.to_path_buf(), field: name.to_string(), problem };
     let dir = path.parent().unwrap_or(Path::new("."));
     let model = Model::from_urdf_file(dir.join(&spec.robot), &spec.base, &spec.task_frame)
-        .map_err(|source| ScenarioError::Urdf { file: path.to_path_buf(), source })?;
+        .map_err(|source| ScenarioError::Urdf { file: path.to_path_buf(), source: Box::new(source) })?;
     let n = model.nv();
     let frame = |name: &str, key: &str| {
         model.frame_id(name).map_err(|e| field(key, e.to_string()))
