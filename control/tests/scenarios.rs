@@ -46,7 +46,8 @@ fn the_two_blasting_starts_differ_only_in_configuration() {
 
 #[test]
 fn bad_scenarios_name_the_field_and_the_expected_form() {
-    let cases: Vec<(Box<dyn Fn(String) -> String>, &str)> = vec![
+    type Edit = Box<dyn Fn(String) -> String>;
+    let cases: Vec<(Edit, &str)> = vec![
         (Box::new(|s| s.replace("duration = 10.0", "duration = \"ten\"")), "duration"),
         (Box::new(|s| s.replace("duration = 10.0", "duration = -1.0")), "field `timing.duration`: expected a positive number"),
         (Box::new(|s| s.replace("plant_rate = 2000.0", "plant_rate = 1500.0")), "field `timing.plant_rate`: expected a whole multiple"),
