@@ -65,5 +65,31 @@ fn kernels(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, kernels);
+fn control_steps(c: &mut Criterion) {
+    use brace_control::controllers::{make_controller, ControlInput, ControlOutput, ControllerParams, Method};
+    use brace_control::trajectory::TaskReference;
+    let (model, states, wrench) = fixture();
+    let n = model.nv();
+    let qd: Vec<f64> = (0..n).map(|i| 0.1 * (i as f64).cos()).collect();
+    let mut data = Data::new(&model);
+    forward_kinematics(&model, &mut data, &states[0]).unwrap();
+    let pose = frame_pose(&model, &data, model.tip);
+    let mut reference = TaskReference::hold(pose.translation, pose.rotation);
+    reference.twist[2] = 0.1;
+    for method in Method::ALL {
+        let mut controller = make_controller(method, &model, ControllerParams::new(&model, wrench)).unwrap();
+        let mut out = ControlOutput::new(n);
+        let mut k = 0usize;
+        c.bench_function(&format!("{}_step", method.name()), |b| {
+            b.iter(|| {
+                k += 1;
+                let input = ControlInput { time: k as f64 * 1e-3, q: &states[k % 16], qd: &qd, reference: &reference };
+                controller.step(&model, black_box(&input), &mut out).unwrap();
+                black_box(out.tau[0])
+            })
+        });
+    }
+}
+
+criterion_group!(benches, kernels, control_steps);
 criterion_main!(benches);
