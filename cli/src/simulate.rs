@@ -8,6 +8,8 @@ use clap::Args;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
 /// Arguments of `brace simulate`.
 #[derive(Args, Debug)]
@@ -52,22 +54,44 @@ fn bar(multi: &MultiProgress, label: &str) -> ProgressBar {
     bar
 }
 
-fn multi_progress() -> MultiProgress {
-    // Quiet when stderr is not a terminal (CI, pipes).
-    let target = if std::io::stderr().is_terminal() { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() };
-    MultiProgress::with_draw_target(target)
+/// Progress bars that appear only on a terminal and only once a run has taken a second.
+struct Progress {
+    multi: MultiProgress,
+    started: Instant,
+    terminal: bool,
+    shown: AtomicBool,
+}
+
+impl Progress {
+    fn new() -> Self {
+        Self {
+            multi: MultiProgress::with_draw_target(ProgressDrawTarget::hidden()),
+            started: Instant::now(),
+            terminal: std::io::stderr().is_terminal(),
+            shown: AtomicBool::new(false),
+        }
+    }
+
+    fn update(&self, bar: &ProgressBar, fraction: f64) {
+        bar.set_position((fraction * 1000.0) as u64);
+        if self.terminal && self.started.elapsed() > Duration::from_secs(1) && !self.shown.swap(true, Ordering::Relaxed) {
+            self.multi.set_draw_target(ProgressDrawTarget::stderr());
+        }
+    }
 }
 
 fn run_methods(scenario: &Scenario, methods: &[Method]) -> Result<Vec<SimulationResult>, String> {
-    let multi = multi_progress();
+    let progress = Progress::new();
+    let multi = &progress.multi;
+    let progress = &progress;
     // Methods are independent: run them on all cores.
     let results: Vec<Result<SimulationResult, String>> = std::thread::scope(|scope| {
         let handles: Vec<_> = methods
             .iter()
             .map(|&method| {
-                let bar = bar(&multi, method.name());
+                let bar = bar(multi, method.name());
                 scope.spawn(move || {
-                    let result = simulate(scenario, method, |f| bar.set_position((f * 1000.0) as u64));
+                    let result = simulate(scenario, method, |f| progress.update(&bar, f));
                     bar.finish();
                     result.map_err(|e| e.to_string())
                 })

@@ -206,6 +206,8 @@ fn compare_writes_one_summary_per_method() {
     }
     let table = String::from_utf8_lossy(&run.stdout);
     assert!(table.contains("ratio") && table.contains("1.000"), "{table}");
+    // No progress bar when stderr is not a terminal.
+    assert!(run.stderr.is_empty(), "stderr: {}", String::from_utf8_lossy(&run.stderr));
 }
 
 #[test]
