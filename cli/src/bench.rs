@@ -70,17 +70,11 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
     let n = model.nv();
     let mut data = Data::new(&model);
     // 16 fixed states inside the limits, so no kernel sees the same input twice in a row.
-    let states: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = (0..16)
-        .map(|s| {
-            let q = model
-                .joints
-                .iter()
-                .enumerate()
-                .map(|(i, j)| {
-                    let (lo, hi) = (j.limits.lower.max(-3.0), j.limits.upper.min(3.0));
-                    lo + (hi - lo) * (0.5 + 0.4 * ((s * 7 + i * 3) as f64).sin())
-                })
-                .collect();
+    let states: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = model
+        .spread_configurations(16)
+        .into_iter()
+        .enumerate()
+        .map(|(s, q)| {
             let qd = (0..n).map(|i| ((s + 2 * i) as f64).cos()).collect();
             let qdd = (0..n).map(|i| ((3 * s + i) as f64).sin()).collect();
             (q, qd, qdd)

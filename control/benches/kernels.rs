@@ -16,19 +16,7 @@ fn fixture() -> (Model, Vec<Vec<f64>>, ExternalWrench) {
         _ => ("sawyer.urdf", "right_arm_base_link", "right_hand"),
     };
     let model = Model::from_urdf_file(format!("{root}{file}"), base, tip).unwrap();
-    let states = (0..16)
-        .map(|s| {
-            model
-                .joints
-                .iter()
-                .enumerate()
-                .map(|(i, j)| {
-                    let (lo, hi) = (j.limits.lower.max(-3.0), j.limits.upper.min(3.0));
-                    lo + (hi - lo) * (0.5 + 0.4 * ((s * 7 + i * 3) as f64).sin())
-                })
-                .collect()
-        })
-        .collect();
+    let states = model.spread_configurations(16);
     let wrench = ExternalWrench::force_at(model.tip, WrenchAxes::Base, Vector3::new(0.0, 0.0, 60.0));
     (model, states, wrench)
 }

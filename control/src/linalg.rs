@@ -7,6 +7,7 @@
 //! | [`weighted_pseudoinverse`] | `J_W^+ = W^-1 J^T (J W^-1 J^T + lambda I)^-1` (eqs. 5, 7) |
 //! | [`null_space_projector`] | `N_W = I - J_W^+ J` (eq. 6) |
 //! | [`CholeskyFactor::solve_mut`] | `M^-1 b` through `M = L L^T` |
+//! | [`FactoredPseudoInverse`] | `J_W^+ u` and `N_W v` without forming either matrix (what the controllers use) |
 //!
 //! Matrix products are done column by column with `gemv`: nalgebra's `gemm` and `mul_to` on these
 //! sizes go through `matrixmultiply`, which allocates packing buffers on every call.
@@ -146,6 +147,22 @@ impl PseudoInverse {
     }
 }
 
+/// `X = W^-1 J^T` into `transpose` and the symmetrised gram `J X` (eq. 5's inner matrix).
+fn weighted_gram(jacobian: &Matrix6xX<f64>, weighting: Weighting<'_>, transpose: &mut MatrixXx6<f64>) -> Result<Matrix6<f64>, ModelError> {
+    jacobian.transpose_to(transpose);
+    if let Weighting::Factored(w) = weighting {
+        if !w.solve_mut(transpose) {
+            return Err(ModelError::NotPositiveDefinite { what: "W" });
+        }
+    }
+    let mut gram = Matrix6::zeros();
+    for c in 0..6 {
+        gram.column_mut(c).gemv(1.0, jacobian, &transpose.column(c), 0.0);
+    }
+    // Symmetrise against round-off before factoring or taking eigenvalues.
+    Ok((gram + gram.transpose()) * 0.5)
+}
+
 /// Weighted (and damped) pseudoinverse `J_W^+ = W^-1 J^T (J W^-1 J^T + lambda I)^-1`
 /// (eqs. 5 and 7), into `out.matrix`.
 ///
@@ -165,17 +182,7 @@ pub fn weighted_pseudoinverse(
     damping: Damping,
     out: &mut PseudoInverse,
 ) -> Result<(), ModelError> {
-    jacobian.transpose_to(&mut out.weighted_transpose);
-    if let Weighting::Factored(w) = weighting {
-        if !w.solve_mut(&mut out.weighted_transpose) {
-            return Err(ModelError::NotPositiveDefinite { what: "W" });
-        }
-    }
-    for c in 0..6 {
-        out.gram.column_mut(c).gemv(1.0, jacobian, &out.weighted_transpose.column(c), 0.0);
-    }
-    // Symmetrise against round-off before the eigen-decomposition.
-    let gram = (out.gram + out.gram.transpose()) * 0.5;
+    let gram = weighted_gram(jacobian, weighting, &mut out.weighted_transpose)?;
     out.gram = gram;
     let smallest = SymmetricEigen::new(gram).eigenvalues.min().max(0.0);
     out.min_singular_value = smallest.sqrt();
@@ -196,42 +203,6 @@ pub fn null_space_projector(pinv: &MatrixXx6<f64>, jacobian: &Matrix6xX<f64>, ou
     for c in 0..out.ncols() {
         out.column_mut(c).gemv(-1.0, pinv, &jacobian.column(c), 1.0);
     }
-}
-
-/// Time derivative of the pseudoinverse applied to a task vector, `d/dt(J_W^+) v`, for `W` and
-/// `lambda` held constant over the step:
-///
-/// ```text
-/// X = W^-1 J^T,  G = J X + lambda I,  J_W^+ = X G^-1
-/// d/dt(J_W^+) = (Xdot - J_W^+ Gdot) G^-1,   Xdot = W^-1 Jdot^T,   Gdot = Jdot X + (Jdot X)^T
-/// ```
-///
-/// Needs the `pinv` of the same step, `Jdot` (6 x n) and, for a weighted pseudoinverse, the factor
-/// of `W`. `scratch` has n entries. Result into `out` (n). Used by eqs. (17) and (25).
-pub fn pseudoinverse_rate_times(
-    pinv: &PseudoInverse,
-    jacobian_dot: &Matrix6xX<f64>,
-    weighting: Weighting<'_>,
-    v: &nalgebra::Vector6<f64>,
-    scratch: &mut nalgebra::DVector<f64>,
-    out: &mut nalgebra::DVector<f64>,
-) -> Result<(), ModelError> {
-    let w = pinv.gram_inverse * v;
-    // Xdot w = W^-1 Jdot^T w.
-    out.gemv_tr(1.0, jacobian_dot, &w, 0.0);
-    if let Weighting::Factored(f) = weighting {
-        if !f.solve_mut(out) {
-            return Err(ModelError::NotPositiveDefinite { what: "W" });
-        }
-    }
-    // Gdot w = Jdot (X w) + X^T (Jdot^T w).
-    scratch.gemv(1.0, &pinv.weighted_transpose, &w, 0.0);
-    let mut gdot_w = nalgebra::Vector6::zeros();
-    gdot_w.gemv(1.0, jacobian_dot, scratch, 0.0);
-    scratch.gemv_tr(1.0, jacobian_dot, &w, 0.0);
-    gdot_w.gemv_tr(1.0, &pinv.weighted_transpose, scratch, 1.0);
-    out.gemv(-1.0, &pinv.matrix, &gdot_w, 1.0);
-    Ok(())
 }
 
 /// The pseudoinverse of eqs. (5) and (7) kept in factored form, `J_W^+ = X G^-1` with
@@ -263,17 +234,7 @@ impl FactoredPseudoInverse {
 
     /// Factors `J_W^+` for this step (eqs. 5, 7).
     pub fn compute(&mut self, jacobian: &Matrix6xX<f64>, weighting: Weighting<'_>, damping: Damping) -> Result<(), ModelError> {
-        jacobian.transpose_to(&mut self.weighted_transpose);
-        if let Weighting::Factored(w) = weighting {
-            if !w.solve_mut(&mut self.weighted_transpose) {
-                return Err(ModelError::NotPositiveDefinite { what: "W" });
-            }
-        }
-        let mut gram = Matrix6::zeros();
-        for c in 0..6 {
-            gram.column_mut(c).gemv(1.0, jacobian, &self.weighted_transpose.column(c), 0.0);
-        }
-        let gram = (gram + gram.transpose()) * 0.5;
+        let gram = weighted_gram(jacobian, weighting, &mut self.weighted_transpose)?;
         // Undamped factor first: its inverse trace bounds sigma_min from below.
         let mut lambda = 0.0;
         let mut factor = Cholesky::new(gram);
@@ -316,30 +277,5 @@ impl FactoredPseudoInverse {
         jv.gemv(1.0, jacobian, v, 0.0);
         out.copy_from(v);
         self.apply(-1.0, &jv, 1.0, out);
-    }
-
-    /// `out = d/dt(J_W^+) u` for `W` and `lambda` held constant, as [`pseudoinverse_rate_times`].
-    pub fn rate_times(
-        &self,
-        jacobian_dot: &Matrix6xX<f64>,
-        weighting: Weighting<'_>,
-        u: &nalgebra::Vector6<f64>,
-        scratch: &mut nalgebra::DVector<f64>,
-        out: &mut nalgebra::DVector<f64>,
-    ) -> Result<(), ModelError> {
-        let w = self.gram_solve(u);
-        out.gemv_tr(1.0, jacobian_dot, &w, 0.0);
-        if let Weighting::Factored(f) = weighting {
-            if !f.solve_mut(out) {
-                return Err(ModelError::NotPositiveDefinite { what: "W" });
-            }
-        }
-        scratch.gemv(1.0, &self.weighted_transpose, &w, 0.0);
-        let mut gdot_w = nalgebra::Vector6::zeros();
-        gdot_w.gemv(1.0, jacobian_dot, scratch, 0.0);
-        scratch.gemv_tr(1.0, jacobian_dot, &w, 0.0);
-        gdot_w.gemv_tr(1.0, &self.weighted_transpose, scratch, 1.0);
-        self.apply(-1.0, &gdot_w, 1.0, out);
-        Ok(())
     }
 }

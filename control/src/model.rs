@@ -184,6 +184,24 @@ impl Model {
         Ok(())
     }
 
+    /// `count` deterministic configurations spread over the joint ranges (clipped to +-3 rad), for
+    /// benchmarks and examples: configuration `s` puts joint `i` at
+    /// `lo + (hi - lo) (0.5 + 0.4 sin(7 s + 3 i))`.
+    pub fn spread_configurations(&self, count: usize) -> Vec<Vec<f64>> {
+        (0..count)
+            .map(|s| {
+                self.joints
+                    .iter()
+                    .enumerate()
+                    .map(|(i, j)| {
+                        let (lo, hi) = (j.limits.lower.max(-3.0), j.limits.upper.min(3.0));
+                        lo + (hi - lo) * (0.5 + 0.4 * ((s * 7 + i * 3) as f64).sin())
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
     /// Joints whose position in `q` lies outside their limits, as (index, amount past the limit).
     pub fn limit_excursions(&self, q: &[f64]) -> Vec<(usize, f64)> {
         self.joints

@@ -96,3 +96,35 @@ fn cholesky_factor_rejects_indefinite_matrices_and_recovers() {
     assert!(factor.solve_mut(&mut b));
     assert_eq!(b, nalgebra::DVector::from_element(3, 1.0));
 }
+
+#[test]
+fn factored_pseudoinverse_matches_the_explicit_matrices() {
+    let model = common::sawyer();
+    let mut rng = Rng(12);
+    let mut factor = CholeskyFactor::new(7);
+    let mut explicit = PseudoInverse::new(7);
+    let mut factored = FactoredPseudoInverse::new(7);
+    let mut projector = DMatrix::zeros(7, 7);
+    let mut out = nalgebra::DVector::zeros(7);
+    let damping = Damping { threshold: 0.05, max: 0.01 };
+    for _ in 0..20 {
+        let (q, qd, _) = rng.state(&model);
+        let (j, m) = sawyer_jacobian_and_mass(&q);
+        factor.factor(&m, "M").unwrap();
+        for weighting in [Weighting::Identity, Weighting::Factored(&factor)] {
+            weighted_pseudoinverse(&j, weighting, damping, &mut explicit).unwrap();
+            factored.compute(&j, weighting, damping).unwrap();
+            assert_eq!(explicit.damping, factored.damping, "same damping decision");
+            // sigma_min: exact when damping may apply, else a lower bound within sqrt(6).
+            assert!(factored.min_singular_value <= explicit.min_singular_value * (1.0 + 1e-9));
+            assert!(factored.min_singular_value * 6f64.sqrt() >= explicit.min_singular_value * (1.0 - 1e-9));
+            let u = nalgebra::Vector6::new(0.1, -0.2, 0.3, 0.05, -0.4, 0.2);
+            factored.apply(1.0, &u, 0.0, &mut out);
+            assert!((&out - &explicit.matrix * u).amax() < 1e-9 * out.amax().max(1.0));
+            let v = nalgebra::DVector::from_column_slice(&qd);
+            null_space_projector(&explicit.matrix, &j, &mut projector);
+            factored.project_null(&j, &v, &mut out);
+            assert!((&out - &projector * &v).amax() < 1e-9 * v.amax().max(1.0));
+        }
+    }
+}
