@@ -19,6 +19,16 @@ use nalgebra::{Matrix3, Vector3, Vector6};
 #[inline]
 pub(crate) fn joint_transform(model: &Model, i: usize, q: f64) -> Transform {
     let joint = &model.joints[i];
+    if joint.kind == JointKind::Revolute && joint.axis.x == 0.0 && joint.axis.y == 0.0 && joint.axis.z == 1.0 {
+        // The common case (every joint of our arms): R_placement Rz(q) mixes two columns.
+        let (s, c) = q.sin_cos();
+        let r = &joint.placement.rotation;
+        let (c0, c1) = (r.column(0), r.column(1));
+        let mut rotation = *r;
+        rotation.set_column(0, &(c0 * c + c1 * s));
+        rotation.set_column(1, &(c1 * c - c0 * s));
+        return Transform { rotation, translation: joint.placement.translation };
+    }
     let motion = match joint.kind {
         JointKind::Revolute => Transform {
             rotation: Transform::rotation_about(&joint.axis, q),

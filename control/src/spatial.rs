@@ -50,12 +50,24 @@ impl Transform {
         Self { rotation: rotation.into_inner(), translation: Vector3::from(xyz) }
     }
 
-    /// Rotation by `angle` (rad) about the unit `axis`, no translation (Rodrigues' formula).
+    /// Rotation by `angle` (rad) about the unit `axis`, no translation (Rodrigues' formula,
+    /// `R = c I + s [k]x + (1 - c) k k^T`, written out entry by entry).
     #[inline]
     pub fn rotation_about(axis: &Unit<Vector3<f64>>, angle: f64) -> Matrix3<f64> {
         let (s, c) = angle.sin_cos();
-        let k = skew(axis);
-        Matrix3::identity() + k * s + k * k * (1.0 - c)
+        let (x, y, z) = (axis.x, axis.y, axis.z);
+        let t = 1.0 - c;
+        Matrix3::new(
+            c + t * x * x,
+            t * x * y - s * z,
+            t * x * z + s * y,
+            t * x * y + s * z,
+            c + t * y * y,
+            t * y * z - s * x,
+            t * x * z - s * y,
+            t * y * z + s * x,
+            c + t * z * z,
+        )
     }
 
     /// Composition `self * other` (`a_from_b * b_from_c = a_from_c`).
@@ -118,18 +130,28 @@ impl Transform {
     ///
     /// With `y = R h` and `p` the translation, the rotational inertia about the parent origin is
     /// `R I R^T - [y][p] - [p][y] - m [p]^2` (parallel-axis theorem without dividing by the mass,
-    /// so massless bodies need no special case).
+    /// so massless bodies need no special case). Using `[a][b] = b a^T - (a.b) I`, that is
+    /// `R I R^T + (2 y.p + m |p|^2) I - (p y^T + y p^T + m p p^T)`, which we evaluate on the six
+    /// distinct entries of the symmetric result.
     #[inline]
     pub fn act_inertia(&self, inertia: &SpatialInertia) -> SpatialInertia {
         let r = &self.rotation;
+        let p = &self.translation;
+        let m = inertia.mass;
         let y = r * inertia.first_moment;
-        let sp = skew(&self.translation);
-        let sy = skew(&y);
-        SpatialInertia {
-            mass: inertia.mass,
-            first_moment: y + self.translation * inertia.mass,
-            rotational: r * inertia.rotational * r.transpose() - sy * sp - sp * sy - sp * sp * inertia.mass,
+        let ri = r * inertia.rotational;
+        let diagonal = 2.0 * y.dot(p) + m * p.norm_squared();
+        let mut out = Matrix3::zeros();
+        for i in 0..3 {
+            for j in i..3 {
+                let rotated = ri.row(i).dot(&r.row(j));
+                let shift = p[i] * y[j] + y[i] * p[j] + m * p[i] * p[j];
+                let v = rotated - shift + if i == j { diagonal } else { 0.0 };
+                out[(i, j)] = v;
+                out[(j, i)] = v;
+            }
         }
+        SpatialInertia { mass: m, first_moment: y + p * m, rotational: out }
     }
 }
 

@@ -1,16 +1,20 @@
-//! Composite rigid body algorithm for the joint-space inertia matrix (Featherstone, RBDA, Table 6.2).
+//! Composite rigid body algorithm for the joint-space inertia matrix (Featherstone, RBDA, Sec. 6.2),
+//! in base coordinates.
 
-use super::rnea::motion_subspace;
 use crate::data::Data;
 use crate::error::ModelError;
-use crate::kinematics::update_joint_placements;
-use crate::model::Model;
+use crate::kinematics::forward_kinematics;
+use crate::model::{JointKind, Model};
+use crate::spatial::{Motion, SpatialInertia};
 use nalgebra::DMatrix;
 
 /// Joint-space inertia `M(q)` (eq. 8), full symmetric n x n, stored in `data.mass_matrix`.
 ///
-/// Backward pass: composite inertias `Ic_parent += X Ic_i`; then `F = Ic_i S_i`, carried to each
-/// ancestor `j` to give `M_ij = S_j^T F`. Rows and columns of virtual joints are zero.
+/// Everything is expressed about the base origin in base axes: body inertias `oY_i`, composite
+/// inertias `oYc_i = oY_i + sum of the children's oYc` (plain sums, no transforms, since all share
+/// one frame), joint motion axes `oS_j`, and then `M_ij = oS_j . (oYc_i oS_i)` for every `j` that
+/// moves body `i` (Featherstone's CRBA with all quantities in one frame, as Pinocchio does).
+/// Rows and columns of virtual joints are zero. Runs [`forward_kinematics`] (cached per q).
 ///
 /// ```
 /// use brace_control::{Data, Model, crba};
@@ -22,25 +26,36 @@ use nalgebra::DMatrix;
 /// approx::assert_relative_eq!(m[(1, 3)], m[(3, 1)], epsilon = 1e-15);
 /// ```
 pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DMatrix<f64>, ModelError> {
-    model.check_vector("q", q)?;
-    update_joint_placements(model, data, q);
+    forward_kinematics(model, data, q)?;
     let n = model.nv();
-    data.composite_inertia.copy_from_slice(&model.inertias);
+    // Body inertias in base coordinates, then composites leaf to root.
+    for i in 0..n {
+        data.composite_inertia[i] = data.base_from_body[i].act_inertia(&model.inertias[i]);
+    }
     for i in (0..n).rev() {
-        let s_i = motion_subspace(model, i);
-        let mut force = data.composite_inertia[i].mul_motion(&s_i);
-        data.mass_matrix[(i, i)] = force.dot(&s_i);
+        if let Some(p) = model.joints[i].parent {
+            let child: SpatialInertia = data.composite_inertia[i];
+            data.composite_inertia[p] = data.composite_inertia[p].add(&child);
+        }
+    }
+    // Joint motion axes at the base origin: revolute (z, o x z), prismatic (0, z).
+    for i in 0..n {
+        let z = data.world_axes[i];
+        data.body_velocity[i] = match model.joints[i].kind {
+            JointKind::Revolute => Motion { angular: z, linear: data.base_from_body[i].translation.cross(&z) },
+            JointKind::Prismatic => Motion { angular: nalgebra::Vector3::zeros(), linear: z },
+        };
+    }
+    for i in 0..n {
+        let axis_i = data.body_velocity[i];
+        let force = data.composite_inertia[i].mul_motion(&axis_i);
+        data.mass_matrix[(i, i)] = force.dot(&axis_i);
         let mut j = i;
         while let Some(p) = model.joints[j].parent {
-            force = data.parent_from_body[j].act_force(&force);
             j = p;
-            let m = force.dot(&motion_subspace(model, j));
+            let m = force.dot(&data.body_velocity[j]);
             data.mass_matrix[(i, j)] = m;
             data.mass_matrix[(j, i)] = m;
-        }
-        if let Some(p) = model.joints[i].parent {
-            let carried = data.parent_from_body[i].act_inertia(&data.composite_inertia[i]);
-            data.composite_inertia[p] = data.composite_inertia[p].add(&carried);
         }
     }
     Ok(&data.mass_matrix)
