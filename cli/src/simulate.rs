@@ -80,7 +80,8 @@ impl Progress {
     }
 }
 
-fn run_methods(scenario: &Scenario, methods: &[Method]) -> Result<Vec<SimulationResult>, String> {
+/// Runs each method; a method that fails is reported and the others still run.
+fn run_methods(scenario: &Scenario, methods: &[Method]) -> Vec<Result<SimulationResult, String>> {
     let progress = Progress::new();
     let multi = &progress.multi;
     let progress = &progress;
@@ -99,7 +100,7 @@ fn run_methods(scenario: &Scenario, methods: &[Method]) -> Result<Vec<Simulation
             .collect();
         handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err("simulation thread panicked".into()))).collect()
     });
-    results.into_iter().collect()
+    results
 }
 
 fn create_dir(dir: &Path) -> Result<(), String> {
@@ -117,7 +118,7 @@ fn write_timeseries(path: &Path, scenario: &Scenario, result: &SimulationResult)
     for prefix in ["q", "qd", "tau", "tau_R"] {
         header.extend(names.iter().map(|n| format!("{prefix}_{n}")));
     }
-    header.extend(["h", "sum_abs_tau", "position_error_m", "orientation_error_rad", "null_space_velocity", "min_singular_value"].map(String::from));
+    header.extend(["h", "sum_abs_tau", "position_error_m", "orientation_error_rad", "null_space_velocity", "sigma_min_lower_bound"].map(String::from));
     let file = std::fs::File::create(path).map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
     let mut w = std::io::BufWriter::new(file);
     let io = |e: std::io::Error| format!("{}: {e}", path.display());
@@ -171,7 +172,7 @@ fn print_table(scenario: &Scenario, summaries: &[&Summary]) {
 pub fn run_simulate(args: &SimulateArgs) -> Result<(), String> {
     let scenario = Scenario::load(&args.scenario).map_err(|e| e.to_string())?;
     create_dir(&args.out)?;
-    let result = run_methods(&scenario, &[args.method])?.remove(0);
+    let result = run_methods(&scenario, &[args.method]).remove(0)?;
     write_timeseries(&args.out.join("timeseries.csv"), &scenario, &result)?;
     let json = serde_json::to_string_pretty(&result.summary).map_err(|e| e.to_string())?;
     write(&args.out.join("summary.json"), &json)?;
@@ -187,8 +188,18 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<(), String> {
 pub fn run_compare(args: &CompareArgs) -> Result<(), String> {
     let scenario = Scenario::load(&args.scenario).map_err(|e| e.to_string())?;
     create_dir(&args.out)?;
-    let methods = args.methods.clone().unwrap_or_else(|| Method::ALL.to_vec());
-    let results = run_methods(&scenario, &methods)?;
+    let mut methods = args.methods.clone().unwrap_or_else(|| Method::ALL.to_vec());
+    let mut seen = std::collections::HashSet::new();
+    methods.retain(|m| seen.insert(*m));
+    let outcomes = run_methods(&scenario, &methods);
+    let mut failures = Vec::new();
+    let mut results = Vec::new();
+    for outcome in outcomes {
+        match outcome {
+            Ok(r) => results.push(r),
+            Err(e) => failures.push(e),
+        }
+    }
     let mut object = serde_json::Map::new();
     for r in &results {
         object.insert(r.summary.method.clone(), serde_json::to_value(&r.summary).map_err(|e| e.to_string())?);
@@ -203,5 +214,9 @@ pub fn run_compare(args: &CompareArgs) -> Result<(), String> {
     }
     print_table(&scenario, &results.iter().map(|r| &r.summary).collect::<Vec<_>>());
     println!("wrote {}", args.out.display());
-    Ok(())
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        Err(format!("{} of {} methods failed (the others were written):\n  {}", failures.len(), methods.len(), failures.join("\n  ")))
+    }
 }

@@ -9,8 +9,9 @@
 //! | [`CholeskyFactor::solve_mut`] | `M^-1 b` through `M = L L^T` |
 //! | [`FactoredPseudoInverse`] | `J_W^+ u` and `N_W v` without forming either matrix (what the controllers use) |
 //!
-//! Matrix products are done column by column with `gemv`: nalgebra's `gemm` and `mul_to` on these
-//! sizes go through `matrixmultiply`, which allocates packing buffers on every call.
+//! Matrix-matrix products are done column by column with `gemv`: nalgebra's `gemm` and `mul_to`
+//! on these sizes go through `matrixmultiply`, which allocates packing buffers on every call
+//! (matrix-vector products do not).
 //!
 //! The paper prints eq. (7) as `(J W^-1 J^T - lambda I)^-1`; damped least squares (its refs. [21],
 //! [22]) adds the damping, `+ lambda I`, which is what we do: subtracting would push the smallest
@@ -37,13 +38,14 @@ impl CholeskyFactor {
     /// Fails with [`ModelError::NotPositiveDefinite`] naming `what` when a pivot is not positive;
     /// the factor is then unusable until the next successful call.
     pub fn factor(&mut self, a: &DMatrix<f64>, what: &'static str) -> Result<(), ModelError> {
+        let shape = self.factor.as_ref().map_or(self.storage.shape(), |f| f.l_dirty().shape());
+        if shape != a.shape() || a.nrows() != a.ncols() {
+            return Err(ModelError::WrongLength { what, expected: shape.0, actual: a.nrows() });
+        }
         let mut buffer = match self.factor.take() {
             Some(f) => f.unpack_dirty(),
             None => std::mem::replace(&mut self.storage, DMatrix::zeros(0, 0)),
         };
-        if buffer.shape() != a.shape() {
-            return Err(ModelError::WrongLength { what, expected: buffer.nrows(), actual: a.nrows() });
-        }
         buffer.copy_from(a);
         // new_unchecked keeps the storage whatever happens; we check the pivots ourselves.
         let factor = Cholesky::new_unchecked(buffer);
@@ -147,6 +149,16 @@ impl PseudoInverse {
     }
 }
 
+/// Smallest eigenvalue of a symmetric 6 x 6 matrix, with a bounded iteration count: a matrix with
+/// non-finite entries, or one the QR iteration cannot settle, is an error rather than a hang.
+fn smallest_eigenvalue(m: &Matrix6<f64>) -> Result<f64, ModelError> {
+    let bad = ModelError::NotPositiveDefinite { what: "J W^-1 J^T (not finite)" };
+    if m.iter().any(|v| !v.is_finite()) {
+        return Err(bad);
+    }
+    SymmetricEigen::try_new(*m, f64::EPSILON, 200).map(|e| e.eigenvalues.min()).ok_or(bad)
+}
+
 /// `X = W^-1 J^T` into `transpose` and the symmetrised gram `J X` (eq. 5's inner matrix).
 fn weighted_gram(jacobian: &Matrix6xX<f64>, weighting: Weighting<'_>, transpose: &mut MatrixXx6<f64>) -> Result<Matrix6<f64>, ModelError> {
     jacobian.transpose_to(transpose);
@@ -184,7 +196,7 @@ pub fn weighted_pseudoinverse(
 ) -> Result<(), ModelError> {
     let gram = weighted_gram(jacobian, weighting, &mut out.weighted_transpose)?;
     out.gram = gram;
-    let smallest = SymmetricEigen::new(gram).eigenvalues.min().max(0.0);
+    let smallest = smallest_eigenvalue(&gram)?.max(0.0);
     out.min_singular_value = smallest.sqrt();
     out.damping = damping.lambda(out.min_singular_value);
     let damped = gram + Matrix6::identity() * out.damping;
@@ -245,7 +257,7 @@ impl FactoredPseudoInverse {
         });
         self.min_singular_value = low;
         if factor.is_none() || low < damping.threshold {
-            let sigma_min = SymmetricEigen::new(gram).eigenvalues.min().max(0.0).sqrt();
+            let sigma_min = smallest_eigenvalue(&gram)?.max(0.0).sqrt();
             self.min_singular_value = sigma_min;
             lambda = damping.lambda(sigma_min);
             if lambda > 0.0 {

@@ -263,6 +263,13 @@ fn resolve(spec: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioError> {
             return Err(field(key, format!("expected a positive number, got {v}")));
         }
     }
+    let steps = t.duration * t.control_rate;
+    if steps > 1e8 {
+        return Err(field("timing.duration", format!("{} s at {} Hz is {steps:.3e} control steps; at most 1e8", t.duration, t.control_rate)));
+    }
+    if t.record_rate > t.control_rate {
+        return Err(field("timing.record_rate", format!("expected at most control_rate ({} Hz), got {}", t.control_rate, t.record_rate)));
+    }
     let ratio = t.plant_rate / t.control_rate;
     if (ratio - ratio.round()).abs() > 1e-9 || ratio < 1.0 {
         return Err(field("timing.plant_rate", format!("expected a whole multiple of control_rate ({}), got {}", t.control_rate, t.plant_rate)));
@@ -290,6 +297,9 @@ fn resolve(spec: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioError> {
     params.kd = Vector6::from(fixed::<6>(path, "controller.kd", "[x, y, z, rx, ry, rz] (1/s)", &c.kd)?);
     params.null_space_gain = c.null_space_gain;
     let f2 = wrench.force.norm_squared();
+    if f2 == 0.0 && c.alpha1_fr2 != 0.0 {
+        return Err(field("controller.alpha1_fr2", "alpha_1 = alpha1_fr2 / |F_R|^2 needs a non-zero wrench.force".into()));
+    }
     params.alpha1 = if f2 > 0.0 { c.alpha1_fr2 / f2 } else { 0.0 };
     params.alpha2 = c.alpha2;
     params.beta = c.beta;
@@ -297,11 +307,20 @@ fn resolve(spec: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioError> {
     params.singularity_damping = Damping { threshold: c.dls_threshold, max: c.dls_max };
     params.torque_weight = match c.torque_weight.as_str() {
         "identity" => TorqueWeight::Identity,
-        "capacity" => TorqueWeight::diagonal(DVector::from_iterator(
-            n,
-            model.joints.iter().map(|j| if j.limits.effort > 0.0 { 1.0 / (j.limits.effort * j.limits.effort) } else { 1.0 }),
-        ))
-        .map_err(|e| field("controller.torque_weight", e.to_string()))?,
+        "capacity" => {
+            // A = diag(1 / tau_max^2); virtual joints carry no torque, weight 1.
+            if let Some(j) = model.joints.iter().find(|j| !j.is_virtual && (j.limits.effort.is_nan() || j.limits.effort <= 0.0 || j.limits.effort.is_infinite())) {
+                return Err(field(
+                    "controller.torque_weight",
+                    format!("\"capacity\" needs a finite effort limit > 0 on every real joint; joint '{}' has {}", j.name, j.limits.effort),
+                ));
+            }
+            TorqueWeight::diagonal(DVector::from_iterator(
+                n,
+                model.joints.iter().map(|j| if j.is_virtual { 1.0 } else { 1.0 / (j.limits.effort * j.limits.effort) }),
+            ))
+            .map_err(|e| field("controller.torque_weight", e.to_string()))?
+        }
         other => return Err(field("controller.torque_weight", format!("expected \"identity\" or \"capacity\", got \"{other}\""))),
     };
     params.adaptive_alphas = c.adaptive_alphas;

@@ -99,8 +99,10 @@ pub enum SimulationError {
         source: ControlError,
     },
     /// The plant failed (non-finite state).
-    #[error("plant at t = {time:.4} s: {source}")]
+    #[error("{method}: plant at t = {time:.4} s: {source}")]
     Plant {
+        /// Method.
+        method: Method,
         /// When.
         time: f64,
         /// Why.
@@ -117,7 +119,7 @@ pub fn simulate(scenario: &Scenario, method: Method, mut progress: impl FnMut(f6
         .map_err(|source| SimulationError::Control { method, time: 0.0, source })?;
     let zeros = vec![0.0; n];
     let mut plant = Plant::new(model, &scenario.q0, &zeros, scenario.params.wrench, scenario.integrator, scenario.plant_rate)
-        .map_err(|source| SimulationError::Plant { time: 0.0, source })?;
+        .map_err(|source| SimulationError::Plant { method, time: 0.0, source })?;
     let dt = 1.0 / scenario.control_rate;
     let steps = (scenario.duration * scenario.control_rate).round() as usize;
     let record_every = ((scenario.control_rate / scenario.record_rate).round() as usize).max(1);
@@ -172,7 +174,7 @@ pub fn simulate(scenario: &Scenario, method: Method, mut progress: impl FnMut(f6
                 min_singular_value: out.min_singular_value,
             });
         }
-        plant.advance(model, &out.tau, &out.qdd, dt).map_err(|source| SimulationError::Plant { time, source })?;
+        plant.advance(model, &out.tau, &out.qdd, dt).map_err(|source| SimulationError::Plant { method, time, source })?;
         if k % progress_every == 0 {
             progress(k as f64 / steps as f64);
         }

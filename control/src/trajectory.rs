@@ -129,7 +129,8 @@ impl Trajectory {
     /// Pose, twist and acceleration at time `t` (s). Allocation-free.
     pub fn sample(&self, t: f64) -> TaskReference {
         let first = &self.waypoints[0];
-        if t <= first.time || self.waypoints.len() == 1 {
+        // A NaN time holds the first pose too.
+        if t.is_nan() || t <= first.time || self.waypoints.len() == 1 {
             return TaskReference::hold(first.position, *first.rotation.matrix());
         }
         let last = &self.waypoints[self.waypoints.len() - 1];
@@ -234,6 +235,7 @@ mod tests {
             assert!(r.twist.amax() < 1e-12 && r.acceleration.amax() < 1e-9);
         }
         assert_eq!(traj.sample(-1.0).position, traj.waypoints()[0].position);
+        assert_eq!(traj.sample(f64::NAN).position, traj.waypoints()[0].position);
         assert_eq!(traj.sample(10.0).position, traj.waypoints()[2].position);
     }
 

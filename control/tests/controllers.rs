@@ -254,3 +254,88 @@ fn plant_records_limit_violations_without_clipping() {
     assert_eq!(torques[0].joint, 1);
     assert!((torques[0].amount - (tau[1].abs() - 20.0)).abs() < 1e-12);
 }
+
+#[test]
+fn a_wrench_on_a_link_moved_by_a_virtual_joint_is_refused() {
+    let model = common::arm6_ball();
+    let nu = ExternalWrench { moment: Vector3::new(1.0, 0.0, 0.0), ..ExternalWrench::force_at(model.tip, WrenchAxes::Base, Vector3::zeros()) };
+    let err = make_controller(Method::Proposed, &model, ControllerParams::new(&model, nu)).err().unwrap();
+    assert!(err.to_string().contains("virtual joint 'virtual_joint7' moves"), "{err}");
+    // At the nozzle (frame6, before the virtual joints) it is accepted, and virtual joints carry nothing.
+    let frame6 = model.frame_id("frame6").unwrap();
+    let nu = ExternalWrench { moment: Vector3::new(1.0, 0.5, 0.0), ..ExternalWrench::force_at(frame6, WrenchAxes::Frame(model.tip), Vector3::new(3.0, 0.0, 30.0)) };
+    let q = vec![-0.47, -0.49, -0.32, 2.53, -0.99, -0.38, -2.76, -0.09, 0.41];
+    let mut c = make_controller(Method::MkeDamped, &model, ControllerParams::new(&model, nu)).unwrap();
+    let mut out = ControlOutput::new(9);
+    let reference = reference_at(&model, &q);
+    c.step(&model, &ControlInput { time: 0.0, q: &q, qd: &[0.1; 9], reference: &reference }, &mut out).unwrap();
+    assert_eq!(out.tau.rows(6, 3).amax(), 0.0);
+    assert_eq!(out.tau_external.rows(6, 3).amax(), 0.0);
+}
+
+#[test]
+fn wrong_sizes_and_times_are_refused_without_panicking() {
+    let model = common::sawyer();
+    let params = ControllerParams::new(&model, ExternalWrench::force_at(model.tip, WrenchAxes::Base, Vector3::new(0.0, 0.0, 60.0)));
+    let q = vec![0.1, -0.9, 0.2, 1.9, -0.3, 0.6, 1.0];
+    let reference = reference_at(&model, &q);
+    let mut c = make_controller(Method::Proposed, &model, params).unwrap();
+    let input = ControlInput { time: 0.0, q: &q, qd: &[0.0; 7], reference: &reference };
+    let mut small = ControlOutput::new(6);
+    assert!(matches!(c.step(&model, &input, &mut small), Err(ControlError::Model(ModelError::WrongLength { what: "out.tau", .. }))));
+    let other = common::arm6();
+    let mut out = ControlOutput::new(7);
+    assert!(matches!(c.step(&other, &input, &mut out), Err(ControlError::WrongModel { expected: 7, actual: 6 })));
+    let nan_time = ControlInput { time: f64::NAN, ..input };
+    assert!(c.step(&model, &nan_time, &mut out).unwrap_err().to_string().contains("time[0] is NaN"));
+    // A repeated time (an FMI event iteration) gives no impulse: same output as the first call.
+    c.step(&model, &input, &mut out).unwrap();
+    let first = out.clone();
+    c.step(&model, &input, &mut out).unwrap();
+    assert_eq!(out, first);
+}
+
+/// The closed form used for eq. (17): (Jdot^+ + J^+ Jdot J^+) s = Jdot^T w - J^+ (J Jdot^T w),
+/// w = G^-1 s, against a central difference of the damped J^+ along qd.
+#[test]
+fn closed_form_of_eq_17_matches_a_finite_difference_of_the_pseudoinverse() {
+    let model = common::sawyer();
+    let mut rng = Rng(24);
+    let damping = Damping { threshold: 0.3, max: 0.01 }; // large threshold: damping active too
+    let pinv_at = |q: &[f64]| {
+        let mut data = Data::new(&model);
+        forward_kinematics(&model, &mut data, q).unwrap();
+        let j = frame_jacobian(&model, &mut data, model.tip, &Vector3::zeros()).clone();
+        let mut p = PseudoInverse::new(7);
+        weighted_pseudoinverse(&j, Weighting::Identity, damping, &mut p).unwrap();
+        (j, p)
+    };
+    for _ in 0..10 {
+        let (q, qd, _) = rng.state(&model);
+        let h = 1e-6;
+        let along = |t: f64| -> Vec<f64> { q.iter().zip(&qd).map(|(a, b)| a + t * b).collect() };
+        let (j, p) = pinv_at(&q);
+        let (_, p_plus) = pinv_at(&along(h));
+        let (_, p_minus) = pinv_at(&along(-h));
+        let mut data = Data::new(&model);
+        forward_velocities(&model, &mut data, &q, &qd).unwrap();
+        let mut jdot = nalgebra::Matrix6xX::zeros(7);
+        frame_jacobian_time_derivative(&model, &data, model.tip, &Vector3::zeros(), &mut jdot);
+        let s = nalgebra::Vector6::new(0.2, -0.1, 0.3, 0.05, 0.1, -0.2);
+        // The FD holds lambda fixed only if it does not change along qd; compare where it is constant.
+        if (pinv_at(&along(h)).1.damping - p.damping).abs() > 1e-12 {
+            continue;
+        }
+        let pdot = (&p_plus.matrix - &p_minus.matrix) / (2.0 * h);
+        let expected = &pdot * s + &p.matrix * (&jdot * (&p.matrix * s));
+        let mut factored = FactoredPseudoInverse::new(7);
+        factored.compute(&j, Weighting::Identity, damping).unwrap();
+        let w = factored.gram_solve(&s);
+        let jdot_t_w = jdot.transpose() * w;
+        let mut closed = DVector::zeros(7);
+        factored.apply(-1.0, &(&j * &jdot_t_w), 0.0, &mut closed);
+        closed += &jdot_t_w;
+        let err = (&closed - &expected).amax();
+        assert!(err < 1e-6 * expected.amax().max(1.0), "closed form differs by {err:e}");
+    }
+}

@@ -100,11 +100,20 @@ fn control_steps_allocate_nothing() {
         let start = Waypoint { time: 0.0, position: pose.translation, rotation: nalgebra::Rotation3::from_matrix_unchecked(pose.rotation) };
         let end = Waypoint { time: 1.0, position: pose.translation + Vector3::new(0.0, 0.05, 0.02), ..start };
         let trajectory = Trajectory::new(vec![start, end]).unwrap();
-        let nu = ExternalWrench::force_at(model.tip, WrenchAxes::Frame(model.tip), Vector3::new(0.0, 0.0, 30.0));
+        let frame = if n == 9 { model.frame_id("frame6").unwrap() } else { model.tip };
+        let nu = ExternalWrench::force_at(frame, WrenchAxes::Frame(frame), Vector3::new(0.0, 0.0, 30.0));
+        let capacity = TorqueWeight::diagonal(nalgebra::DVector::from_iterator(
+            n,
+            model.joints.iter().map(|j| if j.limits.effort > 0.0 { 1.0 / (j.limits.effort * j.limits.effort) } else { 1.0 }),
+        ))
+        .unwrap();
         for method in Method::ALL {
             let mut params = ControllerParams::new(&model, nu);
             params.null_velocity_limit = Some(0.3);
             params.adaptive_alphas = method == Method::ProposedDescent;
+            params.torque_weight = capacity.clone();
+            // A huge threshold forces the eigenvalue path of the damping decision.
+            params.singularity_damping = brace_control::linalg::Damping { threshold: 10.0, max: 0.01 };
             let mut controller = make_controller(method, &model, params).unwrap();
             let mut out = ControlOutput::new(n);
             let count = allocations_during(|| {

@@ -1,6 +1,8 @@
 //! Our kinematics and dynamics against the reference vectors in `tests/data/`, computed by an
-//! independent rigid-body library (Pinocchio 4.1) on the same robot facts. Tolerance: 1e-9 relative
-//! (|ours - ref| <= 1e-9 max(1, |ref|)); a correct implementation agrees to about 1e-12.
+//! independent rigid-body library (Pinocchio 4.1) on the same robot facts. Tolerance: 1e-9
+//! relative to the entry, with a floor of 1e-6 of the largest entry of the same quantity in the
+//! same state (|ours - ref| <= 1e-9 max(|ref|, 1e-6 max|quantity|)), so a tiny entry of a large
+//! matrix is not compared against its own round-off; a correct implementation agrees to ~1e-12.
 
 mod common;
 
@@ -23,14 +25,20 @@ fn matrix(v: &Value) -> Vec<Vec<f64>> {
     v.as_array().unwrap().iter().map(vector).collect()
 }
 
-struct Worst(f64, String);
+struct Worst(f64, String, f64);
 
 impl Worst {
+    /// Sets the scale (largest |entry|) of the quantity compared next.
+    fn scale(&mut self, values: impl IntoIterator<Item = f64>) {
+        self.2 = values.into_iter().fold(0.0, |a: f64, v| a.max(v.abs()));
+    }
+
     fn check(&mut self, what: &str, ours: f64, reference: f64) {
-        let err = (ours - reference).abs() / reference.abs().max(1.0);
+        let err = (ours - reference).abs() / reference.abs().max(1e-6 * self.2).max(1e-300);
         assert!(err <= TOLERANCE, "{what}: ours {ours:e}, reference {reference:e}, relative error {err:e}");
         if err > self.0 {
-            *self = Worst(err, what.to_string());
+            self.0 = err;
+            self.1 = what.to_string();
         }
     }
 }
@@ -39,7 +47,7 @@ impl Worst {
 fn check_case(model: &Model, tip: &str, states: &[Value], label: &str) -> f64 {
     let tip = model.frame_id(tip).unwrap();
     let mut data = Data::new(model);
-    let mut worst = Worst(0.0, String::new());
+    let mut worst = Worst(0.0, String::new(), 1.0);
     assert!(!states.is_empty());
     for (s, state) in states.iter().enumerate() {
         let (q, qd, qdd) = (vector(&state["q"]), vector(&state["qd"]), vector(&state["qdd"]));
@@ -47,6 +55,7 @@ fn check_case(model: &Model, tip: &str, states: &[Value], label: &str) -> f64 {
         forward_velocities(model, &mut data, &q, &qd).unwrap();
         let pose = frame_pose(model, &data, tip);
         let fk = matrix(&state["fk"]);
+        worst.scale(fk.iter().flatten().copied());
         for r in 0..3 {
             for c in 0..3 {
                 worst.check(&at(&format!("fk[{r}][{c}]")), pose.rotation[(r, c)], fk[r][c]);
@@ -54,16 +63,19 @@ fn check_case(model: &Model, tip: &str, states: &[Value], label: &str) -> f64 {
             worst.check(&at(&format!("fk[{r}][3]")), pose.translation[r], fk[r][3]);
         }
         let jac = frame_jacobian(model, &mut data, tip, &Vector3::zeros()).clone();
+        worst.scale(matrix(&state["jacobian"]).into_iter().flatten());
         for (r, row) in matrix(&state["jacobian"]).iter().enumerate() {
             for (c, &v) in row.iter().enumerate() {
                 worst.check(&at(&format!("jacobian[{r}][{c}]")), jac[(r, c)], v);
             }
         }
         let jdot = frame_jdot_qd(model, &mut data, tip, &Vector3::zeros());
+        worst.scale(vector(&state["jdot_qd"]));
         for (r, &v) in vector(&state["jdot_qd"]).iter().enumerate() {
             worst.check(&at(&format!("jdot_qd[{r}]")), jdot[r], v);
         }
         let m = crba(model, &mut data, &q).unwrap().clone();
+        worst.scale(matrix(&state["mass_matrix"]).into_iter().flatten());
         for (r, row) in matrix(&state["mass_matrix"]).iter().enumerate() {
             for (c, &v) in row.iter().enumerate() {
                 worst.check(&at(&format!("mass_matrix[{r}][{c}]")), m[(r, c)], v);
@@ -73,6 +85,7 @@ fn check_case(model: &Model, tip: &str, states: &[Value], label: &str) -> f64 {
         let c = coriolis(model, &mut data, &q, &qd).unwrap().clone();
         let tau = rnea(model, &mut data, &q, &qd, &qdd).unwrap().clone();
         for (name, ours) in [("gravity", &g), ("coriolis", &c), ("rnea", &tau)] {
+            worst.scale(vector(&state[name]));
             for (r, &v) in vector(&state[name]).iter().enumerate() {
                 worst.check(&at(&format!("{name}[{r}]")), ours[r], v);
             }

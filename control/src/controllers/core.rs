@@ -3,6 +3,7 @@
 
 use super::{ControlError, ControlInput, ControlOutput, ControllerParams};
 use crate::data::Data;
+use crate::error::ModelError;
 use crate::dynamics::{coriolis, crba, rnea};
 use crate::kinematics::{forward_velocities, frame_jacobian, frame_jacobian_time_derivative, frame_pose};
 use crate::linalg::{CholeskyFactor, FactoredPseudoInverse, Weighting};
@@ -83,8 +84,20 @@ impl Core {
         with_coriolis: bool,
     ) -> Result<(), ControlError> {
         let (q, qd) = (input.q, input.qd);
+        let n = self.joint_velocity.len();
+        if model.nv() != n {
+            return Err(ControlError::WrongModel { expected: n, actual: model.nv() });
+        }
         model.check_vector("q", q)?;
         model.check_vector("qd", qd)?;
+        if !input.time.is_finite() {
+            return Err(ModelError::NonFinite { what: "time", index: 0, value: input.time }.into());
+        }
+        for (what, len) in [("out.tau", out.tau.len()), ("out.qdd", out.qdd.len()), ("out.tau_external", out.tau_external.len())] {
+            if len != n {
+                return Err(ModelError::WrongLength { what, expected: n, actual: len }.into());
+            }
+        }
         let p = &self.params;
         // tau_R (eq. 11) and, for the proposed methods, h and grad h (eqs. 28-30).
         if with_gradient {

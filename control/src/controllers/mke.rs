@@ -73,9 +73,10 @@ macro_rules! mke_controller {
         pub struct $name(MkeCore);
 
         impl $name {
-            /// Builds the controller and its workspace for `model`.
-            pub fn new(model: &Model, params: ControllerParams) -> Self {
-                Self(MkeCore::new(model, params))
+            /// Builds the controller and its workspace for `model`, after checking `params`.
+            pub fn new(model: &Model, params: ControllerParams) -> Result<Self, ControlError> {
+                params.validate(model)?;
+                Ok(Self(MkeCore::new(model, params)))
             }
         }
 

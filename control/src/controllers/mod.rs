@@ -7,8 +7,8 @@
 //! | `proposed` | [`Proposed`] | null-space velocity control (16)-(18) towards the WLN motion (24)-(25), `ydot = alpha1 grad h` (26), `ydd` from (31), `W` from (32)-(34) or (37), DLS (7) |
 //! | `proposed-descent` | [`ProposedDescent`] | as `proposed` with `ydot = alpha1 W^-1 grad h`, a descent direction of `h` for any `W` |
 //!
-//! All produce `tau = M qdd + c + g + tau_R` (eq. 8), plus `D qd` when the model's joint damping is
-//! compensated. A controller is built for one model and owns its workspace: a step allocates nothing.
+//! All produce `tau = M qdd + c + g + tau_R` (eq. 8), plus `D (qd + qdd T/2)` when the model's joint
+//! damping is compensated. A controller is built for one model and owns its workspace: a step allocates nothing.
 //! Its memory (the previous desired velocity, for the backward difference of eq. 25) is explicit,
 //! resettable and serialisable ([`ControllerMemory`]).
 
@@ -152,6 +152,30 @@ impl ControllerParams {
             return bad("task_frame", format!("frame #{} does not exist", self.task_frame.0));
         }
         self.wrench.validate().map_err(ControlError::Model)?;
+        for frame in [Some(self.wrench.at), match self.wrench.axes {
+            crate::wrench::WrenchAxes::Frame(f) => Some(f),
+            crate::wrench::WrenchAxes::Base => None,
+        }]
+        .into_iter()
+        .flatten()
+        {
+            if frame.0 >= model.frames.len() {
+                return bad("wrench", format!("frame #{} does not exist", frame.0));
+            }
+        }
+        // Virtual joints are torque-free (Sec. 6.2): a load on a link they move could not be held.
+        if let Some(b) = model.frame(self.wrench.at).body {
+            if let Some(j) = (0..=b).find(|&j| model.joints[j].is_virtual) {
+                return bad(
+                    "wrench",
+                    format!(
+                        "acts at frame '{}', which virtual joint '{}' moves; apply it at a frame of the last real link",
+                        model.frame(self.wrench.at).name,
+                        model.joints[j].name
+                    ),
+                );
+            }
+        }
         self.torque_weight.check(model).map_err(ControlError::Model)?;
         if self.kp.iter().chain(self.kd.iter()).any(|v| !(v.is_finite() && *v >= 0.0)) {
             return bad("kp/kd", "gains must be finite and >= 0".into());
@@ -191,7 +215,8 @@ impl ControllerParams {
 /// What a controller reads each step.
 #[derive(Clone, Copy, Debug)]
 pub struct ControlInput<'a> {
-    /// Time (s); backward differences use the time between steps.
+    /// Time (s), finite; backward differences use the time since the previous step and are skipped
+    /// when it is less than half a control period (a repeated or early step).
     pub time: f64,
     /// Joint positions (n).
     pub q: &'a [f64],
@@ -204,7 +229,7 @@ pub struct ControlInput<'a> {
 /// What a controller writes each step. Sized once by [`ControlOutput::new`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct ControlOutput {
-    /// Joint torques `tau` (N m; 0 for virtual joints), eq. (8).
+    /// Joint torques `tau` (N m; 0 for virtual joints, whose links carry no load), eq. (8).
     pub tau: DVector<f64>,
     /// Commanded joint accelerations `qdd` (rad/s^2); the plant integrates virtual joints from these.
     pub qdd: DVector<f64>,
@@ -218,7 +243,9 @@ pub struct ControlOutput {
     pub orientation_error: f64,
     /// `|N qd|`, the joint velocity in the null space of `J` (rad/s).
     pub null_space_velocity: f64,
-    /// Smallest singular value of the task Jacobian.
+    /// A lower bound on the smallest singular value of the task Jacobian, within a factor
+    /// sqrt(6) of it; exact whenever it is below the DLS threshold (see
+    /// [`crate::linalg::FactoredPseudoInverse`]).
     pub min_singular_value: f64,
     /// DLS damping applied to `J^+` (eq. 7).
     pub singularity_damping: f64,
@@ -255,6 +282,14 @@ pub enum ControlError {
         /// What is wrong.
         problem: String,
     },
+    /// A controller stepped with a model of another size than it was built for.
+    #[error("controller built for {expected} joints was stepped with a {actual}-joint model")]
+    WrongModel {
+        /// Joints at construction.
+        expected: usize,
+        /// Joints now.
+        actual: usize,
+    },
     /// The computed torque is not finite (never returned as a torque).
     #[error("computed {what} is not finite at joint {joint}")]
     NonFiniteOutput {
@@ -289,6 +324,9 @@ pub struct ControllerMemory {
 }
 
 /// One control law: state and target in, joint torques and diagnostics out.
+///
+/// A controller is built for one model and must be stepped with that model: its workspace caches
+/// kinematics per q, and a model of another size is refused ([`ControlError::WrongModel`]).
 pub trait Controller: Send {
     /// Which method this is.
     fn method(&self) -> Method;
@@ -304,11 +342,10 @@ pub trait Controller: Send {
 
 /// Builds the controller for `method` (allocates its workspace once).
 pub fn make_controller(method: Method, model: &Model, params: ControllerParams) -> Result<Box<dyn Controller>, ControlError> {
-    params.validate(model)?;
     Ok(match method {
-        Method::Mke => Box::new(Mke::new(model, params)),
-        Method::MkeDamped => Box::new(MkeDamped::new(model, params)),
-        Method::Proposed => Box::new(Proposed::new(model, params)),
-        Method::ProposedDescent => Box::new(ProposedDescent::new(model, params)),
+        Method::Mke => Box::new(Mke::new(model, params)?),
+        Method::MkeDamped => Box::new(MkeDamped::new(model, params)?),
+        Method::Proposed => Box::new(Proposed::new(model, params)?),
+        Method::ProposedDescent => Box::new(ProposedDescent::new(model, params)?),
     })
 }

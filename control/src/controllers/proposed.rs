@@ -149,7 +149,9 @@ impl NullSpaceCore {
         // The -alpha2 M^-1 (c + tau_R) part of (31) enters through N_W, as in (25).
         let dt = input.time - self.previous_time;
         let same_weighting = self.limit_pattern == self.previous_limit_pattern;
-        let differentiate = self.has_previous && same_weighting && dt > 0.0 && dt.is_finite();
+        // A repeated or much shorter step (an FMI event, a jittery service) would divide a small
+        // change by a tiny dt: difference only over at least half a control period.
+        let differentiate = self.has_previous && same_weighting && dt >= 0.5 * c.params.control_period;
         if differentiate {
             self.desired_acceleration.copy_from(&self.desired_velocity);
             self.desired_acceleration -= &self.previous_desired_velocity;
@@ -243,9 +245,10 @@ macro_rules! null_space_controller {
         pub struct $name(NullSpaceCore);
 
         impl $name {
-            /// Builds the controller and its workspace for `model`.
-            pub fn new(model: &Model, params: ControllerParams) -> Self {
-                Self(NullSpaceCore::new(model, params, $descent))
+            /// Builds the controller and its workspace for `model`, after checking `params`.
+            pub fn new(model: &Model, params: ControllerParams) -> Result<Self, ControlError> {
+                params.validate(model)?;
+                Ok(Self(NullSpaceCore::new(model, params, $descent)))
             }
         }
 
