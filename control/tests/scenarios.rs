@@ -70,3 +70,32 @@ fn bad_scenarios_name_the_field_and_the_expected_form() {
         assert!(err.contains("blasting-b.toml"), "error {err:?} does not name the file");
     }
 }
+
+#[test]
+fn options_beyond_the_paper_load_and_take_effect() {
+    use brace_control::controllers::Method;
+    use brace_control::simulation::simulate;
+    use brace_control::TorqueWeight;
+    let short = |s: String| s.replace("duration = 10.0", "duration = 1.5");
+    // A = diag(1 / tau_max^2) on the real joints, 1 on the virtual ones.
+    let capacity = load_variant(|s| short(s).replace("torque_weight = \"identity\"", "torque_weight = \"capacity\"")).unwrap();
+    match &capacity.params.torque_weight {
+        TorqueWeight::Diagonal(a) => {
+            let expected = [1.0 / 100.0, 1.0 / 400.0, 1.0 / 144.0, 1.0 / 25.0, 1.0 / 144.0, 1.0 / 25.0, 1.0, 1.0, 1.0];
+            for (got, want) in a.iter().zip(expected) {
+                assert!((got - want).abs() < 1e-15);
+            }
+        }
+        other => panic!("expected a diagonal A, got {other:?}"),
+    }
+    let adaptive = load_variant(|s| short(s).replace("alpha2 = 0.0", "alpha2 = 0.5\nadaptive_alphas = true")).unwrap();
+    assert!(adaptive.params.adaptive_alphas);
+    let plain = load_variant(short).unwrap();
+    let run = |s: &Scenario| simulate(s, Method::Proposed, |_| {}).unwrap().summary;
+    let (base, cap, adapt) = (run(&plain), run(&capacity), run(&adaptive));
+    for s in [&base, &cap, &adapt] {
+        assert!(s.mean_sum_abs_tau.is_finite() && s.max_position_error_m < 1e-3);
+    }
+    assert_ne!(base.mean_sum_abs_tau, cap.mean_sum_abs_tau, "A = capacity changed nothing");
+    assert_ne!(base.mean_sum_abs_tau, adapt.mean_sum_abs_tau, "adaptive alphas changed nothing");
+}

@@ -341,6 +341,29 @@ pub trait Controller: Send {
 }
 
 /// Builds the controller for `method` (allocates its workspace once).
+///
+/// ```
+/// use brace_control::controllers::{make_controller, ControlInput, ControlOutput, ControllerParams, Method};
+/// use brace_control::trajectory::TaskReference;
+/// use brace_control::{forward_kinematics, frame_pose, Data, ExternalWrench, Model, WrenchAxes};
+/// use nalgebra::Vector3;
+/// let model = Model::from_urdf_file(
+///     concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/sawyer.urdf"), "right_arm_base_link", "right_hand").unwrap();
+/// // Case study 1: hold 60 N up at the hand (eq. 35).
+/// let nu = ExternalWrench::force_at(model.tip, WrenchAxes::Base, Vector3::new(0.0, 0.0, 60.0));
+/// let mut controller = make_controller(Method::ProposedDescent, &model, ControllerParams::new(&model, nu)).unwrap();
+/// let q = [0.1, -0.9, 0.2, 1.9, -0.3, 0.6, 1.0];
+/// let mut data = Data::new(&model);
+/// forward_kinematics(&model, &mut data, &q).unwrap();
+/// let hand = frame_pose(&model, &data, model.tip);
+/// let hold = TaskReference::hold(hand.translation, hand.rotation);
+/// let mut out = ControlOutput::new(model.nv());
+/// controller.step(&model, &ControlInput { time: 0.0, q: &q, qd: &[0.0; 7], reference: &hold }, &mut out).unwrap();
+/// // At rest on target the torque holds gravity and the payload: tau = g + J^T nu (+ what the
+/// // null-space motion asks for, which starts at zero acceleration here).
+/// assert!(out.tau.iter().all(|t| t.is_finite()));
+/// approx::assert_relative_eq!(out.tau_external[0], 0.0, epsilon = 1e-12);
+/// ```
 pub fn make_controller(method: Method, model: &Model, params: ControllerParams) -> Result<Box<dyn Controller>, ControlError> {
     Ok(match method {
         Method::Mke => Box::new(Mke::new(model, params)?),
