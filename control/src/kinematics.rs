@@ -72,7 +72,12 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) -> Result<(
             None => data.parent_from_body[i],
         };
         data.base_from_body[i] = pose;
-        data.world_axes[i] = pose.rotation * model.joints[i].axis.into_inner();
+        let axis = model.joints[i].axis;
+        data.world_axes[i] = if axis.x == 0.0 && axis.y == 0.0 && axis.z == 1.0 {
+            pose.rotation.column(2).into_owned()
+        } else {
+            pose.rotation * axis.into_inner()
+        };
     }
     data.poses_valid = true;
     Ok(())

@@ -13,7 +13,7 @@
 //! torque-free: it has no torque limit, and the rows and columns of `M`, `c`, `g` that belong to it
 //! are zero, so `M` is singular in it.
 
-use crate::spatial::{SpatialInertia, Transform};
+use crate::spatial::{BodyInertia, SpatialInertia, Transform};
 use nalgebra::{Unit, Vector3};
 
 /// Joint-name prefix that marks a virtual (massless, torque-free) joint.
@@ -90,6 +90,8 @@ pub struct Model {
     pub joints: Vec<Joint>,
     /// Spatial inertia of each body about its own frame origin, links merged.
     pub inertias: Vec<SpatialInertia>,
+    /// The same inertias in centre-of-mass form (what CRBA moves to the base frame).
+    pub body_inertias: Vec<BodyInertia>,
     /// Every link below the base, as a frame. `frames[0]` is the base.
     pub frames: Vec<Frame>,
     /// The base frame.

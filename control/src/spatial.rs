@@ -92,6 +92,29 @@ impl Transform {
         self.rotation * p + self.translation
     }
 
+    /// A body inertia in child coordinates -> its spatial inertia about the parent origin, in
+    /// parent coordinates: `c' = R c + p`, `I' = R I_c R^T + m (|c'|^2 E - c' c'^T)`.
+    #[inline(always)]
+    pub fn act_body_inertia(&self, body: &BodyInertia) -> SpatialInertia {
+        let r = &self.rotation;
+        let m = body.mass;
+        let c = r * body.com + self.translation;
+        let ri = r * body.inertia_com;
+        let c2 = c.norm_squared();
+        let mut out = Matrix3::zeros();
+        for i in 0..3 {
+            for j in i..3 {
+                let mut v = ri.row(i).dot(&r.row(j)) - m * c[i] * c[j];
+                if i == j {
+                    v += m * c2;
+                }
+                out[(i, j)] = v;
+                out[(j, i)] = v;
+            }
+        }
+        SpatialInertia { mass: m, first_moment: c * m, rotational: out }
+    }
+
     /// Motion in child coordinates -> the same motion in parent coordinates.
     #[inline]
     pub fn act_motion(&self, m: &Motion) -> Motion {
@@ -133,7 +156,7 @@ impl Transform {
     /// so massless bodies need no special case). Using `[a][b] = b a^T - (a.b) I`, that is
     /// `R I R^T + (2 y.p + m |p|^2) I - (p y^T + y p^T + m p p^T)`, which we evaluate on the six
     /// distinct entries of the symmetric result.
-    #[inline]
+    #[inline(always)]
     pub fn act_inertia(&self, inertia: &SpatialInertia) -> SpatialInertia {
         let r = &self.rotation;
         let p = &self.translation;
@@ -229,6 +252,31 @@ impl Force {
     }
 }
 
+/// A rigid body's inertia as mass, centre of mass and rotational inertia about the centre of mass
+/// (the form that is cheapest to move to another frame, see [`Transform::act_body_inertia`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BodyInertia {
+    /// Mass (kg).
+    pub mass: f64,
+    /// Centre of mass (m).
+    pub com: Vector3<f64>,
+    /// Rotational inertia about the centre of mass (kg m^2), symmetric.
+    pub inertia_com: Matrix3<f64>,
+}
+
+impl BodyInertia {
+    /// The same inertia in centre-of-mass form; a massless body gives zeros.
+    pub fn from_spatial(i: &SpatialInertia) -> Self {
+        match i.center_of_mass() {
+            Some(com) => {
+                let sc = skew(&com);
+                Self { mass: i.mass, com, inertia_com: i.rotational + sc * sc * i.mass }
+            }
+            None => Self::default(),
+        }
+    }
+}
+
 /// Rigid-body spatial inertia about a frame origin, in that frame's coordinates.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SpatialInertia {
@@ -267,6 +315,14 @@ impl SpatialInertia {
             moment: self.rotational * v.angular + h.cross(&v.linear),
             force: v.linear * self.mass - h.cross(&v.angular),
         }
+    }
+
+    /// `self += other`, both about the same origin.
+    #[inline]
+    pub fn add_assign(&mut self, other: &SpatialInertia) {
+        self.mass += other.mass;
+        self.first_moment += other.first_moment;
+        self.rotational += other.rotational;
     }
 
     /// Sum of two inertias expressed about the same origin.
@@ -322,6 +378,21 @@ mod tests {
         let rhs = x.act_inertia(&inertia).mul_motion(&x.act_motion(&v));
         assert_relative_eq!(lhs.moment, rhs.moment, epsilon = 1e-13);
         assert_relative_eq!(lhs.force, rhs.force, epsilon = 1e-13);
+    }
+
+    #[test]
+    fn body_inertia_transform_matches_the_spatial_one() {
+        let x = sample_transform();
+        let inertia = SpatialInertia::from_com(
+            2.5,
+            Vector3::new(0.05, -0.02, 0.1),
+            Matrix3::new(0.02, 0.001, -0.002, 0.001, 0.03, 0.0005, -0.002, 0.0005, 0.01),
+        );
+        let a = x.act_inertia(&inertia);
+        let b = x.act_body_inertia(&BodyInertia::from_spatial(&inertia));
+        assert_relative_eq!(a.rotational, b.rotational, epsilon = 1e-14);
+        assert_relative_eq!(a.first_moment, b.first_moment, epsilon = 1e-14);
+        assert_eq!(BodyInertia::from_spatial(&SpatialInertia::ZERO), BodyInertia::default());
     }
 
     #[test]

@@ -6,7 +6,7 @@
 
 use crate::error::{Location, UrdfError};
 use crate::model::{Frame, FrameId, Joint, JointKind, JointLimits, Model, STANDARD_GRAVITY, VIRTUAL_PREFIX};
-use crate::spatial::{SpatialInertia, Transform};
+use crate::spatial::{BodyInertia, SpatialInertia, Transform};
 use nalgebra::{Matrix3, SymmetricEigen, Unit, Vector3};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -294,6 +294,7 @@ fn build(robot: &urdf_rs::Robot, src: &Source, base: &str, tip: &str) -> Result<
     Ok(Model {
         name: robot.name.clone(),
         joints,
+        body_inertias: inertias.iter().map(BodyInertia::from_spatial).collect(),
         inertias,
         frames,
         base: FrameId(0),

@@ -5,7 +5,7 @@ use crate::data::Data;
 use crate::error::ModelError;
 use crate::kinematics::forward_kinematics;
 use crate::model::{JointKind, Model};
-use crate::spatial::{Motion, SpatialInertia};
+use crate::spatial::Motion;
 use nalgebra::DMatrix;
 
 /// Joint-space inertia `M(q)` (eq. 8), full symmetric n x n, stored in `data.mass_matrix`.
@@ -30,12 +30,13 @@ pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DMat
     let n = model.nv();
     // Body inertias in base coordinates, then composites leaf to root.
     for i in 0..n {
-        data.composite_inertia[i] = data.base_from_body[i].act_inertia(&model.inertias[i]);
+        data.composite_inertia[i] = data.base_from_body[i].act_body_inertia(&model.body_inertias[i]);
     }
     for i in (0..n).rev() {
         if let Some(p) = model.joints[i].parent {
-            let child: SpatialInertia = data.composite_inertia[i];
-            data.composite_inertia[p] = data.composite_inertia[p].add(&child);
+            // p < i (parents come first), so the split gives both without a copy.
+            let (head, tail) = data.composite_inertia.split_at_mut(i);
+            head[p].add_assign(&tail[0]);
         }
     }
     // Joint motion axes at the base origin: revolute (z, o x z), prismatic (0, z).
@@ -46,16 +47,17 @@ pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DMat
             JointKind::Prismatic => Motion { angular: nalgebra::Vector3::zeros(), linear: z },
         };
     }
+    let mass = data.mass_matrix.as_mut_slice(); // column-major, n x n
     for i in 0..n {
         let axis_i = data.body_velocity[i];
         let force = data.composite_inertia[i].mul_motion(&axis_i);
-        data.mass_matrix[(i, i)] = force.dot(&axis_i);
+        mass[i + i * n] = force.dot(&axis_i);
         let mut j = i;
         while let Some(p) = model.joints[j].parent {
             j = p;
             let m = force.dot(&data.body_velocity[j]);
-            data.mass_matrix[(i, j)] = m;
-            data.mass_matrix[(j, i)] = m;
+            mass[i + j * n] = m;
+            mass[j + i * n] = m;
         }
     }
     Ok(&data.mass_matrix)
