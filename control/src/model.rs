@@ -77,9 +77,17 @@ pub struct Frame {
     pub placement: Transform,
 }
 
-/// Index of a frame in [`Model::frames`].
+/// Index of a frame in [`Model::frames`]. Obtained from [`Model::frame_id`] (or `model.base`,
+/// `model.tip`), so it always names a frame of the model it came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub struct FrameId(pub usize);
+pub struct FrameId(pub(crate) usize);
+
+impl FrameId {
+    /// The position in [`Model::frames`].
+    pub fn index(self) -> usize {
+        self.0
+    }
+}
 
 /// The robot model. Immutable once built.
 #[derive(Clone, Debug)]
@@ -121,6 +129,11 @@ impl Model {
         self.frames.iter().position(|f| f.name == name).map(FrameId).ok_or_else(|| {
             crate::ModelError::UnknownFrame { name: name.to_string(), available: self.frame_names() }
         })
+    }
+
+    /// The frame at `index` in [`Model::frames`], if there is one.
+    pub fn frame_at(&self, index: usize) -> Option<FrameId> {
+        (index < self.frames.len()).then_some(FrameId(index))
     }
 
     /// Comma-separated frame names, for error messages.

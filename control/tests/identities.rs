@@ -43,7 +43,7 @@ fn test_points(model: &Model) -> Vec<(FrameId, Vector3<f64>)> {
     vec![
         (model.tip, Vector3::zeros()),
         (model.tip, Vector3::new(0.03, -0.02, 0.05)),
-        (FrameId(mid), Vector3::new(0.01, 0.02, -0.03)),
+        (model.frame_at(mid).unwrap(), Vector3::new(0.01, 0.02, -0.03)),
     ]
 }
 
@@ -260,7 +260,7 @@ fn wrench_cases(model: &Model) -> Vec<ExternalWrench> {
         ExternalWrench {
             at: model.tip,
             offset: Vector3::new(0.02, 0.01, -0.04),
-            axes: WrenchAxes::Frame(FrameId(mid)),
+            axes: WrenchAxes::Frame(model.frame_at(mid).unwrap()),
             force: Vector3::new(3.0, -7.0, 11.0),
             moment: Vector3::new(0.5, 0.2, -1.3),
         },
