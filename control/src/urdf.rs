@@ -272,7 +272,10 @@ fn build(robot: &urdf_rs::Robot, src: &Source, base: &str, tip: &str) -> Result<
             }
         }
     }
-    let joints: Vec<Joint> = joints.into_iter().map(|j| j.expect("every dof visited")).collect();
+    // The walk from the base reaches every joint on the base-to-tip path; a miss would mean a
+    // tree the checks above let through, reported rather than unwrapped.
+    let not_below = || UrdfError::TipNotBelowBase { file: src.file.clone(), base: base.to_string(), tip: tip.to_string() };
+    let joints: Vec<Joint> = joints.into_iter().collect::<Option<Vec<_>>>().ok_or_else(not_below)?;
     for (i, joint) in joints.iter().enumerate() {
         if joint.is_virtual {
             if let Some((link, mass)) = &mass_source[i] {
@@ -290,7 +293,7 @@ fn build(robot: &urdf_rs::Robot, src: &Source, base: &str, tip: &str) -> Result<
             warnings.push(w);
         }
     }
-    let tip_id = FrameId(frames.iter().position(|f| f.name == tip).expect("tip is below base"));
+    let tip_id = FrameId(frames.iter().position(|f| f.name == tip).ok_or_else(not_below)?);
     Ok(Model {
         name: robot.name.clone(),
         joints,
