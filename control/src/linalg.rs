@@ -131,8 +131,6 @@ pub struct PseudoInverse {
     pub min_singular_value: f64,
     /// Damping `lambda` that was added (0 when none).
     pub damping: f64,
-    /// `(J W^-1 J^T + lambda I)^-1` (6 x 6).
-    pub gram_inverse: Matrix6<f64>,
 }
 
 impl PseudoInverse {
@@ -144,7 +142,6 @@ impl PseudoInverse {
             gram: Matrix6::zeros(),
             min_singular_value: 0.0,
             damping: 0.0,
-            gram_inverse: Matrix6::zeros(),
         }
     }
 }
@@ -202,7 +199,6 @@ pub fn weighted_pseudoinverse(
     let damped = gram + Matrix6::identity() * out.damping;
     let factor = Cholesky::new(damped).ok_or(ModelError::NotPositiveDefinite { what: "J W^-1 J^T + lambda I" })?;
     let inverse = factor.inverse();
-    out.gram_inverse = inverse;
     for c in 0..6 {
         out.matrix.column_mut(c).gemv(1.0, &out.weighted_transpose, &inverse.column(c), 0.0);
     }

@@ -168,22 +168,6 @@ impl Model {
         self
     }
 
-    /// True when `a` is `b` or an ancestor of `b` (joint `a` moves body `b`).
-    #[inline]
-    pub fn supports(&self, a: usize, b: usize) -> bool {
-        let mut cursor = Some(b);
-        while let Some(k) = cursor {
-            if k == a {
-                return true;
-            }
-            if k < a {
-                return false;
-            }
-            cursor = self.joints[k].parent;
-        }
-        false
-    }
-
     /// Checks that `values` has one finite entry per joint.
     pub fn check_vector(&self, what: &'static str, values: &[f64]) -> Result<(), crate::ModelError> {
         if values.len() != self.nv() {
