@@ -58,7 +58,9 @@ impl WeightingRule {
 }
 
 /// Builds `W` into `out` (n x n) from `M(q)` (`mass_matrix`, used by eqs. 33-34 only), the state and
-/// the per-joint `gamma` of eq. (32).
+/// the per-joint `gamma` of eq. (32). `approaching` (n) receives the eq. (34) test of each joint,
+/// the pattern that decides which diagonal entries carry `|d(q_i)|`.
+#[allow(clippy::too_many_arguments)]
 pub fn weighting_matrix(
     model: &Model,
     rule: WeightingRule,
@@ -67,14 +69,16 @@ pub fn weighting_matrix(
     mass_matrix: &DMatrix<f64>,
     gamma: f64,
     out: &mut DMatrix<f64>,
+    approaching: &mut [bool],
 ) {
     match rule {
         WeightingRule::InertiaAndLimits => out.copy_from(mass_matrix),
         WeightingRule::IdentityAndLimits => out.fill_with_identity(),
     }
-    for (i, joint) in model.joints.iter().enumerate() {
+    for ((i, joint), flag) in model.joints.iter().enumerate().zip(approaching.iter_mut()) {
         let (lo, hi) = (joint.limits.lower, joint.limits.upper);
-        if approaching_limit(q[i], qd[i], lo, hi) {
+        *flag = approaching_limit(q[i], qd[i], lo, hi);
+        if *flag {
             out[(i, i)] += joint_limit_gradient(q[i], lo, hi, gamma).abs();
         }
     }

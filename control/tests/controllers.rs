@@ -60,6 +60,7 @@ fn descent_direction_descends_and_the_literal_one_need_not() {
     let nu = ExternalWrench::force_at(model.tip, WrenchAxes::Base, Vector3::new(0.0, 0.0, 60.0));
     let mut literal_ascends = 0;
     let mut weight = DMatrix::zeros(7, 7);
+    let mut approaching = [false; 7];
     for _ in 0..200 {
         let (q, qd, _) = rng.state(&model);
         torque_cost_gradient(&model, &mut data, &q, &nu, &TorqueWeight::Identity).unwrap();
@@ -67,7 +68,7 @@ fn descent_direction_descends_and_the_literal_one_need_not() {
         forward_kinematics(&model, &mut data, &q).unwrap();
         let j = frame_jacobian(&model, &mut data, model.tip, &Vector3::zeros()).clone();
         let m = crba(&model, &mut data, &q).unwrap().clone();
-        weighting_matrix(&model, WeightingRule::InertiaAndLimits, &q, &qd, &m, 1.0, &mut weight);
+        weighting_matrix(&model, WeightingRule::InertiaAndLimits, &q, &qd, &m, 1.0, &mut weight, &mut approaching);
         let (_, n_w, factor) = pseudoinverse_and_projector(&j, &weight);
         let mut w_inv_grad = grad.clone();
         factor.solve_mut(&mut w_inv_grad);

@@ -26,7 +26,7 @@ use super::core::Core;
 use super::{ControlError, ControlInput, ControlOutput, Controller, ControllerMemory, ControllerParams, Method, MEMORY_VERSION};
 use crate::linalg::{CholeskyFactor, FactoredPseudoInverse, Weighting};
 use crate::model::Model;
-use crate::weighting::{approaching_limit, weighting_matrix, WeightingRule};
+use crate::weighting::{weighting_matrix, WeightingRule};
 use nalgebra::{DMatrix, DVector, Vector6};
 
 #[derive(Clone, Debug)]
@@ -107,7 +107,16 @@ impl NullSpaceCore {
         let c = &mut self.core;
 
         // W (eqs. 32-34 or 37) and the weighted pseudoinverse (eq. 5), kept factored.
-        weighting_matrix(model, self.rule, input.q, input.qd, &c.mass, c.params.joint_limit_gamma, &mut self.weight);
+        weighting_matrix(
+            model,
+            self.rule,
+            input.q,
+            input.qd,
+            &c.mass,
+            c.params.joint_limit_gamma,
+            &mut self.weight,
+            &mut self.limit_pattern,
+        );
         self.weight_factor.factor(&self.weight, "W")?;
         self.weighted_pinv.compute(&c.jacobian, Weighting::Factored(&self.weight_factor), c.params.singularity_damping)?;
 
@@ -130,9 +139,6 @@ impl NullSpaceCore {
                 }
             }
             self.null_velocity *= scale;
-        }
-        for (i, joint) in model.joints.iter().enumerate() {
-            self.limit_pattern[i] = approaching_limit(input.q[i], input.qd[i], joint.limits.lower, joint.limits.upper);
         }
 
         // qd_d = J_W^+ xd + N_W ydot   (24)
