@@ -9,7 +9,7 @@ use crate::kinematics::{forward_velocities, frame_jacobian, frame_jacobian_time_
 use crate::linalg::{CholeskyFactor, FactoredPseudoInverse, Weighting};
 use crate::model::Model;
 use crate::trajectory::orientation_error;
-use crate::wrench::{external_torque, torque_cost_gradient};
+use crate::wrench::{torque_cost, torque_cost_gradient};
 use nalgebra::{DMatrix, DVector, Matrix6xX, Vector6};
 
 /// Workspace shared by the methods; sized once for a model.
@@ -43,9 +43,8 @@ pub(crate) struct Core {
     pub pinv: FactoredPseudoInverse,
     /// qd as a vector.
     pub joint_velocity: DVector<f64>,
-    /// Scratch vectors (n).
-    pub scratch_a: DVector<f64>,
-    pub scratch_b: DVector<f64>,
+    /// Scratch vector (n).
+    pub scratch: DVector<f64>,
 }
 
 impl Core {
@@ -68,8 +67,7 @@ impl Core {
             torque_cost: 0.0,
             pinv: FactoredPseudoInverse::new(n),
             joint_velocity: DVector::zeros(n),
-            scratch_a: DVector::zeros(n),
-            scratch_b: DVector::zeros(n),
+            scratch: DVector::zeros(n),
         }
     }
 
@@ -105,10 +103,7 @@ impl Core {
                 torque_cost_gradient(model, &mut self.data, q, &p.wrench, &p.torque_weight)?;
             self.gradient.copy_from(&self.data.torque_cost_gradient);
         } else {
-            external_torque(model, &mut self.data, q, &p.wrench)?;
-            let tau_r = &self.data.external_torque;
-            p.torque_weight.apply(tau_r, &mut self.scratch_a);
-            self.torque_cost = 0.5 * tau_r.dot(&self.scratch_a);
+            self.torque_cost = torque_cost(model, &mut self.data, q, &p.wrench, &p.torque_weight)?;
         }
         self.tau_external.copy_from(&self.data.external_torque);
 
@@ -158,8 +153,8 @@ impl Core {
 
         // Unweighted, damped J^+ (eqs. 5-7 with W = I); |N qd| as a diagnostic.
         self.pinv.compute(&self.jacobian, Weighting::Identity, p.singularity_damping)?;
-        self.pinv.project_null(&self.jacobian, &self.joint_velocity, &mut self.scratch_b);
-        out.null_space_velocity = self.scratch_b.norm();
+        self.pinv.project_null(&self.jacobian, &self.joint_velocity, &mut self.scratch);
+        out.null_space_velocity = self.scratch.norm();
         out.min_singular_value = self.pinv.min_singular_value;
         out.singularity_damping = self.pinv.damping;
         out.torque_cost = self.torque_cost;
