@@ -189,8 +189,8 @@ pub fn frame_velocity(model: &Model, data: &Data, frame: FrameId, offset: &Vecto
 /// `Jdot(q, qd) qd` of a point fixed on `frame` (eq. 3): the classical acceleration
 /// `[p_ddot; omega_dot]` of the point when `qdd = 0`.
 ///
-/// Uses `d/dt z_j = omega_j x z_j` and `d/dt (z_j x (p - o_j)) = z_j' x (p - o_j) + z_j x (p' - o_j')`.
-/// Needs [`forward_velocities`]; stored in `data.jdot_qd` and returned.
+/// The sum of the columns of [`frame_jacobian_time_derivative`] weighted by `qd`, without forming
+/// the matrix. Needs [`forward_velocities`]; stored in `data.jdot_qd` and returned.
 pub fn frame_jdot_qd(model: &Model, data: &mut Data, frame: FrameId, offset: &Vector3<f64>) -> Vector6<f64> {
     let count = supporting_joints(model, frame);
     let p = frame_point(model, data, frame, offset);
@@ -198,21 +198,29 @@ pub fn frame_jdot_qd(model: &Model, data: &mut Data, frame: FrameId, offset: &Ve
     let mut linear = Vector3::zeros();
     let mut angular = Vector3::zeros();
     for j in 0..count {
-        let z = data.world_axes[j];
-        let z_dot = data.world_angular_velocity[j].cross(&z);
+        let (column_linear, column_angular) = jacobian_column_rate(model, data, j, &p, &p_dot);
         let qd = data.joint_velocity[j];
-        match model.joints[j].kind {
-            JointKind::Revolute => {
-                let o = data.base_from_body[j].translation;
-                let o_dot = data.world_origin_velocity[j];
-                linear += (z_dot.cross(&(p - o)) + z.cross(&(p_dot - o_dot))) * qd;
-                angular += z_dot * qd;
-            }
-            JointKind::Prismatic => linear += z_dot * qd,
-        }
+        linear += column_linear * qd;
+        angular += column_angular * qd;
     }
     data.jdot_qd = Vector6::new(linear.x, linear.y, linear.z, angular.x, angular.y, angular.z);
     data.jdot_qd
+}
+
+/// Column `j` of `Jdot` at the point `p` moving with `p_dot` (base coordinates):
+/// `[z_j' x (p - o_j) + z_j x (p' - o_j'); z_j']` for a revolute joint, `[z_j'; 0]` for a prismatic
+/// one, with `z_j' = omega_j x z_j`. Needs [`forward_velocities`].
+#[inline]
+fn jacobian_column_rate(model: &Model, data: &Data, j: usize, p: &Vector3<f64>, p_dot: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let z = data.world_axes[j];
+    let z_dot = data.world_angular_velocity[j].cross(&z);
+    match model.joints[j].kind {
+        JointKind::Revolute => {
+            let o = data.base_from_body[j].translation;
+            (z_dot.cross(&(p - o)) + z.cross(&(p_dot - data.world_origin_velocity[j])), z_dot)
+        }
+        JointKind::Prismatic => (z_dot, Vector3::zeros()),
+    }
 }
 
 /// Time derivative `Jdot(q, qd)` of the Jacobian of a point fixed on `frame`, column by column:
@@ -230,15 +238,7 @@ pub fn frame_jacobian_time_derivative(
     let p_dot = frame_velocity(model, data, frame, offset).fixed_rows::<3>(0).into_owned();
     out.fill(0.0);
     for j in 0..count {
-        let z = data.world_axes[j];
-        let z_dot = data.world_angular_velocity[j].cross(&z);
-        let (linear, angular) = match model.joints[j].kind {
-            JointKind::Revolute => {
-                let o = data.base_from_body[j].translation;
-                (z_dot.cross(&(p - o)) + z.cross(&(p_dot - data.world_origin_velocity[j])), z_dot)
-            }
-            JointKind::Prismatic => (z_dot, Vector3::zeros()),
-        };
+        let (linear, angular) = jacobian_column_rate(model, data, j, &p, &p_dot);
         let mut column = out.column_mut(j);
         column.fixed_rows_mut::<3>(0).copy_from(&linear);
         column.fixed_rows_mut::<3>(3).copy_from(&angular);
