@@ -24,3 +24,18 @@ cargo test --workspace --locked
 cargo test --release --locked -p brace-control --test case_studies
 # The benchmarks must keep compiling (they are run by hand: cargo bench -p brace-control).
 cargo build --locked --benches -p brace-control
+
+# Python: the cross-language tests under tests/ (FMU through fmpy, the service through
+# eclipse-zenoh, the MuJoCo and exudyn harness), in the venv that scripts/venv.sh pins.
+# They use the release binaries built above and below.
+cargo build --release --locked --workspace
+python=$(./scripts/venv.sh)
+set +e
+"$python" -m pytest -q tests
+status=$?
+set -e
+if [ "$status" = 5 ]; then
+    echo "error: pytest collected no test" >&2
+    exit 1
+fi
+exit "$status"
