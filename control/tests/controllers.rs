@@ -340,3 +340,40 @@ fn closed_form_of_eq_17_matches_a_finite_difference_of_the_pseudoinverse() {
         assert!(err < 1e-6 * expected.amax().max(1.0), "closed form differs by {err:e}");
     }
 }
+
+#[test]
+fn compute_is_idempotent_and_only_commit_advances_the_memory() {
+    let model = common::arm6_ball();
+    let params = blasting_params(&model);
+    let q0: Vec<f64> = vec![-0.47, -0.49, -0.32, 2.53, -0.99, -0.38, -2.76, -0.09, 0.41];
+    let reference = reference_at(&model, &q0);
+    for method in Method::ALL {
+        let mut a = make_controller(method, &model, params.clone()).unwrap();
+        let mut b = make_controller(method, &model, params.clone()).unwrap();
+        let (mut out_a, mut out_b, mut again) = (ControlOutput::new(9), ControlOutput::new(9), ControlOutput::new(9));
+        let mut qd = vec![0.0; 9];
+        for k in 0..6 {
+            qd[0] = 0.02 * k as f64;
+            qd[3] = -0.01 * k as f64;
+            let input = ControlInput { time: k as f64 * 1e-3, q: &q0, qd: &qd, reference: &reference };
+            let before = a.memory();
+            a.compute(&model, &input, &mut out_a).unwrap();
+            // A second compute at the same input: same answer, memory untouched until commit.
+            a.compute(&model, &input, &mut again).unwrap();
+            assert_eq!(out_a, again, "{method} step {k}: compute is not idempotent");
+            assert_eq!(a.memory(), before, "{method} step {k}: compute changed the memory");
+            a.commit();
+            a.commit(); // a second commit without a compute does nothing
+            b.step(&model, &input, &mut out_b).unwrap();
+            assert_eq!(out_a, out_b, "{method} step {k}: compute + commit differs from step");
+            assert_eq!(a.memory(), b.memory(), "{method} step {k}");
+        }
+        // A failed compute leaves nothing to commit.
+        let memory = a.memory();
+        let bad = vec![f64::NAN; 9];
+        let input = ControlInput { time: 7e-3, q: &bad, qd: &qd, reference: &reference };
+        assert!(a.compute(&model, &input, &mut out_a).is_err());
+        a.commit();
+        assert_eq!(a.memory(), memory, "{method}: a failed compute was committed");
+    }
+}

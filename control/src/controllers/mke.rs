@@ -84,11 +84,12 @@ macro_rules! mke_controller {
             fn method(&self) -> Method {
                 $method
             }
-            fn step(&mut self, model: &Model, input: &ControlInput<'_>, out: &mut ControlOutput) -> Result<(), ControlError> {
+            fn compute(&mut self, model: &Model, input: &ControlInput<'_>, out: &mut ControlOutput) -> Result<(), ControlError> {
                 let beta: fn(&ControllerParams) -> f64 = $beta;
                 let b = beta(&self.0.core.params);
                 self.0.step(model, input, out, b)
             }
+            fn commit(&mut self) {}
             fn reset(&mut self) {}
             fn memory(&self) -> ControllerMemory {
                 stateless_memory($method)

@@ -330,8 +330,20 @@ pub struct ControllerMemory {
 pub trait Controller: Send {
     /// Which method this is.
     fn method(&self) -> Method;
-    /// Computes one step into `out`. Allocation-free; on error `out` is unspecified and the memory unchanged.
-    fn step(&mut self, model: &Model, input: &ControlInput<'_>, out: &mut ControlOutput) -> Result<(), ControlError>;
+    /// Computes the answer to `input` into `out` without changing the memory: computing twice for
+    /// the same input gives the same output. Allocation-free; on error `out` is unspecified and the
+    /// memory unchanged (and nothing is left to [`Controller::commit`]).
+    fn compute(&mut self, model: &Model, input: &ControlInput<'_>, out: &mut ControlOutput) -> Result<(), ControlError>;
+    /// Makes the last successful [`Controller::compute`] the previous step of the next one (the
+    /// memory advances). Does nothing after a failed compute or when nothing was computed since the
+    /// last commit.
+    fn commit(&mut self);
+    /// [`Controller::compute`] then [`Controller::commit`]: one step of a closed loop.
+    fn step(&mut self, model: &Model, input: &ControlInput<'_>, out: &mut ControlOutput) -> Result<(), ControlError> {
+        self.compute(model, input, out)?;
+        self.commit();
+        Ok(())
+    }
     /// Forgets the memory (as at the first step).
     fn reset(&mut self);
     /// A copy of the memory.

@@ -42,6 +42,9 @@ struct NullSpaceCore {
     previous_time: f64,
     previous_desired_velocity: DVector<f64>,
     previous_limit_pattern: Vec<bool>,
+    // A successful compute not yet committed: its time; its qd_d and pattern are in the scratch below.
+    pending: bool,
+    pending_time: f64,
     // Scratch.
     limit_pattern: Vec<bool>,
     y_velocity: DVector<f64>,
@@ -68,6 +71,8 @@ impl NullSpaceCore {
             previous_time: 0.0,
             previous_desired_velocity: DVector::zeros(n),
             previous_limit_pattern: vec![false; n],
+            pending: false,
+            pending_time: 0.0,
             limit_pattern: vec![false; n],
             y_velocity: DVector::zeros(n),
             null_velocity: DVector::zeros(n),
@@ -100,7 +105,8 @@ impl NullSpaceCore {
         (p.alpha1 * share, p.alpha2 * (1.0 - share))
     }
 
-    fn step(&mut self, model: &Model, input: &ControlInput<'_>, out: &mut ControlOutput) -> Result<(), ControlError> {
+    fn compute(&mut self, model: &Model, input: &ControlInput<'_>, out: &mut ControlOutput) -> Result<(), ControlError> {
+        self.pending = false;
         let with_coriolis = self.core.params.alpha2 != 0.0 || self.core.params.adaptive_alphas;
         self.core.prepare(model, input, out, true, with_coriolis)?;
         let (alpha1, alpha2) = self.alphas();
@@ -192,16 +198,25 @@ impl NullSpaceCore {
         combined.gemv(1.0, &c.jacobian, &self.vector_b, 1.0);
         c.pinv.apply(1.0, &combined, 1.0, &mut out.qdd);
         c.finish(model, input.q, input.qd, out)?;
-
-        // Only a successful step updates the memory.
-        self.has_previous = true;
-        self.previous_time = input.time;
-        self.previous_desired_velocity.copy_from(&self.desired_velocity);
-        self.previous_limit_pattern.copy_from_slice(&self.limit_pattern);
+        // Only a successful step can update the memory, and only when committed.
+        self.pending = true;
+        self.pending_time = input.time;
         Ok(())
     }
 
+    fn commit(&mut self) {
+        if !self.pending {
+            return;
+        }
+        self.pending = false;
+        self.has_previous = true;
+        self.previous_time = self.pending_time;
+        self.previous_desired_velocity.copy_from(&self.desired_velocity);
+        self.previous_limit_pattern.copy_from_slice(&self.limit_pattern);
+    }
+
     fn reset(&mut self) {
+        self.pending = false;
         self.has_previous = false;
         self.previous_time = 0.0;
         self.previous_desired_velocity.fill(0.0);
@@ -236,6 +251,7 @@ impl NullSpaceCore {
         if !(m.previous_time.is_finite() && finite(&m.previous_desired_velocity)) {
             return Err(ControlError::BadMemory("non-finite entries".into()));
         }
+        self.pending = false;
         self.has_previous = m.has_previous;
         self.previous_time = m.previous_time;
         self.previous_desired_velocity.copy_from_slice(&m.previous_desired_velocity);
@@ -262,8 +278,11 @@ macro_rules! null_space_controller {
             fn method(&self) -> Method {
                 self.0.method()
             }
-            fn step(&mut self, model: &Model, input: &ControlInput<'_>, out: &mut ControlOutput) -> Result<(), ControlError> {
-                self.0.step(model, input, out)
+            fn compute(&mut self, model: &Model, input: &ControlInput<'_>, out: &mut ControlOutput) -> Result<(), ControlError> {
+                self.0.compute(model, input, out)
+            }
+            fn commit(&mut self) {
+                self.0.commit()
             }
             fn reset(&mut self) {
                 self.0.reset()
