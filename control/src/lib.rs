@@ -31,6 +31,7 @@ mod kinematics;
 pub mod linalg;
 mod model;
 pub mod plant;
+pub mod runtime;
 pub mod scenario;
 pub mod simulation;
 pub mod spatial;

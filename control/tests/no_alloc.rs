@@ -128,3 +128,46 @@ fn control_steps_allocate_nothing() {
         }
     }
 }
+
+#[test]
+fn runtime_steps_allocate_nothing() {
+    use brace_control::controllers::Method;
+    use brace_control::runtime::{ExternalReference, Runtime, RuntimeOptions, SafetyOptions};
+    use brace_control::scenario::Scenario;
+    for file in ["heavy-lift", "blasting-b"] {
+        let scenario = Scenario::load(format!("{}/../robots/scenarios/{file}.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
+        for method in Method::ALL {
+            for external in [false, true] {
+                let mut options = RuntimeOptions::new(method);
+                options.external_reference = external;
+                options.external_wrench = external;
+                options.safety = SafetyOptions { saturate_effort: true, torque_rate_limit: Some(1000.0) };
+                let mut rt = Runtime::new(&scenario, options).unwrap();
+                let mut q = rt.start_q().to_vec();
+                let qd: Vec<f64> = (0..q.len()).map(|i| 0.01 * i as f64).collect();
+                let reference = scenario.trajectory.sample(0.0);
+                let r = ExternalReference::hold(reference.position.into(), brace_control::runtime::rotation_to_quaternion(&reference.rotation));
+                let wrench = [0.0, 0.0, 30.0, 0.0, 0.0, 0.1];
+                // One step outside the count warms any lazily sized state.
+                rt.set_state(&q, &qd).unwrap();
+                rt.outputs(0.0).unwrap();
+                rt.advance(0.0, 1e-3).unwrap();
+                let count = allocations_during(|| {
+                    for k in 1..6 {
+                        let time = k as f64 * 1e-3;
+                        q[0] += 1e-4;
+                        rt.set_state(&q, &qd).unwrap();
+                        rt.set_wrench(&wrench).unwrap();
+                        rt.set_reference(&r).unwrap();
+                        let tau0 = rt.outputs(time).unwrap().tau[0];
+                        assert!(tau0.is_finite());
+                        rt.outputs(time).unwrap();
+                        rt.set_input(0, q[0]).unwrap();
+                        rt.advance(time, 1e-3).unwrap();
+                    }
+                });
+                assert_eq!(count, 0, "{file} {method} external={external}: the runtime step allocated {count} times");
+            }
+        }
+    }
+}

@@ -48,6 +48,24 @@ pub(crate) struct Core {
 }
 
 impl Core {
+    /// See [`super::Controller::set_params`].
+    pub fn set_params(&mut self, model: &Model, params: ControllerParams) -> Result<(), ControlError> {
+        params.validate(model)?;
+        self.params = params;
+        Ok(())
+    }
+
+    /// See [`super::Controller::set_wrench`].
+    pub fn set_wrench(&mut self, force: nalgebra::Vector3<f64>, moment: nalgebra::Vector3<f64>) -> Result<(), ControlError> {
+        if let Some(index) = force.iter().chain(moment.iter()).position(|v| !v.is_finite()) {
+            let value = if index < 3 { force[index] } else { moment[index - 3] };
+            return Err(ModelError::NonFinite { what: "wrench", index, value }.into());
+        }
+        self.params.wrench.force = force;
+        self.params.wrench.moment = moment;
+        Ok(())
+    }
+
     pub fn new(model: &Model, params: ControllerParams) -> Self {
         let n = model.nv();
         Self {

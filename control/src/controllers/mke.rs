@@ -4,7 +4,7 @@ use super::core::Core;
 use super::{ControlError, ControlInput, ControlOutput, Controller, ControllerMemory, ControllerParams, Method, MEMORY_VERSION};
 use crate::linalg::{FactoredPseudoInverse, Weighting};
 use crate::model::Model;
-use nalgebra::{DVector, Vector6};
+use nalgebra::{DVector, Vector3, Vector6};
 
 /// Shared body of [`Mke`] and [`MkeDamped`].
 #[derive(Clone, Debug)]
@@ -96,6 +96,15 @@ macro_rules! mke_controller {
             }
             fn restore(&mut self, memory: &ControllerMemory) -> Result<(), ControlError> {
                 check_memory($method, memory)
+            }
+            fn params(&self) -> &ControllerParams {
+                &self.0.core.params
+            }
+            fn set_params(&mut self, model: &Model, params: ControllerParams) -> Result<(), ControlError> {
+                self.0.core.set_params(model, params)
+            }
+            fn set_wrench(&mut self, force: Vector3<f64>, moment: Vector3<f64>) -> Result<(), ControlError> {
+                self.0.core.set_wrench(force, moment)
             }
         }
     };

@@ -350,6 +350,15 @@ pub trait Controller: Send {
     fn memory(&self) -> ControllerMemory;
     /// Restores memory saved by [`Controller::memory`] of the same method and model size.
     fn restore(&mut self, memory: &ControllerMemory) -> Result<(), ControlError>;
+    /// The parameters in use.
+    fn params(&self) -> &ControllerParams;
+    /// Replaces the parameters after checking them against `model` (on error nothing changes).
+    /// Drops an uncommitted compute: the next step computes again. Allocates (a copy of `A`).
+    fn set_params(&mut self, model: &Model, params: ControllerParams) -> Result<(), ControlError>;
+    /// Replaces the force and moment of the wrench (a measured wrench), keeping its frame, axes and
+    /// every other parameter (so `alpha_1` stays as configured). Refuses non-finite values.
+    /// Allocation-free.
+    fn set_wrench(&mut self, force: Vector3<f64>, moment: Vector3<f64>) -> Result<(), ControlError>;
 }
 
 /// Builds the controller for `method` (allocates its workspace once).

@@ -27,7 +27,7 @@ use super::{ControlError, ControlInput, ControlOutput, Controller, ControllerMem
 use crate::linalg::{CholeskyFactor, FactoredPseudoInverse, Weighting};
 use crate::model::Model;
 use crate::weighting::{weighting_matrix, WeightingRule};
-use nalgebra::{DMatrix, DVector, Vector6};
+use nalgebra::{DMatrix, DVector, Vector3, Vector6};
 
 #[derive(Clone, Debug)]
 struct NullSpaceCore {
@@ -292,6 +292,17 @@ macro_rules! null_space_controller {
             }
             fn restore(&mut self, memory: &ControllerMemory) -> Result<(), ControlError> {
                 self.0.restore(memory)
+            }
+            fn params(&self) -> &ControllerParams {
+                &self.0.core.params
+            }
+            fn set_params(&mut self, model: &Model, params: ControllerParams) -> Result<(), ControlError> {
+                self.0.core.set_params(model, params)?;
+                self.0.pending = false;
+                Ok(())
+            }
+            fn set_wrench(&mut self, force: Vector3<f64>, moment: Vector3<f64>) -> Result<(), ControlError> {
+                self.0.core.set_wrench(force, moment)
             }
         }
     };

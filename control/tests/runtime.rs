@@ -1,0 +1,405 @@
+//! The controller runtime: closed loop against `simulate`, idempotence, snapshot/restore, reset,
+//! tunables, switches, the safety layer, bad input, the generated interface page.
+
+use brace_control::controllers::Method;
+use brace_control::plant::Plant;
+use brace_control::runtime::{
+    interface_markdown, rotation_to_quaternion, Causality, ExternalReference, Runtime, RuntimeError, RuntimeOptions, RuntimeSnapshot,
+    SafetyOptions, Status, Variability,
+};
+use brace_control::scenario::Scenario;
+use brace_control::simulation::simulate;
+use nalgebra::DVector;
+
+const SCENARIOS: [&str; 3] = ["heavy-lift", "blasting-a", "blasting-b"];
+
+fn scenario(name: &str) -> Scenario {
+    Scenario::load(format!("{}/../robots/scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"))).unwrap()
+}
+
+/// The scenario cut to `duration` seconds and recorded at every control step.
+fn short(name: &str, duration: f64) -> Scenario {
+    let mut s = scenario(name);
+    s.duration = duration;
+    s.record_rate = s.control_rate;
+    s
+}
+
+/// One closed-loop run of the runtime on the built-in plant: per step the physical torques, and
+/// the virtual joint positions after it.
+fn runtime_loop(s: &Scenario, rt: &mut Runtime, steps: usize) -> Vec<(Vec<f64>, Vec<f64>)> {
+    let model = &s.model;
+    let n = model.nv();
+    let zeros = vec![0.0; n];
+    let mut plant = Plant::new(model, &s.q0, &zeros, s.params.wrench, s.integrator, s.plant_rate).unwrap();
+    let dt = 1.0 / s.control_rate;
+    let physical = rt.physical_indices().to_vec();
+    let mut tau = DVector::zeros(n);
+    let commanded = DVector::zeros(n);
+    let mut rows = Vec::new();
+    for k in 0..steps {
+        let time = k as f64 * dt;
+        let q: Vec<f64> = physical.iter().map(|&i| plant.q[i]).collect();
+        let qd: Vec<f64> = physical.iter().map(|&i| plant.qd[i]).collect();
+        rt.set_state(&q, &qd).unwrap();
+        let out = rt.outputs(time).unwrap();
+        for (k, &i) in physical.iter().enumerate() {
+            tau[i] = out.tau[k];
+        }
+        let row_tau = out.tau.clone();
+        plant.advance(model, &tau, &commanded, dt).unwrap();
+        rt.advance(time, dt).unwrap();
+        rows.push((row_tau, rt.virtual_state().q.clone()));
+    }
+    rows
+}
+
+#[test]
+fn closed_loop_reproduces_simulate_bit_for_bit() {
+    for name in SCENARIOS {
+        let s = short(name, 0.25);
+        for method in Method::ALL {
+            let reference = simulate(&s, method, |_| {}).unwrap();
+            let mut rt = Runtime::new(&s, RuntimeOptions::new(method)).unwrap();
+            let rows = runtime_loop(&s, &mut rt, reference.records.len());
+            let virtual_index = rt.virtual_indices().to_vec();
+            let physical = rt.physical_indices().to_vec();
+            for (k, (record, (tau, _))) in reference.records.iter().zip(&rows).enumerate() {
+                for (j, &i) in physical.iter().enumerate() {
+                    assert_eq!(tau[j].to_bits(), record.tau[i].to_bits(), "{name} {method} step {k} joint {i}: {} vs {}", tau[j], record.tau[i]);
+                }
+                // The virtual joints the runtime integrated are where simulate's plant had them.
+                if k > 0 {
+                    for (v, &i) in virtual_index.iter().enumerate() {
+                        assert_eq!(rows[k - 1].1[v].to_bits(), record.q[i].to_bits(), "{name} {method} step {k} virtual joint {i}");
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn outputs_are_idempotent_and_only_advance_commits() {
+    let s = short("blasting-b", 0.05);
+    for method in Method::ALL {
+        let mut a = Runtime::new(&s, RuntimeOptions::new(method)).unwrap();
+        let mut b = Runtime::new(&s, RuntimeOptions::new(method)).unwrap();
+        let q = a.start_q().to_vec();
+        let qd: Vec<f64> = (0..q.len()).map(|i| 0.02 * (i as f64 - 2.0)).collect();
+        for k in 0..20 {
+            let t = k as f64 * 1e-3;
+            a.set_state(&q, &qd).unwrap();
+            b.set_state(&q, &qd).unwrap();
+            // a: computed three times, b: only by advance.
+            let first = a.outputs(t).unwrap().clone();
+            a.set_state(&q, &qd).unwrap(); // same inputs, stale flag: recomputed, same answer
+            let second = a.outputs(t).unwrap().clone();
+            let third = a.outputs(t).unwrap().clone();
+            assert_eq!(first, second, "{method} step {k}");
+            assert_eq!(first, third);
+            a.advance(t, 1e-3).unwrap();
+            b.advance(t, 1e-3).unwrap();
+            assert_eq!(a.snapshot().memory, b.snapshot().memory, "{method} step {k}");
+            assert_eq!(a.virtual_state(), b.virtual_state());
+            // After advance the outputs keep their values.
+            assert_eq!(a.last_outputs(), &first);
+        }
+        assert_eq!(a.steps(), 20);
+        assert!((a.time() - 0.02).abs() < 1e-15);
+    }
+}
+
+#[test]
+fn snapshot_restore_and_reset_give_identical_continuations() {
+    let s = short("blasting-b", 0.1);
+    for method in Method::ALL {
+        let mut rt = Runtime::new(&s, RuntimeOptions::new(method)).unwrap();
+        let first_run = runtime_loop(&s, &mut rt, 30);
+        rt.reset();
+        let second_run = runtime_loop(&s, &mut rt, 30);
+        assert_eq!(first_run, second_run, "{method}: reset is not a fresh start");
+
+        // Snapshot mid-run (through bytes), continue, restore, continue again: identical.
+        let mut rt = Runtime::new(&s, RuntimeOptions::new(method)).unwrap();
+        let q = rt.start_q().to_vec();
+        let qd = vec![0.01; q.len()];
+        let continuation = |rt: &mut Runtime, from: usize| -> Vec<Vec<f64>> {
+            (from..from + 10)
+                .map(|k| {
+                    let t = k as f64 * 1e-3;
+                    let mut qk = q.clone();
+                    qk[1] += 1e-3 * k as f64;
+                    rt.set_state(&qk, &qd).unwrap();
+                    let tau = rt.outputs(t).unwrap().tau.clone();
+                    rt.advance(t, 1e-3).unwrap();
+                    tau
+                })
+                .collect()
+        };
+        continuation(&mut rt, 0);
+        rt.set_tunable("kp.x", 350.0).unwrap();
+        let bytes = rt.snapshot().to_bytes();
+        let after = continuation(&mut rt, 10);
+        let snapshot = RuntimeSnapshot::from_bytes(&bytes).unwrap();
+        rt.set_tunable("kp.x", 100.0).unwrap();
+        rt.restore(&snapshot).unwrap();
+        assert_eq!(rt.tunable("kp.x"), Some(350.0));
+        assert_eq!(continuation(&mut rt, 10), after, "{method}: restore is not the saved state");
+        // Into a fresh runtime too.
+        let mut fresh = Runtime::new(&s, RuntimeOptions::new(method)).unwrap();
+        fresh.restore(&snapshot).unwrap();
+        assert_eq!(continuation(&mut fresh, 10), after, "{method}: restore into a new runtime");
+    }
+}
+
+#[test]
+fn foreign_or_corrupt_snapshots_are_refused_and_change_nothing() {
+    let s = short("heavy-lift", 0.01);
+    let mut rt = Runtime::new(&s, RuntimeOptions::new(Method::Proposed)).unwrap();
+    let q = rt.start_q().to_vec();
+    rt.set_state(&q, &vec![0.0; q.len()]).unwrap();
+    rt.advance(0.0, 1e-3).unwrap();
+    let before = rt.snapshot();
+    let other = Runtime::new(&s, RuntimeOptions::new(Method::Mke)).unwrap().snapshot();
+    assert!(matches!(rt.restore(&other), Err(RuntimeError::Snapshot(m)) if m.contains("mke")));
+    let blast = Runtime::new(&short("blasting-b", 0.01), RuntimeOptions::new(Method::Proposed)).unwrap().snapshot();
+    assert!(rt.restore(&blast).is_err());
+    let mut bad = before.clone();
+    bad.tunables.push(("kp.x".into(), -1.0));
+    assert!(matches!(rt.restore(&bad), Err(RuntimeError::Snapshot(m)) if m.contains("kp.x")));
+    let mut bad = before.clone();
+    bad.q[2] = f64::NAN;
+    assert!(rt.restore(&bad).is_err());
+    let bytes = before.to_bytes();
+    assert!(RuntimeSnapshot::from_bytes(&bytes[..bytes.len() - 5]).is_err());
+    assert!(RuntimeSnapshot::from_bytes(b"not a snapshot at all").is_err());
+    let mut wrong_version = bytes.clone();
+    wrong_version[8] = 9;
+    assert!(matches!(RuntimeSnapshot::from_bytes(&wrong_version), Err(RuntimeError::Snapshot(m)) if m.contains("version 9")));
+    assert_eq!(rt.snapshot(), before, "a refused restore changed the runtime");
+}
+
+#[test]
+fn tunables_are_bounded_atomic_and_take_effect() {
+    let s = short("heavy-lift", 0.01);
+    let mut rt = Runtime::new(&s, RuntimeOptions::new(Method::ProposedDescent)).unwrap();
+    let q: Vec<f64> = rt.start_q().iter().map(|x| x + 0.01).collect();
+    let qd = vec![0.0; q.len()];
+    rt.set_state(&q, &qd).unwrap();
+    let base = rt.outputs(0.0).unwrap().tau.clone();
+    for (name, value) in [("kp.x", -1.0), ("kp.x", f64::NAN), ("kp.x", f64::INFINITY), ("dls_max", 2.0), ("joint_limit_gamma", 0.0)] {
+        let err = rt.set_tunable(name, value).unwrap_err();
+        assert!(matches!(&err, RuntimeError::OutOfBounds { name: n, .. } if n == name), "{name}={value}: {err}");
+    }
+    assert!(matches!(rt.set_tunable("method", 1.0), Err(RuntimeError::NotSettable { .. })));
+    assert!(matches!(rt.set_tunable("virtual_inertia", 1e-3), Err(RuntimeError::NotSettable { .. })));
+    assert!(matches!(rt.set_tunable("tau.right_j0", 1.0), Err(RuntimeError::NotSettable { .. })));
+    assert!(matches!(rt.set_tunable("no_such", 1.0), Err(RuntimeError::Unknown(_))));
+    assert_eq!(rt.outputs(0.0).unwrap().tau, base, "a refused change altered the controller");
+    let kp = rt.tunable("kp.x").unwrap();
+    rt.set_tunable("kp.x", 2.0 * kp).unwrap();
+    assert_eq!(rt.tunable("kp.x"), Some(2.0 * kp));
+    let changed = rt.outputs(0.0).unwrap().tau.clone();
+    assert_ne!(changed, base, "kp.x did not change the torque off target");
+    rt.set_tunable("kp.x", kp).unwrap();
+    assert_eq!(rt.outputs(0.0).unwrap().tau, base);
+    // Overrides at construction go through the same bounds.
+    let mut options = RuntimeOptions::new(Method::Proposed);
+    options.overrides = vec![("beta".into(), -3.0)];
+    assert!(matches!(Runtime::new(&s, options), Err(RuntimeError::OutOfBounds { .. })));
+    let mut options = RuntimeOptions::new(Method::Proposed);
+    options.overrides = vec![("method".into(), 1.0), ("kp.y".into(), 123.0), ("safety.torque_rate_limit".into(), 1000.0)];
+    let rt = Runtime::new(&s, options).unwrap();
+    assert_eq!(rt.method(), Method::Mke);
+    assert_eq!(rt.tunable("kp.y"), Some(123.0));
+    assert_eq!(rt.options().safety.torque_rate_limit, Some(1000.0));
+}
+
+#[test]
+fn bad_inputs_name_the_joint_and_change_nothing() {
+    let s = short("heavy-lift", 0.01);
+    let mut rt = Runtime::new(&s, RuntimeOptions::new(Method::Proposed)).unwrap();
+    let q = rt.start_q().to_vec();
+    let qd = vec![0.0; q.len()];
+    rt.set_state(&q, &qd).unwrap();
+    let before = rt.outputs(0.0).unwrap().clone();
+    let mut nan = q.clone();
+    nan[3] = f64::NAN;
+    let err = rt.set_state(&nan, &qd).unwrap_err();
+    assert!(err.to_string().contains("q.right_j3"), "{err}");
+    let err = rt.set_state(&q[..6], &qd).unwrap_err();
+    assert!(matches!(err, RuntimeError::WrongLength { expected: 7, actual: 6, .. }), "{err}");
+    let err = rt.set_wrench(&[0.0, 0.0, f64::INFINITY, 0.0, 0.0, 0.0]).unwrap_err();
+    assert!(err.to_string().contains("wrench.force.z"), "{err}");
+    let err = rt.set_reference(&ExternalReference::hold([0.5, 0.0, 0.2], [2.0, 0.0, 0.0, 0.0])).unwrap_err();
+    assert!(err.to_string().contains("reference.orientation"), "{err}");
+    assert!(rt.outputs_current(0.0), "a refused input marked the outputs stale");
+    assert_eq!(rt.outputs(0.0).unwrap(), &before);
+    let vr = rt.variables().get("qd.right_j5").unwrap().value_reference;
+    let err = rt.set_input(vr, f64::NAN).unwrap_err();
+    assert!(err.to_string().contains("qd.right_j5"), "{err}");
+    assert!(matches!(rt.advance(0.0, 0.0), Err(RuntimeError::BadTime { .. })));
+    assert!(matches!(rt.advance(0.0, f64::NAN), Err(RuntimeError::BadTime { .. })));
+    assert!(matches!(rt.advance(0.0, 1e9), Err(RuntimeError::BadTime { .. })));
+    assert!(matches!(rt.outputs(f64::NAN), Err(RuntimeError::BadTime { .. })));
+    assert_eq!(rt.steps(), 0);
+    // A reference quaternion set component by component is checked when used.
+    let mut options = RuntimeOptions::new(Method::Proposed);
+    options.external_reference = true;
+    let mut rt = Runtime::new(&s, options).unwrap();
+    let w = rt.variables().get("reference.orientation.w").unwrap().value_reference;
+    rt.set_input(w, 0.2).unwrap();
+    let err = rt.outputs(0.0).unwrap_err();
+    assert!(err.to_string().contains("reference.orientation"), "{err}");
+    assert_eq!(rt.last_outputs().status, Status::Failed);
+    assert!(rt.advance(0.0, 1e-3).is_err());
+    assert_eq!(rt.steps(), 0);
+}
+
+#[test]
+fn external_reference_and_wrench_switches() {
+    let s = short("heavy-lift", 0.01);
+    let q: Vec<f64> = scenario("heavy-lift").q0.iter().map(|x| x + 0.02).collect();
+    let qd = vec![0.05; q.len()];
+    let mut internal = Runtime::new(&s, RuntimeOptions::new(Method::Proposed)).unwrap();
+    let mut options = RuntimeOptions::new(Method::Proposed);
+    options.external_reference = true;
+    options.external_wrench = true;
+    let mut external = Runtime::new(&s, options).unwrap();
+    let t = 0.6;
+    let r = s.trajectory.sample(t);
+    let reference = ExternalReference {
+        position: r.position.into(),
+        orientation: rotation_to_quaternion(&r.rotation),
+        twist: r.twist.as_slice().try_into().unwrap(),
+        acceleration: r.acceleration.as_slice().try_into().unwrap(),
+    };
+    let w = s.params.wrench;
+    let nu = [w.force.x, w.force.y, w.force.z, w.moment.x, w.moment.y, w.moment.z];
+    internal.set_state(&q, &qd).unwrap();
+    external.set_state(&q, &qd).unwrap();
+    external.set_reference(&reference).unwrap();
+    external.set_wrench(&nu).unwrap();
+    let a = internal.outputs(t).unwrap().clone();
+    let b = external.outputs(t).unwrap().clone();
+    for (x, y) in a.tau.iter().zip(&b.tau) {
+        assert!((x - y).abs() < 1e-9, "the trajectory given from outside differs: {x} vs {y}");
+    }
+    // A measured wrench twice the nominal doubles tau_R; alpha1 stays the scenario's.
+    let alpha1 = external.tunable("alpha1").unwrap();
+    external.set_wrench(&nu.map(|x| 2.0 * x)).unwrap();
+    let c = external.outputs(t).unwrap().clone();
+    for (x, y) in a.tau_external.iter().zip(&c.tau_external) {
+        assert!((2.0 * x - y).abs() < 1e-9 * (1.0 + x.abs()), "tau_R {x} -> {y}");
+    }
+    assert_eq!(external.tunable("alpha1"), Some(alpha1));
+    // With the switch off, set_wrench is stored but not used.
+    internal.set_wrench(&nu.map(|x| 2.0 * x)).unwrap();
+    assert_eq!(internal.outputs(t).unwrap().tau_external, a.tau_external);
+}
+
+#[test]
+fn safety_layer_is_off_by_default_and_reports_when_it_acts() {
+    let mut s = short("heavy-lift", 0.5);
+    let q0: Vec<f64> = s.q0.clone();
+    let qd = vec![0.0; q0.len()];
+    let mut plain = Runtime::new(&s, RuntimeOptions::new(Method::ProposedDescent)).unwrap();
+    plain.set_state(&q0, &qd).unwrap();
+    let start_tau = plain.outputs(0.0).unwrap().tau.clone();
+    // Give right_j1 an effort limit of half its holding torque: off by default, nothing is clipped.
+    let j1 = plain.physical_joints().iter().position(|j| j == "right_j1").unwrap();
+    let limit = 0.5 * start_tau[j1].abs();
+    s.model.joints[plain.physical_indices()[j1]].limits.effort = limit;
+    let mut plain = Runtime::new(&s, RuntimeOptions::new(Method::ProposedDescent)).unwrap();
+    plain.set_state(&q0, &qd).unwrap();
+    let out = plain.outputs(0.0).unwrap();
+    assert_eq!(out.tau, start_tau);
+    assert_eq!(out.status, Status::Ok);
+    assert!(!out.safety.acted());
+
+    let mut options = RuntimeOptions::new(Method::ProposedDescent);
+    options.safety = SafetyOptions { saturate_effort: true, torque_rate_limit: Some(1000.0) };
+    let mut safe = Runtime::new(&s, options).unwrap();
+    let mut previous: Option<Vec<f64>> = None;
+    let (mut saturated, mut rate_limited) = (0, 0);
+    for k in 0..40 {
+        let t = k as f64 * 1e-3;
+        // A jump of the measured state at step 20 asks for a torque step.
+        let q: Vec<f64> = q0.iter().enumerate().map(|(i, x)| if k >= 20 && i == 3 { x + 0.2 } else { *x }).collect();
+        safe.set_state(&q, &qd).unwrap();
+        let out = safe.outputs(t).unwrap().clone();
+        for (i, &tau) in out.tau.iter().enumerate() {
+            let e = s.model.joints[safe.physical_indices()[i]].limits.effort;
+            assert!(tau.abs() <= e, "joint {i}: {tau} past {e}");
+            if let Some(p) = &previous {
+                assert!((tau - p[i]).abs() <= 1.0 + 1e-9, "joint {i} changed by {} in 1 ms", tau - p[i]);
+            }
+        }
+        assert_eq!(out.tau[j1].abs(), limit, "right_j1 not held at its limit");
+        saturated += out.safety.saturated[j1] as usize;
+        rate_limited += out.safety.rate_limited.iter().any(|&b| b) as usize;
+        assert_eq!(out.status, if out.safety.acted() { Status::SafetyActive } else { Status::Ok });
+        previous = Some(out.tau.clone());
+        safe.advance(t, 1e-3).unwrap();
+    }
+    assert_eq!(saturated, 40, "right_j1 was not reported saturated at every step");
+    assert!(rate_limited > 0, "the torque step was never rate-limited");
+}
+
+#[test]
+fn variable_table_is_complete_and_consistent() {
+    for name in SCENARIOS {
+        let s = scenario(name);
+        let rt = Runtime::new(&s, RuntimeOptions::new(Method::Proposed)).unwrap();
+        let t = rt.variables();
+        for (i, v) in t.iter().enumerate() {
+            assert_eq!(v.value_reference as usize, i);
+            assert_eq!(t.get(&v.name), Some(v));
+            assert_eq!(t.by_reference(v.value_reference), Some(v));
+            if v.causality == Causality::Output {
+                assert!(v.start.is_none(), "{}", v.name);
+            } else {
+                let start = v.start.unwrap_or_else(|| panic!("{} has no start", v.name));
+                assert!(v.min.is_none_or(|m| start >= m) && v.max.is_none_or(|m| start <= m), "{} start {start} outside bounds", v.name);
+                assert_eq!(rt.value(v.value_reference), Some(start), "{}", v.name);
+            }
+        }
+        for (k, j) in rt.physical_joints().iter().enumerate() {
+            assert_eq!(t.get(&format!("q.{j}")).unwrap().start, Some(rt.start_q()[k]));
+            for prefix in ["qd", "tau", "tau_R"] {
+                assert!(t.get(&format!("{prefix}.{j}")).is_some(), "{prefix}.{j}");
+            }
+        }
+        for j in rt.virtual_joints() {
+            assert!(t.get(&format!("q_virtual.{j}")).is_some());
+            assert!(t.get(&format!("q.{j}")).is_none(), "virtual joint {j} is an input");
+        }
+        let alpha1 = t.get("alpha1").unwrap();
+        assert_eq!(alpha1.variability, Variability::Tunable);
+        assert_eq!(alpha1.start, Some(s.params.alpha1));
+        assert_eq!(t.get("method").unwrap().variability, Variability::Fixed);
+        for p in ["kp.x", "kd.rz", "null_space_gain", "alpha2", "beta", "joint_limit_gamma", "dls_threshold", "dls_max", "use_external_reference", "use_measured_wrench", "safety.saturate_effort", "safety.torque_rate_limit"] {
+            assert!(t.get(p).is_some(), "{p}");
+        }
+        for o in ["h", "sum_abs_tau", "position_error", "orientation_error", "null_space_velocity", "min_singular_value", "singularity_damping", "status"] {
+            assert_eq!(t.get(o).unwrap().causality, Causality::Output, "{o}");
+        }
+    }
+}
+
+#[test]
+fn interface_page() {
+    let scenarios: Vec<(String, Scenario)> = SCENARIOS.iter().map(|n| (format!("robots/scenarios/{n}.toml"), scenario(n))).collect();
+    let refs: Vec<(&str, &Scenario)> = scenarios.iter().map(|(f, s)| (f.as_str(), s)).collect();
+    let page = interface_markdown(&refs).unwrap();
+    let path = format!("{}/../docs/interface.md", env!("CARGO_MANIFEST_DIR"));
+    if std::env::var_os("BRACE_WRITE_DOCS").is_some() {
+        std::fs::write(&path, &page).unwrap();
+    }
+    let on_disk = std::fs::read_to_string(&path).unwrap_or_default();
+    assert!(
+        on_disk == page,
+        "docs/interface.md is stale: run `BRACE_WRITE_DOCS=1 cargo test -p brace-control --test runtime interface_page`"
+    );
+}
