@@ -1,6 +1,7 @@
 //! `brace`: the command-line window into the brace controller library.
 
 mod bench;
+mod fmu;
 mod inspect;
 mod plots;
 mod robot_args;
@@ -27,6 +28,8 @@ enum Command {
     Simulate(simulate::SimulateArgs),
     /// Run every controller on a scenario: a table, comparison.json and the paper's plots.
     Compare(simulate::CompareArgs),
+    /// Pack the controller as an FMI 2.0 Co-Simulation FMU, with cross-check files beside it.
+    Fmu(fmu::FmuArgs),
 }
 
 fn main() -> ExitCode {
@@ -36,6 +39,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => bench::run(&args),
         Command::Simulate(args) => simulate::run_simulate(&args),
         Command::Compare(args) => simulate::run_compare(&args),
+        Command::Fmu(args) => fmu::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,178 @@
+//! `brace fmu SCENARIO -o FILE.fmu [--method M] [--lib PATH]`: packs the controller as an FMI 2.0
+//! Co-Simulation FMU, and writes the cross-check files `<M>_in.csv`, `<M>_ref.csv`, `<M>_ref.opt`
+//! beside it.
+//!
+//! The FMU's shared library is the `brace-fmu-export` crate's cdylib (`libbrace_fmu.so`), found
+//! next to the `brace` binary or given with `--lib`; this program does not link it. The contents
+//! (modelDescription.xml, documentation, resources, GUID) come from `brace-fmu-package`, which the
+//! FMU also uses to check its GUID at `fmi2Instantiate`.
+
+use brace_control::controllers::Method;
+use brace_control::scenario::Scenario;
+use brace_control::simulation::simulate;
+use brace_fmu_package::FmuContents;
+use clap::Args;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// The cdylib's file name as cargo builds it.
+pub const LIBRARY_FILE: &str = "libbrace_fmu.so";
+/// The cross-check rules' size limit for each reference file (bytes).
+pub const CROSS_CHECK_MAX_BYTES: usize = 1_000_000;
+
+/// Arguments of `brace fmu`.
+#[derive(Args, Debug)]
+pub struct FmuArgs {
+    /// Scenario file (TOML), e.g. robots/scenarios/heavy-lift.toml.
+    scenario: PathBuf,
+    /// The FMU to write (FILE.fmu); the cross-check files go beside it.
+    #[arg(short = 'o', long = "output")]
+    output: PathBuf,
+    /// Start value of the FMU's `method` parameter: mke, mke-damped, proposed or proposed-descent.
+    #[arg(long, default_value = "proposed")]
+    method: Method,
+    /// The FMU library (default: libbrace_fmu.so next to the brace binary).
+    #[arg(long)]
+    lib: Option<PathBuf>,
+}
+
+fn find_library(lib: Option<&Path>) -> Result<PathBuf, String> {
+    let build = "build it with `cargo build --release -p brace-fmu-export` (it lands next to target/release/brace), or pass --lib PATH";
+    if let Some(p) = lib {
+        return if p.is_file() { Ok(p.to_path_buf()) } else { Err(format!("--lib {}: no such file; {build}", p.display())) };
+    }
+    let exe = std::env::current_exe().map_err(|e| format!("cannot locate the brace binary: {e}"))?;
+    let dir = exe.parent().ok_or("the brace binary has no folder")?;
+    let candidate = dir.join(LIBRARY_FILE);
+    if candidate.is_file() {
+        Ok(candidate)
+    } else {
+        Err(format!("the FMU library {LIBRARY_FILE} is not next to {} ; {build}", exe.display()))
+    }
+}
+
+/// Writes the FMU zip (atomically: a temporary file renamed into place).
+fn write_fmu(contents: &FmuContents, library: &[u8], output: &Path) -> Result<(), String> {
+    let dir = output.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let tmp = output.with_extension("fmu.partial");
+    let result = (|| -> Result<(), Box<dyn std::error::Error>> {
+        let file = std::fs::File::create(&tmp)?;
+        let mut zip = zip::ZipWriter::new(std::io::BufWriter::new(file));
+        let options = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
+        let mut add = |name: &str, bytes: &[u8]| -> Result<(), Box<dyn std::error::Error>> {
+            zip.start_file(name, options)?;
+            zip.write_all(bytes)?;
+            Ok(())
+        };
+        add("modelDescription.xml", contents.model_description.as_bytes())?;
+        add(&format!("binaries/linux64/{}.so", contents.model_identifier), library)?;
+        for (name, bytes) in &contents.resources {
+            add(&format!("resources/{name}"), bytes)?;
+        }
+        add("documentation/index.html", contents.documentation.as_bytes())?;
+        zip.finish()?.flush()?;
+        Ok(())
+    })();
+    match result {
+        Ok(()) => std::fs::rename(&tmp, output).map_err(|e| format!("{}: {e}", output.display())),
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(format!("{}: {e}", output.display()))
+        }
+    }
+}
+
+/// The cross-check files of one `brace simulate` run recorded at every control step: inputs
+/// (`q.*`, `qd.*` of the physical joints), reference outputs (`tau.*`, each row the answer to
+/// that row's inputs), options. Rows stop before either CSV would pass `max_bytes`.
+pub fn cross_check_files(scenario: &Scenario, method: Method, max_bytes: usize) -> Result<(String, String, String, usize), String> {
+    let mut s = scenario.clone();
+    s.record_rate = s.control_rate;
+    let run = simulate(&s, method, |_| {}).map_err(|e| e.to_string())?;
+    let physical: Vec<usize> = (0..s.model.nv()).filter(|&i| !s.model.joints[i].is_virtual).collect();
+    let name = |prefix: &str, i: usize| format!("\"{prefix}.{}\"", s.model.joints[i].name);
+    let mut input = String::from("\"time\"");
+    let mut reference = String::from("\"time\"");
+    for &i in &physical {
+        input.push(',');
+        input.push_str(&name("q", i));
+    }
+    for &i in &physical {
+        input.push(',');
+        input.push_str(&name("qd", i));
+    }
+    for &i in &physical {
+        reference.push(',');
+        reference.push_str(&name("tau", i));
+    }
+    input.push('\n');
+    reference.push('\n');
+    let mut rows = 0;
+    for r in &run.records {
+        let mut a = format!("{:?}", r.time);
+        for &i in &physical {
+            a.push_str(&format!(",{:?}", r.q[i]));
+        }
+        for &i in &physical {
+            a.push_str(&format!(",{:?}", r.qd[i]));
+        }
+        a.push('\n');
+        let mut b = format!("{:?}", r.time);
+        for &i in &physical {
+            b.push_str(&format!(",{:?}", r.tau[i]));
+        }
+        b.push('\n');
+        if input.len() + a.len() > max_bytes || reference.len() + b.len() > max_bytes {
+            break;
+        }
+        input.push_str(&a);
+        reference.push_str(&b);
+        rows += 1;
+    }
+    if rows == 0 {
+        return Err("not one row of the cross-check files fits in 1 MB".into());
+    }
+    let dt = 1.0 / s.control_rate;
+    let stop = run.records[rows - 1].time;
+    let options = format!("StartTime, 0.0\nStopTime, {stop:?}\nStepSize, {dt:?}\nRelTol, 1e-06\n");
+    Ok((input, reference, options, rows))
+}
+
+fn write_atomic(path: &Path, text: &str) -> Result<(), String> {
+    let tmp = path.with_extension("partial");
+    std::fs::write(&tmp, text).and_then(|_| std::fs::rename(&tmp, path)).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        format!("{}: {e}", path.display())
+    })
+}
+
+/// `brace fmu`.
+pub fn run(args: &FmuArgs) -> Result<(), String> {
+    if args.output.extension().and_then(|e| e.to_str()) != Some("fmu") {
+        return Err(format!("-o {}: the FMU file name must end in .fmu", args.output.display()));
+    }
+    let library_path = find_library(args.lib.as_deref())?;
+    let library = std::fs::read(&library_path).map_err(|e| format!("{}: {e}", library_path.display()))?;
+    if !library.starts_with(b"\x7fELF") {
+        return Err(format!("{}: not an ELF shared library", library_path.display()));
+    }
+    let contents = brace_fmu_package::stage(&args.scenario, args.method).map_err(|e| e.to_string())?;
+    let (input, reference, options, rows) = cross_check_files(&contents.scenario, args.method, CROSS_CHECK_MAX_BYTES)?;
+    write_fmu(&contents, &library, &args.output)?;
+    let dir = args.output.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let m = &contents.model_identifier;
+    for (suffix, text) in [("_in.csv", &input), ("_ref.csv", &reference), ("_ref.opt", &options)] {
+        write_atomic(&dir.join(format!("{m}{suffix}")), text)?;
+    }
+    let total = (contents.scenario.duration * contents.scenario.control_rate).round() as usize;
+    println!(
+        "{}: modelIdentifier {m}, GUID {}, method {}, {} variables; {m}_in.csv / {m}_ref.csv: {rows} of {total} control steps{}",
+        args.output.display(),
+        contents.guid,
+        args.method,
+        contents.model_description.matches("<ScalarVariable").count(),
+        if rows < total { " (a prefix: the cross-check rules allow 1 MB per file)" } else { "" }
+    );
+    Ok(())
+}

@@ -1,0 +1,628 @@
+//! One FMU instance: the call-state machine of FMI 2.0 Co-Simulation over a controller runtime.
+//!
+//! States and the calls each allows follow the standard's state table for Co-Simulation
+//! (instantiated, initialisation mode, step complete, step failed, step canceled, terminated,
+//! error, fatal; no asynchronous "step in progress"). A call in a state that does not allow it
+//! returns `fmi2Error`, logs which call and state, and changes nothing. A refused argument (a
+//! null pointer, an unknown value reference, a value of the wrong type, NaN, a parameter out of
+//! bounds, a step at the wrong time) also returns `fmi2Error` with a message and leaves the
+//! instance as it was. A controller step that cannot be computed returns `fmi2Error` from
+//! `fmi2GetReal` (state error) or `fmi2Discard` from `fmi2DoStep` (state step failed); in both
+//! no torque is given. From there `fmi2Reset` or `fmi2SetFMUstate` continue.
+
+use crate::ffi::{self, Status};
+use brace_control::runtime::{Causality, Param, Runtime, RuntimeOptions, RuntimeSnapshot, Variability, Variable, VariableKind, VariableType};
+use brace_fmu_package::{FmuContents, LOG_CATEGORIES};
+use serde::{Deserialize, Serialize};
+use std::ffi::CString;
+
+/// Where an instance is in the FMI 2.0 Co-Simulation state machine.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum State {
+    /// After `fmi2Instantiate` or `fmi2Reset`.
+    Instantiated,
+    /// Between `fmi2EnterInitializationMode` and `fmi2ExitInitializationMode`.
+    InitializationMode,
+    /// Ready for `fmi2DoStep`.
+    StepComplete,
+    /// `fmi2DoStep` returned `fmi2Discard`.
+    StepFailed,
+    /// `fmi2CancelStep` (never reached: steps are synchronous).
+    StepCanceled,
+    /// After `fmi2Terminate`.
+    Terminated,
+    /// A call returned `fmi2Error` after a failed computation.
+    Error,
+    /// A call panicked: only `fmi2FreeInstance` is allowed.
+    Fatal,
+}
+
+impl State {
+    fn bit(self) -> u16 {
+        1 << (self as u16)
+    }
+    /// The standard's name of the state.
+    pub fn name(self) -> &'static str {
+        match self {
+            State::Instantiated => "instantiated",
+            State::InitializationMode => "initializationMode",
+            State::StepComplete => "stepComplete",
+            State::StepFailed => "stepFailed",
+            State::StepCanceled => "stepCanceled",
+            State::Terminated => "terminated",
+            State::Error => "error",
+            State::Fatal => "fatal",
+        }
+    }
+}
+
+const INST: u16 = 1 << State::Instantiated as u16;
+const INIT: u16 = 1 << State::InitializationMode as u16;
+const COMPLETE: u16 = 1 << State::StepComplete as u16;
+const FAILED: u16 = 1 << State::StepFailed as u16;
+const CANCELED: u16 = 1 << State::StepCanceled as u16;
+const TERMINATED: u16 = 1 << State::Terminated as u16;
+const ERROR: u16 = 1 << State::Error as u16;
+
+/// The calls the state machine knows, with the states each is allowed in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Call {
+    SetDebugLogging,
+    SetupExperiment,
+    EnterInitializationMode,
+    ExitInitializationMode,
+    Terminate,
+    Reset,
+    GetValues,
+    SetValues,
+    FmuState,
+    GetDirectionalDerivative,
+    SetRealInputDerivatives,
+    GetRealOutputDerivatives,
+    DoStep,
+    CancelStep,
+    GetStatus,
+}
+
+impl Call {
+    fn allowed(self) -> u16 {
+        match self {
+            Call::SetDebugLogging => INST | INIT | COMPLETE | FAILED | CANCELED | TERMINATED | ERROR,
+            Call::SetupExperiment | Call::EnterInitializationMode => INST,
+            Call::ExitInitializationMode => INIT,
+            Call::Terminate => COMPLETE | FAILED,
+            Call::Reset | Call::FmuState => INST | INIT | COMPLETE | FAILED | CANCELED | TERMINATED | ERROR,
+            Call::GetValues | Call::GetDirectionalDerivative => INIT | COMPLETE | FAILED | CANCELED | TERMINATED | ERROR,
+            Call::SetValues | Call::SetRealInputDerivatives => INST | INIT | COMPLETE,
+            Call::GetRealOutputDerivatives => COMPLETE | FAILED | CANCELED | TERMINATED | ERROR,
+            Call::DoStep => COMPLETE,
+            Call::CancelStep => 0,
+            Call::GetStatus => COMPLETE | FAILED | CANCELED | TERMINATED,
+        }
+    }
+}
+
+/// The value types of `fmi2Get*` / `fmi2Set*`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    Real,
+    Integer,
+    Boolean,
+    String,
+}
+
+impl Kind {
+    fn name(self) -> &'static str {
+        match self {
+            Kind::Real => "Real",
+            Kind::Integer => "Integer",
+            Kind::Boolean => "Boolean",
+            Kind::String => "String",
+        }
+    }
+    fn matches(self, ty: VariableType) -> bool {
+        matches!((self, ty), (Kind::Real, VariableType::Real) | (Kind::Integer, VariableType::Enumeration(_)) | (Kind::Boolean, VariableType::Boolean))
+    }
+}
+
+/// Log category bits, in [`LOG_CATEGORIES`] order.
+const CAT_WARNING: u8 = 1 << 0;
+const CAT_DISCARD: u8 = 1 << 1;
+const CAT_ERROR: u8 = 1 << 2;
+const CAT_FATAL: u8 = 1 << 3;
+const CAT_CALLS: u8 = 1 << 4;
+const CAT_ALL: u8 = 0b1_1111;
+
+/// Largest number of value references one call may pass (bounds the loops an importer controls).
+pub const MAX_VALUE_REFERENCES: usize = 1 << 20;
+/// Largest number of categories `fmi2SetDebugLogging` reads.
+pub const MAX_CATEGORIES: usize = 1024;
+
+/// Time since `startTime`. While every step has had the same size `h` it is `n h` (so a master
+/// stepping by the control period sees the same instants as `brace simulate`, `k / rate`);
+/// after a step of another size it accumulates.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Clock {
+    /// Elapsed time (s).
+    pub elapsed: f64,
+    /// The step size so far, while constant.
+    pub step: Option<f64>,
+    /// Steps taken.
+    pub steps: u64,
+    /// A step of another size was taken.
+    pub variable: bool,
+}
+
+impl Clock {
+    fn advance(&mut self, h: f64) {
+        self.steps += 1;
+        if !self.variable && self.step.is_none_or(|s| s == h) {
+            self.step = Some(h);
+            self.elapsed = self.steps as f64 * h;
+        } else {
+            self.variable = true;
+            self.elapsed += h;
+        }
+    }
+}
+
+/// What `fmi2GetFMUstate` saves.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SavedState {
+    /// The FMU it belongs to.
+    pub guid: String,
+    /// Machine state at the time.
+    pub state: State,
+    /// Start of the run (s).
+    pub start_time: f64,
+    /// Stop time, if defined.
+    pub stop_time: Option<f64>,
+    /// Time since the start.
+    pub clock: Clock,
+    /// Outputs show the last values until an input is set.
+    pub show_last: bool,
+    /// Parameters set before initialisation.
+    pub overrides: Vec<(String, f64)>,
+    /// Last successful communication point.
+    pub last_successful_time: f64,
+    /// The runtime.
+    pub runtime: RuntimeSnapshot,
+}
+
+const STATE_MAGIC: &[u8; 8] = b"BRACEFMU";
+const STATE_VERSION: u32 = 1;
+/// Largest serialized state `fmi2DeSerializeFMUstate` reads.
+pub const MAX_STATE_BYTES: usize = 32 << 20;
+
+impl SavedState {
+    /// `BRACEFMU`, version (u32 LE), JSON.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut b = STATE_MAGIC.to_vec();
+        b.extend_from_slice(&STATE_VERSION.to_le_bytes());
+        b.extend_from_slice(&serde_json::to_vec(self).unwrap_or_default());
+        b
+    }
+
+    /// Reads [`SavedState::to_bytes`] of the FMU `guid`.
+    pub fn from_bytes(bytes: &[u8], guid: &str) -> Result<SavedState, String> {
+        if bytes.len() > MAX_STATE_BYTES {
+            return Err(format!("{} bytes, at most {MAX_STATE_BYTES}", bytes.len()));
+        }
+        if bytes.len() < 12 || &bytes[..8] != STATE_MAGIC {
+            return Err("not a serialized state of a Brace FMU (bad magic)".into());
+        }
+        let version = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
+        if version != STATE_VERSION {
+            return Err(format!("serialized state layout {version}, this FMU reads {STATE_VERSION}"));
+        }
+        let s: SavedState = serde_json::from_slice(&bytes[12..]).map_err(|e| format!("corrupt serialized state: {e}"))?;
+        if s.guid != guid {
+            return Err(format!("serialized state of FMU {}, this FMU is {guid}", s.guid));
+        }
+        if s.state == State::Fatal {
+            return Err("serialized state is fatal".into());
+        }
+        Ok(s)
+    }
+}
+
+/// One instance.
+pub struct Instance {
+    /// Tag checked before every use of a component pointer.
+    pub magic: u64,
+    name: CString,
+    callbacks: ffi::CallbackFunctions,
+    logging_on: bool,
+    categories: u8,
+    /// Machine state.
+    pub state: State,
+    contents: FmuContents,
+    method: brace_control::controllers::Method,
+    overrides: Vec<(String, f64)>,
+    runtime: Runtime,
+    start_time: f64,
+    stop_time: Option<f64>,
+    clock: Clock,
+    show_last: bool,
+    last_successful_time: f64,
+    /// Addresses of the FMU states this instance handed out and not yet freed.
+    pub states: Vec<usize>,
+}
+
+/// The tag of a live instance.
+pub const MAGIC: u64 = 0x4252_4143_4546_4d55;
+
+fn percent_escaped(message: &str) -> CString {
+    let escaped = message.replace('%', "%%").replace('\0', " ");
+    CString::new(escaped).unwrap_or_default()
+}
+
+impl Instance {
+    /// Builds an instance from checked contents.
+    pub fn new(name: CString, callbacks: ffi::CallbackFunctions, logging_on: bool, contents: FmuContents) -> Result<Instance, String> {
+        let method = contents.method;
+        let runtime = Runtime::new(&contents.scenario, RuntimeOptions::new(method)).map_err(|e| e.to_string())?;
+        Ok(Instance {
+            magic: MAGIC,
+            name,
+            callbacks,
+            logging_on,
+            categories: CAT_ALL & !CAT_CALLS,
+            state: State::Instantiated,
+            contents,
+            method,
+            overrides: Vec::new(),
+            runtime,
+            start_time: 0.0,
+            stop_time: None,
+            clock: Clock::default(),
+            show_last: false,
+            last_successful_time: 0.0,
+            states: Vec::new(),
+        })
+    }
+
+    /// The FMU's GUID.
+    pub fn guid(&self) -> &str {
+        &self.contents.guid
+    }
+
+    /// Sends a message to the importer's logger when logging and the category are on.
+    pub fn log(&self, status: Status, message: &str) {
+        let (bit, category) = match status {
+            Status::Ok | Status::Pending => (CAT_CALLS, "logCalls"),
+            Status::Warning => (CAT_WARNING, "logStatusWarning"),
+            Status::Discard => (CAT_DISCARD, "logStatusDiscard"),
+            Status::Error => (CAT_ERROR, "logStatusError"),
+            Status::Fatal => (CAT_FATAL, "logStatusFatal"),
+        };
+        if !self.logging_on || self.categories & bit == 0 {
+            return;
+        }
+        if let Some(logger) = self.callbacks.logger {
+            let category = CString::new(category).unwrap_or_default();
+            let message = percent_escaped(message);
+            // SAFETY: the importer's logger, called with NUL-terminated strings that live across the call.
+            unsafe { logger(self.callbacks.component_environment, self.name.as_ptr(), status as i32, category.as_ptr(), message.as_ptr()) };
+        }
+    }
+
+    /// Logs a call (category logCalls).
+    pub fn trace(&self, message: impl FnOnce() -> String) {
+        if self.logging_on && self.categories & CAT_CALLS != 0 {
+            self.log(Status::Ok, &message());
+        }
+    }
+
+    /// Logs and returns `status`.
+    pub fn fail(&self, status: Status, message: &str) -> Status {
+        self.log(status, message);
+        status
+    }
+
+    /// Checks that `call` is allowed now; logs and refuses it otherwise.
+    pub fn check(&self, call: Call, function: &str) -> Result<(), Status> {
+        if self.state == State::Fatal {
+            return Err(self.fail(Status::Error, &format!("{function}: the instance is in state fatal after an internal error; only fmi2FreeInstance is allowed")));
+        }
+        if call.allowed() & self.state.bit() == 0 {
+            return Err(self.fail(Status::Error, &format!("{function} is not allowed in state {}; the instance is unchanged", self.state.name())));
+        }
+        Ok(())
+    }
+
+    /// `fmi2SetDebugLogging`.
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> Status {
+        if categories.is_empty() {
+            self.logging_on = on;
+            if on {
+                self.categories = CAT_ALL & !CAT_CALLS;
+            }
+            return Status::Ok;
+        }
+        let mut bits = 0u8;
+        for c in categories {
+            let Some(i) = LOG_CATEGORIES.iter().position(|(n, _)| n == c) else {
+                let names: Vec<&str> = LOG_CATEGORIES.iter().map(|(n, _)| *n).collect();
+                return self.fail(Status::Error, &format!("fmi2SetDebugLogging: unknown category '{c}'; categories are {}", names.join(", ")));
+            };
+            bits |= if LOG_CATEGORIES[i].0 == "logAll" { CAT_ALL } else { 1 << i };
+        }
+        if on {
+            self.logging_on = true;
+            self.categories |= bits;
+        } else {
+            self.categories &= !bits;
+        }
+        Status::Ok
+    }
+
+    /// `fmi2SetupExperiment`.
+    pub fn setup_experiment(&mut self, start: f64, stop: Option<f64>) -> Status {
+        if !start.is_finite() {
+            return self.fail(Status::Error, &format!("fmi2SetupExperiment: startTime = {start} is not finite"));
+        }
+        if let Some(stop) = stop {
+            if !(stop.is_finite() && stop >= start) {
+                return self.fail(Status::Error, &format!("fmi2SetupExperiment: stopTime = {stop} must be finite and >= startTime = {start}"));
+            }
+        }
+        self.start_time = start;
+        self.stop_time = stop;
+        self.clock = Clock::default();
+        self.last_successful_time = start;
+        Status::Ok
+    }
+
+    /// `fmi2EnterInitializationMode`.
+    pub fn enter_initialization(&mut self) -> Status {
+        self.state = State::InitializationMode;
+        self.clock = Clock::default();
+        Status::Ok
+    }
+
+    /// `fmi2ExitInitializationMode`.
+    pub fn exit_initialization(&mut self) -> Status {
+        self.state = State::StepComplete;
+        Status::Ok
+    }
+
+    /// `fmi2Terminate`.
+    pub fn terminate(&mut self) -> Status {
+        self.state = State::Terminated;
+        Status::Ok
+    }
+
+    /// `fmi2Reset`: as after `fmi2Instantiate` (parameters back to their start values).
+    pub fn reset(&mut self) -> Status {
+        match Runtime::new(&self.contents.scenario, RuntimeOptions::new(self.method)) {
+            Ok(rt) => {
+                self.runtime = rt;
+                self.overrides.clear();
+                self.state = State::Instantiated;
+                self.start_time = 0.0;
+                self.stop_time = None;
+                self.clock = Clock::default();
+                self.show_last = false;
+                self.last_successful_time = 0.0;
+                Status::Ok
+            }
+            Err(e) => self.fail(Status::Error, &format!("fmi2Reset: {e}")),
+        }
+    }
+
+    fn variable(&self, function: &str, vr: u32, kind: Kind) -> Result<&Variable, Status> {
+        let v = self.runtime.variables().by_reference(vr).ok_or_else(|| {
+            self.fail(Status::Error, &format!("{function}: unknown value reference {vr} (this FMU has 0..={}); nothing was done", self.runtime.variables().len().saturating_sub(1)))
+        })?;
+        if !kind.matches(v.ty) {
+            return Err(self.fail(Status::Error, &format!("{function}: value reference {vr} is '{}', not of type {}; nothing was done", v.name, kind.name())));
+        }
+        Ok(v)
+    }
+
+    /// `fmi2Get{Real,Integer,Boolean}` into `out` (as f64; the caller converts).
+    pub fn get(&mut self, function: &str, kind: Kind, vrs: &[u32], write: &mut dyn FnMut(usize, f64)) -> Status {
+        let mut wants_output = false;
+        for &vr in vrs {
+            match self.variable(function, vr, kind) {
+                Ok(v) => wants_output |= v.causality == Causality::Output,
+                Err(s) => return s,
+            }
+        }
+        if wants_output && !self.show_last && matches!(self.state, State::InitializationMode | State::StepComplete) {
+            if let Err(e) = self.runtime.outputs(self.clock.elapsed) {
+                self.state = State::Error;
+                return self.fail(Status::Error, &format!("{function}: the controller could not answer the inputs at t = {} s: {e}; no torque is given (state error: fmi2Reset or fmi2SetFMUstate)", self.now()));
+            }
+        }
+        for (i, &vr) in vrs.iter().enumerate() {
+            write(i, self.runtime.value(vr).unwrap_or(f64::NAN));
+        }
+        if wants_output && self.runtime.last_outputs().status == brace_control::runtime::Status::Failed {
+            return self.fail(Status::Warning, &format!("{function}: the last step failed: outputs are not an answer (status = failed)"));
+        }
+        Status::Ok
+    }
+
+    /// `fmi2Set{Real,Integer,Boolean}` from `values` (as f64).
+    pub fn set(&mut self, function: &str, kind: Kind, vrs: &[u32], read: &dyn Fn(usize) -> f64) -> Status {
+        // Check everything before changing anything.
+        let before_init = matches!(self.state, State::Instantiated | State::InitializationMode);
+        let mut rebuild = false;
+        for (i, &vr) in vrs.iter().enumerate() {
+            let value = read(i);
+            let v = match self.variable(function, vr, kind) {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            if !value.is_finite() {
+                return self.fail(Status::Error, &format!("{function}: {} = {value} is not finite; nothing was set", v.name));
+            }
+            match (v.causality, v.kind) {
+                (Causality::Output, _) => return self.fail(Status::Error, &format!("{function}: '{}' is an output and cannot be set; nothing was set", v.name)),
+                (Causality::Parameter, VariableKind::Parameter(p)) => {
+                    if !before_init && v.variability != Variability::Tunable {
+                        return self.fail(Status::Error, &format!("{function}: '{}' is a fixed parameter: it can only be set before fmi2ExitInitializationMode (state is {}); nothing was set", v.name, self.state.name()));
+                    }
+                    let (min, max) = brace_control::runtime::variables::parameter_bounds(p);
+                    let integral = !matches!(v.ty, VariableType::Real);
+                    if value < min || value > max || (integral && value.fract() != 0.0) {
+                        return self.fail(Status::Error, &format!("{function}: {} = {value} is outside [{min}, {max}]; nothing was set", v.name));
+                    }
+                    rebuild |= before_init;
+                    let _ = p;
+                }
+                _ => {}
+            }
+        }
+        if rebuild {
+            let mut overrides = self.overrides.clone();
+            for (i, &vr) in vrs.iter().enumerate() {
+                let value = read(i);
+                let v = &self.runtime.variables().by_reference(vr).expect("checked above");
+                if v.causality == Causality::Parameter {
+                    overrides.retain(|(n, _)| *n != v.name);
+                    overrides.push((v.name.clone(), value));
+                }
+            }
+            if let Err(s) = self.rebuild(function, overrides) {
+                return s;
+            }
+        }
+        for (i, &vr) in vrs.iter().enumerate() {
+            let value = read(i);
+            let kind = self.runtime.variables().by_reference(vr).expect("checked above").kind;
+            let result = match kind {
+                VariableKind::Parameter(_) if rebuild => Ok(()),
+                VariableKind::Parameter(_) => {
+                    let name = self.runtime.variables().by_reference(vr).expect("checked above").name.clone();
+                    self.runtime.set_tunable(&name, value)
+                }
+                _ => self.runtime.set_input(vr, value),
+            };
+            if let Err(e) = result {
+                return self.fail(Status::Error, &format!("{function}: value reference {vr}: {e}"));
+            }
+        }
+        self.show_last = false;
+        Status::Ok
+    }
+
+    /// A new runtime with these parameter overrides, keeping the inputs set so far.
+    fn rebuild(&mut self, function: &str, overrides: Vec<(String, f64)>) -> Result<(), Status> {
+        let mut options = RuntimeOptions::new(self.method);
+        options.overrides = overrides.clone();
+        let mut rt = Runtime::new(&self.contents.scenario, options).map_err(|e| self.fail(Status::Error, &format!("{function}: {e}; nothing was set")))?;
+        let inputs: Vec<u32> = self.runtime.variables().inputs().map(|v| v.value_reference).collect();
+        for vr in inputs {
+            if let Some(x) = self.runtime.value(vr) {
+                rt.set_input(vr, x).map_err(|e| self.fail(Status::Error, &format!("{function}: {e}")))?;
+            }
+        }
+        self.runtime = rt;
+        self.overrides = overrides;
+        Ok(())
+    }
+
+    /// `fmi2DoStep`.
+    pub fn do_step(&mut self, t: f64, h: f64) -> Status {
+        if !(t.is_finite() && h.is_finite() && h > 0.0) {
+            return self.fail(Status::Error, &format!("fmi2DoStep: currentCommunicationPoint = {t}, communicationStepSize = {h}: the step must be finite and > 0; the instance is unchanged"));
+        }
+        let now = self.now();
+        let tolerance = 1e-9 * now.abs().max(h).max(1.0);
+        if (t - now).abs() > tolerance {
+            return self.fail(Status::Error, &format!("fmi2DoStep: currentCommunicationPoint = {t} s, expected {now} s (the end of the previous step); the instance is unchanged"));
+        }
+        if let Some(stop) = self.stop_time {
+            if t + h > stop + 1e-9 * stop.abs().max(1.0) {
+                return self.fail(Status::Error, &format!("fmi2DoStep: t + h = {} s is past stopTime = {stop} s; the instance is unchanged", t + h));
+            }
+        }
+        // The instance's own clock (not the master's t, equal within the tolerance above), so the
+        // committed answer is the one fmi2GetReal showed.
+        match self.runtime.advance(self.clock.elapsed, h) {
+            Ok(()) => {
+                self.clock.advance(h);
+                self.last_successful_time = self.now();
+                self.show_last = true;
+                Status::Ok
+            }
+            Err(e @ brace_control::runtime::RuntimeError::BadTime { .. }) => self.fail(Status::Error, &format!("fmi2DoStep: {e}; the instance is unchanged")),
+            Err(e) => {
+                self.state = State::StepFailed;
+                self.last_successful_time = t;
+                self.fail(Status::Discard, &format!("fmi2DoStep({t}, {h}): {e}; no torque is given, state stepFailed (fmi2Reset or fmi2SetFMUstate to go on)"))
+            }
+        }
+    }
+
+    /// The current communication point (s).
+    pub fn now(&self) -> f64 {
+        self.start_time + self.clock.elapsed
+    }
+
+    /// `fmi2GetRealStatus(fmi2LastSuccessfulTime)`.
+    pub fn last_successful_time(&self) -> f64 {
+        self.last_successful_time
+    }
+
+    /// The saved state of `fmi2GetFMUstate`.
+    pub fn save(&self) -> SavedState {
+        SavedState {
+            guid: self.contents.guid.clone(),
+            state: self.state,
+            start_time: self.start_time,
+            stop_time: self.stop_time,
+            clock: self.clock,
+            show_last: self.show_last,
+            overrides: self.overrides.clone(),
+            last_successful_time: self.last_successful_time,
+            runtime: self.runtime.snapshot(),
+        }
+    }
+
+    /// `fmi2SetFMUstate`: checked in full; on error nothing changes.
+    pub fn restore(&mut self, s: &SavedState) -> Status {
+        if s.guid != self.contents.guid {
+            return self.fail(Status::Error, &format!("fmi2SetFMUstate: the state belongs to FMU {}, this is {}; the instance is unchanged", s.guid, self.contents.guid));
+        }
+        let mut options = RuntimeOptions::new(self.method);
+        options.overrides = s.overrides.clone();
+        let mut rt = match Runtime::new(&self.contents.scenario, options) {
+            Ok(rt) => rt,
+            Err(e) => return self.fail(Status::Error, &format!("fmi2SetFMUstate: {e}; the instance is unchanged")),
+        };
+        if let Err(e) = rt.restore(&s.runtime) {
+            return self.fail(Status::Error, &format!("fmi2SetFMUstate: {e}; the instance is unchanged"));
+        }
+        self.runtime = rt;
+        self.overrides = s.overrides.clone();
+        self.state = s.state;
+        self.start_time = s.start_time;
+        self.stop_time = s.stop_time;
+        self.clock = s.clock;
+        self.show_last = s.show_last;
+        self.last_successful_time = s.last_successful_time;
+        Status::Ok
+    }
+
+    /// Marks the instance fatal (after a caught panic).
+    pub fn set_fatal(&mut self) {
+        self.state = State::Fatal;
+    }
+
+    /// The runtime (for tests and benchmarks in process).
+    pub fn runtime(&self) -> &Runtime {
+        &self.runtime
+    }
+}
+
+/// The parameters an importer may not set as Real (for messages).
+pub fn is_parameter(v: &Variable) -> Option<Param> {
+    match v.kind {
+        VariableKind::Parameter(p) => Some(p),
+        _ => None,
+    }
+}

@@ -1,0 +1,183 @@
+//! `modelDescription.xml` (FMI 2.0, Co-Simulation) from the runtime's variable table.
+//!
+//! Every variable of the table becomes a `ScalarVariable` with value reference = its table
+//! position and index = position + 1. Outputs are direct feedthrough: `ModelStructure` declares
+//! each output's dependence on the inputs it is computed from; the virtual joints' outputs depend
+//! on no input at a communication point (they are integrated state).
+
+use crate::structured_name;
+use brace_control::runtime::variables::{causality_name, variability_name, OutputKey, UNITS};
+use brace_control::runtime::{Causality, Runtime, Variable, VariableKind, VariableTable, VariableType};
+use brace_control::scenario::Scenario;
+use std::fmt::Write as _;
+
+/// Escapes `& < > " '` for XML text and attributes.
+pub fn xml_escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            c if (c as u32) < 0x20 && c != '\t' && c != '\n' && c != '\r' => out.push(' '),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// The declared type name of an enumeration (its items identify it).
+fn enumeration_type(items: &[&str]) -> &'static str {
+    if items.contains(&"proposed") {
+        "Method"
+    } else {
+        "Status"
+    }
+}
+
+/// Which kinds of input an output is computed from.
+fn depends_on(key: OutputKey, input: VariableKind) -> bool {
+    use VariableKind::*;
+    let (q, qd, wrench, reference) = (matches!(input, Q(_)), matches!(input, Qd(_)), matches!(input, Wrench(_)), matches!(input, Reference(_)));
+    match key {
+        OutputKey::QVirtual(_) | OutputKey::VirtualLimitExcursion(_) => false,
+        OutputKey::TauExternal(_) | OutputKey::TorqueCost => q || wrench,
+        OutputKey::PositionError | OutputKey::OrientationError => q || reference,
+        OutputKey::NullSpaceVelocity => q || qd,
+        OutputKey::MinSingularValue | OutputKey::SingularityDamping => q,
+        OutputKey::Tau(_) | OutputKey::SumAbsTau | OutputKey::Status => q || qd || wrench || reference,
+    }
+}
+
+fn unknowns(table: &VariableTable) -> String {
+    let inputs: Vec<&Variable> = table.inputs().collect();
+    let mut s = String::new();
+    for v in table.outputs() {
+        let VariableKind::Output(key) = v.kind else { continue };
+        let deps: Vec<String> = inputs.iter().filter(|i| depends_on(key, i.kind)).map(|i| (i.value_reference + 1).to_string()).collect();
+        let kinds = vec!["dependent"; deps.len()].join(" ");
+        let _ = writeln!(s, "      <Unknown index=\"{}\" dependencies=\"{}\" dependenciesKind=\"{kinds}\"/>", v.value_reference + 1, deps.join(" "));
+    }
+    s
+}
+
+fn number(x: f64) -> String {
+    format!("{x:?}").replace("inf", "INF")
+}
+
+/// The whole `modelDescription.xml`. `guid` is left empty for the GUID's own hash.
+pub fn model_description(runtime: &Runtime, scenario: &Scenario, model_identifier: &str, guid: &str) -> String {
+    let table = runtime.variables();
+    let mut s = String::new();
+    let _ = writeln!(s, "<?xml version=\"1.0\" encoding=\"UTF-8\"?>");
+    let _ = writeln!(
+        s,
+        "<fmiModelDescription fmiVersion=\"2.0\" modelName=\"{}\" guid=\"{}\" description=\"{}\" generationTool=\"brace {}\" version=\"{}\" variableNamingConvention=\"structured\" numberOfEventIndicators=\"0\">",
+        xml_escape(&scenario.name),
+        xml_escape(guid),
+        xml_escape(&format!("Brace torque-minimising controller ({}), scenario: {}", runtime.method(), scenario.description)),
+        env!("CARGO_PKG_VERSION"),
+        env!("CARGO_PKG_VERSION"),
+    );
+    let _ = writeln!(
+        s,
+        "  <CoSimulation modelIdentifier=\"{}\" needsExecutionTool=\"false\" canHandleVariableCommunicationStepSize=\"true\" canInterpolateInputs=\"false\" maxOutputDerivativeOrder=\"0\" canRunAsynchronuously=\"false\" canBeInstantiatedOnlyOncePerProcess=\"false\" canNotUseMemoryManagementFunctions=\"true\" canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" providesDirectionalDerivative=\"false\"/>",
+        xml_escape(model_identifier)
+    );
+    let mut used: Vec<&str> = table.iter().filter_map(|v| v.unit).collect();
+    used.sort_unstable();
+    used.dedup();
+    s.push_str("  <UnitDefinitions>\n");
+    for (name, [kg, m, sec, rad]) in UNITS.iter().filter(|(n, _)| used.contains(n)) {
+        let mut base = String::new();
+        for (attr, e) in [("kg", kg), ("m", m), ("s", sec), ("rad", rad)] {
+            if *e != 0 {
+                let _ = write!(base, " {attr}=\"{e}\"");
+            }
+        }
+        let _ = writeln!(s, "    <Unit name=\"{}\">\n      <BaseUnit{base}/>\n    </Unit>", xml_escape(name));
+    }
+    s.push_str("  </UnitDefinitions>\n  <TypeDefinitions>\n");
+    let mut enums: Vec<&'static [&'static str]> = Vec::new();
+    for v in table.iter() {
+        if let VariableType::Enumeration(items) = v.ty {
+            if !enums.contains(&items) {
+                enums.push(items);
+            }
+        }
+    }
+    for items in enums {
+        let _ = writeln!(s, "    <SimpleType name=\"{}\">\n      <Enumeration>", enumeration_type(items));
+        for (i, item) in items.iter().enumerate() {
+            let _ = writeln!(s, "        <Item name=\"{}\" value=\"{}\"/>", xml_escape(item), i + 1);
+        }
+        s.push_str("      </Enumeration>\n    </SimpleType>\n");
+    }
+    s.push_str("  </TypeDefinitions>\n  <LogCategories>\n");
+    for (name, what) in crate::LOG_CATEGORIES {
+        let _ = writeln!(s, "    <Category name=\"{name}\" description=\"{}\"/>", xml_escape(what));
+    }
+    s.push_str("  </LogCategories>\n");
+    let _ = writeln!(
+        s,
+        "  <DefaultExperiment startTime=\"0.0\" stopTime=\"{}\" stepSize=\"{}\"/>",
+        number(scenario.duration),
+        number(1.0 / scenario.control_rate)
+    );
+    s.push_str("  <ModelVariables>\n");
+    for v in table.iter() {
+        let initial = if v.causality == Causality::Parameter { " initial=\"exact\"" } else { "" };
+        let _ = writeln!(
+            s,
+            "    <!-- {} -->\n    <ScalarVariable name=\"{}\" valueReference=\"{}\" description=\"{}\" causality=\"{}\" variability=\"{}\"{initial}>",
+            v.value_reference + 1,
+            xml_escape(&structured_name(&v.name)),
+            v.value_reference,
+            xml_escape(&v.description),
+            causality_name(v.causality),
+            variability_name(v.variability),
+        );
+        let mut attrs = String::new();
+        if let VariableType::Enumeration(items) = v.ty {
+            let _ = write!(attrs, " declaredType=\"{}\"", enumeration_type(items));
+        }
+        if let Some(x) = v.start {
+            match v.ty {
+                VariableType::Real => {
+                    let _ = write!(attrs, " start=\"{}\"", number(x));
+                }
+                VariableType::Boolean => {
+                    let _ = write!(attrs, " start=\"{}\"", x != 0.0);
+                }
+                VariableType::Enumeration(_) => {
+                    let _ = write!(attrs, " start=\"{}\"", x as i64);
+                }
+            }
+        }
+        if v.ty == VariableType::Real {
+            if let Some(m) = v.min {
+                let _ = write!(attrs, " min=\"{}\"", number(m));
+            }
+            if let Some(m) = v.max {
+                let _ = write!(attrs, " max=\"{}\"", number(m));
+            }
+            if let Some(u) = v.unit {
+                let _ = write!(attrs, " unit=\"{}\"", xml_escape(u));
+            }
+        }
+        let element = match v.ty {
+            VariableType::Real => "Real",
+            VariableType::Boolean => "Boolean",
+            VariableType::Enumeration(_) => "Enumeration",
+        };
+        let _ = writeln!(s, "      <{element}{attrs}/>\n    </ScalarVariable>");
+    }
+    s.push_str("  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n");
+    s.push_str(&unknowns(table));
+    s.push_str("    </Outputs>\n    <InitialUnknowns>\n");
+    s.push_str(&unknowns(table));
+    s.push_str("    </InitialUnknowns>\n  </ModelStructure>\n</fmiModelDescription>\n");
+    s
+}
