@@ -230,3 +230,59 @@ fn simulate_and_compare_reject_bad_input_clearly() {
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(!run.status.success() && err.contains("line") && err.contains("kp"), "{err}");
 }
+
+#[test]
+fn fmu_packs_the_fmu_and_cross_check_files() {
+    let (scenario, out) = short_scenario("fmu");
+    std::fs::create_dir_all(&out).unwrap();
+    let fmu = out.join("short.fmu");
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    // Missing library: says how to build it; nothing is written.
+    let missing = brace(&["fmu", &s(&scenario), "-o", &s(&fmu), "--lib", "/nonexistent/libbrace_fmu.so"]);
+    assert!(!missing.status.success());
+    let err = String::from_utf8_lossy(&missing.stderr);
+    assert!(err.contains("cargo build --release -p brace-fmu-export"), "{err}");
+    assert!(!fmu.exists());
+    let not_elf = brace(&["fmu", &s(&scenario), "-o", &s(&fmu), "--lib", &s(&scenario)]);
+    assert!(String::from_utf8_lossy(&not_elf.stderr).contains("not an ELF"));
+    let wrong_name = brace(&["fmu", &s(&scenario), "-o", &s(&out.join("x.zip")), "--lib", "/bin/true"]);
+    assert!(String::from_utf8_lossy(&wrong_name.stderr).contains("must end in .fmu"));
+    // Any ELF file stands in for the library here (the FMU tests load the real one).
+    let ok = brace(&["fmu", &s(&scenario), "-o", &s(&fmu), "--lib", "/bin/true", "--method", "mke-damped"]);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    let stdout = String::from_utf8_lossy(&ok.stdout);
+    assert!(stdout.contains("modelIdentifier blasting_b") && stdout.contains("1500 of 1500"), "{stdout}");
+    let mut zip = zip::ZipArchive::new(std::fs::File::open(&fmu).unwrap()).unwrap();
+    let mut names: Vec<String> = (0..zip.len()).map(|i| zip.by_index(i).unwrap().name().to_string()).collect();
+    names.sort();
+    assert_eq!(
+        names,
+        [
+            "binaries/linux64/blasting_b.so",
+            "documentation/index.html",
+            "modelDescription.xml",
+            "resources/brace-fmu.toml",
+            "resources/robot.urdf",
+            "resources/scenario.toml",
+        ]
+    );
+    let mut md = String::new();
+    std::io::Read::read_to_string(&mut zip.by_name("modelDescription.xml").unwrap(), &mut md).unwrap();
+    assert!(md.contains("name=\"method\"") && md.contains("declaredType=\"Method\" start=\"2\""), "mke-damped is item 2");
+    assert_eq!(std::fs::read(&fmu).unwrap().len() > 1000, true);
+    let input = std::fs::read_to_string(out.join("blasting_b_in.csv")).unwrap();
+    let reference = std::fs::read_to_string(out.join("blasting_b_ref.csv")).unwrap();
+    let opt = std::fs::read_to_string(out.join("blasting_b_ref.opt")).unwrap();
+    assert!(input.starts_with("\"time\",\"q.joint1\""), "{}", &input[..80]);
+    assert!(reference.starts_with("\"time\",\"tau.joint1\""));
+    assert!(!input.contains("virtual_joint"), "virtual joints are not inputs");
+    assert_eq!(input.lines().count(), 1501);
+    assert_eq!(reference.lines().count(), 1501);
+    assert!(opt.contains("StopTime, 1.499") && opt.contains("StepSize, 0.001"), "{opt}");
+    // Round-trip precision: every number parses back and the reference times equal the inputs'.
+    for (a, b) in input.lines().skip(1).zip(reference.lines().skip(1)) {
+        assert_eq!(a.split(',').next(), b.split(',').next());
+        assert!(b.split(',').all(|x| x.parse::<f64>().is_ok_and(f64::is_finite)));
+    }
+    assert!(!out.join("short.fmu.partial").exists());
+}
