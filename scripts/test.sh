@@ -22,6 +22,8 @@ fi
 cargo test --workspace --locked
 # The case studies end to end (slow in a debug build, so in release).
 cargo test --release --locked -p brace-control --test case_studies
+# The FMU through its C ABI over whole runs of every scenario and method (release only).
+cargo test --release --locked -p brace-fmu-export --test c_abi
 # The benchmarks must keep compiling (they are run by hand: cargo bench -p brace-control).
 cargo build --locked --benches -p brace-control
 
