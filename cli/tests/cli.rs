@@ -269,7 +269,7 @@ fn fmu_packs_the_fmu_and_cross_check_files() {
     let mut md = String::new();
     std::io::Read::read_to_string(&mut zip.by_name("modelDescription.xml").unwrap(), &mut md).unwrap();
     assert!(md.contains("name=\"method\"") && md.contains("declaredType=\"Method\" start=\"2\""), "mke-damped is item 2");
-    assert_eq!(std::fs::read(&fmu).unwrap().len() > 1000, true);
+    assert!(std::fs::read(&fmu).unwrap().len() > 1000);
     let input = std::fs::read_to_string(out.join("blasting_b_in.csv")).unwrap();
     let reference = std::fs::read_to_string(out.join("blasting_b_ref.csv")).unwrap();
     let opt = std::fs::read_to_string(out.join("blasting_b_ref.opt")).unwrap();

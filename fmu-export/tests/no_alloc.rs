@@ -54,7 +54,7 @@ fn fmu_step_allocates_nothing() {
             x.extend(physical.iter().map(|_| 0.01));
             let mut out = vec![0.0; outputs.len()];
             let dt = 1.0 / s.control_rate;
-            let mut step = |k: usize, x: &mut Vec<f64>, out: &mut Vec<f64>| {
+            let step = |k: usize, x: &mut Vec<f64>, out: &mut Vec<f64>| {
                 x[0] += 1e-5;
                 assert_eq!(brace_fmu::fmi2SetReal(c, inputs.as_ptr(), inputs.len(), x.as_ptr()), 0);
                 assert_eq!(brace_fmu::fmi2GetReal(c, outputs.as_ptr(), outputs.len(), out.as_mut_ptr()), 0);

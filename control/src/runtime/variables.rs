@@ -268,6 +268,7 @@ impl Builder {
         self.variables.push(Variable { name, value_reference, causality, variability, ty, unit, description, start, min: bounds.0, max: bounds.1, methods, kind });
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn real_param(&mut self, name: &str, unit: Option<&'static str>, description: &str, start: f64, bounds: (f64, f64), methods: &'static [Method], tunable: bool, param: Param) {
         self.push(
             name.to_string(),
