@@ -136,6 +136,13 @@ pub struct ControllerSpec {
     /// Regularising inertia of virtual joints (kg m^2).
     #[serde(default = "default_virtual_inertia")]
     pub virtual_inertia: f64,
+    /// How the eq. (34) test switches the limit terms of `W`: `"smooth"` (default, blended in time)
+    /// or `"literal"` (the paper's on/off rule).
+    #[serde(default = "default_limit_switch")]
+    pub limit_switch: String,
+    /// Time constant of the smooth blend (s).
+    #[serde(default = "default_limit_blend_time")]
+    pub limit_blend_time: f64,
 }
 
 fn default_weight() -> String {
@@ -146,6 +153,15 @@ fn default_true() -> bool {
 }
 fn default_virtual_inertia() -> f64 {
     1e-4
+}
+fn default_limit_switch() -> String {
+    "smooth".into()
+}
+fn default_limit_blend_time() -> f64 {
+    match crate::controllers::LimitSwitch::default() {
+        crate::controllers::LimitSwitch::Smooth { time } => time,
+        crate::controllers::LimitSwitch::Literal => 0.05,
+    }
 }
 
 /// `[timing]`.
@@ -328,6 +344,14 @@ fn resolve(spec: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioError> {
     params.control_period = 1.0 / t.control_rate;
     params.virtual_inertia = c.virtual_inertia;
     params.null_velocity_limit = c.null_velocity_limit;
+    params.limit_switch = match c.limit_switch.as_str() {
+        "smooth" => crate::controllers::LimitSwitch::Smooth { time: c.limit_blend_time },
+        "literal" => crate::controllers::LimitSwitch::Literal,
+        other => return Err(field("controller.limit_switch", format!("expected \"smooth\" or \"literal\", got \"{other}\""))),
+    };
+    if !(c.limit_blend_time.is_finite() && c.limit_blend_time > 0.0) {
+        return Err(field("controller.limit_blend_time", format!("expected a time > 0 (s), got {}", c.limit_blend_time)));
+    }
     params.validate(&model).map_err(|e| field("controller", e.to_string()))?;
 
     // Start configuration.

@@ -57,9 +57,79 @@ impl WeightingRule {
     }
 }
 
+/// How the eq. (34) test turns a joint's limit term on and off.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LimitSwitch {
+    /// The paper's rule: `W_ii = M_ii + |d(q_i)|` while the joint approaches its nearer limit, `M_ii`
+    /// otherwise. `W` jumps whenever a joint's velocity changes sign.
+    Literal,
+    /// `W_ii = M_ii + s_i |d(q_i)|` with the blend `s_i` following the eq. (34) test (0 or 1)
+    /// through a critically damped second-order filter of time constant `time` (s): `s_i` and its
+    /// rate are continuous in time, so `W` changes with bounded rate and acceleration.
+    Smooth {
+        /// Filter time constant `T = 1/omega` (s); `s` covers 90% of a switch in about `3.9 T`.
+        time: f64,
+    },
+}
+
+impl Default for LimitSwitch {
+    /// [`LimitSwitch::Smooth`] with `T = 0.05 s`.
+    fn default() -> Self {
+        LimitSwitch::Smooth { time: 0.05 }
+    }
+}
+
+/// The eq. (34) test of every joint into `approaching` (n): [`approaching_limit`].
+pub fn approach_pattern(model: &Model, q: &[f64], qd: &[f64], approaching: &mut [bool]) {
+    for ((i, joint), flag) in model.joints.iter().enumerate().zip(approaching.iter_mut()) {
+        *flag = approaching_limit(q[i], qd[i], joint.limits.lower, joint.limits.upper);
+    }
+}
+
+/// One step of the critically damped filter `s'' = omega^2 (target - s) - 2 omega s'`, solved
+/// exactly over `dt` (any `dt >= 0` is stable; `dt = 0` returns the state unchanged):
+///
+/// ```text
+/// e = s - target,   e(dt) = (e0 + (e0' + omega e0) dt) exp(-omega dt),
+///                   e'(dt) = (e0' - omega (e0' + omega e0) dt) exp(-omega dt)
+/// ```
+///
+/// Returns `(s, s')` at `dt`.
+#[inline]
+pub fn critically_damped_step(s: f64, rate: f64, target: f64, omega: f64, dt: f64) -> (f64, f64) {
+    let dt = dt.max(0.0);
+    let e0 = s - target;
+    let k = rate + omega * e0;
+    let decay = (-omega * dt).exp();
+    (target + (e0 + k * dt) * decay, (rate - omega * k * dt) * decay)
+}
+
+/// Builds `W` into `out` (n x n) from `M(q)` (`mass_matrix`, used by eqs. 33-34 only), `q`, the
+/// `gamma` of eq. (32) and a blend `s_i` in [0, 1] per joint: `W_ii += s_i |d(q_i)|`. The paper's
+/// rule is `s_i = 1` for joints approaching a limit, 0 otherwise ([`weighting_matrix`]).
+pub fn blended_weighting_matrix(
+    model: &Model,
+    rule: WeightingRule,
+    q: &[f64],
+    mass_matrix: &DMatrix<f64>,
+    gamma: f64,
+    blend: &[f64],
+    out: &mut DMatrix<f64>,
+) {
+    match rule {
+        WeightingRule::InertiaAndLimits => out.copy_from(mass_matrix),
+        WeightingRule::IdentityAndLimits => out.fill_with_identity(),
+    }
+    for ((i, joint), &s) in model.joints.iter().enumerate().zip(blend.iter()) {
+        if s != 0.0 {
+            out[(i, i)] += s * joint_limit_gradient(q[i], joint.limits.lower, joint.limits.upper, gamma).abs();
+        }
+    }
+}
+
 /// Builds `W` into `out` (n x n) from `M(q)` (`mass_matrix`, used by eqs. 33-34 only), the state and
-/// the per-joint `gamma` of eq. (32). `approaching` (n) receives the eq. (34) test of each joint,
-/// the pattern that decides which diagonal entries carry `|d(q_i)|`.
+/// the per-joint `gamma` of eq. (32), with the paper's switching rule. `approaching` (n) receives
+/// the eq. (34) test of each joint, the pattern that decides which diagonal entries carry `|d(q_i)|`.
 #[allow(clippy::too_many_arguments)]
 pub fn weighting_matrix(
     model: &Model,
@@ -71,15 +141,14 @@ pub fn weighting_matrix(
     out: &mut DMatrix<f64>,
     approaching: &mut [bool],
 ) {
+    approach_pattern(model, q, qd, approaching);
     match rule {
         WeightingRule::InertiaAndLimits => out.copy_from(mass_matrix),
         WeightingRule::IdentityAndLimits => out.fill_with_identity(),
     }
-    for ((i, joint), flag) in model.joints.iter().enumerate().zip(approaching.iter_mut()) {
-        let (lo, hi) = (joint.limits.lower, joint.limits.upper);
-        *flag = approaching_limit(q[i], qd[i], lo, hi);
-        if *flag {
-            out[(i, i)] += joint_limit_gradient(q[i], lo, hi, gamma).abs();
+    for ((i, joint), &flag) in model.joints.iter().enumerate().zip(approaching.iter()) {
+        if flag {
+            out[(i, i)] += joint_limit_gradient(q[i], joint.limits.lower, joint.limits.upper, gamma).abs();
         }
     }
 }
@@ -104,6 +173,30 @@ mod tests {
         assert_eq!(joint_limit_gradient(0.5, lo, hi, gamma), 0.0);
         assert!(joint_limit_gradient(5.0, lo, hi, gamma).is_finite());
         assert_eq!(joint_limit_gradient(1.0, f64::NEG_INFINITY, f64::INFINITY, gamma), 0.0);
+    }
+
+    #[test]
+    fn critically_damped_step_solves_the_filter_exactly() {
+        // Against a fine RK4 integration of s'' = w^2 (target - s) - 2 w s'.
+        let (omega, target) = (20.0, 1.0);
+        let (mut s, mut v) = (0.2, -3.0);
+        let h = 1e-5;
+        for _ in 0..5000 {
+            let f = |s: f64, v: f64| (v, omega * omega * (target - s) - 2.0 * omega * v);
+            let (a1, b1) = f(s, v);
+            let (a2, b2) = f(s + 0.5 * h * a1, v + 0.5 * h * b1);
+            let (a3, b3) = f(s + 0.5 * h * a2, v + 0.5 * h * b2);
+            let (a4, b4) = f(s + h * a3, v + h * b3);
+            s += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+            v += h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4);
+        }
+        let (se, ve) = critically_damped_step(0.2, -3.0, target, omega, 0.05);
+        assert!((se - s).abs() < 1e-10 && (ve - v).abs() < 1e-8, "{se} {ve} vs {s} {v}");
+        // Two half steps equal one step (the solution is exact), and dt = 0 changes nothing.
+        let (s1, v1) = critically_damped_step(0.2, -3.0, target, omega, 0.025);
+        let (s2, v2) = critically_damped_step(s1, v1, target, omega, 0.025);
+        assert!((s2 - se).abs() < 1e-14 && (v2 - ve).abs() < 1e-12);
+        assert_eq!(critically_damped_step(0.3, 0.7, 1.0, omega, 0.0), (0.3, 0.7));
     }
 
     #[test]

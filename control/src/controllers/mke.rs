@@ -53,6 +53,8 @@ fn stateless_memory(method: Method) -> ControllerMemory {
         previous_time: 0.0,
         previous_desired_velocity: Vec::new(),
         previous_limit_pattern: Vec::new(),
+        previous_limit_blend: Vec::new(),
+        previous_limit_blend_rate: Vec::new(),
     }
 }
 

@@ -23,6 +23,7 @@ use crate::error::ModelError;
 use crate::linalg::Damping;
 use crate::model::{FrameId, Model};
 use crate::trajectory::TaskReference;
+pub use crate::weighting::LimitSwitch;
 use crate::wrench::{ExternalWrench, TorqueWeight};
 use nalgebra::{DVector, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
@@ -119,6 +120,10 @@ pub struct ControllerParams {
     /// Inertia (kg m^2) added to the diagonal of `M` for virtual joints where `M` must be inverted
     /// (the paper's "miniscule values", Sec. 6.2). Torques always use the true `M`.
     pub virtual_inertia: f64,
+    /// How the eq. (34) test switches a joint's limit term in `W` (proposed methods). The default,
+    /// [`LimitSwitch::Smooth`], blends it in and out over time; [`LimitSwitch::Literal`] is the
+    /// paper's on/off rule, which chatters when a joint's velocity changes sign (docs/method.md).
+    pub limit_switch: LimitSwitch,
 }
 
 impl ControllerParams {
@@ -142,6 +147,7 @@ impl ControllerParams {
             control_period: 1e-3,
             null_velocity_limit: None,
             virtual_inertia: 1e-4,
+            limit_switch: LimitSwitch::default(),
         }
     }
 
@@ -203,6 +209,11 @@ impl ControllerParams {
         }
         if !(self.virtual_inertia.is_finite() && self.virtual_inertia > 0.0) {
             return bad("virtual_inertia", format!("must be > 0, got {}", self.virtual_inertia));
+        }
+        if let LimitSwitch::Smooth { time } = self.limit_switch {
+            if !(time.is_finite() && time > 0.0) {
+                return bad("limit_switch", format!("the blend time must be > 0 s, got {time}"));
+            }
         }
         let d = self.singularity_damping;
         if !(d.threshold.is_finite() && d.threshold >= 0.0 && d.max.is_finite() && d.max >= 0.0) {
@@ -304,7 +315,7 @@ pub enum ControlError {
 }
 
 /// Version of [`ControllerMemory`]'s layout.
-pub const MEMORY_VERSION: u32 = 1;
+pub const MEMORY_VERSION: u32 = 2;
 
 /// A controller's own state between steps, for save and restore (FMU state, service snapshots).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -321,6 +332,11 @@ pub struct ControllerMemory {
     pub previous_desired_velocity: Vec<f64>,
     /// Previous eq. (34) pattern: which joints were approaching a limit; empty for MKE.
     pub previous_limit_pattern: Vec<bool>,
+    /// Previous blend `s_i` of each joint's limit term in `W` ([`LimitSwitch::Smooth`]; with the
+    /// literal rule, the pattern as 0/1); empty for MKE.
+    pub previous_limit_blend: Vec<f64>,
+    /// Previous rate `ds_i/dt` of the blend (1/s); empty for MKE.
+    pub previous_limit_blend_rate: Vec<f64>,
 }
 
 /// One control law: state and target in, joint torques and diagnostics out.

@@ -26,7 +26,7 @@ use super::core::Core;
 use super::{ControlError, ControlInput, ControlOutput, Controller, ControllerMemory, ControllerParams, Method, MEMORY_VERSION};
 use crate::linalg::{CholeskyFactor, FactoredPseudoInverse, Weighting};
 use crate::model::Model;
-use crate::weighting::{weighting_matrix, WeightingRule};
+use crate::weighting::{approach_pattern, blended_weighting_matrix, critically_damped_step, LimitSwitch, WeightingRule};
 use nalgebra::{DMatrix, DVector, Vector6};
 
 #[derive(Clone, Debug)]
@@ -42,11 +42,15 @@ struct NullSpaceCore {
     previous_time: f64,
     previous_desired_velocity: DVector<f64>,
     previous_limit_pattern: Vec<bool>,
-    // A successful compute not yet committed: its time; its qd_d and pattern are in the scratch below.
+    previous_limit_blend: Vec<f64>,
+    previous_limit_blend_rate: Vec<f64>,
+    // A successful compute not yet committed: its time; its qd_d, pattern and blend are in the scratch below.
     pending: bool,
     pending_time: f64,
     // Scratch.
     limit_pattern: Vec<bool>,
+    limit_blend: Vec<f64>,
+    limit_blend_rate: Vec<f64>,
     y_velocity: DVector<f64>,
     null_velocity: DVector<f64>,
     desired_velocity: DVector<f64>,
@@ -71,9 +75,13 @@ impl NullSpaceCore {
             previous_time: 0.0,
             previous_desired_velocity: DVector::zeros(n),
             previous_limit_pattern: vec![false; n],
+            previous_limit_blend: vec![0.0; n],
+            previous_limit_blend_rate: vec![0.0; n],
             pending: false,
             pending_time: 0.0,
             limit_pattern: vec![false; n],
+            limit_blend: vec![0.0; n],
+            limit_blend_rate: vec![0.0; n],
             y_velocity: DVector::zeros(n),
             null_velocity: DVector::zeros(n),
             desired_velocity: DVector::zeros(n),
@@ -112,17 +120,30 @@ impl NullSpaceCore {
         let (alpha1, alpha2) = self.alphas();
         let c = &mut self.core;
 
-        // W (eqs. 32-34 or 37) and the weighted pseudoinverse (eq. 5), kept factored.
-        weighting_matrix(
-            model,
-            self.rule,
-            input.q,
-            input.qd,
-            &c.mass,
-            c.params.joint_limit_gamma,
-            &mut self.weight,
-            &mut self.limit_pattern,
-        );
+        // W (eqs. 32-34 or 37) and the weighted pseudoinverse (eq. 5), kept factored. The eq. (34)
+        // test gives a 0/1 target per joint; the literal rule uses it as is, the smooth one filters
+        // it (critically damped, exact over dt) so W_ii = M_ii + s_i |d_i| never jumps.
+        let dt = input.time - self.previous_time;
+        approach_pattern(model, input.q, input.qd, &mut self.limit_pattern);
+        for i in 0..self.limit_pattern.len() {
+            let target = if self.limit_pattern[i] { 1.0 } else { 0.0 };
+            (self.limit_blend[i], self.limit_blend_rate[i]) = match c.params.limit_switch {
+                LimitSwitch::Smooth { time } if self.has_previous => critically_damped_step(
+                    self.previous_limit_blend[i],
+                    self.previous_limit_blend_rate[i],
+                    target,
+                    1.0 / time,
+                    dt,
+                ),
+                _ => (target, 0.0),
+            };
+        }
+        // The filter can overshoot [0, 1] slightly after a reversal; W uses the clamped blend, so
+        // W_ii never drops below M_ii (W stays positive definite) and stays continuous.
+        for (clamped, &s) in self.vector_a.iter_mut().zip(self.limit_blend.iter()) {
+            *clamped = s.clamp(0.0, 1.0);
+        }
+        blended_weighting_matrix(model, self.rule, input.q, &c.mass, c.params.joint_limit_gamma, self.vector_a.as_slice(), &mut self.weight);
         self.weight_factor.factor(&self.weight, "W")?;
         self.weighted_pinv.compute(&c.jacobian, Weighting::Factored(&self.weight_factor), c.params.singularity_damping)?;
 
@@ -136,14 +157,9 @@ impl NullSpaceCore {
         self.weighted_pinv.project_null(&c.jacobian, &self.y_velocity, &mut self.null_velocity);
         if let Some(fraction) = c.params.null_velocity_limit {
             // Uniform scaling keeps the direction (and the descent property of proposed-descent).
-            let mut scale: f64 = 1.0;
-            for (i, joint) in model.joints.iter().enumerate() {
-                let limit = fraction * joint.limits.velocity;
-                let v = self.null_velocity[i].abs();
-                if v > limit && limit.is_finite() {
-                    scale = scale.min(limit / v);
-                }
-            }
+            // A smooth saturation: a hard min(1, limit / v) has kinks, which the backward difference
+            // of (25) turns into torque steps.
+            let scale = smooth_velocity_scale(model, &self.null_velocity, fraction);
             self.null_velocity *= scale;
         }
 
@@ -156,11 +172,12 @@ impl NullSpaceCore {
         // as a backward difference of qd_d over the time since the previous step: that includes the
         // change of W (M(q) and the joint-limit terms of eqs. 32-34), which the analytic (25) with W
         // held constant misses, and the e_N dynamics (19)-(21) need qdd_d = d/dt qd_d. It is zero at
-        // the first step and when W switches (a joint turned towards or away from a limit, eq. 34),
-        // where the difference would be an impulse; e_N then absorbs the step through K_N.
+        // the first step and, with the literal rule, when W switches (a joint turned towards or away
+        // from a limit, eq. 34), where the difference would be an impulse; e_N then absorbs the step
+        // through K_N. The smooth rule never switches W, so it always differences.
         // The -alpha2 M^-1 (c + tau_R) part of (31) enters through N_W, as in (25).
-        let dt = input.time - self.previous_time;
-        let same_weighting = self.limit_pattern == self.previous_limit_pattern;
+        let same_weighting = matches!(c.params.limit_switch, LimitSwitch::Smooth { .. })
+            || self.limit_pattern == self.previous_limit_pattern;
         // A repeated or much shorter step (an FMI event, a jittery service) would divide a small
         // change by a tiny dt: difference only over at least half a control period.
         let differentiate = self.has_previous && same_weighting && dt >= 0.5 * c.params.control_period;
@@ -213,6 +230,8 @@ impl NullSpaceCore {
         self.previous_time = self.pending_time;
         self.previous_desired_velocity.copy_from(&self.desired_velocity);
         self.previous_limit_pattern.copy_from_slice(&self.limit_pattern);
+        self.previous_limit_blend.copy_from_slice(&self.limit_blend);
+        self.previous_limit_blend_rate.copy_from_slice(&self.limit_blend_rate);
     }
 
     fn reset(&mut self) {
@@ -221,6 +240,8 @@ impl NullSpaceCore {
         self.previous_time = 0.0;
         self.previous_desired_velocity.fill(0.0);
         self.previous_limit_pattern.fill(false);
+        self.previous_limit_blend.fill(0.0);
+        self.previous_limit_blend_rate.fill(0.0);
     }
 
     fn memory(&self) -> ControllerMemory {
@@ -231,6 +252,8 @@ impl NullSpaceCore {
             previous_time: self.previous_time,
             previous_desired_velocity: self.previous_desired_velocity.as_slice().to_vec(),
             previous_limit_pattern: self.previous_limit_pattern.clone(),
+            previous_limit_blend: self.previous_limit_blend.clone(),
+            previous_limit_blend_rate: self.previous_limit_blend_rate.clone(),
         }
     }
 
@@ -244,11 +267,18 @@ impl NullSpaceCore {
                 self.method()
             )));
         }
-        if m.previous_desired_velocity.len() != n || m.previous_limit_pattern.len() != n {
+        if [m.previous_desired_velocity.len(), m.previous_limit_pattern.len(), m.previous_limit_blend.len(), m.previous_limit_blend_rate.len()]
+            .iter()
+            .any(|&len| len != n)
+        {
             return Err(ControlError::BadMemory(format!("sizes do not match a {n}-joint model")));
         }
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
-        if !(m.previous_time.is_finite() && finite(&m.previous_desired_velocity)) {
+        if !(m.previous_time.is_finite()
+            && finite(&m.previous_desired_velocity)
+            && finite(&m.previous_limit_blend)
+            && finite(&m.previous_limit_blend_rate))
+        {
             return Err(ControlError::BadMemory("non-finite entries".into()));
         }
         self.pending = false;
@@ -256,8 +286,42 @@ impl NullSpaceCore {
         self.previous_time = m.previous_time;
         self.previous_desired_velocity.copy_from_slice(&m.previous_desired_velocity);
         self.previous_limit_pattern.copy_from_slice(&m.previous_limit_pattern);
+        self.previous_limit_blend.copy_from_slice(&m.previous_limit_blend);
+        self.previous_limit_blend_rate.copy_from_slice(&m.previous_limit_blend_rate);
         Ok(())
     }
+}
+
+/// Exponent of the smooth saturation in [`smooth_velocity_scale`].
+const SATURATION_EXPONENT: i32 = 8;
+
+/// The factor that scales a null-space velocity `v` so that no joint exceeds `fraction` of its
+/// velocity limit, smoothly: with `r_i = |v_i| / (fraction v_max,i)` and `p = 8`,
+///
+/// ```text
+/// scale = (1 + sum_i r_i^p)^(-1/p)
+/// ```
+///
+/// which is 1 - O(r^p) for small velocities, tends to `1 / max_i r_i` for large ones, never lets a
+/// scaled `r_i` reach 1, and is smooth in `v` (the hard `min(1, 1 / max r_i)` has kinks where the
+/// bound starts to act and where the binding joint changes). Joints without a finite limit are
+/// ignored; a zero limit stops the motion.
+fn smooth_velocity_scale(model: &Model, v: &DVector<f64>, fraction: f64) -> f64 {
+    let ratio = |i: usize| {
+        let limit = fraction * model.joints[i].limits.velocity;
+        if limit.is_finite() { v[i].abs() / limit } else { 0.0 }
+    };
+    let largest = (0..v.len()).map(ratio).fold(0.0, f64::max);
+    if largest == 0.0 {
+        return 1.0;
+    }
+    if !largest.is_finite() {
+        return 0.0;
+    }
+    // scale = 1 / (m (m^-p + sum (r_i / m)^p)^(1/p)), m = max r_i: no overflow for large ratios.
+    let sum: f64 = (0..v.len()).map(|i| (ratio(i) / largest).powi(SATURATION_EXPONENT)).sum();
+    let p = f64::from(SATURATION_EXPONENT);
+    1.0 / (largest * (largest.powi(-SATURATION_EXPONENT) + sum).powf(1.0 / p))
 }
 
 macro_rules! null_space_controller {
@@ -303,3 +367,40 @@ null_space_controller!(
     true,
     "The paper's method with `ydot = alpha1 W^-1 grad h`: `N_W W^-1` is symmetric positive semi-definite, so the null-space motion descends `h` for any `W`."
 );
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn smooth_velocity_scale_bounds_every_joint_and_is_smooth() {
+        let model = Model::from_urdf_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/sawyer.urdf"), "right_arm_base_link", "right_hand").unwrap();
+        let limits: Vec<f64> = model.joints.iter().map(|j| j.limits.velocity).collect();
+        let fraction = 0.3;
+        let direction = DVector::from_vec(vec![0.3, -1.0, 0.5, 0.8, -0.2, 0.1, 0.6]);
+        let scale_at = |a: f64| smooth_velocity_scale(&model, &(&direction * a), fraction);
+        // Small: almost untouched; large: the binding joint approaches, never reaches, its bound.
+        assert!((scale_at(1e-3) - 1.0).abs() < 1e-12);
+        for a in [0.1, 0.5, 1.0, 3.0, 100.0] {
+            let v = &direction * a * scale_at(a);
+            let worst = (0..7).map(|i| v[i].abs() / (fraction * limits[i])).fold(0.0, f64::max);
+            assert!(worst < 1.0, "a = {a}: {worst}");
+        }
+        let v = &direction * 1e3 * scale_at(1e3);
+        let worst = (0..7).map(|i| v[i].abs() / (fraction * limits[i])).fold(0.0, f64::max);
+        assert!(worst > 0.99, "{worst}");
+        // Smooth: second differences along a ray stay small where the hard rule has a kink.
+        let hard = |a: f64| {
+            let m = (0..7).map(|i| (direction[i] * a).abs() / (fraction * limits[i])).fold(0.0, f64::max);
+            a * m.max(1.0).recip()
+        };
+        let kink = (0..7).map(|i| fraction * limits[i] / direction[i].abs()).fold(f64::INFINITY, f64::min);
+        let h = 1e-3;
+        let second = |f: &dyn Fn(f64) -> f64| (f(kink + h) - 2.0 * f(kink) + f(kink - h)) / (h * h);
+        let hard_second = second(&hard).abs();
+        let smooth_second = second(&|a| a * scale_at(a)).abs();
+        assert!(hard_second > 100.0 && smooth_second < 10.0, "hard {hard_second}, smooth {smooth_second}");
+        // Degenerate inputs.
+        assert_eq!(smooth_velocity_scale(&model, &DVector::zeros(7), fraction), 1.0);
+    }
+}
