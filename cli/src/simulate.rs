@@ -140,8 +140,8 @@ fn print_table(scenario: &Scenario, summaries: &[&Summary]) {
     let baseline = summaries.iter().find(|s| s.method == "mke-damped").map(|s| s.mean_sum_abs_tau);
     println!("scenario {}: {}", scenario.name, scenario.description);
     println!(
-        "{:<17} {:>10} {:>8} {:>10} {:>10} {:>9} {:>9} {:>9} {:<24} {:<24}",
-        "method", "mean|tau|", "ratio", "start|tau|", "final|tau|", "pos mm", "ori deg", "|N qd|", "joint-limit violations", "torque-limit violations"
+        "{:<17} {:>10} {:>8} {:>10} {:>10} {:>9} {:>9} {:>9} {:>13} {:<24} {:<24} {:<24}",
+        "method", "mean|tau|", "ratio", "start|tau|", "final|tau|", "pos mm", "ori deg", "|N qd|", "dtau/dt N m/s", "at (joint, s)", "joint-limit violations", "torque-limit violations"
     );
     for s in summaries {
         let ratio = baseline.map_or("-".to_string(), |b| format!("{:.3}", s.mean_sum_abs_tau / b));
@@ -152,8 +152,12 @@ fn print_table(scenario: &Scenario, summaries: &[&Summary]) {
                 v.iter().map(|x| format!("{} {:.3}", x.joint, x.amount)).collect::<Vec<_>>().join(", ")
             }
         };
+        let rate_at = match (&s.max_torque_rate_joint, s.max_torque_rate_time) {
+            (Some(joint), Some(time)) => format!("{joint} {time:.3}"),
+            _ => "-".to_string(),
+        };
         println!(
-            "{:<17} {:>10.3} {:>8} {:>10.3} {:>10.3} {:>9.4} {:>9.4} {:>9.3} {:<24} {:<24}",
+            "{:<17} {:>10.3} {:>8} {:>10.3} {:>10.3} {:>9.4} {:>9.4} {:>9.3} {:>13.1} {:<24} {:<24} {:<24}",
             s.method,
             s.mean_sum_abs_tau,
             ratio,
@@ -162,6 +166,8 @@ fn print_table(scenario: &Scenario, summaries: &[&Summary]) {
             s.max_position_error_m * 1e3,
             s.max_orientation_error_rad.to_degrees(),
             s.max_null_space_velocity,
+            s.max_torque_rate,
+            rate_at,
             list(&s.joint_limit_violations),
             list(&s.torque_limit_violations)
         );

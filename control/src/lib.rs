@@ -34,6 +34,7 @@ pub mod plant;
 pub mod scenario;
 pub mod simulation;
 pub mod spatial;
+pub mod torque_rate;
 pub mod trajectory;
 mod urdf;
 mod urdf_tree;

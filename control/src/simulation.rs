@@ -6,6 +6,7 @@
 use crate::controllers::{make_controller, ControlError, ControlInput, ControlOutput, Method};
 use crate::plant::Plant;
 use crate::scenario::Scenario;
+use crate::torque_rate::TorqueRateMeter;
 use serde::Serialize;
 use std::time::Instant;
 
@@ -70,6 +71,17 @@ pub struct Summary {
     pub max_orientation_error_rad: f64,
     /// Largest |N qd| (rad/s).
     pub max_null_space_velocity: f64,
+    /// Largest commanded torque rate `|tau_k,i - tau_k-1,i| / dt` over joints and every control step
+    /// from the second on (N m/s), whatever the record rate ([`TorqueRateMeter`]).
+    pub max_torque_rate: f64,
+    /// The joint where it happened (`None` for a run of one step).
+    pub max_torque_rate_joint: Option<String>,
+    /// When it happened (s).
+    pub max_torque_rate_time: Option<f64>,
+    /// Largest torque rate of each joint (N m/s).
+    pub peak_torque_rate: Vec<f64>,
+    /// Control steps with a joint over 1000 N m/s ([`crate::torque_rate::TORQUE_RATE_LIMIT`]).
+    pub torque_rate_steps_over_limit: usize,
     /// Control steps taken.
     pub steps: usize,
     /// Wall-clock time of the run (s).
@@ -98,6 +110,17 @@ pub enum SimulationError {
         /// Why.
         source: ControlError,
     },
+    /// The torque-rate meter refused a command (cannot happen with a finite controller output and
+    /// increasing time; reported, never a panic).
+    #[error("{method} at t = {time:.4} s: {source}")]
+    TorqueRate {
+        /// Method.
+        method: Method,
+        /// When.
+        time: f64,
+        /// Why.
+        source: crate::torque_rate::TorqueRateError,
+    },
     /// The plant failed (non-finite state).
     #[error("{method}: plant at t = {time:.4} s: {source}")]
     Plant {
@@ -124,6 +147,7 @@ pub fn simulate(scenario: &Scenario, method: Method, mut progress: impl FnMut(f6
     let steps = (scenario.duration * scenario.control_rate).round() as usize;
     let record_every = ((scenario.control_rate / scenario.record_rate).round() as usize).max(1);
     let mut out = ControlOutput::new(n);
+    let mut torque_rate = TorqueRateMeter::new(n);
     let mut records = Vec::with_capacity(steps / record_every + 2);
     let mut summary = Summary {
         method: method.name().to_string(),
@@ -137,6 +161,11 @@ pub fn simulate(scenario: &Scenario, method: Method, mut progress: impl FnMut(f6
         max_position_error_m: 0.0,
         max_orientation_error_rad: 0.0,
         max_null_space_velocity: 0.0,
+        max_torque_rate: 0.0,
+        max_torque_rate_joint: None,
+        max_torque_rate_time: None,
+        peak_torque_rate: vec![0.0; n],
+        torque_rate_steps_over_limit: 0,
         steps,
         wall_time_s: 0.0,
     };
@@ -146,6 +175,9 @@ pub fn simulate(scenario: &Scenario, method: Method, mut progress: impl FnMut(f6
         let reference = scenario.trajectory.sample(time);
         let input = ControlInput { time, q: plant.q.as_slice(), qd: plant.qd.as_slice(), reference: &reference };
         controller.step(model, &input, &mut out).map_err(|source| SimulationError::Control { method, time, source })?;
+        torque_rate
+            .observe(time, out.tau.as_slice())
+            .map_err(|source| SimulationError::TorqueRate { method, time, source })?;
         let sum_abs_tau: f64 = out.tau.iter().map(|t| t.abs()).sum();
         if k == 0 {
             summary.initial_sum_abs_tau = sum_abs_tau;
@@ -184,6 +216,13 @@ pub fn simulate(scenario: &Scenario, method: Method, mut progress: impl FnMut(f6
     let name = |v: crate::plant::Violation| NamedViolation { joint: model.joints[v.joint].name.clone(), amount: v.amount };
     summary.torque_limit_violations = plant.torque_limit_violations().into_iter().map(name).collect();
     summary.joint_limit_violations = plant.joint_limit_violations().into_iter().map(name).collect();
+    if let Some(peak) = torque_rate.peak() {
+        summary.max_torque_rate = peak.rate;
+        summary.max_torque_rate_joint = Some(model.joints[peak.joint].name.clone());
+        summary.max_torque_rate_time = Some(peak.time);
+    }
+    summary.peak_torque_rate.copy_from_slice(torque_rate.joint_peaks());
+    summary.torque_rate_steps_over_limit = torque_rate.steps_over_limit();
     summary.wall_time_s = started.elapsed().as_secs_f64();
     Ok(SimulationResult { summary, records })
 }
