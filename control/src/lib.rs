@@ -30,6 +30,7 @@ pub mod ik;
 mod kinematics;
 pub mod linalg;
 mod model;
+pub mod payload;
 pub mod plant;
 pub mod scenario;
 pub mod simulation;

@@ -13,7 +13,8 @@ use crate::plant::Integrator;
 use crate::trajectory::{Trajectory, Waypoint};
 use crate::wrench::{ExternalWrench, TorqueWeight, WrenchAxes};
 use crate::Data;
-use nalgebra::{DVector, Rotation3, Vector3, Vector6};
+use crate::payload::PayloadBody;
+use nalgebra::{DVector, Matrix3, Rotation3, Vector3, Vector6};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -69,6 +70,24 @@ pub struct WrenchSpec {
     /// Moment (N m).
     #[serde(default)]
     pub moment: Option<Vec<f64>>,
+}
+
+/// `[payload]`: a rigid body carried at a frame (optional). With one, the plant's dynamics include
+/// the body, weight and all, and the plant does not apply `[wrench]`; the controller keeps the
+/// wrench as `F_R` (eq. 35) and, with `controller.payload_model = "inertia"`, also the body's
+/// inertia in its `M` and `c`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PayloadSpec {
+    /// Frame (link) it is attached to.
+    pub frame: String,
+    /// Mass (kg).
+    pub mass: f64,
+    /// Centre of mass in the frame's coordinates (m); the frame origin when absent.
+    #[serde(default)]
+    pub com: Option<Vec<f64>>,
+    /// Inertia about the centre of mass, frame axes: `[ixx, iyy, izz, ixy, ixz, iyz]` (kg m^2).
+    pub inertia: Vec<f64>,
 }
 
 /// `[start]`: the initial configuration, given directly or as a pose solved by IK.
@@ -143,6 +162,10 @@ pub struct ControllerSpec {
     /// Time constant of the smooth blend (s).
     #[serde(default = "default_limit_blend_time")]
     pub limit_blend_time: f64,
+    /// The controller's model of a `[payload]`: `"wrench"` (default, the paper: only `F_R`) or
+    /// `"inertia"` (also the body's inertia in `M` and `c`; its weight stays in `F_R`).
+    #[serde(default = "default_payload_model")]
+    pub payload_model: String,
 }
 
 fn default_weight() -> String {
@@ -153,6 +176,9 @@ fn default_true() -> bool {
 }
 fn default_virtual_inertia() -> f64 {
     1e-4
+}
+fn default_payload_model() -> String {
+    "wrench".into()
 }
 fn default_limit_switch() -> String {
     "smooth".into()
@@ -198,6 +224,9 @@ pub struct ScenarioFile {
     pub timing: TimingSpec,
     /// Load.
     pub wrench: WrenchSpec,
+    /// A payload body (optional).
+    #[serde(default)]
+    pub payload: Option<PayloadSpec>,
     /// Start.
     pub start: StartSpec,
     /// Waypoints of the task frame.
@@ -217,6 +246,16 @@ pub struct Scenario {
     pub file: PathBuf,
     /// The robot.
     pub model: Model,
+    /// The payload body, if the scenario has one.
+    pub payload: Option<PayloadBody>,
+    /// The plant's model: `model` carrying the payload body, or `model` itself.
+    pub plant_model: Model,
+    /// The wrench the plant applies: `params.wrench`, or none (zero) when the payload body is in
+    /// `plant_model` (its weight must not count twice).
+    pub plant_wrench: ExternalWrench,
+    /// The controllers' model: `model`, or `plant_model` with `payload_model = "inertia"` (then
+    /// `params.carried_weight` cancels the body's weight, which `F_R` holds).
+    pub controller_model: Model,
     /// Controller parameters shared by every method.
     pub params: ControllerParams,
     /// Task trajectory.
@@ -354,6 +393,41 @@ fn resolve(spec: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioError> {
     }
     params.validate(&model).map_err(|e| field("controller", e.to_string()))?;
 
+    // Payload body: in the plant always, in the controller's model on request.
+    let payload = match &spec.payload {
+        None => None,
+        Some(p) => {
+            let inertia = fixed::<6>(path, "payload.inertia", "[ixx, iyy, izz, ixy, ixz, iyz] (kg m^2)", &p.inertia)?;
+            let body = PayloadBody {
+                frame: frame(&p.frame, "payload.frame")?,
+                mass: p.mass,
+                com: Vector3::from(match &p.com {
+                    Some(c) => fixed::<3>(path, "payload.com", "[x, y, z] (m)", c)?,
+                    None => [0.0; 3],
+                }),
+                inertia: Matrix3::new(
+                    inertia[0], inertia[3], inertia[4], inertia[3], inertia[1], inertia[5], inertia[4], inertia[5], inertia[2],
+                ),
+            };
+            body.validate(&model).map_err(|e| field(&format!("payload.{}", e.field), e.problem))?;
+            Some(body)
+        }
+    };
+    let plant_model = match &payload {
+        Some(body) => body.attach(&model).map_err(|e| field(&format!("payload.{}", e.field), e.problem))?,
+        None => model.clone(),
+    };
+    let plant_wrench = if payload.is_some() { ExternalWrench { force: Vector3::zeros(), moment: Vector3::zeros(), ..wrench } } else { wrench };
+    let controller_model = match (c.payload_model.as_str(), &payload) {
+        ("wrench", _) => model.clone(),
+        ("inertia", Some(body)) => {
+            params.carried_weight = Some(body.weight(&model));
+            plant_model.clone()
+        }
+        ("inertia", None) => return Err(field("controller.payload_model", "\"inertia\" needs a [payload] section".into())),
+        (other, _) => return Err(field("controller.payload_model", format!("expected \"wrench\" or \"inertia\", got \"{other}\""))),
+    };
+
     // Start configuration.
     let s = &spec.start;
     let q0 = match (&s.q, &s.position) {
@@ -413,6 +487,10 @@ fn resolve(spec: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioError> {
         description: spec.description,
         file: path.to_path_buf(),
         model,
+        payload,
+        plant_model,
+        plant_wrench,
+        controller_model,
         params,
         trajectory,
         q0,

@@ -137,11 +137,13 @@ pub enum SimulationError {
 pub fn simulate(scenario: &Scenario, method: Method, mut progress: impl FnMut(f64)) -> Result<SimulationResult, SimulationError> {
     let started = Instant::now();
     let model = &scenario.model;
+    // The controller's and the plant's models differ when a payload body is attached.
+    let (controller_model, plant_model) = (&scenario.controller_model, &scenario.plant_model);
     let n = model.nv();
-    let mut controller = make_controller(method, model, scenario.params.clone())
+    let mut controller = make_controller(method, controller_model, scenario.params.clone())
         .map_err(|source| SimulationError::Control { method, time: 0.0, source })?;
     let zeros = vec![0.0; n];
-    let mut plant = Plant::new(model, &scenario.q0, &zeros, scenario.params.wrench, scenario.integrator, scenario.plant_rate)
+    let mut plant = Plant::new(plant_model, &scenario.q0, &zeros, scenario.plant_wrench, scenario.integrator, scenario.plant_rate)
         .map_err(|source| SimulationError::Plant { method, time: 0.0, source })?;
     let dt = 1.0 / scenario.control_rate;
     let steps = (scenario.duration * scenario.control_rate).round() as usize;
@@ -174,7 +176,7 @@ pub fn simulate(scenario: &Scenario, method: Method, mut progress: impl FnMut(f6
         let time = k as f64 * dt;
         let reference = scenario.trajectory.sample(time);
         let input = ControlInput { time, q: plant.q.as_slice(), qd: plant.qd.as_slice(), reference: &reference };
-        controller.step(model, &input, &mut out).map_err(|source| SimulationError::Control { method, time, source })?;
+        controller.step(controller_model, &input, &mut out).map_err(|source| SimulationError::Control { method, time, source })?;
         torque_rate
             .observe(time, out.tau.as_slice())
             .map_err(|source| SimulationError::TorqueRate { method, time, source })?;
@@ -206,7 +208,7 @@ pub fn simulate(scenario: &Scenario, method: Method, mut progress: impl FnMut(f6
                 min_singular_value: out.min_singular_value,
             });
         }
-        plant.advance(model, &out.tau, &out.qdd, dt).map_err(|source| SimulationError::Plant { method, time, source })?;
+        plant.advance(plant_model, &out.tau, &out.qdd, dt).map_err(|source| SimulationError::Plant { method, time, source })?;
         if k % progress_every == 0 {
             progress(k as f64 / steps as f64);
         }

@@ -4,7 +4,7 @@
 use super::{ControlError, ControlInput, ControlOutput, ControllerParams};
 use crate::data::Data;
 use crate::error::ModelError;
-use crate::dynamics::{coriolis, crba, rnea};
+use crate::dynamics::{coriolis, crba, rnea, rnea_with_wrench};
 use crate::kinematics::{forward_velocities, frame_jacobian, frame_jacobian_time_derivative, frame_pose};
 use crate::linalg::{CholeskyFactor, FactoredPseudoInverse, Weighting};
 use crate::model::Model;
@@ -168,7 +168,11 @@ impl Core {
         if let Some(joint) = out.qdd.iter().position(|v| !v.is_finite()) {
             return Err(ControlError::NonFiniteOutput { what: "qdd", joint });
         }
-        rnea(model, &mut self.data, q, qd, out.qdd.as_slice())?;
+        match &self.params.carried_weight {
+            // The model carries a payload body whose weight F_R (tau_external) already holds.
+            Some(weight) => rnea_with_wrench(model, &mut self.data, q, qd, out.qdd.as_slice(), weight)?,
+            None => rnea(model, &mut self.data, q, qd, out.qdd.as_slice())?,
+        };
         out.tau.copy_from(&self.data.tau);
         out.tau += &self.tau_external;
         if self.params.compensate_damping {

@@ -124,6 +124,11 @@ pub struct ControllerParams {
     /// [`LimitSwitch::Smooth`], blends it in and out over time; [`LimitSwitch::Literal`] is the
     /// paper's on/off rule, which chatters when a joint's velocity changes sign (docs/method.md).
     pub limit_switch: LimitSwitch,
+    /// The weight of a payload body that the controller's model carries (its inertia in `M` and
+    /// `c`) while `wrench` (`F_R`) already holds that weight: `m g` at the body's centre of mass
+    /// ([`crate::payload::PayloadBody::weight`]), cancelled in the torque so it is not counted
+    /// twice. `None` (the default, the paper's model): the model has no payload body.
+    pub carried_weight: Option<ExternalWrench>,
 }
 
 impl ControllerParams {
@@ -148,6 +153,7 @@ impl ControllerParams {
             null_velocity_limit: None,
             virtual_inertia: 1e-4,
             limit_switch: LimitSwitch::default(),
+            carried_weight: None,
         }
     }
 
@@ -180,6 +186,13 @@ impl ControllerParams {
                         model.joints[j].name
                     ),
                 );
+            }
+        }
+        if let Some(weight) = &self.carried_weight {
+            weight.validate().map_err(ControlError::Model)?;
+            let frames = [Some(weight.at), if let crate::wrench::WrenchAxes::Frame(f) = weight.axes { Some(f) } else { None }];
+            if frames.into_iter().flatten().any(|f| f.0 >= model.frames.len()) {
+                return bad("carried_weight", "names a frame the model does not have".into());
             }
         }
         self.torque_weight.check(model).map_err(ControlError::Model)?;
