@@ -6,6 +6,7 @@ use brace_control::controllers::Method;
 use brace_control::ik::inverse_kinematics;
 use brace_control::scenario::Scenario;
 use brace_control::simulation::{simulate, Summary};
+use brace_control::torque_rate::TORQUE_RATE_LIMIT;
 use brace_control::{forward_kinematics, frame_pose, Data};
 use std::collections::HashMap;
 
@@ -34,6 +35,38 @@ fn check_every_run(name: &str, results: &HashMap<Method, Summary>) {
     }
 }
 
+/// The commands a real arm accepts (issue 7): every method's torque rate at most 1000 N m/s on
+/// every joint (libfranka's cap), the proposed methods' at most max(200 N m/s, 4 x mke-damped's).
+/// The meter sees every control step, whatever the record rate.
+fn check_torque_rates(name: &str, results: &HashMap<Method, Summary>) {
+    let baseline = results[&Method::MkeDamped].max_torque_rate;
+    for (m, s) in results {
+        assert!(s.max_torque_rate.is_finite() && s.max_torque_rate > 0.0, "{name} {m}: rate {}", s.max_torque_rate);
+        assert!(
+            s.max_torque_rate <= TORQUE_RATE_LIMIT,
+            "{name} {m}: {} N m/s at {:?} t = {:?} ({} steps over)",
+            s.max_torque_rate,
+            s.max_torque_rate_joint,
+            s.max_torque_rate_time,
+            s.torque_rate_steps_over_limit
+        );
+        assert_eq!(s.torque_rate_steps_over_limit, 0, "{name} {m}");
+        let peak_of_joints = s.peak_torque_rate.iter().copied().fold(0.0, f64::max);
+        assert_eq!(peak_of_joints, s.max_torque_rate, "{name} {m}: per-joint peaks disagree with the maximum");
+    }
+    let bound = 200f64.max(4.0 * baseline);
+    for m in [Method::Proposed, Method::ProposedDescent] {
+        let s = &results[&m];
+        assert!(
+            s.max_torque_rate <= bound,
+            "{name} {m}: {} N m/s at {:?} t = {:?}, bound {bound} (mke-damped {baseline})",
+            s.max_torque_rate,
+            s.max_torque_rate_joint,
+            s.max_torque_rate_time
+        );
+    }
+}
+
 fn excess(s: &Summary, joint: &str) -> f64 {
     s.torque_limit_violations.iter().find(|v| v.joint == joint).map_or(0.0, |v| v.amount)
 }
@@ -44,6 +77,7 @@ fn blasting_from_a_poor_start() {
     let s = scenario("blasting-b");
     let r = run_all(&s);
     check_every_run("blasting-b", &r);
+    check_torque_rates("blasting-b", &r);
     let proposed = &r[&Method::Proposed];
     assert!(proposed.joint_limit_violations.is_empty(), "{:?}", proposed.joint_limit_violations);
     assert!(ratio(&r, Method::Proposed) <= 0.75, "proposed / mke-damped = {}", ratio(&r, Method::Proposed));
@@ -58,6 +92,7 @@ fn blasting_from_a_favourable_start() {
     let s = scenario("blasting-a");
     let r = run_all(&s);
     check_every_run("blasting-a", &r);
+    check_torque_rates("blasting-a", &r);
     assert!(r[&Method::Proposed].joint_limit_violations.is_empty());
     assert!(ratio(&r, Method::Proposed) <= 1.0, "proposed / mke-damped = {}", ratio(&r, Method::Proposed));
 }
@@ -68,6 +103,7 @@ fn heavy_lift() {
     let s = scenario("heavy-lift");
     let r = run_all(&s);
     check_every_run("heavy-lift", &r);
+    check_torque_rates("heavy-lift", &r);
     let best = &r[&Method::ProposedDescent];
     assert!(ratio(&r, Method::ProposedDescent) <= 0.9, "proposed-descent / mke-damped = {}", ratio(&r, Method::ProposedDescent));
     assert!(best.joint_limit_violations.is_empty(), "{:?}", best.joint_limit_violations);
@@ -113,4 +149,99 @@ fn blasting_proposed_respects_joint_limits_from_random_starts() {
         runs += 1;
     }
     assert_eq!(runs, 64, "only {runs} usable starts in {attempts} attempts");
+}
+
+/// A shipped scenario with text replacements (each must apply).
+fn variant(name: &str, edits: &[(&str, &str)]) -> Scenario {
+    let path = format!("{}/../robots/scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    for (old, new) in edits {
+        assert!(text.contains(old), "{name}: no '{old}' to replace");
+        text = text.replace(old, new);
+    }
+    Scenario::from_str(&text, std::path::Path::new(&path)).unwrap_or_else(|e| panic!("{name} {edits:?}: {e}"))
+}
+
+/// The torque-rate bounds and the proposed methods' limits and tracking hold beyond the shipped
+/// files: other forces, lift heights, rectangles and wall distances.
+#[test]
+#[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
+fn variants_keep_torque_rates_limits_and_tracking() {
+    let force_30 = "force = [0.0, 0.0, 30.0]";
+    let rect = [("offset = [0.0, 0.30, 0.0]", "offset = [0.0, 0.40, 0.0]"), ("offset = [0.0, 0.30, 0.15]", "offset = [0.0, 0.40, 0.20]"), ("offset = [0.0, 0.0, 0.15]", "offset = [0.0, 0.0, 0.20]")];
+    let small = [("offset = [0.0, 0.30, 0.0]", "offset = [0.0, 0.20, 0.0]"), ("offset = [0.0, 0.30, 0.15]", "offset = [0.0, 0.20, 0.10]"), ("offset = [0.0, 0.0, 0.15]", "offset = [0.0, 0.0, 0.10]")];
+    let wall = |x: &'static str| [("position = [0.65, -0.15, 0.15]", x)];
+    let mut cases: Vec<(String, Scenario)> = Vec::new();
+    for start in ["blasting-a", "blasting-b"] {
+        cases.push((format!("{start} 20 N"), variant(start, &[(force_30, "force = [0.0, 0.0, 20.0]")])));
+        cases.push((format!("{start} 45 N"), variant(start, &[(force_30, "force = [0.0, 0.0, 45.0]")])));
+        cases.push((format!("{start} 400 x 200 mm"), variant(start, &rect)));
+        cases.push((format!("{start} 200 x 100 mm"), variant(start, &small)));
+        cases.push((format!("{start} wall 0.60 m"), variant(start, &wall("position = [0.60, -0.15, 0.15]"))));
+        cases.push((format!("{start} wall 0.70 m"), variant(start, &wall("position = [0.70, -0.15, 0.15]"))));
+    }
+    let force_60 = "force = [0.0, 0.0, 60.0]";
+    cases.push(("heavy-lift 40 N".into(), variant("heavy-lift", &[(force_60, "force = [0.0, 0.0, 40.0]")])));
+    cases.push(("heavy-lift 80 N".into(), variant("heavy-lift", &[(force_60, "force = [0.0, 0.0, 80.0]")])));
+    cases.push((
+        "heavy-lift 500 mm".into(),
+        variant("heavy-lift", &[("offset = [0.0, 0.0, 0.65]", "offset = [0.0, 0.0, 0.50]"), ("offset = [0.0, 0.70, 0.65]", "offset = [0.0, 0.70, 0.50]")]),
+    ));
+    for (name, s) in &cases {
+        let r = run_all(s);
+        check_torque_rates(name, &r);
+        for m in [Method::Proposed, Method::ProposedDescent] {
+            let p = &r[&m];
+            assert!(p.joint_limit_violations.is_empty(), "{name} {m}: {:?}", p.joint_limit_violations);
+            assert!(p.max_position_error_m < 1e-3 && p.max_orientation_error_rad < 0.5f64.to_radians(), "{name} {m}: tracking");
+        }
+        let best = ratio(&r, Method::Proposed).min(ratio(&r, Method::ProposedDescent));
+        if name.starts_with("blasting-b") {
+            assert!(best <= 0.75, "{name}: best proposed / mke-damped = {best}");
+        } else if name.starts_with("blasting-a") {
+            assert!(best <= 1.0, "{name}: best proposed / mke-damped = {best}");
+        } else {
+            // The shipped heavy lift reaches 0.9 (heavy_lift); 40 N and the 500 mm lift stay just
+            // above it, as they did before the smoothing (0.902 and 0.921 then, docs/method.md).
+            assert!(best <= 0.93, "{name}: best proposed / mke-damped = {best}");
+        }
+    }
+}
+
+/// The diagnosis of docs/method.md, pinned: with the paper's on/off eq. (34) switch the proposed
+/// methods chatter on the heavy lift (torque rates far above what an arm accepts), with the
+/// smooth blend (the default) they do not.
+#[test]
+#[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
+fn the_literal_limit_switch_chatters_on_the_heavy_lift() {
+    let literal = variant("heavy-lift", &[("null_velocity_limit = 0.3", "null_velocity_limit = 0.3\nlimit_switch = \"literal\"")]);
+    let s = simulate(&literal, Method::ProposedDescent, |_| {}).unwrap().summary;
+    assert!(s.max_torque_rate > 1000.0 && s.torque_rate_steps_over_limit > 100, "{} N m/s, {} steps over", s.max_torque_rate, s.torque_rate_steps_over_limit);
+    let smooth = simulate(&scenario("heavy-lift"), Method::ProposedDescent, |_| {}).unwrap().summary;
+    assert!(smooth.max_torque_rate < 0.1 * s.max_torque_rate, "{} vs {}", smooth.max_torque_rate, s.max_torque_rate);
+}
+
+/// The heavy lift with a 6.1 kg body in the plant. With the body's inertia in the controllers'
+/// model (`payload_model = "inertia"`) everything holds as on the heavy lift; with the paper's
+/// model (the wrench only) the unmodelled inertia costs every method its tracking.
+#[test]
+#[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
+fn heavy_lift_with_a_payload_body() {
+    let inertia = variant("heavy-lift-payload", &[("payload_model = \"wrench\"", "payload_model = \"inertia\"")]);
+    let r = run_all(&inertia);
+    check_every_run("heavy-lift-payload (inertia)", &r);
+    check_torque_rates("heavy-lift-payload (inertia)", &r);
+    let best = &r[&Method::ProposedDescent];
+    assert!(ratio(&r, Method::ProposedDescent) <= 0.9, "proposed-descent / mke-damped = {}", ratio(&r, Method::ProposedDescent));
+    assert!(best.joint_limit_violations.is_empty(), "{:?}", best.joint_limit_violations);
+    let paper = scenario("heavy-lift-payload");
+    for m in [Method::MkeDamped, Method::Proposed] {
+        let s = simulate(&paper, m, |_| {}).unwrap().summary;
+        assert!(
+            s.max_position_error_m > 5.0 * r[&m].max_position_error_m && s.max_position_error_m > 5e-3,
+            "{m}: {} m with the paper's model, {} m with the inertia",
+            s.max_position_error_m,
+            r[&m].max_position_error_m
+        );
+    }
 }
