@@ -97,7 +97,9 @@ pub fn approach_pattern(model: &Model, q: &[f64], qd: &[f64], approaching: &mut 
 /// Returns `(s, s')` at `dt`.
 #[inline]
 pub fn critically_damped_step(s: f64, rate: f64, target: f64, omega: f64, dt: f64) -> (f64, f64) {
-    let dt = dt.max(0.0);
+    if dt <= 0.0 {
+        return (s, rate);
+    }
     let e0 = s - target;
     let k = rate + omega * e0;
     let decay = (-omega * dt).exp();

@@ -107,24 +107,45 @@ fn control_steps_allocate_nothing() {
             model.joints.iter().map(|j| if j.limits.effort > 0.0 { 1.0 / (j.limits.effort * j.limits.effort) } else { 1.0 }),
         ))
         .unwrap();
-        for method in Method::ALL {
-            let mut params = ControllerParams::new(&model, nu);
+        // The Sawyer also runs with a payload body in its model, the weight cancelled (payload_model = "inertia").
+        let payload = brace_control::payload::PayloadBody {
+            frame: model.tip,
+            mass: 6.1,
+            com: Vector3::new(0.0, 0.0, 0.05),
+            inertia: nalgebra::Matrix3::from_diagonal(&Vector3::new(0.017, 0.025, 0.032)),
+        };
+        let carrying = if n == 7 { payload.attach(&model).unwrap() } else { model.clone() };
+        for (method, carried) in Method::ALL.into_iter().map(|m| (m, false)).chain(Method::ALL.into_iter().map(|m| (m, n == 7))) {
+            let model = if carried { &carrying } else { &model };
+            let mut params = ControllerParams::new(model, nu);
+            if carried {
+                params.carried_weight = Some(payload.weight(model));
+            }
+            // The paper's on/off eq. (34) switch for one method, the smooth blend (default) for the rest.
+            if method == Method::Proposed {
+                params.limit_switch = brace_control::controllers::LimitSwitch::Literal;
+            }
             params.null_velocity_limit = Some(0.3);
             params.adaptive_alphas = method == Method::ProposedDescent;
             params.torque_weight = capacity.clone();
             // A huge threshold forces the eigenvalue path of the damping decision.
             params.singularity_damping = brace_control::linalg::Damping { threshold: 10.0, max: 0.01 };
-            let mut controller = make_controller(method, &model, params).unwrap();
+            let mut controller = make_controller(method, model, params).unwrap();
             let mut out = ControlOutput::new(n);
+            let mut meter = brace_control::torque_rate::TorqueRateMeter::new(n);
+            let mut qd = qd.clone();
             let count = allocations_during(|| {
                 for k in 0..5 {
                     let time = 0.1 + k as f64 * 1e-3;
                     let reference = trajectory.sample(time);
+                    // Velocities change sign between steps: the eq. (34) pattern switches.
+                    qd.iter_mut().for_each(|v| *v = -*v);
                     let input = ControlInput { time, q: &q, qd: &qd, reference: &reference };
-                    controller.step(&model, &input, &mut out).unwrap();
+                    controller.step(model, &input, &mut out).unwrap();
+                    meter.observe(time, out.tau.as_slice()).unwrap();
                 }
             });
-            assert_eq!(count, 0, "{name} {method}: a control step allocated {count} times");
+            assert_eq!(count, 0, "{name} {method} (payload body {carried}): a control step or the torque-rate meter allocated {count} times");
         }
     }
 }

@@ -63,6 +63,11 @@ fn bad_scenarios_name_the_field_and_the_expected_form() {
         (Box::new(|s| s.replace("position = [0.65, -0.15, 0.15]", "position = [3.0, 0.0, 0.15]")), "field `start.position`: inverse kinematics did not converge"),
         (Box::new(|s| s.replace("robot = \"../arm6-ball.urdf\"", "robot = \"../nope.urdf\"")), "nope.urdf"),
         (Box::new(|s| s.replace("joint_limit_gamma = 1.0", "joint_limit_gamma = 0.0")), "joint_limit_gamma"),
+        (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_switch = \"soft\"")), "field `controller.limit_switch`: expected \"smooth\" or \"literal\""),
+        (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_blend_time = 0.0")), "field `controller.limit_blend_time`: expected a time > 0"),
+        (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\npayload_model = \"mass\"")), "field `controller.payload_model`"),
+        (Box::new(|s| s.replace("[start]", "[payload]\nframe = \"frame6\"\nmass = 1.0\ninertia = [0.01, 0.01]\n\n[start]")), "field `payload.inertia`: expected 6 numbers"),
+        (Box::new(|s| s.replace("[start]", "[payload]\nframe = \"virtual_ee\"\nmass = 1.0\ninertia = [0.01, 0.01, 0.01, 0.0, 0.0, 0.0]\n\n[start]")), "field `payload.frame`: 'virtual_ee' is moved by virtual joint"),
     ];
     for (edit, expected) in cases {
         let err = load_variant(edit).err().unwrap_or_else(|| panic!("expected an error containing {expected:?}"));
@@ -98,4 +103,13 @@ fn options_beyond_the_paper_load_and_take_effect() {
     }
     assert_ne!(base.mean_sum_abs_tau, cap.mean_sum_abs_tau, "A = capacity changed nothing");
     assert_ne!(base.mean_sum_abs_tau, adapt.mean_sum_abs_tau, "adaptive alphas changed nothing");
+    // The literal eq. (34) switch loads and changes the run; the smooth one is the default.
+    let literal = load_variant(|s| short(s).replace("beta = 2.0", "beta = 2.0\nlimit_switch = \"literal\"")).unwrap();
+    assert_eq!(literal.params.limit_switch, brace_control::controllers::LimitSwitch::Literal);
+    assert_eq!(plain.params.limit_switch, brace_control::controllers::LimitSwitch::Smooth { time: 0.05 });
+    let slow = load_variant(|s| short(s).replace("beta = 2.0", "beta = 2.0\nlimit_blend_time = 0.2")).unwrap();
+    assert_eq!(slow.params.limit_switch, brace_control::controllers::LimitSwitch::Smooth { time: 0.2 });
+    let (lit, sl) = (run(&literal), run(&slow));
+    assert_ne!(base.mean_sum_abs_tau, lit.mean_sum_abs_tau, "the literal switch changed nothing");
+    assert_ne!(base.mean_sum_abs_tau, sl.mean_sum_abs_tau, "the blend time changed nothing");
 }
