@@ -150,11 +150,48 @@ fn is_png(path: &std::path::Path) -> bool {
     std::fs::read(path).map(|b| b.len() > 5000 && b.starts_with(b"\x89PNG\r\n\x1a\n")).unwrap_or(false)
 }
 
-const SUMMARY_KEYS: [&str; 12] = [
+const SUMMARY_KEYS: [&str; 17] = [
     "method", "mean_sum_abs_tau", "integral_sum_abs_tau", "final_sum_abs_tau", "peak_abs_tau",
     "torque_limit_violations", "joint_limit_violations", "max_position_error_m",
     "max_orientation_error_rad", "max_null_space_velocity", "steps", "wall_time_s",
+    "max_torque_rate", "max_torque_rate_joint", "max_torque_rate_time", "peak_torque_rate",
+    "torque_rate_steps_over_limit",
 ];
+
+/// `max_torque_rate` in summary.json is what differencing every control step of the recorded
+/// torques gives (record_rate = control rate), with its joint and time; the table prints it.
+#[test]
+fn summary_torque_rate_matches_the_recorded_torques() {
+    let (scenario, out) = short_scenario("rate");
+    let text = std::fs::read_to_string(&scenario).unwrap().replace("record_rate = 100.0", "record_rate = 1000.0");
+    std::fs::write(&scenario, text).unwrap();
+    let run = brace(&["simulate", scenario.to_str().unwrap(), "--method", "proposed-descent", "--out", out.to_str().unwrap(), "--no-plots"]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let summary: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let taus: Vec<usize> = (0..header.len()).filter(|&i| header[i].starts_with("tau_") && !header[i].starts_with("tau_R_")).collect();
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), 1500);
+    let (mut best, mut joint, mut time) = (0.0, "", 0.0);
+    for (a, b) in rows.iter().zip(rows.iter().skip(1)) {
+        for &i in &taus {
+            let rate = (b[i] - a[i]).abs() / (b[0] - a[0]);
+            if rate > best {
+                (best, joint, time) = (rate, &header[i][4..], b[0]);
+            }
+        }
+    }
+    let reported = summary["max_torque_rate"].as_f64().unwrap();
+    // The CSV prints shortest round-trip decimals, so the difference is exact to a few ulps.
+    assert!((reported - best).abs() < 1e-6 * best, "{reported} vs {best}");
+    assert_eq!(summary["max_torque_rate_joint"], joint);
+    assert!((summary["max_torque_rate_time"].as_f64().unwrap() - time).abs() < 1e-12);
+    assert_eq!(summary["peak_torque_rate"].as_array().unwrap().len(), 9);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(stdout.contains("dtau/dt N m/s") && stdout.contains(&format!("{reported:.1}")), "{stdout}");
+}
 
 #[test]
 fn simulate_writes_timeseries_summary_and_plots() {
