@@ -377,3 +377,47 @@ fn compute_is_idempotent_and_only_commit_advances_the_memory() {
         assert_eq!(a.memory(), memory, "{method}: a failed compute was committed");
     }
 }
+
+/// The cause of issue 7's chatter at the controller: a joint near a limit whose velocity flips sign
+/// every step flips the eq. (34) test. With the literal rule `W_ii` jumps by `|d(q_i)|` each time
+/// and so does the torque; with the smooth blend (the default) the torque barely moves.
+#[test]
+fn smooth_limit_switch_removes_the_torque_jumps_of_the_literal_rule() {
+    let model = common::sawyer();
+    let nu = ExternalWrench::force_at(model.tip, WrenchAxes::Base, Vector3::new(0.0, 0.0, 60.0));
+    // right_j1 at 85% of the way from mid-range to its upper limit (2.2736): |d| >> M_11.
+    let mut q = vec![0.1, -0.9, 0.2, 1.9, -0.3, 0.6, 1.0];
+    let (lo, hi) = (model.joints[1].limits.lower, model.joints[1].limits.upper);
+    q[1] = 0.5 * (lo + hi) + 0.85 * 0.5 * (hi - lo);
+    let reference = reference_at(&model, &q);
+    let largest_jump = |method: Method, switch: LimitSwitch| {
+        let mut params = ControllerParams::new(&model, nu);
+        params.joint_limit_gamma = 10.0;
+        params.limit_switch = switch;
+        let mut controller = make_controller(method, &model, params).unwrap();
+        let mut out = ControlOutput::new(7);
+        let mut previous: Option<DVector<f64>> = None;
+        let mut jump: f64 = 0.0;
+        for k in 0..400 {
+            let mut qd = vec![0.0; 7];
+            qd[1] = if k % 2 == 0 { 1e-3 } else { -1e-3 };
+            let input = ControlInput { time: k as f64 * 1e-3, q: &q, qd: &qd, reference: &reference };
+            controller.step(&model, &input, &mut out).unwrap();
+            if let Some(p) = &previous {
+                if k >= 300 {
+                    jump = jump.max((&out.tau - p).amax());
+                }
+            }
+            previous = Some(out.tau.clone());
+        }
+        jump
+    };
+    let literal = largest_jump(Method::ProposedDescent, LimitSwitch::Literal);
+    let smooth = largest_jump(Method::ProposedDescent, LimitSwitch::default());
+    // The velocity feedback alone (Kd, K_N, damping) moves the torque a little when qd flips;
+    // mke-damped, which has no eq. (34) test, shows that floor.
+    let floor = largest_jump(Method::MkeDamped, LimitSwitch::default());
+    // 1 ms steps: a jump of 1 N m is 1000 N m/s.
+    assert!(literal > 1.0 && literal > 10.0 * floor, "literal rule: largest step-to-step torque change {literal} N m (floor {floor})");
+    assert!(smooth < 0.1 * literal && smooth < 2.0 * floor, "smooth blend: {smooth} N m against {literal} N m (floor {floor})");
+}
