@@ -21,6 +21,10 @@
 //! `W`, which an analytic (25) with `W` held constant would miss. `Jdot^+` in (17) is analytic
 //! (in closed form, see the comment at (17)). `xd` is the reference twist, `xdd`
 //! the tracking command.
+//!
+//! The eq. (34) switch is blended in time by default ([`crate::weighting::LimitSwitch::Smooth`]):
+//! `W_ii = M_ii + s_i |d(q_i)|`, `s_i` following the test through a critically damped filter, so
+//! `W` and the torque never jump when a joint's velocity changes sign (docs/method.md, issue 7).
 
 use super::core::Core;
 use super::{ControlError, ControlInput, ControlOutput, Controller, ControllerMemory, ControllerParams, Method, MEMORY_VERSION};
