@@ -93,13 +93,13 @@ fn holding_wrench_and_weight_are_the_bodys_gravity() {
     for _ in 0..10 {
         let (q, qd, qdd) = rng.state(&model);
         // The robot model plus the holding wrench holds the same static load as the carrying model.
-        let held = rnea_with_wrench(&model, &mut a, &q, &vec![0.0; 7], &vec![0.0; 7], &p.holding_wrench(&model)).unwrap().clone();
-        let carried = rnea(&carrying, &mut b, &q, &vec![0.0; 7], &vec![0.0; 7]).unwrap().clone();
+        let held = rnea_with_wrench(&model, &mut a, &q, &[0.0; 7], &[0.0; 7], &p.holding_wrench(&model)).unwrap().clone();
+        let carried = rnea(&carrying, &mut b, &q, &[0.0; 7], &[0.0; 7]).unwrap().clone();
         assert!((&held - &carried).amax() < 1e-9 * carried.amax(), "{held} vs {carried}");
         // Carrying model with the weight cancelled = robot dynamics + the body's inertia only.
         let cancelled = rnea_with_wrench(&carrying, &mut b, &q, &qd, &qdd, &p.weight(&model)).unwrap().clone();
         let (body, _) = body_terms(&model, &p, &q, &qd, &qdd);
-        let (body_weight, _) = body_terms(&model, &p, &q, &vec![0.0; 7], &vec![0.0; 7]);
+        let (body_weight, _) = body_terms(&model, &p, &q, &[0.0; 7], &[0.0; 7]);
         let expected = rnea(&model, &mut a, &q, &qd, &qdd).unwrap() + body - body_weight;
         assert!((&cancelled - &expected).amax() < 1e-9 * expected.amax(), "{cancelled} vs {expected}");
     }
