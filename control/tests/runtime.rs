@@ -31,7 +31,7 @@ fn runtime_loop(s: &Scenario, rt: &mut Runtime, steps: usize) -> Vec<(Vec<f64>, 
     let model = &s.model;
     let n = model.nv();
     let zeros = vec![0.0; n];
-    let mut plant = Plant::new(model, &s.q0, &zeros, s.params.wrench, s.integrator, s.plant_rate).unwrap();
+    let mut plant = Plant::new(&s.plant_model, &s.q0, &zeros, s.plant_wrench, s.integrator, s.plant_rate).unwrap();
     let dt = 1.0 / s.control_rate;
     let physical = rt.physical_indices().to_vec();
     let mut tau = DVector::zeros(n);
@@ -47,7 +47,7 @@ fn runtime_loop(s: &Scenario, rt: &mut Runtime, steps: usize) -> Vec<(Vec<f64>, 
             tau[i] = out.tau[k];
         }
         let row_tau = out.tau.clone();
-        plant.advance(model, &tau, &commanded, dt).unwrap();
+        plant.advance(&s.plant_model, &tau, &commanded, dt).unwrap();
         rt.advance(time, dt).unwrap();
         rows.push((row_tau, rt.virtual_state().q.clone()));
     }
@@ -310,7 +310,8 @@ fn safety_layer_is_off_by_default_and_reports_when_it_acts() {
     // Give right_j1 an effort limit of half its holding torque: off by default, nothing is clipped.
     let j1 = plain.physical_joints().iter().position(|j| j == "right_j1").unwrap();
     let limit = 0.5 * start_tau[j1].abs();
-    s.model.joints[plain.physical_indices()[j1]].limits.effort = limit;
+    // The runtime runs the controller's model.
+    s.controller_model.joints[plain.physical_indices()[j1]].limits.effort = limit;
     let mut plain = Runtime::new(&s, RuntimeOptions::new(Method::ProposedDescent)).unwrap();
     plain.set_state(&q0, &qd).unwrap();
     let out = plain.outputs(0.0).unwrap();
@@ -330,7 +331,7 @@ fn safety_layer_is_off_by_default_and_reports_when_it_acts() {
         safe.set_state(&q, &qd).unwrap();
         let out = safe.outputs(t).unwrap().clone();
         for (i, &tau) in out.tau.iter().enumerate() {
-            let e = s.model.joints[safe.physical_indices()[i]].limits.effort;
+            let e = s.controller_model.joints[safe.physical_indices()[i]].limits.effort;
             assert!(tau.abs() <= e, "joint {i}: {tau} past {e}");
             if let Some(p) = &previous {
                 assert!((tau - p[i]).abs() <= 1.0 + 1e-9, "joint {i} changed by {} in 1 ms", tau - p[i]);

@@ -31,10 +31,12 @@ fn io(fmu: &Unpacked) -> Io {
 }
 
 /// Closes the loop: built-in plant <- tau (FMU) <- q, qd (plant), `steps` control steps from `start`.
+/// The plant knows nothing of the virtual joints (it holds them at the start; their links are
+/// massless), as an external plant would not.
 fn fmu_loop(inst: &Instance, io: &Io, s: &Scenario, start: f64, steps: usize) -> Vec<Vec<f64>> {
     let n = s.model.nv();
     let zeros = vec![0.0; n];
-    let mut plant = Plant::new(&s.model, &s.q0, &zeros, s.params.wrench, s.integrator, s.plant_rate).unwrap();
+    let mut plant = Plant::new(&s.plant_model, &s.q0, &zeros, s.plant_wrench, s.integrator, s.plant_rate).unwrap();
     let dt = 1.0 / s.control_rate;
     let mut tau = DVector::zeros(n);
     let mut rows = Vec::with_capacity(steps);
@@ -47,7 +49,7 @@ fn fmu_loop(inst: &Instance, io: &Io, s: &Scenario, start: f64, steps: usize) ->
         for (j, &i) in io.physical.iter().enumerate() {
             tau[i] = out[j];
         }
-        plant.advance(&s.model, &tau, &DVector::zeros(n), dt).unwrap();
+        plant.advance(&s.plant_model, &tau, &DVector::zeros(n), dt).unwrap();
         assert_eq!(inst.do_step(start + k as f64 * dt, dt), OK, "{:?}", inst.take_log());
         rows.push(out);
     }
@@ -181,8 +183,8 @@ fn two_interleaved_instances_equal_two_alone() {
     a.initialise(0.0);
     b.initialise(0.0);
     let (sa, sb) = (&fa.contents.scenario, &fb.contents.scenario);
-    let mut pa = Plant::new(&sa.model, &sa.q0, &vec![0.0; sa.model.nv()], sa.params.wrench, sa.integrator, sa.plant_rate).unwrap();
-    let mut pb = Plant::new(&sb.model, &sb.q0, &vec![0.0; sb.model.nv()], sb.params.wrench, sb.integrator, sb.plant_rate).unwrap();
+    let mut pa = Plant::new(&sa.plant_model, &sa.q0, &vec![0.0; sa.model.nv()], sa.plant_wrench, sa.integrator, sa.plant_rate).unwrap();
+    let mut pb = Plant::new(&sb.plant_model, &sb.q0, &vec![0.0; sb.model.nv()], sb.plant_wrench, sb.integrator, sb.plant_rate).unwrap();
     let step = |inst: &Instance, io: &Io, s: &Scenario, plant: &mut Plant, k: usize| -> Vec<f64> {
         let n = s.model.nv();
         let mut x: Vec<f64> = io.physical.iter().map(|&i| plant.q[i]).collect();
@@ -194,7 +196,7 @@ fn two_interleaved_instances_equal_two_alone() {
             tau[i] = out[j];
         }
         let dt = 1.0 / s.control_rate;
-        plant.advance(&s.model, &tau, &DVector::zeros(n), dt).unwrap();
+        plant.advance(&s.plant_model, &tau, &DVector::zeros(n), dt).unwrap();
         assert_eq!(inst.do_step(k as f64 * dt, dt), OK);
         out
     };

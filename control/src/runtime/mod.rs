@@ -48,7 +48,7 @@ pub use safety::{SafetyOptions, SafetyReport};
 pub use variables::{Causality, Param, Variability, Variable, VariableKind, VariableTable, VariableType};
 pub use virtual_joints::VirtualJointState;
 
-use crate::controllers::{make_controller, ControlError, ControlInput, ControlOutput, Controller, ControllerMemory, ControllerParams, Method};
+use crate::controllers::{make_controller, LimitSwitch, ControlError, ControlInput, ControlOutput, Controller, ControllerMemory, ControllerParams, Method};
 use crate::model::{JointKind, Model};
 use crate::plant::Integrator;
 use crate::scenario::Scenario;
@@ -449,7 +449,9 @@ pub const MAX_SUB_STEPS: f64 = 1e7;
 impl Runtime {
     /// Builds the runtime for `scenario`, applying `options.overrides` through the variable table.
     pub fn new(scenario: &Scenario, options: RuntimeOptions) -> Result<Runtime, RuntimeError> {
-        let model = scenario.model.clone();
+        // The controller's model: the robot, carrying a payload body's inertia when the scenario
+        // asks (`payload_model = "inertia"`); same joints as `scenario.model`.
+        let model = scenario.controller_model.clone();
         let n = model.nv();
         let physical: Vec<usize> = (0..n).filter(|&i| !model.joints[i].is_virtual).collect();
         let virtual_index: Vec<usize> = (0..n).filter(|&i| model.joints[i].is_virtual).collect();
@@ -1052,6 +1054,10 @@ fn param_value(p: &ControllerParams, options: &RuntimeOptions, param: Param) -> 
         Param::DlsMax => p.singularity_damping.max,
         Param::NullVelocityLimit => p.null_velocity_limit.unwrap_or(0.0),
         Param::VirtualInertia => p.virtual_inertia,
+        Param::LimitBlendTime => match p.limit_switch {
+            LimitSwitch::Smooth { time } => time,
+            LimitSwitch::Literal => 0.0,
+        },
         Param::AdaptiveAlphas => b(p.adaptive_alphas),
         Param::CompensateDamping => b(p.compensate_damping),
         Param::UseExternalReference => b(options.external_reference),
@@ -1075,6 +1081,7 @@ fn set_param(p: &mut ControllerParams, param: Param, value: f64) {
         Param::DlsMax => p.singularity_damping.max = value,
         Param::NullVelocityLimit => p.null_velocity_limit = (value > 0.0).then_some(value),
         Param::VirtualInertia => p.virtual_inertia = value,
+        Param::LimitBlendTime => p.limit_switch = if value > 0.0 { LimitSwitch::Smooth { time: value } } else { LimitSwitch::Literal },
         Param::AdaptiveAlphas => p.adaptive_alphas = value != 0.0,
         Param::CompensateDamping => p.compensate_damping = value != 0.0,
         Param::Method | Param::UseExternalReference | Param::UseMeasuredWrench | Param::SaturateEffort | Param::TorqueRateLimit => {}
