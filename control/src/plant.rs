@@ -2,9 +2,12 @@
 //!
 //! Real joints follow the forward dynamics `M qdd = tau - c - g - J^T nu - D qd` (the environment
 //! pushes back with `-nu` on the robot, which must exert `nu`; `D` is the model's joint damping).
-//! Virtual joints (Sec. 6.2) have no dynamics: they are integrated kinematically from the
-//! commanded accelerations. The plant records joint-limit and torque-limit violations; it never
-//! clips a position or a torque.
+//! Virtual joints (Sec. 6.2) are not part of the physical robot: they are the controller's own
+//! state, integrated by the controller runtime ([`crate::runtime::virtual_joints`]). The plant
+//! holds them still where [`Plant::set_virtual_positions`] puts them (their links are massless, so
+//! where they are changes no real joint's motion). The plant records joint-limit (real joints;
+//! the runtime reports the virtual ones) and torque-limit violations; it never clips a position or
+//! a torque.
 
 use crate::data::Data;
 use crate::dynamics::{crba, rnea_with_wrench};
@@ -80,7 +83,8 @@ struct ForwardDynamics {
 }
 
 impl Plant {
-    /// A plant at rest at `q0` (or moving with `qd0`), stepping `rate` times per second.
+    /// A plant at rest at `q0` (or moving with `qd0`), stepping `rate` times per second. The
+    /// virtual joints are held at their `q0` with zero velocity (`qd0` is ignored for them).
     pub fn new(model: &Model, q0: &[f64], qd0: &[f64], wrench: ExternalWrench, integrator: Integrator, rate: f64) -> Result<Self, ModelError> {
         model.check_vector("q0", q0)?;
         model.check_vector("qd0", qd0)?;
@@ -91,9 +95,15 @@ impl Plant {
         let real: Vec<usize> = (0..n).filter(|&i| !model.joints[i].is_virtual).collect();
         let nr = real.len();
         let zeros = || DVector::zeros(n);
+        let mut qd = DVector::from_column_slice(qd0);
+        for (i, joint) in model.joints.iter().enumerate() {
+            if joint.is_virtual {
+                qd[i] = 0.0;
+            }
+        }
         Ok(Self {
             q: DVector::from_column_slice(q0),
-            qd: DVector::from_column_slice(qd0),
+            qd,
             time: 0.0,
             wrench,
             integrator,
@@ -116,9 +126,26 @@ impl Plant {
         })
     }
 
-    /// Advances by `duration` (s) under constant `tau` (zero-order hold), virtual joints following
-    /// `commanded` accelerations. Records violations.
-    pub fn advance(&mut self, model: &Model, tau: &DVector<f64>, commanded: &DVector<f64>, duration: f64) -> Result<(), ModelError> {
+    /// Puts the virtual joints (in chain order) where the controller has them; they stay there
+    /// during [`Plant::advance`].
+    pub fn set_virtual_positions(&mut self, model: &Model, q_virtual: &[f64]) -> Result<(), ModelError> {
+        let count = model.joints.iter().filter(|j| j.is_virtual).count();
+        if q_virtual.len() != count {
+            return Err(ModelError::WrongLength { what: "q_virtual", expected: count, actual: q_virtual.len() });
+        }
+        if let Some(index) = q_virtual.iter().position(|v| !v.is_finite()) {
+            return Err(ModelError::NonFinite { what: "q_virtual", index, value: q_virtual[index] });
+        }
+        let virtual_joints = model.joints.iter().enumerate().filter(|(_, j)| j.is_virtual).map(|(i, _)| i);
+        for (i, &q) in virtual_joints.zip(q_virtual) {
+            self.q[i] = q;
+        }
+        Ok(())
+    }
+
+    /// Advances by `duration` (s) under constant `tau` (zero-order hold); virtual joints stay where
+    /// they are. Records violations.
+    pub fn advance(&mut self, model: &Model, tau: &DVector<f64>, duration: f64) -> Result<(), ModelError> {
         for (i, joint) in model.joints.iter().enumerate() {
             if !joint.is_virtual && joint.limits.effort > 0.0 {
                 let excess = tau[i].abs() - joint.limits.effort;
@@ -130,14 +157,15 @@ impl Plant {
         for _ in 0..steps {
             match self.integrator {
                 Integrator::SemiImplicitEuler => {
-                    self.dynamics.accelerations(model, &self.wrench, &self.q, &self.qd, tau, commanded, h)?;
+                    self.dynamics.accelerations(model, &self.wrench, &self.q, &self.qd, tau, h)?;
                     self.qd.axpy(h, &self.dynamics.qdd, 1.0);
                     self.q.axpy(h, &self.qd, 1.0);
                 }
-                Integrator::Rk4 => self.rk4_step(model, tau, commanded, h)?,
+                Integrator::Rk4 => self.rk4_step(model, tau, h)?,
             }
             self.time += h;
-            for (i, joint) in model.joints.iter().enumerate() {
+            for &i in &self.dynamics.real {
+                let joint = &model.joints[i];
                 let excess = (joint.limits.lower - self.q[i]).max(self.q[i] - joint.limits.upper);
                 self.joint_excess[i] = self.joint_excess[i].max(excess);
             }
@@ -148,7 +176,7 @@ impl Plant {
         Ok(())
     }
 
-    fn rk4_step(&mut self, model: &Model, tau: &DVector<f64>, commanded: &DVector<f64>, h: f64) -> Result<(), ModelError> {
+    fn rk4_step(&mut self, model: &Model, tau: &DVector<f64>, h: f64) -> Result<(), ModelError> {
         let weights = [0.0, 0.5, 0.5, 1.0];
         for s in 0..4 {
             self.q_stage.copy_from(&self.q);
@@ -157,7 +185,7 @@ impl Plant {
                 self.q_stage.axpy(weights[s] * h, &self.k_q[s - 1], 1.0);
                 self.qd_stage.axpy(weights[s] * h, &self.k_qd[s - 1], 1.0);
             }
-            self.dynamics.accelerations(model, &self.wrench, &self.q_stage, &self.qd_stage, tau, commanded, 0.0)?;
+            self.dynamics.accelerations(model, &self.wrench, &self.q_stage, &self.qd_stage, tau, 0.0)?;
             self.k_q[s].copy_from(&self.qd_stage);
             self.k_qd[s].copy_from(&self.dynamics.qdd);
         }
@@ -169,7 +197,7 @@ impl Plant {
         Ok(())
     }
 
-    /// Joints that went past a position limit, with the largest excursion (rad or m).
+    /// Real joints that went past a position limit, with the largest excursion (rad or m).
     pub fn joint_limit_violations(&self) -> Vec<Violation> {
         violations(&self.joint_excess)
     }
@@ -184,14 +212,9 @@ impl ForwardDynamics {
     /// Joint accelerations at `(q, qd)` under `tau`, into `self.qdd`; `implicit_step` adds `h D` to
     /// the real-joint mass matrix (semi-implicit damping).
     #[allow(clippy::too_many_arguments)]
-    fn accelerations(&mut self, model: &Model, wrench: &ExternalWrench, q: &DVector<f64>, qd: &DVector<f64>, tau: &DVector<f64>, commanded: &DVector<f64>, implicit_step: f64) -> Result<(), ModelError> {
-        // Virtual joints: commanded; their (massless) motion still enters the bias.
+    fn accelerations(&mut self, model: &Model, wrench: &ExternalWrench, q: &DVector<f64>, qd: &DVector<f64>, tau: &DVector<f64>, implicit_step: f64) -> Result<(), ModelError> {
+        // Virtual joints are held (zero velocity and acceleration); their links are massless.
         self.bias_acceleration.fill(0.0);
-        for (i, joint) in model.joints.iter().enumerate() {
-            if joint.is_virtual {
-                self.bias_acceleration[i] = commanded[i];
-            }
-        }
         rnea_with_wrench(model, &mut self.data, q.as_slice(), qd.as_slice(), self.bias_acceleration.as_slice(), wrench)?;
         crba(model, &mut self.data, q.as_slice())?;
         for (r, &i) in self.real.iter().enumerate() {

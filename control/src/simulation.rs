@@ -1,10 +1,13 @@
-//! Closed loop: a controller on the built-in plant, following a scenario's trajectory.
+//! Closed loop: the controller runtime on the built-in plant, following a scenario's trajectory.
 //!
-//! The controller runs at `control_rate`; between its steps the torque is held (zero-order hold)
-//! and the plant integrates at `plant_rate`.
+//! The controller runs at `control_rate` through [`crate::runtime::Runtime`], the same code path
+//! the FMU and the service use: each step the plant's physical state goes in, the torque comes out,
+//! the runtime advances (and integrates the virtual joints, its own state). Between steps the
+//! torque is held (zero-order hold) and the plant integrates at `plant_rate`.
 
-use crate::controllers::{make_controller, ControlError, ControlInput, ControlOutput, Method};
+use crate::controllers::{ControlError, Method};
 use crate::plant::Plant;
+use crate::runtime::{Runtime, RuntimeError, RuntimeOptions};
 use crate::scenario::Scenario;
 use crate::torque_rate::TorqueRateMeter;
 use serde::Serialize;
@@ -121,6 +124,17 @@ pub enum SimulationError {
         /// Why.
         source: crate::torque_rate::TorqueRateError,
     },
+    /// The runtime refused a call for another reason than the controller (cannot happen for a
+    /// loaded scenario; reported, never a panic).
+    #[error("{method} at t = {time:.4} s: {source}")]
+    Runtime {
+        /// Method.
+        method: Method,
+        /// When.
+        time: f64,
+        /// Why.
+        source: RuntimeError,
+    },
     /// The plant failed (non-finite state).
     #[error("{method}: plant at t = {time:.4} s: {source}")]
     Plant {
@@ -133,22 +147,31 @@ pub enum SimulationError {
     },
 }
 
+fn runtime_error(method: Method, time: f64, e: RuntimeError) -> SimulationError {
+    match e {
+        RuntimeError::Control { time, source } => SimulationError::Control { method, time, source },
+        other => SimulationError::Runtime { method, time, source: other },
+    }
+}
+
 /// Runs `scenario` under `method`. `progress` gets the fraction done now and then.
 pub fn simulate(scenario: &Scenario, method: Method, mut progress: impl FnMut(f64)) -> Result<SimulationResult, SimulationError> {
     let started = Instant::now();
     let model = &scenario.model;
-    // The controller's and the plant's models differ when a payload body is attached.
-    let (controller_model, plant_model) = (&scenario.controller_model, &scenario.plant_model);
+    // The plant's model differs from the controller's (the runtime's) when a payload body is attached.
+    let plant_model = &scenario.plant_model;
     let n = model.nv();
-    let mut controller = make_controller(method, controller_model, scenario.params.clone())
-        .map_err(|source| SimulationError::Control { method, time: 0.0, source })?;
+    let mut runtime = Runtime::new(scenario, RuntimeOptions::new(method)).map_err(|e| runtime_error(method, 0.0, e))?;
+    let physical = runtime.physical_indices().to_vec();
+    let virtual_index = runtime.virtual_indices().to_vec();
     let zeros = vec![0.0; n];
     let mut plant = Plant::new(plant_model, &scenario.q0, &zeros, scenario.plant_wrench, scenario.integrator, scenario.plant_rate)
         .map_err(|source| SimulationError::Plant { method, time: 0.0, source })?;
     let dt = 1.0 / scenario.control_rate;
     let steps = (scenario.duration * scenario.control_rate).round() as usize;
     let record_every = ((scenario.control_rate / scenario.record_rate).round() as usize).max(1);
-    let mut out = ControlOutput::new(n);
+    let (mut q_in, mut qd_in) = (vec![0.0; physical.len()], vec![0.0; physical.len()]);
+    let mut tau = nalgebra::DVector::zeros(n);
     let mut torque_rate = TorqueRateMeter::new(n);
     let mut records = Vec::with_capacity(steps / record_every + 2);
     let mut summary = Summary {
@@ -174,32 +197,51 @@ pub fn simulate(scenario: &Scenario, method: Method, mut progress: impl FnMut(f6
     let progress_every = (steps / 100).max(1);
     for k in 0..steps {
         let time = k as f64 * dt;
-        let reference = scenario.trajectory.sample(time);
-        let input = ControlInput { time, q: plant.q.as_slice(), qd: plant.qd.as_slice(), reference: &reference };
-        controller.step(controller_model, &input, &mut out).map_err(|source| SimulationError::Control { method, time, source })?;
+        for (j, &i) in physical.iter().enumerate() {
+            q_in[j] = plant.q[i];
+            qd_in[j] = plant.qd[i];
+        }
+        runtime.set_state(&q_in, &qd_in).map_err(|e| runtime_error(method, time, e))?;
+        runtime.outputs(time).map_err(|e| runtime_error(method, time, e))?;
+        let out = runtime.last_outputs();
+        // Virtual joints carry no torque.
+        for (j, &i) in physical.iter().enumerate() {
+            tau[i] = out.tau[j];
+        }
         torque_rate
-            .observe(time, out.tau.as_slice())
+            .observe(time, tau.as_slice())
             .map_err(|source| SimulationError::TorqueRate { method, time, source })?;
-        let sum_abs_tau: f64 = out.tau.iter().map(|t| t.abs()).sum();
+        let sum_abs_tau = out.sum_abs_tau;
         if k == 0 {
             summary.initial_sum_abs_tau = sum_abs_tau;
         }
         summary.final_sum_abs_tau = sum_abs_tau;
         summary.mean_sum_abs_tau += sum_abs_tau;
         summary.integral_sum_abs_tau += sum_abs_tau * dt;
-        for (peak, t) in summary.peak_abs_tau.iter_mut().zip(out.tau.iter()) {
+        for (peak, t) in summary.peak_abs_tau.iter_mut().zip(tau.iter()) {
             *peak = peak.max(t.abs());
         }
         summary.max_position_error_m = summary.max_position_error_m.max(out.position_error);
         summary.max_orientation_error_rad = summary.max_orientation_error_rad.max(out.orientation_error);
         summary.max_null_space_velocity = summary.max_null_space_velocity.max(out.null_space_velocity);
         if k % record_every == 0 || k + 1 == steps {
+            // The physical state from the plant, the virtual joints from the runtime.
+            let (mut q, mut qd) = (plant.q.as_slice().to_vec(), plant.qd.as_slice().to_vec());
+            let virtual_state = runtime.virtual_state();
+            for (v, &i) in virtual_index.iter().enumerate() {
+                q[i] = virtual_state.q[v];
+                qd[i] = virtual_state.qd[v];
+            }
+            let mut tau_external = vec![0.0; n];
+            for (j, &i) in physical.iter().enumerate() {
+                tau_external[i] = out.tau_external[j];
+            }
             records.push(Record {
                 time,
-                q: plant.q.as_slice().to_vec(),
-                qd: plant.qd.as_slice().to_vec(),
-                tau: out.tau.as_slice().to_vec(),
-                tau_external: out.tau_external.as_slice().to_vec(),
+                q,
+                qd,
+                tau: tau.as_slice().to_vec(),
+                tau_external,
                 torque_cost: out.torque_cost,
                 sum_abs_tau,
                 position_error: out.position_error,
@@ -208,7 +250,11 @@ pub fn simulate(scenario: &Scenario, method: Method, mut progress: impl FnMut(f6
                 min_singular_value: out.min_singular_value,
             });
         }
-        plant.advance(plant_model, &out.tau, &out.qdd, dt).map_err(|source| SimulationError::Plant { method, time, source })?;
+        plant.advance(plant_model, &tau, dt).map_err(|source| SimulationError::Plant { method, time, source })?;
+        runtime.advance(time, dt).map_err(|e| runtime_error(method, time, e))?;
+        plant
+            .set_virtual_positions(plant_model, &runtime.virtual_state().q)
+            .map_err(|source| SimulationError::Plant { method, time, source })?;
         if k % progress_every == 0 {
             progress(k as f64 / steps as f64);
         }
@@ -217,7 +263,14 @@ pub fn simulate(scenario: &Scenario, method: Method, mut progress: impl FnMut(f6
     summary.mean_sum_abs_tau /= steps.max(1) as f64;
     let name = |v: crate::plant::Violation| NamedViolation { joint: model.joints[v.joint].name.clone(), amount: v.amount };
     summary.torque_limit_violations = plant.torque_limit_violations().into_iter().map(name).collect();
-    summary.joint_limit_violations = plant.joint_limit_violations().into_iter().map(name).collect();
+    // Real joints from the plant, virtual joints from the runtime (their integrator), in joint order.
+    let mut joint_limits = plant.joint_limit_violations();
+    let excursions = &runtime.virtual_state().max_excursion;
+    joint_limits.extend(
+        virtual_index.iter().zip(excursions).filter(|(_, a)| **a > 0.0).map(|(&joint, &amount)| crate::plant::Violation { joint, amount }),
+    );
+    joint_limits.sort_by_key(|v| v.joint);
+    summary.joint_limit_violations = joint_limits.into_iter().map(name).collect();
     if let Some(peak) = torque_rate.peak() {
         summary.max_torque_rate = peak.rate;
         summary.max_torque_rate_joint = Some(model.joints[peak.joint].name.clone());

@@ -213,7 +213,8 @@ fn bad_inputs_are_errors_not_nan_torques() {
 #[test]
 fn plant_follows_the_commanded_acceleration_under_the_inverse_dynamics_torque() {
     // tau = M qdd + c + g + J^T nu + D qd makes the plant's real joints accelerate at qdd; the
-    // virtual joints follow qdd kinematically.
+    // virtual joints follow qdd kinematically, integrated by the controller runtime (the plant
+    // holds them).
     let model = common::arm6_ball();
     let frame6 = model.frame_id("frame6").unwrap();
     let nu = ExternalWrench::force_at(frame6, WrenchAxes::Frame(frame6), Vector3::new(0.0, 0.0, 30.0));
@@ -226,7 +227,19 @@ fn plant_follows_the_commanded_acceleration_under_the_inverse_dynamics_torque() 
     }
     let h = 1e-6;
     let mut plant = Plant::new(&model, &q, &qd, nu, Integrator::Rk4, 1.0 / h).unwrap();
-    plant.advance(&model, &tau, &DVector::from_column_slice(&qdd), h).unwrap();
+    // The plant's virtual joints stand still, at the velocity the runtime gives them.
+    let virtual_index: Vec<usize> = (0..model.nv()).filter(|&i| model.joints[i].is_virtual).collect();
+    let virtual_q: Vec<f64> = virtual_index.iter().map(|&i| q[i]).collect();
+    let mut virtual_state = brace_control::runtime::VirtualJointState::at_rest(&virtual_q);
+    for (v, &i) in virtual_index.iter().enumerate() {
+        virtual_state.qd[v] = qd[i];
+        plant.qd[i] = qd[i];
+    }
+    plant.advance(&model, &tau, h).unwrap();
+    brace_control::runtime::virtual_joints::integrate(&model, &virtual_index, &mut virtual_state, &qdd, Integrator::Rk4, h, h);
+    for (v, &i) in virtual_index.iter().enumerate() {
+        plant.qd[i] = virtual_state.qd[v];
+    }
     for i in 0..model.nv() {
         let achieved = (plant.qd[i] - qd[i]) / h;
         assert!((achieved - qdd[i]).abs() < 1e-3 * qdd[i].abs().max(1.0), "joint {i}: {achieved} vs {}", qdd[i]);
@@ -244,7 +257,7 @@ fn plant_records_limit_violations_without_clipping() {
     let mut tau = gravity_torque(&model, &mut data, &q).unwrap().clone();
     tau[0] += 9.0; // within joint 1's 10 N m; against damping 10 it turns at about 0.9 rad/s
     tau[1] += 25.0; // past joint 2's 20 N m
-    plant.advance(&model, &tau, &DVector::zeros(6), 0.1).unwrap();
+    plant.advance(&model, &tau, 0.1).unwrap();
     assert!(plant.q[0] > std::f64::consts::FRAC_PI_2, "the plant must not clip positions");
     let joints = plant.joint_limit_violations();
     assert_eq!(joints.len(), 1);

@@ -35,7 +35,6 @@ fn runtime_loop(s: &Scenario, rt: &mut Runtime, steps: usize) -> Vec<(Vec<f64>, 
     let dt = 1.0 / s.control_rate;
     let physical = rt.physical_indices().to_vec();
     let mut tau = DVector::zeros(n);
-    let commanded = DVector::zeros(n);
     let mut rows = Vec::new();
     for k in 0..steps {
         let time = k as f64 * dt;
@@ -47,8 +46,9 @@ fn runtime_loop(s: &Scenario, rt: &mut Runtime, steps: usize) -> Vec<(Vec<f64>, 
             tau[i] = out.tau[k];
         }
         let row_tau = out.tau.clone();
-        plant.advance(&s.plant_model, &tau, &commanded, dt).unwrap();
+        plant.advance(&s.plant_model, &tau, dt).unwrap();
         rt.advance(time, dt).unwrap();
+        plant.set_virtual_positions(&s.plant_model, &rt.virtual_state().q).unwrap();
         rows.push((row_tau, rt.virtual_state().q.clone()));
     }
     rows

@@ -49,7 +49,7 @@ fn fmu_loop(inst: &Instance, io: &Io, s: &Scenario, start: f64, steps: usize) ->
         for (j, &i) in io.physical.iter().enumerate() {
             tau[i] = out[j];
         }
-        plant.advance(&s.plant_model, &tau, &DVector::zeros(n), dt).unwrap();
+        plant.advance(&s.plant_model, &tau, dt).unwrap();
         assert_eq!(inst.do_step(start + k as f64 * dt, dt), OK, "{:?}", inst.take_log());
         rows.push(out);
     }
@@ -196,7 +196,7 @@ fn two_interleaved_instances_equal_two_alone() {
             tau[i] = out[j];
         }
         let dt = 1.0 / s.control_rate;
-        plant.advance(&s.plant_model, &tau, &DVector::zeros(n), dt).unwrap();
+        plant.advance(&s.plant_model, &tau, dt).unwrap();
         assert_eq!(inst.do_step(k as f64 * dt, dt), OK);
         out
     };
