@@ -27,11 +27,12 @@ pub const WARNING: c_int = 1;
 pub const DISCARD: c_int = 2;
 pub const ERROR: c_int = 3;
 
-/// The built cdylib: next to the test binary's folder (target/<profile>/).
+/// The built cdylib: beside the test binary (target/<profile>/deps/, which `cargo test` always
+/// rebuilds; the copy in target/<profile>/ is refreshed only by `cargo build`).
 pub fn library_path() -> PathBuf {
     let exe = std::env::current_exe().unwrap();
-    let dir = exe.parent().unwrap().parent().unwrap();
-    let path = dir.join("libbrace_fmu.so");
+    let deps = exe.parent().unwrap();
+    let path = deps.join("libbrace_fmu.so");
     assert!(path.is_file(), "{} missing: cargo builds it with the tests of brace-fmu-export", path.display());
     path
 }
