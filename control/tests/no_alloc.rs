@@ -184,6 +184,7 @@ fn runtime_steps_allocate_nothing() {
                         assert!(tau0.is_finite());
                         rt.outputs(time).unwrap();
                         rt.set_input(0, q[0]).unwrap();
+                        rt.set_inputs(&[0, 1], |i| q[i]).unwrap();
                         rt.advance(time, 1e-3).unwrap();
                     }
                 });

@@ -1,7 +1,13 @@
 //! One control period through the FMU's C ABI (fmi2SetReal q, qd; fmi2GetReal tau; fmi2DoStep),
-//! in process, against the runtime's own step (set_state, outputs, advance) in the same run,
-//! interleaved round by round. `cargo bench -p brace-fmu-export --bench fmu_step` prints the
-//! medians and the ratio per method.
+//! in process, against the runtime's own step (set_state, outputs, advance) in the same run.
+//! `cargo bench -p brace-fmu-export --bench fmu_step` prints one JSON line per method.
+//!
+//! Three loops walk the same recorded states of a heavy-lift run side by side: the runtime, the
+//! FMU loaded from the built .so (libloading), and the same FMI functions linked into this program
+//! (the rlib), which tells the FMI layer's own cost from that of a separately linked library.
+//! Every step of every loop is timed on its own, the loops take turns going first, and each
+//! figure is the median over all steps of all rounds: a preemption (the machine is shared) hits a
+//! few steps and not the median. The torques of the three loops must agree bit for bit.
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -10,10 +16,11 @@ use brace_control::controllers::Method;
 use brace_control::runtime::{Runtime, RuntimeOptions};
 use brace_control::simulation::simulate;
 use common::{Fmi, Instance, Unpacked, OK};
+use std::ffi::CString;
 use std::time::Instant;
 
 const STEPS: usize = 2000;
-const ROUNDS: usize = 21;
+const ROUNDS: usize = 10;
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -31,60 +38,71 @@ fn main() {
         short.record_rate = s.control_rate;
         let records = simulate(&short, method, |_| {}).unwrap().records;
         let physical: Vec<usize> = (0..s.model.nv()).filter(|&i| !s.model.joints[i].is_virtual).collect();
-        let states: Vec<(Vec<f64>, Vec<f64>)> =
-            records.iter().map(|r| (physical.iter().map(|&i| r.q[i]).collect(), physical.iter().map(|&i| r.qd[i]).collect())).collect();
+        let states: Vec<Vec<f64>> = records
+            .iter()
+            .map(|r| physical.iter().map(|&i| r.q[i]).chain(physical.iter().map(|&i| r.qd[i])).collect())
+            .collect();
+        let np = physical.len();
         let names = |p: &str| physical.iter().map(|&i| fmu.vr(&format!("{p}.{}", s.model.joints[i].name))).collect::<Vec<u32>>();
         let mut inputs = names("q");
         inputs.extend(names("qd"));
         let tau_vrs = names("tau");
         let dt = 1.0 / s.control_rate;
-        let (mut runtime_ns, mut fmu_ns) = (Vec::new(), Vec::new());
-        let mut check = 0.0;
+        let mut times: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+        let mut sums = [0.0f64; 3];
+        let callbacks = brace_fmu::ffi::CallbackFunctions { logger: None, allocate_memory: None, free_memory: None, step_finished: None, component_environment: std::ptr::null_mut() };
+        let (guid, uri) = (CString::new(fmu.contents.guid.clone()).unwrap(), CString::new(fmu.resource_uri()).unwrap());
         for round in 0..ROUNDS {
-            let run_runtime = |check: &mut f64| {
-                let mut rt = Runtime::new(s, RuntimeOptions::new(method)).unwrap();
-                let t0 = Instant::now();
-                for (k, (q, qd)) in states.iter().enumerate() {
-                    let time = k as f64 * dt;
-                    rt.set_state(q, qd).unwrap();
-                    *check += rt.outputs(time).unwrap().tau[0];
-                    rt.advance(time, dt).unwrap();
-                }
-                t0.elapsed().as_nanos() as f64 / STEPS as f64
-            };
-            let run_fmu = |check: &mut f64| {
-                let inst = Instance::new(&fmi, &fmu, "bench");
-                inst.initialise(0.0);
-                let mut x = vec![0.0; inputs.len()];
-                let mut tau = vec![0.0; tau_vrs.len()];
-                let t0 = Instant::now();
-                for (k, (q, qd)) in states.iter().enumerate() {
-                    x[..q.len()].copy_from_slice(q);
-                    x[q.len()..].copy_from_slice(qd);
-                    // SAFETY: arrays of the lengths passed, a live instance.
-                    unsafe {
-                        assert_eq!((fmi.set_real)(inst.c, inputs.as_ptr(), inputs.len(), x.as_ptr()), OK);
-                        assert_eq!((fmi.get_real)(inst.c, tau_vrs.as_ptr(), tau_vrs.len(), tau.as_mut_ptr()), OK);
-                        assert_eq!((fmi.do_step)(inst.c, k as f64 * dt, dt, 0), OK);
-                    }
-                    *check -= tau[0];
-                }
-                t0.elapsed().as_nanos() as f64 / STEPS as f64
-            };
-            // Alternate which goes first, so drift in machine load falls on both.
-            if round % 2 == 0 {
-                runtime_ns.push(run_runtime(&mut check));
-                fmu_ns.push(run_fmu(&mut check));
-            } else {
-                fmu_ns.push(run_fmu(&mut check));
-                runtime_ns.push(run_runtime(&mut check));
+            let mut rt = Runtime::new(s, RuntimeOptions::new(method)).unwrap();
+            let loaded = Instance::new(&fmi, &fmu, "bench");
+            loaded.initialise(0.0);
+            // SAFETY: valid strings and callbacks; arrays of the lengths passed below.
+            let linked = unsafe { brace_fmu::fmi2Instantiate(c"linked".as_ptr(), 1, guid.as_ptr(), uri.as_ptr(), &callbacks, 0, 0) };
+            assert!(!linked.is_null());
+            unsafe {
+                brace_fmu::fmi2SetupExperiment(linked, 0, 0.0, 0.0, 0, 0.0);
+                brace_fmu::fmi2EnterInitializationMode(linked);
+                brace_fmu::fmi2ExitInitializationMode(linked);
             }
+            let mut tau = vec![0.0; tau_vrs.len()];
+            for (k, x) in states.iter().enumerate() {
+                let time = k as f64 * dt;
+                for j in 0..3 {
+                    let which = (round + k + j) % 3;
+                    let t0 = Instant::now();
+                    let first = match which {
+                        0 => {
+                            rt.set_state(&x[..np], &x[np..]).unwrap();
+                            let t = rt.outputs(time).unwrap().tau[0];
+                            rt.advance(time, dt).unwrap();
+                            t
+                        }
+                        1 => unsafe {
+                            assert_eq!((fmi.set_real)(loaded.c, inputs.as_ptr(), inputs.len(), x.as_ptr()), OK);
+                            assert_eq!((fmi.get_real)(loaded.c, tau_vrs.as_ptr(), tau_vrs.len(), tau.as_mut_ptr()), OK);
+                            assert_eq!((fmi.do_step)(loaded.c, time, dt, 0), OK);
+                            tau[0]
+                        },
+                        _ => unsafe {
+                            assert_eq!(brace_fmu::fmi2SetReal(linked, inputs.as_ptr(), inputs.len(), x.as_ptr()), OK);
+                            assert_eq!(brace_fmu::fmi2GetReal(linked, tau_vrs.as_ptr(), tau_vrs.len(), tau.as_mut_ptr()), OK);
+                            assert_eq!(brace_fmu::fmi2DoStep(linked, time, dt, 0), OK);
+                            tau[0]
+                        },
+                    };
+                    times[which].push(t0.elapsed().as_nanos() as f64);
+                    sums[which] += first;
+                }
+            }
+            unsafe { brace_fmu::fmi2FreeInstance(linked) };
         }
-        assert!(check.abs() < 1e-6 * ROUNDS as f64 * STEPS as f64, "the two loops computed different torques");
-        let (r, f) = (median(runtime_ns), median(fmu_ns));
+        assert!(sums[0] == sums[1] && sums[1] == sums[2], "the loops computed different torques: {sums:?}");
+        let [r, f, l] = times.map(median);
         println!(
-            "{{\"scenario\": \"{scenario}\", \"method\": \"{method}\", \"runtime_step_ns\": {r:.0}, \"fmu_step_ns\": {f:.0}, \"fmi_overhead\": {:.3}, \"rounds\": {ROUNDS}, \"steps_per_round\": {STEPS}}}",
-            f / r - 1.0
+            "{{\"scenario\": \"{scenario}\", \"method\": \"{method}\", \"runtime_step_ns\": {r:.0}, \"fmu_step_ns\": {f:.0}, \"fmu_linked_step_ns\": {l:.0}, \"fmi_overhead\": {:.3}, \"fmi_overhead_linked\": {:.3}, \"steps\": {}}}",
+            f / r - 1.0,
+            l / r - 1.0,
+            ROUNDS * STEPS
         );
     }
 }

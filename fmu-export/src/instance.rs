@@ -422,12 +422,17 @@ impl Instance {
     }
 
     /// `fmi2Get{Real,Integer,Boolean}` into `out` (as f64; the caller converts).
-    pub fn get(&mut self, function: &str, kind: Kind, vrs: &[u32], write: &mut dyn FnMut(usize, f64)) -> Status {
+    pub fn get(&mut self, function: &str, kind: Kind, vrs: &[u32], mut write: impl FnMut(usize, f64)) -> Status {
         let mut wants_output = false;
         for &vr in vrs {
-            match self.variable(function, vr, kind) {
-                Ok(v) => wants_output |= v.causality == Causality::Output,
-                Err(s) => return s,
+            match self.runtime.kind(vr) {
+                Some((k, ty)) if kind.matches(ty) => wants_output |= matches!(k, VariableKind::Output(_)),
+                // The slow path names what is wrong.
+                _ => {
+                    if let Err(s) = self.variable(function, vr, kind) {
+                        return s;
+                    }
+                }
             }
         }
         if wants_output && !self.show_last && matches!(self.state, State::InitializationMode | State::StepComplete) {
@@ -446,7 +451,17 @@ impl Instance {
     }
 
     /// `fmi2Set{Real,Integer,Boolean}` from `values` (as f64).
-    pub fn set(&mut self, function: &str, kind: Kind, vrs: &[u32], read: &dyn Fn(usize) -> f64) -> Status {
+    pub fn set(&mut self, function: &str, kind: Kind, vrs: &[u32], read: impl Fn(usize) -> f64) -> Status {
+        // The per-step case, inputs only: one checked pass in the runtime (nothing is set on error).
+        if kind == Kind::Real && vrs.iter().all(|&vr| matches!(self.runtime.kind(vr), Some((k, VariableType::Real)) if !matches!(k, VariableKind::Output(_) | VariableKind::Parameter(_)))) {
+            return match self.runtime.set_inputs(vrs, &read) {
+                Ok(()) => {
+                    self.show_last = false;
+                    Status::Ok
+                }
+                Err(e) => self.fail(Status::Error, &format!("{function}: {e}; nothing was set")),
+            };
+        }
         // Check everything before changing anything.
         let before_init = matches!(self.state, State::Instantiated | State::InitializationMode);
         let mut rebuild = false;

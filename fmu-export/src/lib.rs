@@ -259,24 +259,24 @@ pub extern "C" fn fmi2Reset(c: Component) -> c_int {
 // ---------------------------------------------------------------------------------------------
 // Values.
 
-unsafe fn get_values<T: Copy>(c: Component, function: &'static str, kind: Kind, vr: *const ValueReference, n: usize, out: *mut T, convert: fn(f64) -> T) -> c_int {
+unsafe fn get_values<T: Copy>(c: Component, function: &'static str, kind: Kind, vr: *const ValueReference, n: usize, out: *mut T, convert: impl Fn(f64) -> T) -> c_int {
     guarded(c, function, Some(Call::GetValues), |inst| {
         status_of((|| {
             // SAFETY: the importer's arrays of n entries (checked non-null).
             let vrs = unsafe { slice(inst, function, "vr", vr, n) }?;
             let out = unsafe { slice_mut(inst, function, "value", out, n) }?;
-            Ok(inst.get(function, kind, vrs, &mut |i, x| out[i] = convert(x)))
+            Ok(inst.get(function, kind, vrs, |i, x| out[i] = convert(x)))
         })())
     })
 }
 
-unsafe fn set_values<T: Copy>(c: Component, function: &'static str, kind: Kind, vr: *const ValueReference, n: usize, values: *const T, convert: fn(T) -> f64) -> c_int {
+unsafe fn set_values<T: Copy>(c: Component, function: &'static str, kind: Kind, vr: *const ValueReference, n: usize, values: *const T, convert: impl Fn(T) -> f64) -> c_int {
     guarded(c, function, Some(Call::SetValues), |inst| {
         status_of((|| {
             // SAFETY: the importer's arrays of n entries (checked non-null).
             let vrs = unsafe { slice(inst, function, "vr", vr, n) }?;
             let values = unsafe { slice(inst, function, "value", values, n) }?;
-            Ok(inst.set(function, kind, vrs, &|i| convert(values[i])))
+            Ok(inst.set(function, kind, vrs, |i| convert(values[i])))
         })())
     })
 }

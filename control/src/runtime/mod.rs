@@ -405,6 +405,8 @@ pub struct Runtime {
     controller: Box<dyn Controller>,
     options: RuntimeOptions,
     variables: VariableTable,
+    // The dispatch key and type of each value reference, compact for the per-step paths.
+    kinds: Vec<(VariableKind, VariableType)>,
     physical: Vec<usize>,
     virtual_index: Vec<usize>,
     physical_names: Vec<String>,
@@ -490,6 +492,7 @@ impl Runtime {
         options.overrides = overrides;
         let controller = make_controller(method, &model, params).map_err(|e| RuntimeError::Setup(e.to_string()))?;
         let variables = Self::probe_table(scenario, &physical_names, &virtual_names, &start_q, &physical, &model, controller.params(), &options);
+        let kinds = variables.iter().map(|v| (v.kind, v.ty)).collect();
         let mut q = scenario.q0.clone();
         for (v, &i) in virtual_index.iter().enumerate() {
             q[i] = start_q_virtual[v];
@@ -509,6 +512,7 @@ impl Runtime {
             controller,
             options,
             variables,
+            kinds,
             effort,
             integrator: scenario.integrator,
             plant_step: 1.0 / scenario.plant_rate,
@@ -676,6 +680,56 @@ impl Runtime {
         Ok(())
     }
 
+    /// Sets several inputs by value reference, `value(i)` for `vrs[i]`: all checked (inputs only,
+    /// finite) before any is set; on error nothing changes. The per-step path of the shells:
+    /// allocation-free.
+    pub fn set_inputs(&mut self, vrs: &[u32], value: impl Fn(usize) -> f64) -> Result<(), RuntimeError> {
+        for (i, &vr) in vrs.iter().enumerate() {
+            let Some(&(kind, _)) = self.kinds.get(vr as usize) else {
+                return Err(RuntimeError::Unknown(format!("value reference {vr}")));
+            };
+            let x = value(i);
+            match kind {
+                VariableKind::Output(_) | VariableKind::Parameter(_) => {
+                    let name = self.variables.by_reference(vr).map_or(String::new(), |v| v.name.clone());
+                    return Err(RuntimeError::NotSettable { name, why: "it is not an input" });
+                }
+                _ if !x.is_finite() => {
+                    let name = self.variables.by_reference(vr).map_or(String::new(), |v| v.name.clone());
+                    return Err(RuntimeError::Input { input: name, index: 0, problem: format!("is {x}, expected a finite number") });
+                }
+                _ => {}
+            }
+        }
+        for (i, &vr) in vrs.iter().enumerate() {
+            let x = value(i);
+            match self.kinds[vr as usize].0 {
+                VariableKind::Q(k) => self.q[self.physical[k]] = x,
+                VariableKind::Qd(k) => self.qd[self.physical[k]] = x,
+                VariableKind::Wrench(k) => self.wrench[k] = x,
+                VariableKind::Reference(part) => {
+                    match part {
+                        ReferencePart::Position(k) => self.reference.position[k] = x,
+                        ReferencePart::Orientation(k) => self.reference.orientation[k] = x,
+                        ReferencePart::Twist(k) => self.reference.twist[k] = x,
+                        ReferencePart::Acceleration(k) => self.reference.acceleration[k] = x,
+                    }
+                    self.reference_checked = None;
+                }
+                VariableKind::Output(_) | VariableKind::Parameter(_) => {}
+            }
+        }
+        if !vrs.is_empty() {
+            self.outputs_valid = false;
+        }
+        Ok(())
+    }
+
+    /// The dispatch key and type of a value reference (no table lookup by name).
+    pub fn kind(&self, vr: u32) -> Option<(VariableKind, VariableType)> {
+        self.kinds.get(vr as usize).copied()
+    }
+
     /// Sets one input, by value reference, without checking combinations (a quaternion is checked
     /// when the outputs are computed). Finite values only. Parameters go through
     /// [`Runtime::set_tunable`]. On error nothing changes.
@@ -707,8 +761,8 @@ impl Runtime {
     /// The current value of an input or parameter, or the last value of an output (whatever
     /// [`Runtime::last_outputs`] holds), by value reference.
     pub fn value(&self, vr: u32) -> Option<f64> {
-        let v = self.variables.by_reference(vr)?;
-        Some(match v.kind {
+        let &(kind, _) = self.kinds.get(vr as usize)?;
+        Some(match kind {
             VariableKind::Q(k) => self.q[self.physical[k]],
             VariableKind::Qd(k) => self.qd[self.physical[k]],
             VariableKind::Wrench(k) => self.wrench[k],
