@@ -35,7 +35,7 @@ impl RobotArgs {
                     return Err(format!(
                         "{}: several leaf links ({}); choose one with --tip",
                         self.robot.display(),
-                        leaves.join(", ")
+                        brace_control::limits::name_list(leaves.iter().map(String::as_str), 20)
                     ))
                 }
             },

@@ -37,15 +37,17 @@ pub fn inverse_kinematics(
     model.check_vector("seed", seed)?;
     let mut data = Data::new(model);
     let mut q = DVector::from_column_slice(seed);
+    // 1e-6 inside each limit; a joint narrower than that (refused by the URDF loader, but a
+    // hand-built model may have one) is held at the middle of its range.
     let clamp = |q: &mut DVector<f64>| {
         for (i, j) in model.joints.iter().enumerate() {
-            let margin = 1e-6;
-            q[i] = q[i].clamp(j.limits.lower + margin, j.limits.upper - margin);
+            q[i] = j.limits.clamp_inside(q[i], 1e-6);
         }
     };
     clamp(&mut q);
     let mut last = (f64::INFINITY, f64::INFINITY);
     for iteration in 0..2000 {
+        crate::limits::work::charge(1);
         forward_kinematics(model, &mut data, q.as_slice())?;
         let pose = frame_pose(model, &data, frame);
         let dp = position - pose.translation;

@@ -41,6 +41,23 @@ pub struct JointLimits {
     pub effort: f64,
 }
 
+impl JointLimits {
+    /// `q` moved inside `[lower + margin, upper - margin]`; the middle of the range when the range
+    /// is narrower than `2 margin` (never panics, unlike `f64::clamp`; NaN limits leave `q` as is).
+    pub fn clamp_inside(&self, q: f64, margin: f64) -> f64 {
+        let (lo, hi) = (self.lower + margin, self.upper - margin);
+        if lo > hi {
+            0.5 * (self.lower + self.upper)
+        } else if q < lo {
+            lo
+        } else if q > hi {
+            hi
+        } else {
+            q
+        }
+    }
+}
+
 /// One moving joint of the chain.
 #[derive(Clone, Debug)]
 pub struct Joint {
@@ -136,9 +153,9 @@ impl Model {
         (index < self.frames.len()).then_some(FrameId(index))
     }
 
-    /// Comma-separated frame names, for error messages.
+    /// Comma-separated frame names, for error messages (the first 40, then how many more).
     pub fn frame_names(&self) -> String {
-        self.frames.iter().map(|f| f.name.as_str()).collect::<Vec<_>>().join(", ")
+        crate::limits::name_list(self.frames.iter().map(|f| f.name.as_str()), 40)
     }
 
     /// The frame with this id.

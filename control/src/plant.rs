@@ -142,8 +142,10 @@ impl Plant {
                 self.joint_excess[i] = self.joint_excess[i].max(excess);
             }
         }
-        if let Some(index) = self.q.iter().chain(self.qd.iter()).position(|v| !v.is_finite()) {
-            return Err(ModelError::NonFinite { what: "plant state", index, value: f64::NAN });
+        for (what, state) in [("plant q", &self.q), ("plant qd", &self.qd)] {
+            if let Some((index, &value)) = state.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(ModelError::NonFinite { what, index, value });
+            }
         }
         Ok(())
     }

@@ -7,6 +7,7 @@
 use crate::controllers::ControllerParams;
 use crate::ik::inverse_kinematics;
 use crate::kinematics::{forward_kinematics, frame_pose};
+use crate::limits;
 use crate::linalg::Damping;
 use crate::model::Model;
 use crate::plant::Integrator;
@@ -217,22 +218,59 @@ pub struct Scenario {
     pub integrator: Integrator,
     /// Recording rate (Hz).
     pub record_rate: f64,
+    /// Non-fatal findings (e.g. an RK4 step close to its stability limit), for the user to see.
+    pub warnings: Vec<String>,
 }
 
 impl Scenario {
-    /// Reads and resolves a scenario file.
-    pub fn load(path: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { file: path.to_path_buf(), source })?;
-        Self::from_str(&text, path)
+    /// `Some(time of the last waypoint)` when the run stops before it: the task is cut short
+    /// (reports say so).
+    pub fn cut_short(&self) -> Option<f64> {
+        let end = self.trajectory.end_time();
+        (end > self.duration).then_some(end)
     }
 
-    /// Resolves scenario text; `path` locates the robot file and labels errors.
-    pub fn from_str(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
-        let spec: ScenarioFile =
-            toml::from_str(text).map_err(|e| ScenarioError::Parse { file: path.to_path_buf(), message: e.to_string() })?;
-        resolve(spec, path)
+    /// Reads (at most [`limits::MAX_SCENARIO_BYTES`]) and resolves a scenario file. `robot` is
+    /// relative to the directory of the file itself: a symbolic link to a scenario is followed
+    /// first, so the robot is found beside the real file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
+        let path = path.as_ref();
+        let text = limits::read_text_bounded(path, limits::MAX_SCENARIO_BYTES, "scenario").map_err(|e| match e {
+            limits::ReadError::Io(source) => ScenarioError::Io { file: path.to_path_buf(), source },
+            other => ScenarioError::Parse { file: path.to_path_buf(), message: other.to_string() },
+        })?;
+        let spec = parse(&text, path)?;
+        let real = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+        resolve(spec, path, real.parent().unwrap_or(Path::new(".")))
     }
+
+    /// Resolves scenario text; `path` locates the robot file (relative to `path`'s directory,
+    /// without following links) and labels errors.
+    pub fn from_str(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
+        if text.len() as u64 > limits::MAX_SCENARIO_BYTES {
+            return Err(ScenarioError::Parse {
+                file: path.to_path_buf(),
+                message: format!("is larger than the limit of {} bytes (scenario)", limits::MAX_SCENARIO_BYTES),
+            });
+        }
+        resolve(parse(text, path)?, path, path.parent().unwrap_or(Path::new(".")))
+    }
+}
+
+/// TOML into [`ScenarioFile`]; the error gives line, column, the parser's message and a short
+/// excerpt of the line (never the whole line: one-line files can be megabytes long).
+fn parse(text: &str, path: &Path) -> Result<ScenarioFile, ScenarioError> {
+    toml::from_str(text).map_err(|e| {
+        let message = limits::excerpt(e.message().trim(), 4 * limits::EXCERPT_CHARS);
+        let message = match e.span() {
+            Some(span) => {
+                let (line, column) = limits::line_column(text, span.start);
+                format!("line {line}, column {column}: {message} (at `{}`)", limits::line_excerpt(text, span.start))
+            }
+            None => message,
+        };
+        ScenarioError::Parse { file: path.to_path_buf(), message }
+    })
 }
 
 /// A fixed-length list of finite numbers, or an error naming the field and the expected form.
@@ -247,34 +285,39 @@ fn fixed<const N: usize>(path: &Path, field: &str, form: &str, values: &[f64]) -
     Ok(array)
 }
 
-fn resolve(spec: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioError> {
+/// A number that must be finite and within `[min, inf)` (`strict`: `> min`), or an error naming
+/// the field, its value and the expected form.
+fn at_least(path: &Path, field: &str, value: f64, min: f64, strict: bool) -> Result<f64, ScenarioError> {
+    let ok = value.is_finite() && if strict { value > min } else { value >= min };
+    if ok {
+        return Ok(value);
+    }
+    let form = if strict { format!("a finite number > {min}") } else { format!("a finite number >= {min}") };
+    Err(ScenarioError::Field { file: path.to_path_buf(), field: field.to_string(), problem: format!("expected {form}, got {value}") })
+}
+
+fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, ScenarioError> {
     let field = |name: &str, problem: String| ScenarioError::Field { file: path.to_path_buf(), field: name.to_string(), problem };
-    let dir = path.parent().unwrap_or(Path::new("."));
+    let short = |text: &str| limits::excerpt(text, limits::EXCERPT_CHARS);
+    let mut warnings = Vec::new();
+
+    // Timing first: it needs no robot, and a run that cannot be done is refused before any work.
+    let t = &spec.timing;
+    limits::run_size(t.duration, t.control_rate, t.plant_rate, t.record_rate).map_err(|e| field(e.field, e.problem))?;
+    let integrator: Integrator = t.integrator.parse().map_err(|e: String| field("timing.integrator", short(&e)))?;
+
     let model = Model::from_urdf_file(dir.join(&spec.robot), &spec.base, &spec.task_frame)
         .map_err(|source| ScenarioError::Urdf { file: path.to_path_buf(), source: Box::new(source) })?;
     let n = model.nv();
+    if n == 0 {
+        return Err(field(
+            "task_frame",
+            format!("\"{}\" is fixed to base \"{}\": the chain between them has no moving joint; expected a link below the base that joints move", short(&spec.task_frame), short(&spec.base)),
+        ));
+    }
     let frame = |name: &str, key: &str| {
         model.frame_id(name).map_err(|e| field(key, e.to_string()))
     };
-
-    let t = &spec.timing;
-    for (key, v) in [("timing.duration", t.duration), ("timing.control_rate", t.control_rate), ("timing.plant_rate", t.plant_rate), ("timing.record_rate", t.record_rate)] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(field(key, format!("expected a positive number, got {v}")));
-        }
-    }
-    let steps = t.duration * t.control_rate;
-    if steps > 1e8 {
-        return Err(field("timing.duration", format!("{} s at {} Hz is {steps:.3e} control steps; at most 1e8", t.duration, t.control_rate)));
-    }
-    if t.record_rate > t.control_rate {
-        return Err(field("timing.record_rate", format!("expected at most control_rate ({} Hz), got {}", t.control_rate, t.record_rate)));
-    }
-    let ratio = t.plant_rate / t.control_rate;
-    if (ratio - ratio.round()).abs() > 1e-9 || ratio < 1.0 {
-        return Err(field("timing.plant_rate", format!("expected a whole multiple of control_rate ({}), got {}", t.control_rate, t.plant_rate)));
-    }
-    let integrator: Integrator = t.integrator.parse().map_err(|e| field("timing.integrator", e))?;
 
     let w = &spec.wrench;
     let at = frame(&w.frame, "wrench.frame")?;
@@ -293,18 +336,34 @@ fn resolve(spec: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioError> {
 
     let c = &spec.controller;
     let mut params = ControllerParams::new(&model, wrench);
-    params.kp = Vector6::from(fixed::<6>(path, "controller.kp", "[x, y, z, rx, ry, rz] (1/s^2)", &c.kp)?);
-    params.kd = Vector6::from(fixed::<6>(path, "controller.kd", "[x, y, z, rx, ry, rz] (1/s)", &c.kd)?);
-    params.null_space_gain = c.null_space_gain;
+    let gains = |key: &str, unit: &str, values: &[f64]| -> Result<Vector6<f64>, ScenarioError> {
+        let array = fixed::<6>(path, key, &format!("[x, y, z, rx, ry, rz] ({unit})"), values)?;
+        for (axis, v) in ["x", "y", "z", "rx", "ry", "rz"].iter().zip(array) {
+            if v < 0.0 {
+                return Err(field(key, format!("axis {axis} is {v}; expected gains >= 0 [x, y, z, rx, ry, rz] ({unit})")));
+            }
+        }
+        Ok(Vector6::from(array))
+    };
+    params.kp = gains("controller.kp", "1/s^2", &c.kp)?;
+    params.kd = gains("controller.kd", "1/s", &c.kd)?;
+    params.null_space_gain = at_least(path, "controller.null_space_gain", c.null_space_gain, 0.0, false)?;
     let f2 = wrench.force.norm_squared();
-    if f2 == 0.0 && c.alpha1_fr2 != 0.0 {
+    let alpha1_fr2 = at_least(path, "controller.alpha1_fr2", c.alpha1_fr2, f64::MIN, false)?;
+    if f2 == 0.0 && alpha1_fr2 != 0.0 {
         return Err(field("controller.alpha1_fr2", "alpha_1 = alpha1_fr2 / |F_R|^2 needs a non-zero wrench.force".into()));
     }
-    params.alpha1 = if f2 > 0.0 { c.alpha1_fr2 / f2 } else { 0.0 };
-    params.alpha2 = c.alpha2;
-    params.beta = c.beta;
-    params.joint_limit_gamma = c.joint_limit_gamma;
-    params.singularity_damping = Damping { threshold: c.dls_threshold, max: c.dls_max };
+    params.alpha1 = if f2 > 0.0 { alpha1_fr2 / f2 } else { 0.0 };
+    if !params.alpha1.is_finite() {
+        return Err(field("controller.alpha1_fr2", format!("{alpha1_fr2} / |F_R|^2 = {} is not finite; expected a smaller alpha1_fr2 or a larger wrench.force", params.alpha1)));
+    }
+    params.alpha2 = at_least(path, "controller.alpha2", c.alpha2, f64::MIN, false)?;
+    params.beta = at_least(path, "controller.beta", c.beta, 0.0, false)?;
+    params.joint_limit_gamma = at_least(path, "controller.joint_limit_gamma", c.joint_limit_gamma, 0.0, true)?;
+    params.singularity_damping = Damping {
+        threshold: at_least(path, "controller.dls_threshold", c.dls_threshold, 0.0, false)?,
+        max: at_least(path, "controller.dls_max", c.dls_max, 0.0, false)?,
+    };
     params.torque_weight = match c.torque_weight.as_str() {
         "identity" => TorqueWeight::Identity,
         "capacity" => {
@@ -321,21 +380,31 @@ fn resolve(spec: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioError> {
             ))
             .map_err(|e| field("controller.torque_weight", e.to_string()))?
         }
-        other => return Err(field("controller.torque_weight", format!("expected \"identity\" or \"capacity\", got \"{other}\""))),
+        other => return Err(field("controller.torque_weight", format!("expected \"identity\" or \"capacity\", got \"{}\"", short(other)))),
     };
     params.adaptive_alphas = c.adaptive_alphas;
     params.compensate_damping = c.compensate_damping;
     params.control_period = 1.0 / t.control_rate;
-    params.virtual_inertia = c.virtual_inertia;
-    params.null_velocity_limit = c.null_velocity_limit;
+    params.virtual_inertia = at_least(path, "controller.virtual_inertia", c.virtual_inertia, 0.0, true)?;
+    params.null_velocity_limit = match c.null_velocity_limit {
+        Some(f) => Some(at_least(path, "controller.null_velocity_limit", f, 0.0, true)?),
+        None => None,
+    };
+    // Every field was checked by name above; this is the library's own check of the whole table.
     params.validate(&model).map_err(|e| field("controller", e.to_string()))?;
+    check_control_rate(&params, t.control_rate).map_err(|problem| field("timing.control_rate", problem))?;
 
     // Start configuration.
     let s = &spec.start;
     let q0 = match (&s.q, &s.position) {
         (Some(q), None) => {
+            for (key, given) in [("start.rpy", s.rpy.is_some()), ("start.seed", s.seed.is_some())] {
+                if given {
+                    return Err(field(key, "is used only with start.position (inverse kinematics); with start.q it would be ignored: remove one".into()));
+                }
+            }
             if q.len() != n {
-                return Err(field("start.q", format!("has {} values, expected {n} ({})", q.len(), model.joint_names().join(", "))));
+                return Err(field("start.q", format!("has {} values, expected {n} ({})", q.len(), limits::name_list(model.joint_names(), 40))));
             }
             q.clone()
         }
@@ -345,7 +414,10 @@ fn resolve(spec: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioError> {
             let rpy = fixed::<3>(path, "start.rpy", "[roll, pitch, yaw] (rad)", rpy)?;
             let seed = s.seed.clone().ok_or_else(|| field("start.seed", format!("expected {n} joint values with start.position")))?;
             if seed.len() != n {
-                return Err(field("start.seed", format!("has {} values, expected {n}", seed.len())));
+                return Err(field("start.seed", format!("has {} values, expected {n} ({})", seed.len(), limits::name_list(model.joint_names(), 40))));
+            }
+            if let Some((i, v)) = seed.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(field("start.seed", format!("entry {i} ({}) is {v}; expected {n} finite joint values", model.joints[i].name)));
             }
             let rotation = Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2]);
             inverse_kinematics(&model, model.tip, &Vector3::from(position), rotation.matrix(), &seed)
@@ -381,9 +453,24 @@ fn resolve(spec: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioError> {
             }
             None => start_rotation,
         };
+        // Before the run starts the reference would already be mid-segment at t = 0.
+        if !(wp.time.is_finite() && wp.time >= 0.0) {
+            return Err(field(&key("time"), format!("is {} s; expected a time >= 0 (the run starts at 0 s)", wp.time)));
+        }
+        // A run may stop before the last waypoint (a shortened run, see `Scenario::cut_short`),
+        // but not before the task starts moving.
+        if i == 1 && spec.waypoints[0].time >= t.duration {
+            return Err(field(
+                "timing.duration",
+                format!("{} s ends before the task starts moving (waypoints[0].time = {} s); expected a duration beyond the first waypoint", t.duration, spec.waypoints[0].time),
+            ));
+        }
         waypoints.push(Waypoint { time: wp.time, position, rotation });
     }
     let trajectory = Trajectory::new(waypoints).map_err(|e| field("waypoints", e.to_string()))?;
+    if let Some(warning) = check_integrator(&model, &q0, integrator, t.plant_rate).map_err(|problem| field("timing.integrator", problem))? {
+        warnings.push(warning);
+    }
     Ok(Scenario {
         name: spec.name,
         description: spec.description,
@@ -397,5 +484,81 @@ fn resolve(spec: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioError> {
         plant_rate: t.plant_rate,
         integrator,
         record_rate: t.record_rate,
+        warnings,
     })
 }
+
+/// The sampled task loop: under a zero-order hold of period `T`, the tracking law makes each task
+/// axis a double integrator with PD feedback, `e[k+1] = A e[k]` with characteristic polynomial
+/// `z^2 - (2 - kd T - kp T^2/2) z + (1 - kd T + kp T^2/2)`. By the Jury test it is stable exactly
+/// when `kd T < 2` and `kp T^2 / 2 < kd T`, i.e. `T < min(2 / kd, 2 kd / kp)`. A control rate
+/// slower than that diverges whatever the method; refused here rather than run.
+pub fn check_control_rate(params: &ControllerParams, control_rate: f64) -> Result<(), String> {
+    let period = 1.0 / control_rate;
+    for (axis, (&kp, &kd)) in ["x", "y", "z", "rx", "ry", "rz"].iter().zip(params.kp.iter().zip(params.kd.iter())) {
+        let mut bound = f64::INFINITY;
+        if kd > 0.0 {
+            bound = bound.min(2.0 / kd);
+        }
+        if kp > 0.0 {
+            bound = bound.min(2.0 * kd / kp);
+        }
+        if period >= bound {
+            return Err(format!(
+                "{control_rate} Hz (period {period:.3e} s) is too slow for controller.kp = {kp}, kd = {kd} on axis {axis}: the sampled task loop is stable only for a period below min(2 / kd, 2 kd / kp) = {bound:.3e} s, i.e. control_rate above {:.4} Hz",
+                1.0 / bound
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Explicit RK4 on the joint damping: with `M qdd = -D qd + ...` the damping alone decays at the
+/// rates `lambda` = eigenvalues of `M^-1 D` (real joints), bounded below by `D_ii / M_ii`, the
+/// inverse of each joint's time constant `M_ii / D_ii`. RK4's stability region on the negative
+/// real axis ends at `h lambda = 2.785`: above it the plant blows up, above 1 it is stable but
+/// inaccurate. Evaluated at the start configuration; refused above 2.785, a warning above 1.
+/// Semi-implicit Euler treats the damping implicitly and is stable at any step.
+pub fn check_integrator(model: &Model, q0: &[f64], integrator: Integrator, plant_rate: f64) -> Result<Option<String>, String> {
+    if integrator != Integrator::Rk4 {
+        return Ok(None);
+    }
+    let real: Vec<usize> = (0..model.nv()).filter(|&i| !model.joints[i].is_virtual).collect();
+    if real.iter().all(|&i| model.joints[i].damping == 0.0) {
+        return Ok(None);
+    }
+    let mut data = Data::new(model);
+    crate::crba(model, &mut data, q0).map_err(|e| e.to_string())?;
+    let m = nalgebra::DMatrix::from_fn(real.len(), real.len(), |r, c| data.mass_matrix[(real[r], real[c])]);
+    let Some(chol) = m.clone().cholesky() else {
+        return Err("the mass matrix of the real joints is not positive definite at the start configuration".into());
+    };
+    // Eigenvalues of M^-1 D = those of the symmetric D^1/2 M^-1 D^1/2.
+    let sqrt_d = nalgebra::DVector::from_iterator(real.len(), real.iter().map(|&i| model.joints[i].damping.sqrt()));
+    let m_inv = chol.inverse();
+    let s = nalgebra::DMatrix::from_fn(real.len(), real.len(), |r, c| sqrt_d[r] * m_inv[(r, c)] * sqrt_d[c]);
+    let lambda = s.symmetric_eigenvalues().max();
+    let (worst, time_constant) = real
+        .iter()
+        .enumerate()
+        .filter(|(_, &i)| model.joints[i].damping > 0.0)
+        .map(|(r, &i)| (i, m[(r, r)] / model.joints[i].damping))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap_or((0, f64::INFINITY));
+    let h = 1.0 / plant_rate;
+    let what = format!(
+        "rk4 at plant_rate = {plant_rate} Hz (step {h:.3e} s) on this model's damping: the fastest damping mode decays at {lambda:.4e} 1/s (eigenvalue of M^-1 D at start.q; joint '{}' has M_ii / D_ii = {time_constant:.3e} s), so h lambda = {:.3}",
+        model.joints[worst].name,
+        h * lambda
+    );
+    if h * lambda > RK4_STABILITY_LIMIT {
+        return Err(format!(
+            "{what}, beyond RK4's stability limit {RK4_STABILITY_LIMIT}: expected plant_rate >= {:.0} Hz, or integrator = \"semi-implicit-euler\"",
+            (lambda / RK4_STABILITY_LIMIT).ceil()
+        ));
+    }
+    Ok((h * lambda > 1.0).then(|| format!("{what}: stable, but the damping is integrated inaccurately above 1; plant_rate >= {:.0} Hz or semi-implicit-euler would be better", lambda.ceil())))
+}
+
+/// End of classical RK4's stability interval on the negative real axis (`|R(z)| = 1` at `z = -2.7853`).
+pub const RK4_STABILITY_LIMIT: f64 = 2.785;

@@ -4,8 +4,12 @@
 //! and the plant integrates at `plant_rate`.
 
 use crate::controllers::{make_controller, ControlError, ControlInput, ControlOutput, Method};
+use crate::limits;
+use crate::model::Model;
 use crate::plant::Plant;
 use crate::scenario::Scenario;
+use crate::trajectory::orientation_error;
+use crate::{forward_kinematics, frame_pose, Data};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -76,55 +80,226 @@ pub struct Summary {
     pub wall_time_s: f64,
 }
 
-/// A run's summary and its recorded time series.
+/// A run's summary and a bounded copy of its time series.
 #[derive(Clone, Debug)]
 pub struct SimulationResult {
     /// Figures.
     pub summary: Summary,
-    /// Rows at the scenario's record rate.
+    /// Rows for plots: the recorded rows decimated (by a power of two) to at most
+    /// [`limits::MAX_PLOT_ROWS`] (+ the last row), whatever the run length. Every recorded row goes
+    /// to the sink of [`simulate_with`] as it is made.
     pub records: Vec<Record>,
 }
 
 /// Why a run stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum SimulationError {
+    /// The run is longer or denser than the limits allow.
+    #[error("field `{field}`: {problem}")]
+    Limits {
+        /// Scenario field to change.
+        field: &'static str,
+        /// What is wrong.
+        problem: String,
+    },
     /// The controller refused a step.
-    #[error("{method} at t = {time:.4} s: {source}")]
+    #[error("{method} at step {step} (t = {time:.4} s): {source}{diagnosis}")]
     Control {
         /// Method.
         method: Method,
+        /// Control step (0-based).
+        step: usize,
         /// When.
         time: f64,
         /// Why.
         source: ControlError,
+        /// Which joint and the likely cause, from the last good state ("" when none applies).
+        diagnosis: String,
     },
     /// The plant failed (non-finite state).
-    #[error("{method}: plant at t = {time:.4} s: {source}")]
+    #[error("{method}: plant at step {step} (t = {time:.4} s): {source}{diagnosis}")]
     Plant {
         /// Method.
         method: Method,
+        /// Control step (0-based).
+        step: usize,
         /// When.
         time: f64,
         /// Why.
         source: crate::ModelError,
+        /// Which joint and the likely cause, from the last good state.
+        diagnosis: String,
+    },
+    /// The record sink refused a row (e.g. the disk is full).
+    #[error("{method} at t = {time:.4} s: {message}")]
+    Sink {
+        /// Method.
+        method: Method,
+        /// When.
+        time: f64,
+        /// The sink's message.
+        message: String,
     },
 }
 
-/// Runs `scenario` under `method`. `progress` gets the fraction done now and then.
-pub fn simulate(scenario: &Scenario, method: Method, mut progress: impl FnMut(f64)) -> Result<SimulationResult, SimulationError> {
+/// Runs `scenario` under `method`. `progress` gets the fraction done now and then. The rows go
+/// nowhere but the bounded plot copy; see [`simulate_with`] to stream them.
+pub fn simulate(scenario: &Scenario, method: Method, progress: impl FnMut(f64)) -> Result<SimulationResult, SimulationError> {
+    simulate_with(scenario, method, progress, |_| Ok::<(), std::convert::Infallible>(()))
+}
+
+/// Decimated copy of the recorded rows: every `stride`-th row, the stride doubling (and every
+/// other kept row dropped) whenever [`limits::MAX_PLOT_ROWS`] are held.
+struct PlotRows {
+    rows: Vec<Record>,
+    stride: usize,
+    seen: usize,
+}
+
+impl PlotRows {
+    fn push(&mut self, record: &Record) {
+        if self.seen % self.stride == 0 {
+            if self.rows.len() == limits::MAX_PLOT_ROWS {
+                let mut k = 0;
+                self.rows.retain(|_| {
+                    k += 1;
+                    k % 2 == 1
+                });
+                self.stride *= 2;
+            }
+            if self.seen % self.stride == 0 {
+                self.rows.push(record.clone());
+            }
+        }
+        self.seen += 1;
+    }
+}
+
+/// What the last good step looked like, for saying why a later one failed.
+struct LastGood {
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    tau_external: Vec<f64>,
+    position_error: f64,
+    min_singular_value: f64,
+    reference: nalgebra::Vector3<f64>,
+}
+
+/// The reach of the chain from the base: the sum of its link lengths (joint placements and the
+/// tip's placement) plus the travel of prismatic joints; a point farther than this is unreachable.
+fn reach(model: &Model) -> f64 {
+    let links: f64 = model.joints.iter().map(|j| j.placement.translation.norm()).sum();
+    let travel: f64 = model
+        .joints
+        .iter()
+        .filter(|j| j.kind == crate::JointKind::Prismatic)
+        .map(|j| j.limits.lower.abs().max(j.limits.upper.abs()))
+        .sum();
+    links + travel + model.frame(model.tip).placement.translation.norm()
+}
+
+/// "; joint 'x' ...; likely cause: ..." from the failing joint (if known) and the last good state.
+fn diagnose(scenario: &Scenario, joint: Option<usize>, last: &LastGood) -> String {
+    let model = &scenario.model;
+    let mut out = String::new();
+    if let Some(j) = joint.filter(|&j| j < model.nv()) {
+        out.push_str(&format!("; joint '{}' (q = {:.4e}, qd = {:.4e} at the last good step)", model.joints[j].name, last.q[j], last.qd[j]));
+    }
+    let mut causes = Vec::new();
+    // The load: tau_R against each real joint's effort limit.
+    let overload = model
+        .joints
+        .iter()
+        .enumerate()
+        .filter(|(_, jt)| !jt.is_virtual && jt.limits.effort > 0.0 && jt.limits.effort.is_finite())
+        .map(|(i, jt)| (i, last.tau_external[i].abs() / jt.limits.effort))
+        .max_by(|a, b| a.1.total_cmp(&b.1));
+    if let Some((i, factor)) = overload.filter(|(_, f)| *f > 2.0) {
+        causes.push(format!(
+            "the load exceeds the joint torques: wrench.force needs |tau_R| = {:.4e} N m at joint '{}', {factor:.3e} times its effort limit {} N m",
+            last.tau_external[i].abs(),
+            model.joints[i].name,
+            model.joints[i].limits.effort
+        ));
+    }
+    // The task: a reference beyond the arm's reach, or tracking lost at a singularity.
+    let reach = reach(model);
+    let distance = last.reference.norm();
+    if distance > reach {
+        causes.push(format!("the task left the workspace: the reference is {distance:.4} m from the base, beyond the arm's reach of {reach:.4} m (waypoints)"));
+    } else if last.position_error > 0.01 && last.min_singular_value < scenario.params.singularity_damping.threshold.max(1e-3) {
+        causes.push(format!(
+            "the task left the workspace: position error {:.4} m at a singularity (smallest singular value of J {:.3e}); a waypoint is probably out of reach",
+            last.position_error, last.min_singular_value
+        ));
+    }
+    // The motion: joints far beyond their velocity limits mean the loop diverged.
+    let fastest = model
+        .joints
+        .iter()
+        .enumerate()
+        .filter(|(_, jt)| jt.limits.velocity.is_finite() && jt.limits.velocity > 0.0)
+        .map(|(i, jt)| (i, last.qd[i].abs() / jt.limits.velocity))
+        .max_by(|a, b| a.1.total_cmp(&b.1));
+    if let Some((i, factor)) = fastest.filter(|(_, f)| *f > 10.0) {
+        causes.push(format!(
+            "the motion diverged: joint '{}' moved at {:.4e}, {factor:.3e} times its velocity limit; the control rate ({} Hz) or plant rate ({} Hz) may be too low for the gains, the damping and the load",
+            model.joints[i].name, last.qd[i], scenario.control_rate, scenario.plant_rate
+        ));
+    }
+    if causes.is_empty() {
+        causes.push("the state diverged; check wrench.force against the effort limits, the waypoints against the workspace, and the rates".into());
+    }
+    out.push_str("; likely cause: ");
+    out.push_str(&causes.join("; "));
+    out
+}
+
+/// Runs `scenario` under `method`, handing every recorded row to `sink` as it is made (at the
+/// record rate, plus the last step): memory does not grow with the run. A sink error stops the
+/// run. The run's size is checked against [`limits::run_size`] first.
+pub fn simulate_with<E: std::fmt::Display>(
+    scenario: &Scenario,
+    method: Method,
+    mut progress: impl FnMut(f64),
+    mut sink: impl FnMut(&Record) -> Result<(), E>,
+) -> Result<SimulationResult, SimulationError> {
     let started = Instant::now();
     let model = &scenario.model;
     let n = model.nv();
-    let mut controller = make_controller(method, model, scenario.params.clone())
-        .map_err(|source| SimulationError::Control { method, time: 0.0, source })?;
+    let size = limits::run_size(scenario.duration, scenario.control_rate, scenario.plant_rate, scenario.record_rate)
+        .map_err(|e| SimulationError::Limits { field: e.field, problem: e.problem })?;
     let zeros = vec![0.0; n];
+    let mut last = LastGood {
+        q: scenario.q0.clone(),
+        qd: zeros.clone(),
+        tau_external: zeros.clone(),
+        position_error: 0.0,
+        min_singular_value: f64::INFINITY,
+        reference: scenario.trajectory.sample(0.0).position,
+    };
+    let mut controller = make_controller(method, model, scenario.params.clone())
+        .map_err(|source| SimulationError::Control { method, step: 0, time: 0.0, source, diagnosis: String::new() })?;
     let mut plant = Plant::new(model, &scenario.q0, &zeros, scenario.params.wrench, scenario.integrator, scenario.plant_rate)
-        .map_err(|source| SimulationError::Plant { method, time: 0.0, source })?;
+        .map_err(|source| SimulationError::Plant { method, step: 0, time: 0.0, source, diagnosis: String::new() })?;
     let dt = 1.0 / scenario.control_rate;
-    let steps = (scenario.duration * scenario.control_rate).round() as usize;
-    let record_every = ((scenario.control_rate / scenario.record_rate).round() as usize).max(1);
+    let steps = size.control_steps as usize;
+    let record_every = size.record_every as usize;
     let mut out = ControlOutput::new(n);
-    let mut records = Vec::with_capacity(steps / record_every + 2);
+    let mut record = Record {
+        time: 0.0,
+        q: zeros.clone(),
+        qd: zeros.clone(),
+        tau: zeros.clone(),
+        tau_external: zeros.clone(),
+        torque_cost: 0.0,
+        sum_abs_tau: 0.0,
+        position_error: 0.0,
+        orientation_error: 0.0,
+        null_space_velocity: 0.0,
+        min_singular_value: 0.0,
+    };
+    let mut plot = PlotRows { rows: Vec::new(), stride: 1, seen: 0 };
     let mut summary = Summary {
         method: method.name().to_string(),
         mean_sum_abs_tau: 0.0,
@@ -145,7 +320,16 @@ pub fn simulate(scenario: &Scenario, method: Method, mut progress: impl FnMut(f6
         let time = k as f64 * dt;
         let reference = scenario.trajectory.sample(time);
         let input = ControlInput { time, q: plant.q.as_slice(), qd: plant.qd.as_slice(), reference: &reference };
-        controller.step(model, &input, &mut out).map_err(|source| SimulationError::Control { method, time, source })?;
+        if let Err(source) = controller.step(model, &input, &mut out) {
+            let joint = match source {
+                ControlError::NonFiniteOutput { joint, .. } => Some(joint),
+                ControlError::Model(crate::ModelError::NonFinite { index, .. }) => Some(index),
+                _ => None,
+            };
+            last.reference = reference.position;
+            let diagnosis = diagnose(scenario, joint, &last);
+            return Err(SimulationError::Control { method, step: k, time, source, diagnosis });
+        }
         let sum_abs_tau: f64 = out.tau.iter().map(|t| t.abs()).sum();
         if k == 0 {
             summary.initial_sum_abs_tau = sum_abs_tau;
@@ -160,30 +344,58 @@ pub fn simulate(scenario: &Scenario, method: Method, mut progress: impl FnMut(f6
         summary.max_orientation_error_rad = summary.max_orientation_error_rad.max(out.orientation_error);
         summary.max_null_space_velocity = summary.max_null_space_velocity.max(out.null_space_velocity);
         if k % record_every == 0 || k + 1 == steps {
-            records.push(Record {
-                time,
-                q: plant.q.as_slice().to_vec(),
-                qd: plant.qd.as_slice().to_vec(),
-                tau: out.tau.as_slice().to_vec(),
-                tau_external: out.tau_external.as_slice().to_vec(),
-                torque_cost: out.torque_cost,
-                sum_abs_tau,
-                position_error: out.position_error,
-                orientation_error: out.orientation_error,
-                null_space_velocity: out.null_space_velocity,
-                min_singular_value: out.min_singular_value,
-            });
+            record.time = time;
+            record.q.copy_from_slice(plant.q.as_slice());
+            record.qd.copy_from_slice(plant.qd.as_slice());
+            record.tau.copy_from_slice(out.tau.as_slice());
+            record.tau_external.copy_from_slice(out.tau_external.as_slice());
+            record.torque_cost = out.torque_cost;
+            record.sum_abs_tau = sum_abs_tau;
+            record.position_error = out.position_error;
+            record.orientation_error = out.orientation_error;
+            record.null_space_velocity = out.null_space_velocity;
+            record.min_singular_value = out.min_singular_value;
+            sink(&record).map_err(|e| SimulationError::Sink { method, time, message: e.to_string() })?;
+            plot.push(&record);
         }
-        plant.advance(model, &out.tau, &out.qdd, dt).map_err(|source| SimulationError::Plant { method, time, source })?;
+        last.q.copy_from_slice(plant.q.as_slice());
+        last.qd.copy_from_slice(plant.qd.as_slice());
+        last.tau_external.copy_from_slice(out.tau_external.as_slice());
+        last.position_error = out.position_error;
+        last.min_singular_value = out.min_singular_value;
+        last.reference = reference.position;
+        if let Err(source) = plant.advance(model, &out.tau, &out.qdd, dt) {
+            let joint = match source {
+                crate::ModelError::NonFinite { index, .. } => Some(index),
+                _ => None,
+            };
+            let diagnosis = diagnose(scenario, joint, &last);
+            return Err(SimulationError::Plant { method, step: k, time, source, diagnosis });
+        }
         if k % progress_every == 0 {
             progress(k as f64 / steps as f64);
         }
     }
+    if plot.rows.last().map(|r| r.time) != Some(record.time) {
+        plot.rows.push(record.clone());
+    }
+    // The state the last torque led to counts too: a run of few long steps must not report the
+    // (small) error it started with.
+    let end = steps as f64 * dt;
+    let mut data = Data::new(model);
+    forward_kinematics(model, &mut data, plant.q.as_slice())
+        .map_err(|source| SimulationError::Plant { method, step: steps, time: end, source, diagnosis: String::new() })?;
+    let pose = frame_pose(model, &data, scenario.params.task_frame);
+    let reference = scenario.trajectory.sample(end);
+    let point = pose.translation + pose.rotation * scenario.params.task_offset;
+    summary.max_position_error_m = summary.max_position_error_m.max((reference.position - point).norm());
+    summary.max_orientation_error_rad =
+        summary.max_orientation_error_rad.max(orientation_error(&reference.rotation, &pose.rotation).norm());
     progress(1.0);
     summary.mean_sum_abs_tau /= steps.max(1) as f64;
     let name = |v: crate::plant::Violation| NamedViolation { joint: model.joints[v.joint].name.clone(), amount: v.amount };
     summary.torque_limit_violations = plant.torque_limit_violations().into_iter().map(name).collect();
     summary.joint_limit_violations = plant.joint_limit_violations().into_iter().map(name).collect();
     summary.wall_time_s = started.elapsed().as_secs_f64();
-    Ok(SimulationResult { summary, records })
+    Ok(SimulationResult { summary, records: plot.rows })
 }

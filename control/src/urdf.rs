@@ -5,6 +5,7 @@
 //! missing `<inertial>` or `<limit>` with zeros, which we must tell apart from real zeros).
 
 use crate::error::{Location, UrdfError};
+use crate::limits;
 use crate::model::{Frame, FrameId, Joint, JointKind, JointLimits, Model, STANDARD_GRAVITY, VIRTUAL_PREFIX};
 use crate::spatial::{BodyInertia, SpatialInertia, Transform};
 use nalgebra::{Matrix3, SymmetricEigen, Unit, Vector3};
@@ -49,8 +50,7 @@ impl Model {
     /// ```
     pub fn from_urdf_file(path: impl AsRef<Path>, base: &str, tip: &str) -> Result<Model, UrdfError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| UrdfError::Io { file: path.to_path_buf(), source })?;
+        let text = read_urdf_text(path)?;
         Self::from_urdf_str(&text, path, base, tip)
     }
 
@@ -69,22 +69,76 @@ impl Model {
     }
 }
 
-/// Element positions and presence flags.
-fn scan(text: &str, file: &Path) -> Result<Source, UrdfError> {
-    let doc = roxmltree::Document::parse(text)
-        .map_err(|e| UrdfError::Syntax { file: file.to_path_buf(), message: e.to_string() })?;
+/// Reads a URDF file of at most [`limits::MAX_URDF_BYTES`].
+pub(crate) fn read_urdf_text(path: &Path) -> Result<String, UrdfError> {
+    limits::read_text_bounded(path, limits::MAX_URDF_BYTES, "URDF").map_err(|e| match e {
+        limits::ReadError::Io(source) => UrdfError::Io { file: path.to_path_buf(), source },
+        other => UrdfError::Syntax { file: path.to_path_buf(), message: other.to_string() },
+    })
+}
+
+/// Parses the XML with bounded node count and nesting depth (checked without recursion, before
+/// urdf-rs, whose recursive descent would overflow the stack on deep nesting), root `<robot>`.
+pub(crate) fn parse_document<'a>(text: &'a str, file: &Path) -> Result<roxmltree::Document<'a>, UrdfError> {
+    let syntax = |message: String| UrdfError::Syntax { file: file.to_path_buf(), message };
+    let options = roxmltree::ParsingOptions { nodes_limit: limits::MAX_URDF_NODES, ..roxmltree::ParsingOptions::default() };
+    let doc = roxmltree::Document::parse_with_options(text, options).map_err(|e| match e {
+        roxmltree::Error::NodesLimitReached => syntax(format!("more than {} XML nodes (limits::MAX_URDF_NODES)", limits::MAX_URDF_NODES)),
+        e => syntax(e.to_string()),
+    })?;
     let root = doc.root_element();
     if root.tag_name().name() != "robot" {
-        return Err(UrdfError::Syntax {
-            file: file.to_path_buf(),
-            message: format!("root element is <{}>, expected <robot>", root.tag_name().name()),
-        });
+        return Err(syntax(format!("root element is <{}>, expected <robot>", limits::excerpt(root.tag_name().name(), limits::EXCERPT_CHARS))));
     }
+    // Depth-first with an explicit stack: (element, depth), root at depth 1.
+    let mut stack = vec![(root, 1usize)];
+    while let Some((node, depth)) = stack.pop() {
+        limits::work::charge(1);
+        if depth > limits::MAX_URDF_DEPTH {
+            let (line, _) = limits::line_column(text, node.range().start);
+            return Err(syntax(format!(
+                "line {line}: elements nested {depth} deep; at most {} (limits::MAX_URDF_DEPTH)",
+                limits::MAX_URDF_DEPTH
+            )));
+        }
+        stack.extend(node.children().filter(|c| c.is_element()).map(|c| (c, depth + 1)));
+    }
+    Ok(doc)
+}
+
+/// Counts lines forward through a text visited in increasing byte order: linear in total.
+pub(crate) struct LineCursor<'a> {
+    text: &'a str,
+    offset: usize,
+    line: u32,
+}
+
+impl<'a> LineCursor<'a> {
+    pub(crate) fn new(text: &'a str) -> Self {
+        Self { text, offset: 0, line: 1 }
+    }
+
+    /// 1-based line of byte `offset` (not before the previous offset asked for).
+    pub(crate) fn line_at(&mut self, offset: usize) -> u32 {
+        let offset = offset.clamp(self.offset, self.text.len());
+        let newlines = self.text.as_bytes()[self.offset..offset].iter().filter(|&&b| b == b'\n').count();
+        self.line = self.line.saturating_add(newlines as u32);
+        self.offset = offset;
+        self.line
+    }
+}
+
+/// Element positions and presence flags.
+fn scan(text: &str, file: &Path) -> Result<Source, UrdfError> {
+    let doc = parse_document(text, file)?;
+    let root = doc.root_element();
+    let mut lines = LineCursor::new(text);
     let mut source = Source { file: file.to_path_buf(), links: HashMap::new(), joints: HashMap::new() };
     for node in root.children().filter(|n| n.is_element()) {
+        limits::work::charge(1);
         let kind = node.tag_name().name();
         let Some(name) = node.attribute("name") else { continue };
-        let line = Some(doc.text_pos_at(node.range().start).row);
+        let line = Some(lines.line_at(node.range().start));
         let has = |tag: &str| node.children().any(|c| c.is_element() && c.tag_name().name() == tag);
         let info = ElementInfo { line, has_inertial: has("inertial"), has_limit: has("limit") };
         let (map, element) = match kind {
@@ -96,7 +150,7 @@ fn scan(text: &str, file: &Path) -> Result<Source, UrdfError> {
             return Err(UrdfError::DuplicateName {
                 at: Location { file: file.to_path_buf(), line },
                 element,
-                name: name.to_string(),
+                name: limits::excerpt(name, limits::EXCERPT_CHARS),
             });
         }
     }
@@ -114,7 +168,7 @@ fn is_moving(kind: &urdf_rs::JointType) -> bool {
 fn build(robot: &urdf_rs::Robot, src: &Source, base: &str, tip: &str) -> Result<Model, UrdfError> {
     let link_index: HashMap<&str, usize> =
         robot.links.iter().enumerate().map(|(i, l)| (l.name.as_str(), i)).collect();
-    let available = || robot.links.iter().map(|l| l.name.as_str()).collect::<Vec<_>>().join(", ");
+    let available = || limits::name_list(robot.links.iter().map(|l| l.name.as_str()), 40);
     for (name, role) in [(base, "base"), (tip, "tip")] {
         if !link_index.contains_key(name) {
             return Err(UrdfError::UnknownFrame {
@@ -153,20 +207,42 @@ fn build(robot: &urdf_rs::Robot, src: &Source, base: &str, tip: &str) -> Result<
         parent_joint.insert(joint.child.link.as_str(), j);
         children.entry(joint.parent.link.as_str()).or_default().push(j);
     }
-    // With one parent per link, a loop is a cycle of parent pointers: walk up from every link.
-    for link in &robot.links {
-        let mut seen = 0usize;
-        let mut cursor = link.name.as_str();
-        while let Some(&j) = parent_joint.get(cursor) {
-            cursor = robot.joints[j].parent.link.as_str();
-            seen += 1;
-            if cursor == link.name || seen > robot.joints.len() {
-                return Err(UrdfError::Loop {
-                    at: src.link_at(&link.name),
-                    link: link.name.clone(),
-                    detail: format!("is its own ancestor through joint '{}'", robot.joints[j].name),
-                });
+    // With one parent per link, a loop is a cycle of parent pointers. Walk up from every link,
+    // marking links on the current walk and links already known to reach a root, so that every
+    // link is walked over once (linear; walking to the root from each link is quadratic on a
+    // long chain).
+    #[derive(Clone, Copy, PartialEq)]
+    enum Mark {
+        Unseen,
+        OnWalk,
+        ReachesRoot,
+    }
+    let mut mark = vec![Mark::Unseen; robot.links.len()];
+    let mut walk = Vec::new();
+    for start in 0..robot.links.len() {
+        walk.clear();
+        let mut cursor = start;
+        while mark[cursor] == Mark::Unseen {
+            limits::work::charge(1);
+            mark[cursor] = Mark::OnWalk;
+            walk.push(cursor);
+            match parent_joint.get(robot.links[cursor].name.as_str()) {
+                Some(&j) => cursor = link_index[robot.joints[j].parent.link.as_str()],
+                None => break,
             }
+        }
+        if mark[cursor] == Mark::OnWalk && parent_joint.contains_key(robot.links[cursor].name.as_str()) {
+            // The walk came back to a link of its own: report the first link of the cycle.
+            let cycle_link = &robot.links[cursor];
+            let j = parent_joint[cycle_link.name.as_str()];
+            return Err(UrdfError::Loop {
+                at: src.link_at(&cycle_link.name),
+                link: cycle_link.name.clone(),
+                detail: format!("is its own ancestor through joint '{}'", robot.joints[j].name),
+            });
+        }
+        for &l in &walk {
+            mark[l] = Mark::ReachesRoot;
         }
     }
 
@@ -362,6 +438,25 @@ fn make_joint(
         return Err(bad(
             "<limit lower upper>",
             format!("lower = {} must not exceed upper = {}", limits.lower, limits.upper),
+        ));
+    }
+    if limits.lower == f64::INFINITY || limits.upper == f64::NEG_INFINITY {
+        return Err(bad(
+            "<limit lower upper>",
+            format!("lower = {}, upper = {} leave no position the joint may take", limits.lower, limits.upper),
+        ));
+    }
+    // A joint that cannot move (docs/model.md, "Joint limits"): refused, not guessed at.
+    if limits.upper - limits.lower < limits::MIN_JOINT_RANGE {
+        return Err(bad(
+            "<limit lower upper>",
+            format!(
+                "lower = {}, upper = {} leave a range of {:e}, below {:e} (limits::MIN_JOINT_RANGE): a joint on the chain that cannot move must be written as type=\"fixed\"",
+                limits.lower,
+                limits.upper,
+                limits.upper - limits.lower,
+                limits::MIN_JOINT_RANGE
+            ),
         ));
     }
     if limits.velocity.is_nan() || limits.velocity <= 0.0 {

@@ -10,13 +10,16 @@ use nalgebra::DMatrix;
 /// d(q) = (q_max - q_min)(2 q - q_max - q_min) / (gamma (q_max - q)^2 (q - q_min)^2)
 /// ```
 ///
-/// Zero at mid-range, growing without bound at either limit. Joints with an infinite range give 0.
+/// Zero at mid-range, growing without bound at either limit. Joints with an infinite range give 0,
+/// and so do joints narrower than [`crate::limits::MIN_JOINT_RANGE`] (the URDF loader refuses those
+/// on the chain; for a hand-built model, a joint that cannot move has no limit to be steered from,
+/// and eq. 32 would be of order `range^-2`, far beyond any usable weight).
 /// Positions at or past a limit are evaluated a hair inside it (1e-9 of the range), so the result
 /// stays finite and huge instead of changing sign.
 #[inline]
 pub fn joint_limit_gradient(q: f64, lower: f64, upper: f64, gamma: f64) -> f64 {
     let range = upper - lower;
-    if !range.is_finite() || range <= 0.0 {
+    if !range.is_finite() || range < crate::limits::MIN_JOINT_RANGE {
         return 0.0;
     }
     let margin = 1e-9 * range;
@@ -104,6 +107,10 @@ mod tests {
         assert_eq!(joint_limit_gradient(0.5, lo, hi, gamma), 0.0);
         assert!(joint_limit_gradient(5.0, lo, hi, gamma).is_finite());
         assert_eq!(joint_limit_gradient(1.0, f64::NEG_INFINITY, f64::INFINITY, gamma), 0.0);
+        // Zero and sub-MIN_JOINT_RANGE ranges: no gradient, never NaN.
+        assert_eq!(joint_limit_gradient(0.3, 0.3, 0.3, gamma), 0.0);
+        assert_eq!(joint_limit_gradient(0.3, 0.3, 0.3 + 1e-7, gamma), 0.0);
+        assert!(joint_limit_gradient(0.3, 0.3, 0.3 + 3e-6, gamma).is_finite());
     }
 
     #[test]
