@@ -4,6 +4,8 @@
 //! warm-up, and the median over the batches of (batch time / batch size) is reported. An empty
 //! loop over the same inputs is timed the same way as a floor (`empty_ns`).
 
+use crate::output::{self, Failure};
+use crate::outln;
 use crate::robot_args::RobotArgs;
 use brace_control::controllers::{make_controller, ControlInput, ControlOutput, ControllerParams, Method};
 use brace_control::trajectory::TaskReference;
@@ -58,7 +60,7 @@ fn time_per_call(batches: usize, mut f: impl FnMut(usize)) -> f64 {
 }
 
 /// Runs `brace bench`.
-pub fn run(args: &BenchArgs) -> Result<(), String> {
+pub fn run(args: &BenchArgs) -> Result<(), Failure> {
     let default_robot = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/sawyer.urdf"));
     let robot_args = RobotArgs {
         robot: args.robot.clone().unwrap_or(default_robot),
@@ -66,6 +68,9 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         tip: args.tip.clone().or_else(|| args.robot.is_none().then(|| "right_hand".into())),
         gravity: "0,0,-9.81".into(),
     };
+    if !(1..=10_000).contains(&args.batches) {
+        return Err(format!("--batches is {}; expected 1 to 10000 (each batch takes about 2 ms per kernel)", args.batches).into());
+    }
     let model = robot_args.load()?;
     let n = model.nv();
     let mut data = Data::new(&model);
@@ -133,15 +138,16 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         ("mke_step_ns", mke_step_ns),
         ("empty_ns", empty_ns),
     ];
+    let mut text = String::new();
     if args.json {
         let object: serde_json::Map<String, serde_json::Value> =
             results.iter().map(|(k, v)| (k.to_string(), serde_json::json!((v * 10.0).round() / 10.0))).collect();
-        println!("{}", serde_json::Value::Object(object));
+        outln!(text, "{}", serde_json::Value::Object(object));
     } else {
-        println!("robot '{}', {} joints; median ns per call over {} batches", model.name, n, args.batches);
+        outln!(text, "robot '{}', {} joints; median ns per call over {} batches", model.name, n, args.batches);
         for (k, v) in results {
-            println!("{k:<16} {v:>10.1}");
+            outln!(text, "{k:<16} {v:>10.1}");
         }
     }
-    Ok(())
+    output::print(&text)
 }

@@ -1,11 +1,15 @@
 //! `brace inspect`: a model and its kinematics and dynamics at one or more states.
 
+use crate::output::{self, Failure, Stdout};
+use crate::outln;
 use crate::robot_args::{parse_vector, RobotArgs};
 use brace_control::*;
 use clap::Args;
 use nalgebra::{DMatrix, Vector3};
-use serde::{Deserialize, Serialize};
-use std::path::PathBuf;
+use serde::de::{Error as _, SeqAccess, Visitor};
+use serde::{Deserialize, Deserializer, Serialize};
+use std::io::Read;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `brace inspect`.
 #[derive(Args, Debug)]
@@ -80,11 +84,76 @@ fn check_length(model: &Model, what: &str, values: &[f64]) -> Result<(), String>
 fn warn_limits(model: &Model, label: &str, q: &[f64]) {
     for (i, amount) in model.limit_excursions(q) {
         let j = &model.joints[i];
-        eprintln!(
-            "warning: {label}: joint {} = {} is outside its limits [{}, {}] by {:+.6}",
+        output::warn(&format!(
+            "{label}: joint {} = {} is outside its limits [{}, {}] by {:+.6}",
             j.name, q[i], j.limits.lower, j.limits.upper, amount
-        );
+        ));
     }
+}
+
+/// Refuses a computed NaN or infinity: it is never printed as a result.
+fn check_finite(name: &str, values: impl IntoIterator<Item = f64>) -> Result<(), String> {
+    match values.into_iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        Some((i, v)) => Err(format!("computed {name}[{i}] is {v}, not a finite number: the inputs are too large for double precision")),
+        None => Ok(()),
+    }
+}
+
+impl StateOut {
+    fn check_finite(&self) -> Result<(), String> {
+        check_finite("fk", self.fk.iter().flatten().copied())?;
+        check_finite("jacobian", self.jacobian.iter().flatten().copied())?;
+        check_finite("jdot_qd", self.jdot_qd.iter().copied())?;
+        check_finite("mass_matrix", self.mass_matrix.iter().flatten().copied())?;
+        check_finite("coriolis", self.coriolis.iter().copied())?;
+        check_finite("gravity", self.gravity.iter().copied())?;
+        if let Some(r) = &self.rnea {
+            check_finite("rnea", r.iter().copied())?;
+        }
+        Ok(())
+    }
+}
+
+/// Calls `f` on each entry of the JSON list in `path` as it is read: memory stays that of one
+/// state however long the list. At most `limits::MAX_STATE_LIST_BYTES` are read.
+fn for_each_state(path: &Path, mut f: impl FnMut(usize, StateIn) -> Result<(), Failure>) -> Result<usize, Failure> {
+    let cannot = |e: std::io::Error| format!("{}: cannot read: {e}", path.display());
+    let file = std::fs::File::open(path).map_err(cannot)?;
+    let limit = limits::MAX_STATE_LIST_BYTES;
+    if file.metadata().map_err(cannot)?.len() > limit {
+        return Err(format!("{}: is larger than the limit of {limit} bytes (limits::MAX_STATE_LIST_BYTES)", path.display()).into());
+    }
+    struct Each<'a, F> {
+        f: &'a mut F,
+        stopped: &'a mut Option<Failure>,
+    }
+    impl<'de, F: FnMut(usize, StateIn) -> Result<(), Failure>> Visitor<'de> for Each<'_, F> {
+        type Value = usize;
+        fn expecting(&self, formatter: &mut std::fmt::Formatter) -> std::fmt::Result {
+            formatter.write_str("a list of states")
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<usize, A::Error> {
+            let mut count = 0;
+            while let Some(state) = seq.next_element::<StateIn>()? {
+                if let Err(e) = (self.f)(count, state) {
+                    *self.stopped = Some(e);
+                    return Err(A::Error::custom("stopped"));
+                }
+                count += 1;
+            }
+            Ok(count)
+        }
+    }
+    let mut stopped = None;
+    let reader = std::io::BufReader::new(file.take(limit + 1));
+    let mut de = serde_json::Deserializer::from_reader(reader);
+    let result = de.deserialize_seq(Each { f: &mut f, stopped: &mut stopped }).and_then(|n| de.end().map(|()| n));
+    if let Some(failure) = stopped {
+        return Err(failure);
+    }
+    result.map_err(|e| {
+        Failure::Message(format!("{}: expected a JSON list of {{\"q\": [...], \"qd\": [...], \"qdd\": [...]}}: {e}", path.display()))
+    })
 }
 
 fn evaluate(model: &Model, data: &mut Data, q: Vec<f64>, qd: Vec<f64>, qdd: Option<Vec<f64>>) -> Result<StateOut, String> {
@@ -112,41 +181,65 @@ fn evaluate(model: &Model, data: &mut Data, q: Vec<f64>, qd: Vec<f64>, qdd: Opti
     Ok(StateOut { q, qd, qdd, fk, jacobian, jdot_qd, mass_matrix, coriolis, gravity, rnea })
 }
 
+/// One state of `--states`, checked and evaluated (warnings printed when `warn` is set).
+fn state_from_file(model: &Model, data: &mut Data, path: &Path, i: usize, s: StateIn, warn: bool) -> Result<StateOut, String> {
+    let label = format!("{} state {i}", path.display());
+    check_length(model, &format!("{label}: q"), &s.q)?;
+    let qd = s.qd.unwrap_or_else(|| vec![0.0; model.nv()]);
+    check_length(model, &format!("{label}: qd"), &qd)?;
+    if let Some(qdd) = &s.qdd {
+        check_length(model, &format!("{label}: qdd"), qdd)?;
+    }
+    if warn {
+        warn_limits(model, &label, &s.q);
+    }
+    let out = evaluate(model, data, s.q, qd, s.qdd).map_err(|e| format!("{label}: {e}"))?;
+    out.check_finite().map_err(|e| format!("{label}: {e}"))?;
+    Ok(out)
+}
+
+fn json_of<T: Serialize>(value: &T) -> Result<String, String> {
+    serde_json::to_string_pretty(value).map_err(|e| e.to_string())
+}
+
 /// Runs `brace inspect`.
-pub fn run(args: &InspectArgs) -> Result<(), String> {
+pub fn run(args: &InspectArgs) -> Result<(), Failure> {
     let model = args.robot.load()?;
     for w in &model.warnings {
-        eprintln!("warning: {w}");
+        output::warn(w);
     }
     let mut data = Data::new(&model);
     let n = model.nv();
     if let Some(path) = &args.states {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-        let states: Vec<StateIn> = serde_json::from_str(&text).map_err(|e| {
-            format!("{}: expected a JSON list of {{\"q\": [...], \"qd\": [...], \"qdd\": [...]}}: {e}", path.display())
-        })?;
-        let mut out = Vec::with_capacity(states.len());
-        for (i, s) in states.into_iter().enumerate() {
-            let label = format!("{} state {i}", path.display());
-            check_length(&model, &format!("{label}: q"), &s.q)?;
-            let qd = s.qd.unwrap_or_else(|| vec![0.0; n]);
-            check_length(&model, &format!("{label}: qd"), &qd)?;
-            if let Some(qdd) = &s.qdd {
-                check_length(&model, &format!("{label}: qdd"), qdd)?;
-            }
-            warn_limits(&model, &label, &s.q);
-            out.push(evaluate(&model, &mut data, s.q, qd, s.qdd).map_err(|e| format!("{label}: {e}"))?);
-        }
+        // Two passes over the file, one state in memory at a time: the first checks and
+        // evaluates every state (nothing is printed if one is bad), the second prints.
+        for_each_state(path, |i, s| state_from_file(&model, &mut data, path, i, s, true).map(|_| ()).map_err(Failure::from))?;
+        let mut out = Stdout::new();
         if args.json {
-            println!("{}", serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?);
+            out.put("[")?;
+            let count = for_each_state(path, |i, s| {
+                let state = state_from_file(&model, &mut data, path, i, s, false)?;
+                let json = json_of(&state)?;
+                let mut text = String::with_capacity(json.len() + json.len() / 8);
+                text.push_str(if i == 0 { "\n" } else { ",\n" });
+                for (k, line) in json.lines().enumerate() {
+                    if k > 0 {
+                        text.push('\n');
+                    }
+                    text.push_str("  ");
+                    text.push_str(line);
+                }
+                out.put(&text)
+            })?;
+            out.put(if count == 0 { "]\n" } else { "\n]\n" })?;
         } else {
-            print_model(&model, &args.robot.robot);
-            for (i, s) in out.iter().enumerate() {
-                println!("\nstate {i}");
-                print_state(&model, s);
-            }
+            out.put(&model_text(&model, &args.robot.robot))?;
+            for_each_state(path, |i, s| {
+                let state = state_from_file(&model, &mut data, path, i, s, false)?;
+                out.put(&format!("\nstate {i}\n{}", state_text(&model, &state)))
+            })?;
         }
-        return Ok(());
+        return out.finish();
     }
     let parse = |flag: &str, text: &Option<String>| -> Result<Option<Vec<f64>>, String> {
         match text {
@@ -163,18 +256,17 @@ pub fn run(args: &InspectArgs) -> Result<(), String> {
     let qdd = parse("--qdd", &args.qdd)?;
     warn_limits(&model, "--q", &q);
     let state = evaluate(&model, &mut data, q, qd, qdd)?;
+    state.check_finite()?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&state).map_err(|e| e.to_string())?);
+        output::print(&format!("{}\n", json_of(&state)?))
     } else {
-        print_model(&model, &args.robot.robot);
-        println!();
-        print_state(&model, &state);
+        output::print(&format!("{}\n{}", model_text(&model, &args.robot.robot), state_text(&model, &state)))
     }
-    Ok(())
 }
 
-fn print_model(model: &Model, path: &std::path::Path) {
-    println!(
+fn model_text(model: &Model, path: &std::path::Path) -> String {
+    let mut out = String::new();
+    outln!(out, 
         "robot '{}' ({}): base {}, tip {}, {} joints, moving mass {:.4} kg, gravity ({}, {}, {}) m/s^2",
         model.name,
         path.display(),
@@ -186,7 +278,7 @@ fn print_model(model: &Model, path: &std::path::Path) {
         model.gravity.y,
         model.gravity.z
     );
-    println!(
+    outln!(out, 
         "{:>2}  {:<16} {:<10} {:>10} {:>10} {:>9} {:>9} {:>8} {:>9}",
         "#", "joint", "type", "lower", "upper", "vel", "effort", "damping", "mass kg"
     );
@@ -196,15 +288,16 @@ fn print_model(model: &Model, path: &std::path::Path) {
             (JointKind::Revolute, _) => "revolute",
             (JointKind::Prismatic, _) => "prismatic",
         };
-        println!(
+        outln!(out, 
             "{:>2}  {:<16} {:<10} {:>10.4} {:>10.4} {:>9.3} {:>9.2} {:>8.2} {:>9.4}",
             i, j.name, kind, j.limits.lower, j.limits.upper, j.limits.velocity, j.limits.effort, j.damping,
             model.inertias[i].mass
         );
     }
     if !model.locked_joints.is_empty() {
-        println!("locked (off the chain): {}", model.locked_joints.join(", "));
+        outln!(out, "locked (off the chain): {}", model.locked_joints.join(", "));
     }
+    out
 }
 
 fn fmt(v: &[f64]) -> String {
@@ -212,21 +305,23 @@ fn fmt(v: &[f64]) -> String {
     format!("[{}]", items.join(", "))
 }
 
-fn print_state(model: &Model, s: &StateOut) {
-    println!("q        = {}", fmt(&s.q));
-    println!("qd       = {}", fmt(&s.qd));
+fn state_text(model: &Model, s: &StateOut) -> String {
+    let mut out = String::new();
+    outln!(out, "q        = {}", fmt(&s.q));
+    outln!(out, "qd       = {}", fmt(&s.qd));
     let p = [s.fk[0][3], s.fk[1][3], s.fk[2][3]];
     let r = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_fn(|i, j| s.fk[i][j]));
     let (roll, pitch, yaw) = r.euler_angles();
-    println!(
+    outln!(out, 
         "tip {:<12} position ({:.5}, {:.5}, {:.5}) m, rpy ({:.5}, {:.5}, {:.5}) rad",
         model.frame(model.tip).name, p[0], p[1], p[2], roll, pitch, yaw
     );
-    println!("gravity  = {} (N m)", fmt(&s.gravity));
-    println!("coriolis = {} (N m)", fmt(&s.coriolis));
+    outln!(out, "gravity  = {} (N m)", fmt(&s.gravity));
+    outln!(out, "coriolis = {} (N m)", fmt(&s.coriolis));
     if let Some(t) = &s.rnea {
-        println!("rnea     = {} (N m)", fmt(t));
+        outln!(out, "rnea     = {} (N m)", fmt(t));
     }
     let diag: Vec<f64> = (0..s.mass_matrix.len()).map(|i| s.mass_matrix[i][i]).collect();
-    println!("diag M   = {} (kg m^2)", fmt(&diag));
+    outln!(out, "diag M   = {} (kg m^2)", fmt(&diag));
+    out
 }

@@ -2,6 +2,7 @@
 
 mod bench;
 mod inspect;
+mod output;
 mod plots;
 mod robot_args;
 mod simulate;
@@ -39,8 +40,9 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(message) => {
-            eprintln!("error: {message}");
+        Err(output::Failure::ClosedStdout) => ExitCode::from(output::EXIT_CLOSED_STDOUT),
+        Err(output::Failure::Message(message)) => {
+            output::note(&format!("error: {message}"));
             ExitCode::FAILURE
         }
     }

@@ -1,12 +1,14 @@
 //! `brace simulate` and `brace compare`: run case studies on the built-in plant.
 
-use crate::plots;
+use crate::output::{self, AtomicFile, Failure};
+use crate::{outln, plots};
 use brace_control::controllers::Method;
 use brace_control::scenario::Scenario;
-use brace_control::simulation::{simulate, SimulationResult, Summary};
+use brace_control::simulation::{simulate_with, SimulationResult, Summary};
+use brace_control::timeseries::CsvWriter;
 use clap::Args;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -17,7 +19,7 @@ pub struct SimulateArgs {
     /// Scenario file (TOML), e.g. robots/scenarios/blasting-b.toml.
     scenario: PathBuf,
     /// Controller: mke, mke-damped, proposed or proposed-descent.
-    #[arg(long)]
+    #[arg(long, value_parser = parse_method)]
     method: Method,
     /// Output directory (created).
     #[arg(long)]
@@ -35,12 +37,17 @@ pub struct CompareArgs {
     /// Output directory (created).
     #[arg(long)]
     out: PathBuf,
-    /// Comma-separated methods (default: all).
-    #[arg(long, value_delimiter = ',')]
+    /// Comma-separated methods (default: all); spaces around names are ignored.
+    #[arg(long, value_delimiter = ',', value_parser = parse_method)]
     methods: Option<Vec<Method>>,
     /// Skip the PNG plots.
     #[arg(long)]
     no_plots: bool,
+}
+
+/// A method name, spaces around it ignored (as `--q` ignores them around numbers).
+fn parse_method(text: &str) -> Result<Method, String> {
+    text.trim().parse()
 }
 
 fn bar(multi: &MultiProgress, label: &str) -> ProgressBar {
@@ -80,66 +87,61 @@ impl Progress {
     }
 }
 
-/// Runs each method; a method that fails is reported and the others still run.
-fn run_methods(scenario: &Scenario, methods: &[Method]) -> Vec<Result<SimulationResult, String>> {
+/// Runs one method, streaming its rows into `csv` (written atomically; removed if the run fails).
+fn run_one(scenario: &Scenario, method: Method, csv: &Path, progress: impl FnMut(f64)) -> Result<SimulationResult, String> {
+    let file = AtomicFile::create(csv)?;
+    let mut writer = CsvWriter::new(file, &scenario.model).map_err(|e| format!("{}: cannot write: {e}", csv.display()))?;
+    let result = simulate_with(scenario, method, progress, |record| {
+        writer.write(record).map_err(|e| format!("{}: cannot write: {e}", csv.display()))
+    })
+    .map_err(|e| e.to_string())?;
+    let file = writer.finish().map_err(|e| format!("{}: cannot write: {e}", csv.display()))?;
+    file.commit()?;
+    Ok(result)
+}
+
+/// Runs each method (in parallel), each writing `timeseries.csv` in its directory as it goes; a
+/// method that fails is reported and the others still run.
+fn run_methods(scenario: &Scenario, jobs: &[(Method, PathBuf)]) -> Vec<Result<SimulationResult, String>> {
     let progress = Progress::new();
     let multi = &progress.multi;
     let progress = &progress;
-    // Methods are independent: run them on all cores.
-    let results: Vec<Result<SimulationResult, String>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = methods
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = jobs
             .iter()
-            .map(|&method| {
+            .map(|(method, csv)| {
                 let bar = bar(multi, method.name());
                 scope.spawn(move || {
-                    let result = simulate(scenario, method, |f| progress.update(&bar, f));
+                    let result = run_one(scenario, *method, csv, |f| progress.update(&bar, f));
                     bar.finish();
-                    result.map_err(|e| e.to_string())
+                    result
                 })
             })
             .collect();
         handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err("simulation thread panicked".into()))).collect()
-    });
-    results
+    })
 }
 
 fn create_dir(dir: &Path) -> Result<(), String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create output directory: {e}", dir.display()))
 }
 
-fn write(path: &Path, text: &str) -> Result<(), String> {
-    std::fs::write(path, text).map_err(|e| format!("{}: cannot write: {e}", path.display()))
+fn summary_json(summary: &Summary) -> Result<String, String> {
+    serde_json::to_string_pretty(summary).map(|mut s| {
+        s.push('\n');
+        s
+    }).map_err(|e| e.to_string())
 }
 
-/// `timeseries.csv`: one row per recorded instant.
-fn write_timeseries(path: &Path, scenario: &Scenario, result: &SimulationResult) -> Result<(), String> {
-    let names = scenario.model.joint_names();
-    let mut header = vec!["t".to_string()];
-    for prefix in ["q", "qd", "tau", "tau_R"] {
-        header.extend(names.iter().map(|n| format!("{prefix}_{n}")));
+fn table(scenario: &Scenario, summaries: &[&Summary]) -> String {
+    let mut out = String::new();
+    let baseline = summaries.iter().find(|s| s.method == "mke-damped").map(|s| s.mean_sum_abs_tau).filter(|b| b.is_finite() && *b > 0.0);
+    outln!(out, "scenario {}: {}", scenario.name, scenario.description);
+    if let Some(end) = scenario.cut_short() {
+        outln!(out, "note: the run stops at {} s, before the last waypoint ({end} s): the task is cut short", scenario.duration);
     }
-    header.extend(["h", "sum_abs_tau", "position_error_m", "orientation_error_rad", "null_space_velocity", "sigma_min_lower_bound"].map(String::from));
-    let file = std::fs::File::create(path).map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
-    let mut w = std::io::BufWriter::new(file);
-    let io = |e: std::io::Error| format!("{}: {e}", path.display());
-    writeln!(w, "{}", header.join(",")).map_err(io)?;
-    for r in &result.records {
-        let mut row = vec![r.time];
-        row.extend(&r.q);
-        row.extend(&r.qd);
-        row.extend(&r.tau);
-        row.extend(&r.tau_external);
-        row.extend([r.torque_cost, r.sum_abs_tau, r.position_error, r.orientation_error, r.null_space_velocity, r.min_singular_value]);
-        let text: Vec<String> = row.iter().map(|v| format!("{v}")).collect();
-        writeln!(w, "{}", text.join(",")).map_err(io)?;
-    }
-    w.flush().map_err(io)
-}
-
-fn print_table(scenario: &Scenario, summaries: &[&Summary]) {
-    let baseline = summaries.iter().find(|s| s.method == "mke-damped").map(|s| s.mean_sum_abs_tau);
-    println!("scenario {}: {}", scenario.name, scenario.description);
-    println!(
+    outln!(
+        out,
         "{:<17} {:>10} {:>8} {:>10} {:>10} {:>9} {:>9} {:>9} {:<24} {:<24}",
         "method", "mean|tau|", "ratio", "start|tau|", "final|tau|", "pos mm", "ori deg", "|N qd|", "joint-limit violations", "torque-limit violations"
     );
@@ -152,7 +154,8 @@ fn print_table(scenario: &Scenario, summaries: &[&Summary]) {
                 v.iter().map(|x| format!("{} {:.3}", x.joint, x.amount)).collect::<Vec<_>>().join(", ")
             }
         };
-        println!(
+        outln!(
+            out,
             "{:<17} {:>10.3} {:>8} {:>10.3} {:>10.3} {:>9.4} {:>9.4} {:>9.3} {:<24} {:<24}",
             s.method,
             s.mean_sum_abs_tau,
@@ -166,32 +169,72 @@ fn print_table(scenario: &Scenario, summaries: &[&Summary]) {
             list(&s.torque_limit_violations)
         );
     }
+    out
+}
+
+fn load(path: &Path) -> Result<Scenario, String> {
+    let scenario = Scenario::load(path).map_err(|e| e.to_string())?;
+    for w in scenario.model.warnings.iter().chain(&scenario.warnings) {
+        output::warn(w);
+    }
+    Ok(scenario)
 }
 
 /// Runs `brace simulate`.
-pub fn run_simulate(args: &SimulateArgs) -> Result<(), String> {
-    let scenario = Scenario::load(&args.scenario).map_err(|e| e.to_string())?;
+pub fn run_simulate(args: &SimulateArgs) -> Result<(), Failure> {
+    let scenario = load(&args.scenario)?;
     create_dir(&args.out)?;
-    let result = run_methods(&scenario, &[args.method]).remove(0)?;
-    write_timeseries(&args.out.join("timeseries.csv"), &scenario, &result)?;
-    let json = serde_json::to_string_pretty(&result.summary).map_err(|e| e.to_string())?;
-    write(&args.out.join("summary.json"), &json)?;
+    let result = run_methods(&scenario, &[(args.method, args.out.join("timeseries.csv"))]).remove(0)?;
+    output::write_file(&args.out.join("summary.json"), summary_json(&result.summary)?.as_bytes())?;
     if !args.no_plots {
         plots::all(&args.out, &scenario, std::slice::from_ref(&result))?;
     }
-    print_table(&scenario, &[&result.summary]);
-    println!("wrote {}", args.out.display());
+    let mut text = table(&scenario, &[&result.summary]);
+    outln!(text, "wrote {}", args.out.display());
+    output::print(&text)
+}
+
+/// Files `brace compare` writes into a method's directory.
+const METHOD_FILES: [&str; 2] = ["timeseries.csv", "summary.json"];
+
+/// Removes our files from method directories of an earlier run that this run did not write (a
+/// method not asked for, or one that failed), and the directory when that empties it.
+fn remove_stale(out: &Path, written: &[&str]) -> Result<(), String> {
+    for method in Method::ALL {
+        let dir = out.join(method.name());
+        if written.contains(&method.name()) || !dir.is_dir() {
+            continue;
+        }
+        let mut removed = false;
+        for name in METHOD_FILES {
+            let file = dir.join(name);
+            if file.is_file() {
+                std::fs::remove_file(&file).map_err(|e| format!("{}: cannot remove stale result: {e}", file.display()))?;
+                removed = true;
+            }
+        }
+        let _ = std::fs::remove_dir(&dir);
+        if removed {
+            output::note(&format!("note: removed {} (results of an earlier run)", dir.display()));
+        }
+    }
     Ok(())
 }
 
 /// Runs `brace compare`.
-pub fn run_compare(args: &CompareArgs) -> Result<(), String> {
-    let scenario = Scenario::load(&args.scenario).map_err(|e| e.to_string())?;
+pub fn run_compare(args: &CompareArgs) -> Result<(), Failure> {
+    let scenario = load(&args.scenario)?;
     create_dir(&args.out)?;
     let mut methods = args.methods.clone().unwrap_or_else(|| Method::ALL.to_vec());
     let mut seen = std::collections::HashSet::new();
     methods.retain(|m| seen.insert(*m));
-    let outcomes = run_methods(&scenario, &methods);
+    let mut jobs = Vec::new();
+    for &m in &methods {
+        let dir = args.out.join(m.name());
+        create_dir(&dir)?;
+        jobs.push((m, dir.join("timeseries.csv")));
+    }
+    let outcomes = run_methods(&scenario, &jobs);
     let mut failures = Vec::new();
     let mut results = Vec::new();
     for outcome in outcomes {
@@ -200,23 +243,32 @@ pub fn run_compare(args: &CompareArgs) -> Result<(), String> {
             Err(e) => failures.push(e),
         }
     }
+    if results.is_empty() {
+        // Nothing is written: an earlier run's files in --out stay as they were, consistent.
+        for (m, _) in &jobs {
+            let _ = std::fs::remove_dir(args.out.join(m.name()));
+        }
+        return Err(format!("all {} methods failed; nothing written:\n  {}", methods.len(), failures.join("\n  ")).into());
+    }
     let mut object = serde_json::Map::new();
     for r in &results {
         object.insert(r.summary.method.clone(), serde_json::to_value(&r.summary).map_err(|e| e.to_string())?);
         let dir = args.out.join(&r.summary.method);
-        create_dir(&dir)?;
-        write_timeseries(&dir.join("timeseries.csv"), &scenario, r)?;
-        write(&dir.join("summary.json"), &serde_json::to_string_pretty(&r.summary).map_err(|e| e.to_string())?)?;
+        output::write_file(&dir.join("summary.json"), summary_json(&r.summary)?.as_bytes())?;
     }
-    write(&args.out.join("comparison.json"), &serde_json::to_string_pretty(&serde_json::Value::Object(object)).map_err(|e| e.to_string())?)?;
+    let written: Vec<&str> = results.iter().map(|r| r.summary.method.as_str()).collect();
+    remove_stale(&args.out, &written)?;
+    let comparison = serde_json::to_string_pretty(&serde_json::Value::Object(object)).map_err(|e| e.to_string())? + "\n";
+    output::write_file(&args.out.join("comparison.json"), comparison.as_bytes())?;
     if !args.no_plots {
         plots::all(&args.out, &scenario, &results)?;
     }
-    print_table(&scenario, &results.iter().map(|r| &r.summary).collect::<Vec<_>>());
-    println!("wrote {}", args.out.display());
+    let mut text = table(&scenario, &results.iter().map(|r| &r.summary).collect::<Vec<_>>());
+    outln!(text, "wrote {}", args.out.display());
+    output::print(&text)?;
     if failures.is_empty() {
         Ok(())
     } else {
-        Err(format!("{} of {} methods failed (the others were written):\n  {}", failures.len(), methods.len(), failures.join("\n  ")))
+        Err(format!("{} of {} methods failed (the others were written):\n  {}", failures.len(), methods.len(), failures.join("\n  ")).into())
     }
 }

@@ -13,6 +13,8 @@ use std::path::Path;
 pub const MAX_URDF_BYTES: u64 = 8 << 20;
 /// Largest scenario file read (bytes). Ours are about 3 kB.
 pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
+/// Largest list of states read (`brace inspect --states`; read and evaluated one state at a time).
+pub const MAX_STATE_LIST_BYTES: u64 = 1 << 30;
 /// Deepest element nesting accepted in a URDF (`<robot><link><inertial><origin>` is 4).
 pub const MAX_URDF_DEPTH: usize = 32;
 /// Most XML nodes (elements, text, comments) accepted in a URDF document.
