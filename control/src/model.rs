@@ -218,6 +218,20 @@ impl Model {
             .collect()
     }
 
+    /// An upper bound on how far from the base origin the tip can be (m): the sum of the chain's
+    /// link lengths (joint placements and the tip's placement) plus the largest travel of each
+    /// prismatic joint. A target farther than this is unreachable.
+    pub fn reach_bound(&self) -> f64 {
+        let links: f64 = self.joints.iter().map(|j| j.placement.translation.norm()).sum();
+        let travel: f64 = self
+            .joints
+            .iter()
+            .filter(|j| j.kind == JointKind::Prismatic)
+            .map(|j| j.limits.lower.abs().max(j.limits.upper.abs()))
+            .sum();
+        links + travel + self.frame(self.tip).placement.translation.norm()
+    }
+
     /// Joints whose position in `q` lies outside their limits, as (index, amount past the limit).
     pub fn limit_excursions(&self, q: &[f64]) -> Vec<(usize, f64)> {
         self.joints

@@ -471,6 +471,17 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
     if let Some(warning) = check_integrator(&model, &q0, integrator, t.plant_rate).map_err(|problem| field("timing.integrator", problem))? {
         warnings.push(warning);
     }
+    // A waypoint farther from the base than the chain reaches cannot be tracked.
+    let reach = model.reach_bound();
+    for (i, w) in trajectory.waypoints().iter().enumerate() {
+        let distance = w.position.norm();
+        if distance > reach {
+            return Err(field(
+                &format!("waypoints[{i}]"),
+                format!("is {distance:.4} m from the base, beyond the arm's reach of {reach:.4} m (sum of its link lengths): the task would leave the workspace"),
+            ));
+        }
+    }
     Ok(Scenario {
         name: spec.name,
         description: spec.description,
@@ -514,11 +525,14 @@ pub fn check_control_rate(params: &ControllerParams, control_rate: f64) -> Resul
 }
 
 /// Explicit RK4 on the joint damping: with `M qdd = -D qd + ...` the damping alone decays at the
-/// rates `lambda` = eigenvalues of `M^-1 D` (real joints), bounded below by `D_ii / M_ii`, the
-/// inverse of each joint's time constant `M_ii / D_ii`. RK4's stability region on the negative
-/// real axis ends at `h lambda = 2.785`: above it the plant blows up, above 1 it is stable but
-/// inaccurate. Evaluated at the start configuration; refused above 2.785, a warning above 1.
-/// Semi-implicit Euler treats the damping implicitly and is stable at any step.
+/// rates `lambda` = eigenvalues of `M^-1 D` (real joints), bounded below by `max_i D_ii / M_ii`, the
+/// inverse of the shortest joint time constant `M_ii / D_ii`. RK4's stability interval on the
+/// negative real axis ends at `h lambda = 2.785` ([`RK4_STABILITY_LIMIT`]), but `lambda` is
+/// evaluated at the start configuration only, `M(q)` changes along the run and the damping couples
+/// with the controller's compensation: blasting-b at 2 kHz (`h lambda = 1.9`) ended 21.8 mm off
+/// the path, at 4 kHz (`h lambda = 0.95`) 0.06 mm. So brace refuses RK4 above
+/// [`RK4_STEP_LIMIT`] `= 1` and says which plant rate would do. Semi-implicit Euler treats the
+/// damping implicitly and is stable at any step.
 pub fn check_integrator(model: &Model, q0: &[f64], integrator: Integrator, plant_rate: f64) -> Result<Option<String>, String> {
     if integrator != Integrator::Rk4 {
         return Ok(None);
@@ -546,19 +560,19 @@ pub fn check_integrator(model: &Model, q0: &[f64], integrator: Integrator, plant
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .unwrap_or((0, f64::INFINITY));
     let h = 1.0 / plant_rate;
-    let what = format!(
-        "rk4 at plant_rate = {plant_rate} Hz (step {h:.3e} s) on this model's damping: the fastest damping mode decays at {lambda:.4e} 1/s (eigenvalue of M^-1 D at start.q; joint '{}' has M_ii / D_ii = {time_constant:.3e} s), so h lambda = {:.3}",
-        model.joints[worst].name,
-        h * lambda
-    );
-    if h * lambda > RK4_STABILITY_LIMIT {
+    if h * lambda > RK4_STEP_LIMIT {
         return Err(format!(
-            "{what}, beyond RK4's stability limit {RK4_STABILITY_LIMIT}: expected plant_rate >= {:.0} Hz, or integrator = \"semi-implicit-euler\"",
-            (lambda / RK4_STABILITY_LIMIT).ceil()
+            "rk4 at plant_rate = {plant_rate} Hz (step {h:.3e} s) is too coarse for this model's damping: the fastest damping mode decays at lambda = {lambda:.4e} 1/s (eigenvalue of M^-1 D at start.q; joint '{}' has M_ii / D_ii = {time_constant:.3e} s), so h lambda = {:.3} > {RK4_STEP_LIMIT} (RK4's stability limit is {RK4_STABILITY_LIMIT}; see docs/method.md): expected plant_rate >= {:.0} Hz, or integrator = \"semi-implicit-euler\"",
+            model.joints[worst].name,
+            h * lambda,
+            (lambda / RK4_STEP_LIMIT).ceil()
         ));
     }
-    Ok((h * lambda > 1.0).then(|| format!("{what}: stable, but the damping is integrated inaccurately above 1; plant_rate >= {:.0} Hz or semi-implicit-euler would be better", lambda.ceil())))
+    Ok(None)
 }
+
+/// Largest `h lambda` brace accepts for RK4 (see [`check_integrator`]).
+pub const RK4_STEP_LIMIT: f64 = 1.0;
 
 /// End of classical RK4's stability interval on the negative real axis (`|R(z)| = 1` at `z = -2.7853`).
 pub const RK4_STABILITY_LIMIT: f64 = 2.785;

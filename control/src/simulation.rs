@@ -5,7 +5,6 @@
 
 use crate::controllers::{make_controller, ControlError, ControlInput, ControlOutput, Method};
 use crate::limits;
-use crate::model::Model;
 use crate::plant::Plant;
 use crate::scenario::Scenario;
 use crate::trajectory::orientation_error;
@@ -185,19 +184,6 @@ struct LastGood {
     reference: nalgebra::Vector3<f64>,
 }
 
-/// The reach of the chain from the base: the sum of its link lengths (joint placements and the
-/// tip's placement) plus the travel of prismatic joints; a point farther than this is unreachable.
-fn reach(model: &Model) -> f64 {
-    let links: f64 = model.joints.iter().map(|j| j.placement.translation.norm()).sum();
-    let travel: f64 = model
-        .joints
-        .iter()
-        .filter(|j| j.kind == crate::JointKind::Prismatic)
-        .map(|j| j.limits.lower.abs().max(j.limits.upper.abs()))
-        .sum();
-    links + travel + model.frame(model.tip).placement.translation.norm()
-}
-
 /// "; joint 'x' ...; likely cause: ..." from the failing joint (if known) and the last good state.
 fn diagnose(scenario: &Scenario, joint: Option<usize>, last: &LastGood) -> String {
     let model = &scenario.model;
@@ -223,7 +209,7 @@ fn diagnose(scenario: &Scenario, joint: Option<usize>, last: &LastGood) -> Strin
         ));
     }
     // The task: a reference beyond the arm's reach, or tracking lost at a singularity.
-    let reach = reach(model);
+    let reach = model.reach_bound();
     let distance = last.reference.norm();
     if distance > reach {
         causes.push(format!("the task left the workspace: the reference is {distance:.4} m from the base, beyond the arm's reach of {reach:.4} m (waypoints)"));
