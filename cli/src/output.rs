@@ -108,14 +108,19 @@ impl AtomicFile {
         format!("{}: cannot write: {e}", self.path.display())
     }
 
-    /// Flushes, syncs and renames onto the target.
+    /// Flushes, syncs and renames onto the target; on any failure the temporary file is removed.
     pub fn commit(mut self) -> Result<(), String> {
         let Some(writer) = self.file.take() else { return Err(format!("{}: already committed", self.path.display())) };
-        let file = writer.into_inner().map_err(|e| self.error(e.into_error()))?;
-        file.sync_all().map_err(|e| self.error(e))?;
-        drop(file);
-        std::fs::rename(&self.temp, &self.path).map_err(|e| self.error(e))?;
-        Ok(())
+        let result = writer
+            .into_inner()
+            .map_err(|e| e.into_error())
+            .and_then(|file| file.sync_all())
+            .and_then(|()| std::fs::rename(&self.temp, &self.path))
+            .map_err(|e| self.error(e));
+        if result.is_err() {
+            let _ = std::fs::remove_file(&self.temp);
+        }
+        result
     }
 }
 
