@@ -84,7 +84,14 @@ pub(crate) fn parse_document<'a>(text: &'a str, file: &Path) -> Result<roxmltree
     let options = roxmltree::ParsingOptions { nodes_limit: limits::MAX_URDF_NODES, ..roxmltree::ParsingOptions::default() };
     let doc = roxmltree::Document::parse_with_options(text, options).map_err(|e| match e {
         roxmltree::Error::NodesLimitReached => syntax(format!("more than {} XML nodes (limits::MAX_URDF_NODES)", limits::MAX_URDF_NODES)),
-        e => syntax(e.to_string()),
+        e => {
+            let message = e.to_string();
+            if message.contains(" at ") {
+                syntax(message)
+            } else {
+                syntax(format!("line {}, column {}: {message}", e.pos().row, e.pos().col))
+            }
+        }
     })?;
     let root = doc.root_element();
     if root.tag_name().name() != "robot" {
@@ -101,9 +108,71 @@ pub(crate) fn parse_document<'a>(text: &'a str, file: &Path) -> Result<roxmltree
                 limits::MAX_URDF_DEPTH
             )));
         }
+        if let Some(problem) = attribute_problem(node) {
+            let (line, _) = limits::line_column(text, node.range().start);
+            return Err(syntax(format!("line {line}: {problem}")));
+        }
         stack.extend(node.children().filter(|c| c.is_element()).map(|c| (c, depth + 1)));
     }
     Ok(doc)
+}
+
+/// The attributes urdf-rs reads as numbers or names, checked here so that a bad one is reported
+/// with its element and line (urdf-rs's own messages say neither).
+fn attribute_problem(node: roxmltree::Node<'_, '_>) -> Option<String> {
+    let tag = node.tag_name().name();
+    let numbers: &[(&str, usize)] = match tag {
+        "origin" => &[("xyz", 3), ("rpy", 3)],
+        "axis" => &[("xyz", 3)],
+        "mass" => &[("value", 1)],
+        "inertia" => &[("ixx", 1), ("ixy", 1), ("ixz", 1), ("iyy", 1), ("iyz", 1), ("izz", 1)],
+        "limit" => &[("lower", 1), ("upper", 1), ("effort", 1), ("velocity", 1)],
+        "dynamics" => &[("damping", 1), ("friction", 1)],
+        "safety_controller" => &[("soft_lower_limit", 1), ("soft_upper_limit", 1), ("k_position", 1), ("k_velocity", 1)],
+        "calibration" => &[("rising", 1), ("falling", 1)],
+        "mimic" => &[("multiplier", 1), ("offset", 1)],
+        "box" => &[("size", 3)],
+        "cylinder" => &[("radius", 1), ("length", 1)],
+        "sphere" => &[("radius", 1)],
+        "mesh" => &[("scale", 3)],
+        "color" => &[("rgba", 4)],
+        _ => &[],
+    };
+    for &(name, count) in numbers {
+        let Some(value) = node.attribute(name) else { continue };
+        let parsed = value.split_whitespace().filter(|s| s.parse::<f64>().is_ok()).count();
+        let words = value.split_whitespace().count();
+        if parsed != count || words != count {
+            let what = if count == 1 { "a number".to_string() } else { format!("{count} numbers") };
+            return Some(format!("<{tag} {name}=\"{}\">: expected {what}", limits::excerpt(value, limits::EXCERPT_CHARS)));
+        }
+    }
+    let parent_is = |name: &str| node.parent_element().is_some_and(|p| p.tag_name().name() == name);
+    // A direct child of <robot> (the document element).
+    let is_top = node.parent_element().is_some_and(|p| p.parent_element().is_none());
+    match tag {
+        "link" | "joint" if is_top && node.attribute("name").is_none() => Some(format!("<{tag}> has no name attribute")),
+        "joint" if is_top => {
+            const TYPES: [&str; 7] = ["revolute", "continuous", "prismatic", "fixed", "floating", "planar", "spherical"];
+            match node.attribute("type") {
+                Some(t) if TYPES.contains(&t) => {
+                    for role in ["parent", "child"] {
+                        let link = node.children().find(|c| c.is_element() && c.tag_name().name() == role).and_then(|c| c.attribute("link"));
+                        if link.is_none() {
+                            return Some(format!("<joint name=\"{}\"> needs <{role} link=\"...\"/>", limits::excerpt(node.attribute("name").unwrap_or(""), limits::EXCERPT_CHARS)));
+                        }
+                    }
+                    None
+                }
+                Some(t) => Some(format!("<joint type=\"{}\">: expected one of {}", limits::excerpt(t, limits::EXCERPT_CHARS), TYPES.join(", "))),
+                None => Some("<joint> has no type attribute".into()),
+            }
+        }
+        "inertial" if parent_is("link") && !node.children().any(|c| c.is_element() && c.tag_name().name() == "mass") => {
+            Some("<inertial> has no <mass value=\"...\"/>".into())
+        }
+        _ => None,
+    }
 }
 
 /// Counts lines forward through a text visited in increasing byte order: linear in total.
@@ -168,7 +237,10 @@ fn is_moving(kind: &urdf_rs::JointType) -> bool {
 fn build(robot: &urdf_rs::Robot, src: &Source, base: &str, tip: &str) -> Result<Model, UrdfError> {
     let link_index: HashMap<&str, usize> =
         robot.links.iter().enumerate().map(|(i, l)| (l.name.as_str(), i)).collect();
-    let available = || limits::name_list(robot.links.iter().map(|l| l.name.as_str()), 40);
+    let available = || {
+        let names = limits::name_list(robot.links.iter().map(|l| l.name.as_str()), 40);
+        if names.is_empty() { "(none)".to_string() } else { names }
+    };
     for (name, role) in [(base, "base"), (tip, "tip")] {
         if !link_index.contains_key(name) {
             return Err(UrdfError::UnknownFrame {
@@ -322,6 +394,17 @@ fn build(robot: &urdf_rs::Robot, src: &Source, base: &str, tip: &str) -> Result<
         }
         for &j in children.get(link_name).map(Vec::as_slice).unwrap_or(&[]) {
             let joint = &robot.joints[j];
+            // Every joint's origin, fixed and locked ones too, places frames and inertias.
+            let values = [joint.origin.xyz.0, joint.origin.rpy.0].concat();
+            if values.iter().any(|v| !v.is_finite()) {
+                return Err(UrdfError::BadValue {
+                    at: src.joint_at(&joint.name),
+                    element: "joint",
+                    name: joint.name.clone(),
+                    field: "<origin>",
+                    problem: format!("has a non-finite entry: {values:?}"),
+                });
+            }
             let origin = pose_transform(&joint.origin);
             let child = joint.child.link.as_str();
             if let Some(&dof) = dof_of_joint.get(&j) {
