@@ -230,11 +230,9 @@ fn a_symlinked_scenario_resolves_the_robot_beside_its_target() {
     let dir = temp_dir("symlink");
     let link = dir.join("b.toml");
     std::os::unix::fs::symlink(format!("{ROOT}/robots/scenarios/blasting-b.toml"), &link).unwrap();
-    let edited = dir.join("short.toml");
     // The link itself loads (its robot = "../arm6-ball.urdf" is beside the target, not the link).
     let out = run(&["compare", link.to_str().unwrap(), "--methods", "nonsense", "--out", dir.join("o").to_str().unwrap()]);
     assert!(stderr(&out).contains("unknown method 'nonsense'"), "{}", stderr(&out));
-    std::fs::write(&edited, "").unwrap();
     let text = std::fs::read_to_string(&link).unwrap().replace("duration = 10.0", "duration = 1.2");
     let real = dir.join("real");
     std::fs::create_dir_all(real.join("scenarios")).unwrap();

@@ -193,6 +193,16 @@ pub enum ModelError {
         /// The value.
         value: f64,
     },
+    /// A number past a limit of [`crate::limits`] (e.g. a plant advance of too many steps).
+    #[error("{what} is {value:e}; at most {limit:e}")]
+    TooLarge {
+        /// What.
+        what: &'static str,
+        /// The value.
+        value: f64,
+        /// The limit.
+        limit: f64,
+    },
     /// A matrix that must be positive definite is not.
     #[error("{what} is not positive definite")]
     NotPositiveDefinite {

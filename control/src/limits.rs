@@ -140,7 +140,7 @@ pub struct RunSizeError {
 fn whole_ratio(a: f64, b: f64) -> Option<u64> {
     let ratio = a / b;
     let rounded = ratio.round();
-    ((ratio - rounded).abs() <= 1e-9 * rounded.max(1.0) && rounded >= 1.0 && rounded < 1e15).then_some(rounded as u64)
+    ((ratio - rounded).abs() <= 1e-9 * rounded.max(1.0) && (1.0..1e15).contains(&rounded)).then_some(rounded as u64)
 }
 
 /// Checks a run's timing (s and Hz, all finite and positive) and sizes it: at least one control

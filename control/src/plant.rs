@@ -125,7 +125,14 @@ impl Plant {
                 self.torque_excess[i] = self.torque_excess[i].max(excess);
             }
         }
-        let steps = ((duration / self.step).round() as usize).max(1);
+        if !(duration.is_finite() && duration > 0.0) {
+            return Err(ModelError::NonFinite { what: "plant advance duration (must be > 0)", index: 0, value: duration });
+        }
+        let substeps = (duration / self.step).round();
+        if substeps > crate::limits::MAX_PLANT_STEPS as f64 {
+            return Err(ModelError::TooLarge { what: "plant steps in one advance", value: substeps, limit: crate::limits::MAX_PLANT_STEPS as f64 });
+        }
+        let steps = (substeps as usize).max(1);
         let h = duration / steps as f64;
         for _ in 0..steps {
             match self.integrator {

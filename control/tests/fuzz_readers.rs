@@ -199,7 +199,7 @@ fn check_urdf(text: &str, base: &str, tip: &str) -> Result<(), TestCaseError> {
     prop_assert!(peak <= memory_budget(text.len()), "{peak} bytes peak for {} bytes", text.len());
     match result {
         Ok(model) => {
-            prop_assert!(model.frames.len() >= 1 && model.total_mass().is_finite());
+            prop_assert!(!model.frames.is_empty() && model.total_mass().is_finite());
             for j in &model.joints {
                 prop_assert!(j.limits.upper - j.limits.lower >= brace_control::limits::MIN_JOINT_RANGE, "joint {} range", j.name);
                 prop_assert!(j.damping.is_finite() && j.placement.translation.iter().all(|v| v.is_finite()));

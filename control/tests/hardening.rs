@@ -302,3 +302,19 @@ fn a_symlinked_scenario_finds_the_robot_beside_its_target() {
     assert_eq!(s.model.nv(), 9);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn one_plant_advance_is_bounded_too() {
+    // The FMU and the service advance the plant by a caller's step: a huge or NaN one is refused
+    // instead of looping for hours or integrating NaN.
+    let model = common::arm6();
+    let wrench = ExternalWrench::force_at(model.tip, WrenchAxes::Base, Vector3::zeros());
+    let q = [0.1, 0.2, 0.3, 0.1, 0.2, 0.1];
+    let mut plant = Plant::new(&model, &q, &[0.0; 6], wrench, Integrator::SemiImplicitEuler, 1000.0).unwrap();
+    let tau = nalgebra::DVector::zeros(6);
+    let e = plant.advance(&model, &tau, &tau, 1e9).unwrap_err().to_string();
+    assert!(e.contains("plant steps in one advance") && e.contains("1e12"), "{e}");
+    assert!(plant.advance(&model, &tau, &tau, f64::NAN).is_err());
+    assert!(plant.advance(&model, &tau, &tau, -1.0).is_err());
+    assert_eq!(plant.q.as_slice(), &q, "a refused advance leaves the state as it was");
+}
