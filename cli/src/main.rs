@@ -30,14 +30,8 @@ enum Command {
     Compare(simulate::CompareArgs),
 }
 
-fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let result = match cli.command {
-        Command::Inspect(args) => inspect::run(&args),
-        Command::Bench(args) => bench::run(&args),
-        Command::Simulate(args) => simulate::run_simulate(&args),
-        Command::Compare(args) => simulate::run_compare(&args),
-    };
+/// 0 on success, 141 (quietly) when stdout was closed, 1 with `error: ...` otherwise.
+fn exit_code(result: Result<(), output::Failure>) -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(output::Failure::ClosedStdout) => ExitCode::from(output::EXIT_CLOSED_STDOUT),
@@ -46,4 +40,22 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        // --help and --version go through our stdout writer too (clap ignores write errors).
+        Err(e) if matches!(e.kind(), clap::error::ErrorKind::DisplayHelp | clap::error::ErrorKind::DisplayVersion) => {
+            return exit_code(output::print(&e.render().to_string()));
+        }
+        Err(e) => e.exit(),
+    };
+    let result = match cli.command {
+        Command::Inspect(args) => inspect::run(&args),
+        Command::Bench(args) => bench::run(&args),
+        Command::Simulate(args) => simulate::run_simulate(&args),
+        Command::Compare(args) => simulate::run_compare(&args),
+    };
+    exit_code(result)
 }
