@@ -174,7 +174,7 @@ fn table(scenario: &Scenario, summaries: &[&Summary]) -> String {
 
 fn load(path: &Path) -> Result<Scenario, String> {
     let scenario = Scenario::load(path).map_err(|e| e.to_string())?;
-    for w in scenario.model.warnings.iter().chain(&scenario.warnings) {
+    for w in &scenario.model.warnings {
         output::warn(w);
     }
     Ok(scenario)

@@ -218,8 +218,6 @@ pub struct Scenario {
     pub integrator: Integrator,
     /// Recording rate (Hz).
     pub record_rate: f64,
-    /// Non-fatal findings (e.g. an RK4 step close to its stability limit), for the user to see.
-    pub warnings: Vec<String>,
 }
 
 impl Scenario {
@@ -299,7 +297,6 @@ fn at_least(path: &Path, field: &str, value: f64, min: f64, strict: bool) -> Res
 fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, ScenarioError> {
     let field = |name: &str, problem: String| ScenarioError::Field { file: path.to_path_buf(), field: name.to_string(), problem };
     let short = |text: &str| limits::excerpt(text, limits::EXCERPT_CHARS);
-    let mut warnings = Vec::new();
 
     // Timing first: it needs no robot, and a run that cannot be done is refused before any work.
     let t = &spec.timing;
@@ -468,9 +465,7 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
         waypoints.push(Waypoint { time: wp.time, position, rotation });
     }
     let trajectory = Trajectory::new(waypoints).map_err(|e| field("waypoints", e.to_string()))?;
-    if let Some(warning) = check_integrator(&model, &q0, integrator, t.plant_rate).map_err(|problem| field("timing.integrator", problem))? {
-        warnings.push(warning);
-    }
+    check_integrator(&model, &q0, integrator, t.plant_rate).map_err(|problem| field("timing.integrator", problem))?;
     // A waypoint farther from the base than the chain reaches cannot be tracked.
     let reach = model.reach_bound();
     for (i, w) in trajectory.waypoints().iter().enumerate() {
@@ -495,7 +490,6 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
         plant_rate: t.plant_rate,
         integrator,
         record_rate: t.record_rate,
-        warnings,
     })
 }
 
@@ -533,13 +527,13 @@ pub fn check_control_rate(params: &ControllerParams, control_rate: f64) -> Resul
 /// the path, at 4 kHz (`h lambda = 0.95`) 0.06 mm. So brace refuses RK4 above
 /// [`RK4_STEP_LIMIT`] `= 1` and says which plant rate would do. Semi-implicit Euler treats the
 /// damping implicitly and is stable at any step.
-pub fn check_integrator(model: &Model, q0: &[f64], integrator: Integrator, plant_rate: f64) -> Result<Option<String>, String> {
+pub fn check_integrator(model: &Model, q0: &[f64], integrator: Integrator, plant_rate: f64) -> Result<(), String> {
     if integrator != Integrator::Rk4 {
-        return Ok(None);
+        return Ok(());
     }
     let real: Vec<usize> = (0..model.nv()).filter(|&i| !model.joints[i].is_virtual).collect();
     if real.iter().all(|&i| model.joints[i].damping == 0.0) {
-        return Ok(None);
+        return Ok(());
     }
     let mut data = Data::new(model);
     crate::crba(model, &mut data, q0).map_err(|e| e.to_string())?;
@@ -568,7 +562,7 @@ pub fn check_integrator(model: &Model, q0: &[f64], integrator: Integrator, plant
             (lambda / RK4_STEP_LIMIT).ceil()
         ));
     }
-    Ok(None)
+    Ok(())
 }
 
 /// Largest `h lambda` brace accepts for RK4 (see [`check_integrator`]).
