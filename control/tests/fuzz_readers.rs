@@ -286,3 +286,29 @@ fn the_meters_count() {
     assert!(units > 20 && units < work_budget(text.len()), "{units}");
     assert!(peak > text.len() && peak < memory_budget(text.len()), "{peak}");
 }
+
+#[test]
+fn simulation_memory_does_not_grow_with_the_run() {
+    // Issue 6: rows were reserved up front (15 GB asked for by a long run). Now rows stream to the
+    // sink and the plot copy saturates at MAX_PLOT_ROWS: a run twice as long peaks at the same
+    // memory (both runs here record more rows than the plot copy keeps).
+    let path = root().join("robots/scenarios/blasting-b.toml");
+    let text = std::fs::read_to_string(&path).unwrap().replace("record_rate = 100.0", "record_rate = 1000.0");
+    let peak_for = |duration: &str| {
+        let s = Scenario::from_str(&text.replace("duration = 10.0", &format!("duration = {duration}")), &path).unwrap();
+        let mut rows = 0u64;
+        let (result, _, peak) = metered(|| {
+            brace_control::simulation::simulate_with(&s, brace_control::controllers::Method::MkeDamped, |_| {}, |_| {
+                rows += 1;
+                Ok::<(), String>(())
+            })
+        });
+        result.unwrap();
+        (rows, peak)
+    };
+    let (rows_a, peak_a) = peak_for("4.2");
+    let (rows_b, peak_b) = peak_for("8.4");
+    assert_eq!((rows_a, rows_b), (4200, 8400));
+    assert!(peak_a < 8 << 20, "{peak_a} bytes peak");
+    assert!((peak_b as f64) < 1.1 * peak_a as f64, "peak {peak_a} bytes for {rows_a} rows, {peak_b} for {rows_b}");
+}
