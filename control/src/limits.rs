@@ -27,6 +27,8 @@ pub const MAX_PLANT_STEPS: u64 = 20_000_000;
 pub const MAX_RECORDED_ROWS: u64 = 1_000_000;
 /// Most rows kept in memory per run for plots (decimated; independent of the run length).
 pub const MAX_PLOT_ROWS: usize = 4096;
+/// Longest link or joint name accepted in a URDF (bytes): names are quoted in messages.
+pub const MAX_NAME_BYTES: usize = 256;
 /// Longest excerpt of user text quoted in an error message (characters).
 pub const EXCERPT_CHARS: usize = 80;
 /// Smallest position range `upper - lower` of a revolute or prismatic joint on the chain (rad or

@@ -144,7 +144,7 @@ impl Model {
     /// The frame called `name`.
     pub fn frame_id(&self, name: &str) -> Result<FrameId, crate::ModelError> {
         self.frames.iter().position(|f| f.name == name).map(FrameId).ok_or_else(|| {
-            crate::ModelError::UnknownFrame { name: name.to_string(), available: self.frame_names() }
+            crate::ModelError::UnknownFrame { name: crate::limits::excerpt(name, crate::limits::EXCERPT_CHARS), available: self.frame_names() }
         })
     }
 

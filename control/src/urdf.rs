@@ -147,6 +147,18 @@ fn attribute_problem(node: roxmltree::Node<'_, '_>) -> Option<String> {
             return Some(format!("<{tag} {name}=\"{}\">: expected {what}", limits::excerpt(value, limits::EXCERPT_CHARS)));
         }
     }
+    for attribute in ["name", "link", "joint"] {
+        if let Some(value) = node.attribute(attribute) {
+            if value.len() > limits::MAX_NAME_BYTES {
+                return Some(format!(
+                    "<{tag} {attribute}=\"{}\">: {} bytes long; at most {} (limits::MAX_NAME_BYTES)",
+                    limits::excerpt(value, limits::EXCERPT_CHARS),
+                    value.len(),
+                    limits::MAX_NAME_BYTES
+                ));
+            }
+        }
+    }
     let parent_is = |name: &str| node.parent_element().is_some_and(|p| p.tag_name().name() == name);
     // A direct child of <robot> (the document element).
     let is_top = node.parent_element().is_some_and(|p| p.parent_element().is_none());
@@ -245,7 +257,7 @@ fn build(robot: &urdf_rs::Robot, src: &Source, base: &str, tip: &str) -> Result<
         if !link_index.contains_key(name) {
             return Err(UrdfError::UnknownFrame {
                 file: src.file.clone(),
-                name: name.to_string(),
+                name: limits::excerpt(name, limits::EXCERPT_CHARS),
                 role,
                 available: available(),
             });

@@ -116,6 +116,18 @@ fn a_long_junk_line_is_quoted_as_a_short_excerpt() {
 }
 
 #[test]
+fn names_echoed_in_messages_are_bounded() {
+    let long = "n".repeat(100_000);
+    let text = format!("<robot name=\"r\"><link name=\"base\"/><link name=\"{long}\"/></robot>");
+    let e = Model::from_urdf_str(&text, "long.urdf", "base", "base").unwrap_err().to_string();
+    assert!(e.contains("long.urdf") && e.contains("line 1") && e.contains("MAX_NAME_BYTES") && e.len() < 400, "{e}");
+    let e = expect_err(blasting(|s| s.replace("frame = \"frame6\"", &format!("frame = \"{long}\""))), &["field `wrench.frame`", "no frame named"]);
+    assert!(e.len() < 2000, "{} bytes", e.len());
+    let e = expect_err(blasting(|s| s.replace("task_frame = \"virtual_ee\"", &format!("task_frame = \"{long}\""))), &["field `robot`", "no link named"]);
+    assert!(e.len() < 2000, "{} bytes", e.len());
+}
+
+#[test]
 fn simulate_streams_every_row_and_keeps_a_bounded_plot_copy() {
     // 4.5 s at a 1 kHz record rate: 4500 rows, more than the plot copy holds.
     let s = blasting(|s| s.replace("duration = 10.0", "duration = 4.5").replace("record_rate = 100.0", "record_rate = 1000.0")).unwrap();
