@@ -64,7 +64,7 @@ fn bad_scenarios_name_the_field_and_the_expected_form() {
         (Box::new(|s| s.replace("robot = \"../arm6-ball.urdf\"", "robot = \"../nope.urdf\"")), "nope.urdf"),
         (Box::new(|s| s.replace("joint_limit_gamma = 1.0", "joint_limit_gamma = 0.0")), "joint_limit_gamma"),
         (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_switch = \"soft\"")), "field `controller.limit_switch`: expected \"smooth\" or \"literal\""),
-        (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_blend_time = 0.0")), "field `controller.limit_blend_time`: expected a time > 0"),
+        (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_blend_time = 0.0")), "field `controller.limit_blend_time`: expected a finite number > 0, got 0"),
         (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\npayload_model = \"mass\"")), "field `controller.payload_model`"),
         (Box::new(|s| s.replace("[start]", "[payload]\nframe = \"frame6\"\nmass = 1.0\ninertia = [0.01, 0.01]\n\n[start]")), "field `payload.inertia`: expected 6 numbers"),
         (Box::new(|s| s.replace("[start]", "[payload]\nframe = \"virtual_ee\"\nmass = 1.0\ninertia = [0.01, 0.01, 0.01, 0.0, 0.0, 0.0]\n\n[start]")), "field `payload.frame`: 'virtual_ee' is moved by virtual joint"),
