@@ -181,11 +181,17 @@ fn variants_keep_torque_rates_limits_and_tracking() {
         cases.push((format!("{start} wall 0.70 m"), variant(start, &wall("position = [0.70, -0.15, 0.15]"))));
     }
     let force_60 = "force = [0.0, 0.0, 60.0]";
-    cases.push(("heavy-lift 40 N".into(), variant("heavy-lift", &[(force_60, "force = [0.0, 0.0, 40.0]")])));
-    cases.push(("heavy-lift 80 N".into(), variant("heavy-lift", &[(force_60, "force = [0.0, 0.0, 80.0]")])));
+    for f in [40, 50, 70, 80] {
+        cases.push((format!("heavy-lift {f} N"), variant("heavy-lift", &[(force_60, format!("force = [0.0, 0.0, {f}.0]").as_str())])));
+    }
+    for lift in ["0.50", "0.60"] {
+        let up = format!("offset = [0.0, 0.0, {lift}]");
+        let across = format!("offset = [0.0, 0.70, {lift}]");
+        cases.push((format!("heavy-lift {lift} m lift"), variant("heavy-lift", &[("offset = [0.0, 0.0, 0.65]", up.as_str()), ("offset = [0.0, 0.70, 0.65]", across.as_str())])));
+    }
     cases.push((
-        "heavy-lift 500 mm".into(),
-        variant("heavy-lift", &[("offset = [0.0, 0.0, 0.65]", "offset = [0.0, 0.0, 0.50]"), ("offset = [0.0, 0.70, 0.65]", "offset = [0.0, 0.70, 0.50]")]),
+        "heavy-lift 0.60 m sideways".into(),
+        variant("heavy-lift", &[("offset = [0.0, 0.70, 0.65]", "offset = [0.0, 0.60, 0.65]"), ("offset = [0.0, 0.70, 0.0]", "offset = [0.0, 0.60, 0.0]")]),
     ));
     for (name, s) in &cases {
         let r = run_all(s);
@@ -200,30 +206,61 @@ fn variants_keep_torque_rates_limits_and_tracking() {
             assert!(best <= 0.75, "{name}: best proposed / mke-damped = {best}");
         } else if name.starts_with("blasting-a") {
             assert!(best <= 1.0, "{name}: best proposed / mke-damped = {best}");
-        } else {
-            // The shipped heavy lift reaches 0.9 (heavy_lift); 40 N and the 500 mm lift stay just
-            // above it, as they did before the smoothing (0.902 and 0.921 then, docs/method.md).
+        } else if name == "heavy-lift 0.50 m lift" {
+            // The one variant that misses 0.9 (0.919, docs/method.md "Heavy-lift variants"): the
+            // method cuts its cost, the load's torque h of eq. (28), as much as on the shipped lift,
+            // but the arm's own gravity, which h leaves out, takes a larger share of sum |tau| here.
             assert!(best <= 0.93, "{name}: best proposed / mke-damped = {best}");
+        } else {
+            assert!(best <= 0.9, "{name}: best proposed / mke-damped = {best}");
         }
     }
 }
 
+/// The 500 mm lift misses the 0.9 torque ratio, yet proposed-descent reduces the paper's cost
+/// `h = 1/2 |tau_R|^2` (eq. 28) as much as on the shipped 650 mm lift: the shortfall is in the part
+/// of `sum |tau|` that `h` does not see (the arm's own gravity), not in the method's descent.
+#[test]
+#[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
+fn the_short_lift_reduces_the_torque_cost_as_the_shipped_one() {
+    let mean_cost = |s: &Scenario, m: Method| {
+        let records = simulate(s, m, |_| {}).unwrap().records;
+        records.iter().map(|r| r.torque_cost).sum::<f64>() / records.len() as f64
+    };
+    let short = variant("heavy-lift", &[("offset = [0.0, 0.0, 0.65]", "offset = [0.0, 0.0, 0.50]"), ("offset = [0.0, 0.70, 0.65]", "offset = [0.0, 0.70, 0.50]")]);
+    let shipped = scenario("heavy-lift");
+    let short_ratio = mean_cost(&short, Method::ProposedDescent) / mean_cost(&short, Method::MkeDamped);
+    let shipped_ratio = mean_cost(&shipped, Method::ProposedDescent) / mean_cost(&shipped, Method::MkeDamped);
+    assert!(short_ratio < 0.75 && shipped_ratio < 0.75, "h ratios: 500 mm {short_ratio}, 650 mm {shipped_ratio}");
+    assert!((short_ratio - shipped_ratio).abs() < 0.02, "h ratios: 500 mm {short_ratio}, 650 mm {shipped_ratio}");
+}
+
 /// The diagnosis of docs/method.md, pinned: with the paper's on/off eq. (34) switch the proposed
 /// methods chatter on the heavy lift (torque rates far above what an arm accepts), with the
-/// smooth blend (the default) they do not.
+/// smooth blend (the default) they do not. The diagnosis was made with Table 2's K_N = 4 and
+/// alpha_1 = -10 / F_R^2 (1929 N m/s, 337 steps over); the shipped gains chatter too.
 #[test]
 #[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
 fn the_literal_limit_switch_chatters_on_the_heavy_lift() {
-    let literal = variant("heavy-lift", &[("null_velocity_limit = 0.3", "null_velocity_limit = 0.3\nlimit_switch = \"literal\"")]);
-    let s = simulate(&literal, Method::ProposedDescent, |_| {}).unwrap().summary;
+    let literal = ("null_velocity_limit = 0.3", "null_velocity_limit = 0.3\nlimit_switch = \"literal\"");
+    let table_2 = [("null_space_gain = 10.0", "null_space_gain = 4.0"), ("alpha1_fr2 = -15.0", "alpha1_fr2 = -10.0")];
+    let diagnosed = variant("heavy-lift", &[literal, table_2[0], table_2[1]]);
+    let s = simulate(&diagnosed, Method::ProposedDescent, |_| {}).unwrap().summary;
     assert!(s.max_torque_rate > 1000.0 && s.torque_rate_steps_over_limit > 100, "{} N m/s, {} steps over", s.max_torque_rate, s.torque_rate_steps_over_limit);
-    let smooth = simulate(&scenario("heavy-lift"), Method::ProposedDescent, |_| {}).unwrap().summary;
+    let smooth = simulate(&variant("heavy-lift", &table_2), Method::ProposedDescent, |_| {}).unwrap().summary;
     assert!(smooth.max_torque_rate < 0.1 * s.max_torque_rate, "{} vs {}", smooth.max_torque_rate, s.max_torque_rate);
+    let shipped_literal = simulate(&variant("heavy-lift", &[literal]), Method::ProposedDescent, |_| {}).unwrap().summary;
+    let shipped = simulate(&scenario("heavy-lift"), Method::ProposedDescent, |_| {}).unwrap().summary;
+    assert!(shipped_literal.torque_rate_steps_over_limit > 10, "{} N m/s, {} steps over", shipped_literal.max_torque_rate, shipped_literal.torque_rate_steps_over_limit);
+    assert!(shipped.max_torque_rate < 0.1 * shipped_literal.max_torque_rate, "{} vs {}", shipped.max_torque_rate, shipped_literal.max_torque_rate);
 }
 
 /// The heavy lift with a 6.1 kg body in the plant. With the body's inertia in the controllers'
-/// model (`payload_model = "inertia"`) everything holds as on the heavy lift; with the paper's
-/// model (the wrench only) the unmodelled inertia costs every method its tracking.
+/// model (`payload_model = "inertia"`) everything holds as on the heavy lift. With the paper's
+/// model (the wrench only) the unmodelled inertia costs every method its tracking (several mm),
+/// but no method runs away: torque rates within the arm's limits, the proposed methods within
+/// their joint limits (before K_N = 10, proposed-descent rode right_j2 and right_j5 onto their
+/// limits, put right_j4 0.5 rad past its own and reached 434689 N m/s; docs/method.md).
 #[test]
 #[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
 fn heavy_lift_with_a_payload_body() {
@@ -234,9 +271,23 @@ fn heavy_lift_with_a_payload_body() {
     let best = &r[&Method::ProposedDescent];
     assert!(ratio(&r, Method::ProposedDescent) <= 0.9, "proposed-descent / mke-damped = {}", ratio(&r, Method::ProposedDescent));
     assert!(best.joint_limit_violations.is_empty(), "{:?}", best.joint_limit_violations);
-    let paper = scenario("heavy-lift-payload");
+
+    let name = "heavy-lift-payload (paper's model)";
+    let paper = run_all(&scenario("heavy-lift-payload"));
+    check_torque_rates(name, &paper);
+    for (m, s) in &paper {
+        assert!(s.mean_sum_abs_tau.is_finite() && s.max_null_space_velocity < 10.0, "{name} {m}: |N qd| {}", s.max_null_space_velocity);
+        // Bounded, not sub-millimetre: the unmodelled 6.1 kg shows as 8-11 mm and 3-5 degrees.
+        assert!(s.max_position_error_m < 15e-3, "{name} {m}: position error {} m", s.max_position_error_m);
+        assert!(s.max_orientation_error_rad < 6f64.to_radians(), "{name} {m}: orientation error {} rad", s.max_orientation_error_rad);
+    }
+    for m in [Method::Proposed, Method::ProposedDescent] {
+        assert!(paper[&m].joint_limit_violations.is_empty(), "{name} {m}: {:?}", paper[&m].joint_limit_violations);
+    }
+    // The descent still reduces the torque against mke-damped on the same (mismatched) model.
+    assert!(ratio(&paper, Method::ProposedDescent) < 0.95, "{name}: proposed-descent / mke-damped = {}", ratio(&paper, Method::ProposedDescent));
     for m in [Method::MkeDamped, Method::Proposed] {
-        let s = simulate(&paper, m, |_| {}).unwrap().summary;
+        let s = &paper[&m];
         assert!(
             s.max_position_error_m > 5.0 * r[&m].max_position_error_m && s.max_position_error_m > 5e-3,
             "{m}: {} m with the paper's model, {} m with the inertia",
@@ -244,4 +295,14 @@ fn heavy_lift_with_a_payload_body() {
             r[&m].max_position_error_m
         );
     }
+}
+
+/// Table 2's null-space gain K_N = 4, kept otherwise as shipped, loses the arm on the payload
+/// body under the paper's model: the joints do not follow the limit-weighted `qd_d` of eq. (24).
+#[test]
+#[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
+fn table_2_null_space_gain_loses_the_arm_under_a_payload_model_error() {
+    let slow = variant("heavy-lift-payload", &[("null_space_gain = 10.0", "null_space_gain = 4.0")]);
+    let s = simulate(&slow, Method::ProposedDescent, |_| {}).unwrap().summary;
+    assert!(!s.joint_limit_violations.is_empty() && s.max_torque_rate > TORQUE_RATE_LIMIT, "{:?}, {} N m/s", s.joint_limit_violations, s.max_torque_rate);
 }
