@@ -23,7 +23,8 @@ fn shipped_scenarios_load() {
         let travel = (w.last().unwrap().position - w[0].position).norm();
         if name == "heavy-lift" {
             assert!((travel - 0.70).abs() < 1e-9, "{travel}");
-            assert!((s.params.alpha1 - (-10.0 / 3600.0)).abs() < 1e-15);
+            // alpha1_fr2 = -15 divided by F_R^2 = 60^2 (Table 2 has -10; heavy-lift.toml says why).
+            assert!((s.params.alpha1 - (-15.0 / 3600.0)).abs() < 1e-15);
         } else {
             assert!(travel < 1e-12);
             assert!((s.params.alpha1 - (-4.0 / 900.0)).abs() < 1e-15);
