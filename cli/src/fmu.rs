@@ -9,7 +9,7 @@
 
 use brace_control::controllers::Method;
 use brace_control::scenario::Scenario;
-use brace_control::simulation::simulate;
+use brace_control::simulation::{simulate_with, Record};
 use brace_fmu_package::FmuContents;
 use clap::Args;
 use std::io::Write;
@@ -89,7 +89,6 @@ fn write_fmu(contents: &FmuContents, library: &[u8], output: &Path) -> Result<()
 pub fn cross_check_files(scenario: &Scenario, method: Method, max_bytes: usize) -> Result<(String, String, String, usize), String> {
     let mut s = scenario.clone();
     s.record_rate = s.control_rate;
-    let run = simulate(&s, method, |_| {}).map_err(|e| e.to_string())?;
     let physical: Vec<usize> = (0..s.model.nv()).filter(|&i| !s.model.joints[i].is_virtual).collect();
     let name = |prefix: &str, i: usize| format!("\"{prefix}.{}\"", s.model.joints[i].name);
     let mut input = String::from("\"time\"");
@@ -108,8 +107,12 @@ pub fn cross_check_files(scenario: &Scenario, method: Method, max_bytes: usize) 
     }
     input.push('\n');
     reference.push('\n');
-    let mut rows = 0;
-    for r in &run.records {
+    let (mut rows, mut full, mut last_time) = (0usize, false, 0.0);
+    // Rows are written as the run makes them; past the size limit the run goes on unrecorded.
+    simulate_with(&s, method, |_| {}, |r: &Record| {
+        if full {
+            return Ok::<(), std::convert::Infallible>(());
+        }
         let mut a = format!("{:?}", r.time);
         for &i in &physical {
             a.push_str(&format!(",{:?}", r.q[i]));
@@ -124,17 +127,21 @@ pub fn cross_check_files(scenario: &Scenario, method: Method, max_bytes: usize) 
         }
         b.push('\n');
         if input.len() + a.len() > max_bytes || reference.len() + b.len() > max_bytes {
-            break;
+            full = true;
+            return Ok(());
         }
         input.push_str(&a);
         reference.push_str(&b);
         rows += 1;
-    }
+        last_time = r.time;
+        Ok(())
+    })
+    .map_err(|e| e.to_string())?;
     if rows == 0 {
         return Err("not one row of the cross-check files fits in 1 MB".into());
     }
     let dt = 1.0 / s.control_rate;
-    let stop = run.records[rows - 1].time;
+    let stop = last_time;
     let options = format!("StartTime, 0.0\nStopTime, {stop:?}\nStepSize, {dt:?}\nRelTol, 1e-06\n");
     Ok((input, reference, options, rows))
 }
@@ -148,7 +155,13 @@ fn write_atomic(path: &Path, text: &str) -> Result<(), String> {
 }
 
 /// `brace fmu`.
-pub fn run(args: &FmuArgs) -> Result<(), String> {
+pub fn run(args: &FmuArgs) -> Result<(), crate::output::Failure> {
+    let line = pack(args)?;
+    crate::output::print(&line)
+}
+
+/// Packs and writes everything; the line to print.
+fn pack(args: &FmuArgs) -> Result<String, String> {
     if args.output.extension().and_then(|e| e.to_str()) != Some("fmu") {
         return Err(format!("-o {}: the FMU file name must end in .fmu", args.output.display()));
     }
@@ -166,13 +179,12 @@ pub fn run(args: &FmuArgs) -> Result<(), String> {
         write_atomic(&dir.join(format!("{m}{suffix}")), text)?;
     }
     let total = (contents.scenario.duration * contents.scenario.control_rate).round() as usize;
-    println!(
-        "{}: modelIdentifier {m}, GUID {}, method {}, {} variables; {m}_in.csv / {m}_ref.csv: {rows} of {total} control steps{}",
+    Ok(format!(
+        "{}: modelIdentifier {m}, GUID {}, method {}, {} variables; {m}_in.csv / {m}_ref.csv: {rows} of {total} control steps{}\n",
         args.output.display(),
         contents.guid,
         args.method,
         contents.model_description.matches("<ScalarVariable").count(),
         if rows < total { " (a prefix: the cross-check rules allow 1 MB per file)" } else { "" }
-    );
-    Ok(())
+    ))
 }

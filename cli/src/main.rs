@@ -3,6 +3,7 @@
 mod bench;
 mod fmu;
 mod inspect;
+mod output;
 mod plots;
 mod robot_args;
 mod simulate;
@@ -32,8 +33,27 @@ enum Command {
     Fmu(fmu::FmuArgs),
 }
 
+/// 0 on success, 141 (quietly) when stdout was closed, 1 with `error: ...` otherwise.
+fn exit_code(result: Result<(), output::Failure>) -> ExitCode {
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(output::Failure::ClosedStdout) => ExitCode::from(output::EXIT_CLOSED_STDOUT),
+        Err(output::Failure::Message(message)) => {
+            output::note(&format!("error: {message}"));
+            ExitCode::FAILURE
+        }
+    }
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        // --help and --version go through our stdout writer too (clap ignores write errors).
+        Err(e) if matches!(e.kind(), clap::error::ErrorKind::DisplayHelp | clap::error::ErrorKind::DisplayVersion) => {
+            return exit_code(output::print(&e.render().to_string()));
+        }
+        Err(e) => e.exit(),
+    };
     let result = match cli.command {
         Command::Inspect(args) => inspect::run(&args),
         Command::Bench(args) => bench::run(&args),
@@ -41,11 +61,5 @@ fn main() -> ExitCode {
         Command::Compare(args) => simulate::run_compare(&args),
         Command::Fmu(args) => fmu::run(&args),
     };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(message) => {
-            eprintln!("error: {message}");
-            ExitCode::FAILURE
-        }
-    }
+    exit_code(result)
 }

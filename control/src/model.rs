@@ -41,6 +41,23 @@ pub struct JointLimits {
     pub effort: f64,
 }
 
+impl JointLimits {
+    /// `q` moved inside `[lower + margin, upper - margin]`; the middle of the range when the range
+    /// is narrower than `2 margin` (never panics, unlike `f64::clamp`; NaN limits leave `q` as is).
+    pub fn clamp_inside(&self, q: f64, margin: f64) -> f64 {
+        let (lo, hi) = (self.lower + margin, self.upper - margin);
+        if lo > hi {
+            0.5 * (self.lower + self.upper)
+        } else if q < lo {
+            lo
+        } else if q > hi {
+            hi
+        } else {
+            q
+        }
+    }
+}
+
 /// One moving joint of the chain.
 #[derive(Clone, Debug)]
 pub struct Joint {
@@ -127,7 +144,7 @@ impl Model {
     /// The frame called `name`.
     pub fn frame_id(&self, name: &str) -> Result<FrameId, crate::ModelError> {
         self.frames.iter().position(|f| f.name == name).map(FrameId).ok_or_else(|| {
-            crate::ModelError::UnknownFrame { name: name.to_string(), available: self.frame_names() }
+            crate::ModelError::UnknownFrame { name: crate::limits::excerpt(name, crate::limits::EXCERPT_CHARS), available: self.frame_names() }
         })
     }
 
@@ -136,9 +153,9 @@ impl Model {
         (index < self.frames.len()).then_some(FrameId(index))
     }
 
-    /// Comma-separated frame names, for error messages.
+    /// Comma-separated frame names, for error messages (the first 40, then how many more).
     pub fn frame_names(&self) -> String {
-        self.frames.iter().map(|f| f.name.as_str()).collect::<Vec<_>>().join(", ")
+        crate::limits::name_list(self.frames.iter().map(|f| f.name.as_str()), 40)
     }
 
     /// The frame with this id.
@@ -199,6 +216,20 @@ impl Model {
                     .collect()
             })
             .collect()
+    }
+
+    /// An upper bound on how far from the base origin the tip can be (m): the sum of the chain's
+    /// link lengths (joint placements and the tip's placement) plus the largest travel of each
+    /// prismatic joint. A target farther than this is unreachable.
+    pub fn reach_bound(&self) -> f64 {
+        let links: f64 = self.joints.iter().map(|j| j.placement.translation.norm()).sum();
+        let travel: f64 = self
+            .joints
+            .iter()
+            .filter(|j| j.kind == JointKind::Prismatic)
+            .map(|j| j.limits.lower.abs().max(j.limits.upper.abs()))
+            .sum();
+        links + travel + self.frame(self.tip).placement.translation.norm()
     }
 
     /// Joints whose position in `q` lies outside their limits, as (index, amount past the limit).

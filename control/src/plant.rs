@@ -152,7 +152,14 @@ impl Plant {
                 self.torque_excess[i] = self.torque_excess[i].max(excess);
             }
         }
-        let steps = ((duration / self.step).round() as usize).max(1);
+        if !(duration.is_finite() && duration > 0.0) {
+            return Err(ModelError::NonFinite { what: "plant advance duration (must be > 0)", index: 0, value: duration });
+        }
+        let substeps = (duration / self.step).round();
+        if substeps > crate::limits::MAX_PLANT_STEPS as f64 {
+            return Err(ModelError::TooLarge { what: "plant steps in one advance", value: substeps, limit: crate::limits::MAX_PLANT_STEPS as f64 });
+        }
+        let steps = (substeps as usize).max(1);
         let h = duration / steps as f64;
         for _ in 0..steps {
             match self.integrator {
@@ -170,8 +177,10 @@ impl Plant {
                 self.joint_excess[i] = self.joint_excess[i].max(excess);
             }
         }
-        if let Some(index) = self.q.iter().chain(self.qd.iter()).position(|v| !v.is_finite()) {
-            return Err(ModelError::NonFinite { what: "plant state", index, value: f64::NAN });
+        for (what, state) in [("plant q", &self.q), ("plant qd", &self.qd)] {
+            if let Some((index, &value)) = state.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(ModelError::NonFinite { what, index, value });
+            }
         }
         Ok(())
     }

@@ -5,6 +5,7 @@
 //! missing `<inertial>` or `<limit>` with zeros, which we must tell apart from real zeros).
 
 use crate::error::{Location, UrdfError};
+use crate::limits;
 use crate::model::{Frame, FrameId, Joint, JointKind, JointLimits, Model, STANDARD_GRAVITY, VIRTUAL_PREFIX};
 use crate::spatial::{BodyInertia, SpatialInertia, Transform};
 use nalgebra::{Matrix3, SymmetricEigen, Unit, Vector3};
@@ -49,8 +50,7 @@ impl Model {
     /// ```
     pub fn from_urdf_file(path: impl AsRef<Path>, base: &str, tip: &str) -> Result<Model, UrdfError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| UrdfError::Io { file: path.to_path_buf(), source })?;
+        let text = read_urdf_text(path)?;
         Self::from_urdf_str(&text, path, base, tip)
     }
 
@@ -69,22 +69,157 @@ impl Model {
     }
 }
 
-/// Element positions and presence flags.
-fn scan(text: &str, file: &Path) -> Result<Source, UrdfError> {
-    let doc = roxmltree::Document::parse(text)
-        .map_err(|e| UrdfError::Syntax { file: file.to_path_buf(), message: e.to_string() })?;
+/// Reads a URDF file of at most [`limits::MAX_URDF_BYTES`].
+pub(crate) fn read_urdf_text(path: &Path) -> Result<String, UrdfError> {
+    limits::read_text_bounded(path, limits::MAX_URDF_BYTES, "URDF").map_err(|e| match e {
+        limits::ReadError::Io(source) => UrdfError::Io { file: path.to_path_buf(), source },
+        other => UrdfError::Syntax { file: path.to_path_buf(), message: other.to_string() },
+    })
+}
+
+/// Parses the XML with bounded node count and nesting depth (checked without recursion, before
+/// urdf-rs, whose recursive descent would overflow the stack on deep nesting), root `<robot>`.
+pub(crate) fn parse_document<'a>(text: &'a str, file: &Path) -> Result<roxmltree::Document<'a>, UrdfError> {
+    let syntax = |message: String| UrdfError::Syntax { file: file.to_path_buf(), message };
+    let options = roxmltree::ParsingOptions { nodes_limit: limits::MAX_URDF_NODES, ..roxmltree::ParsingOptions::default() };
+    let doc = roxmltree::Document::parse_with_options(text, options).map_err(|e| match e {
+        roxmltree::Error::NodesLimitReached => syntax(format!("more than {} XML nodes (limits::MAX_URDF_NODES)", limits::MAX_URDF_NODES)),
+        e => {
+            let message = e.to_string();
+            if message.contains(" at ") {
+                syntax(message)
+            } else {
+                syntax(format!("line {}, column {}: {message}", e.pos().row, e.pos().col))
+            }
+        }
+    })?;
     let root = doc.root_element();
     if root.tag_name().name() != "robot" {
-        return Err(UrdfError::Syntax {
-            file: file.to_path_buf(),
-            message: format!("root element is <{}>, expected <robot>", root.tag_name().name()),
-        });
+        return Err(syntax(format!("root element is <{}>, expected <robot>", limits::excerpt(root.tag_name().name(), limits::EXCERPT_CHARS))));
     }
+    // Depth-first with an explicit stack: (element, depth), root at depth 1.
+    let mut stack = vec![(root, 1usize)];
+    while let Some((node, depth)) = stack.pop() {
+        limits::work::charge(1);
+        if depth > limits::MAX_URDF_DEPTH {
+            let (line, _) = limits::line_column(text, node.range().start);
+            return Err(syntax(format!(
+                "line {line}: elements nested {depth} deep; at most {} (limits::MAX_URDF_DEPTH)",
+                limits::MAX_URDF_DEPTH
+            )));
+        }
+        if let Some(problem) = attribute_problem(node) {
+            let (line, _) = limits::line_column(text, node.range().start);
+            return Err(syntax(format!("line {line}: {problem}")));
+        }
+        stack.extend(node.children().filter(|c| c.is_element()).map(|c| (c, depth + 1)));
+    }
+    Ok(doc)
+}
+
+/// The attributes urdf-rs reads as numbers or names, checked here so that a bad one is reported
+/// with its element and line (urdf-rs's own messages say neither).
+fn attribute_problem(node: roxmltree::Node<'_, '_>) -> Option<String> {
+    let tag = node.tag_name().name();
+    let numbers: &[(&str, usize)] = match tag {
+        "origin" => &[("xyz", 3), ("rpy", 3)],
+        "axis" => &[("xyz", 3)],
+        "mass" => &[("value", 1)],
+        "inertia" => &[("ixx", 1), ("ixy", 1), ("ixz", 1), ("iyy", 1), ("iyz", 1), ("izz", 1)],
+        "limit" => &[("lower", 1), ("upper", 1), ("effort", 1), ("velocity", 1)],
+        "dynamics" => &[("damping", 1), ("friction", 1)],
+        "safety_controller" => &[("soft_lower_limit", 1), ("soft_upper_limit", 1), ("k_position", 1), ("k_velocity", 1)],
+        "calibration" => &[("rising", 1), ("falling", 1)],
+        "mimic" => &[("multiplier", 1), ("offset", 1)],
+        "box" => &[("size", 3)],
+        "cylinder" => &[("radius", 1), ("length", 1)],
+        "sphere" => &[("radius", 1)],
+        "mesh" => &[("scale", 3)],
+        "color" => &[("rgba", 4)],
+        _ => &[],
+    };
+    for &(name, count) in numbers {
+        let Some(value) = node.attribute(name) else { continue };
+        let parsed = value.split_whitespace().filter(|s| s.parse::<f64>().is_ok()).count();
+        let words = value.split_whitespace().count();
+        if parsed != count || words != count {
+            let what = if count == 1 { "a number".to_string() } else { format!("{count} numbers") };
+            return Some(format!("<{tag} {name}=\"{}\">: expected {what}", limits::excerpt(value, limits::EXCERPT_CHARS)));
+        }
+    }
+    for attribute in ["name", "link", "joint"] {
+        if let Some(value) = node.attribute(attribute) {
+            if value.len() > limits::MAX_NAME_BYTES {
+                return Some(format!(
+                    "<{tag} {attribute}=\"{}\">: {} bytes long; at most {} (limits::MAX_NAME_BYTES)",
+                    limits::excerpt(value, limits::EXCERPT_CHARS),
+                    value.len(),
+                    limits::MAX_NAME_BYTES
+                ));
+            }
+        }
+    }
+    let parent_is = |name: &str| node.parent_element().is_some_and(|p| p.tag_name().name() == name);
+    // A direct child of <robot> (the document element).
+    let is_top = node.parent_element().is_some_and(|p| p.parent_element().is_none());
+    match tag {
+        "link" | "joint" if is_top && node.attribute("name").is_none() => Some(format!("<{tag}> has no name attribute")),
+        "joint" if is_top => {
+            const TYPES: [&str; 7] = ["revolute", "continuous", "prismatic", "fixed", "floating", "planar", "spherical"];
+            match node.attribute("type") {
+                Some(t) if TYPES.contains(&t) => {
+                    for role in ["parent", "child"] {
+                        let link = node.children().find(|c| c.is_element() && c.tag_name().name() == role).and_then(|c| c.attribute("link"));
+                        if link.is_none() {
+                            return Some(format!("<joint name=\"{}\"> needs <{role} link=\"...\"/>", limits::excerpt(node.attribute("name").unwrap_or(""), limits::EXCERPT_CHARS)));
+                        }
+                    }
+                    None
+                }
+                Some(t) => Some(format!("<joint type=\"{}\">: expected one of {}", limits::excerpt(t, limits::EXCERPT_CHARS), TYPES.join(", "))),
+                None => Some("<joint> has no type attribute".into()),
+            }
+        }
+        "inertial" if parent_is("link") && !node.children().any(|c| c.is_element() && c.tag_name().name() == "mass") => {
+            Some("<inertial> has no <mass value=\"...\"/>".into())
+        }
+        _ => None,
+    }
+}
+
+/// Counts lines forward through a text visited in increasing byte order: linear in total.
+pub(crate) struct LineCursor<'a> {
+    text: &'a str,
+    offset: usize,
+    line: u32,
+}
+
+impl<'a> LineCursor<'a> {
+    pub(crate) fn new(text: &'a str) -> Self {
+        Self { text, offset: 0, line: 1 }
+    }
+
+    /// 1-based line of byte `offset` (not before the previous offset asked for).
+    pub(crate) fn line_at(&mut self, offset: usize) -> u32 {
+        let offset = offset.clamp(self.offset, self.text.len());
+        let newlines = self.text.as_bytes()[self.offset..offset].iter().filter(|&&b| b == b'\n').count();
+        self.line = self.line.saturating_add(newlines as u32);
+        self.offset = offset;
+        self.line
+    }
+}
+
+/// Element positions and presence flags.
+fn scan(text: &str, file: &Path) -> Result<Source, UrdfError> {
+    let doc = parse_document(text, file)?;
+    let root = doc.root_element();
+    let mut lines = LineCursor::new(text);
     let mut source = Source { file: file.to_path_buf(), links: HashMap::new(), joints: HashMap::new() };
     for node in root.children().filter(|n| n.is_element()) {
+        limits::work::charge(1);
         let kind = node.tag_name().name();
         let Some(name) = node.attribute("name") else { continue };
-        let line = Some(doc.text_pos_at(node.range().start).row);
+        let line = Some(lines.line_at(node.range().start));
         let has = |tag: &str| node.children().any(|c| c.is_element() && c.tag_name().name() == tag);
         let info = ElementInfo { line, has_inertial: has("inertial"), has_limit: has("limit") };
         let (map, element) = match kind {
@@ -96,7 +231,7 @@ fn scan(text: &str, file: &Path) -> Result<Source, UrdfError> {
             return Err(UrdfError::DuplicateName {
                 at: Location { file: file.to_path_buf(), line },
                 element,
-                name: name.to_string(),
+                name: limits::excerpt(name, limits::EXCERPT_CHARS),
             });
         }
     }
@@ -114,12 +249,15 @@ fn is_moving(kind: &urdf_rs::JointType) -> bool {
 fn build(robot: &urdf_rs::Robot, src: &Source, base: &str, tip: &str) -> Result<Model, UrdfError> {
     let link_index: HashMap<&str, usize> =
         robot.links.iter().enumerate().map(|(i, l)| (l.name.as_str(), i)).collect();
-    let available = || robot.links.iter().map(|l| l.name.as_str()).collect::<Vec<_>>().join(", ");
+    let available = || {
+        let names = limits::name_list(robot.links.iter().map(|l| l.name.as_str()), 40);
+        if names.is_empty() { "(none)".to_string() } else { names }
+    };
     for (name, role) in [(base, "base"), (tip, "tip")] {
         if !link_index.contains_key(name) {
             return Err(UrdfError::UnknownFrame {
                 file: src.file.clone(),
-                name: name.to_string(),
+                name: limits::excerpt(name, limits::EXCERPT_CHARS),
                 role,
                 available: available(),
             });
@@ -153,20 +291,42 @@ fn build(robot: &urdf_rs::Robot, src: &Source, base: &str, tip: &str) -> Result<
         parent_joint.insert(joint.child.link.as_str(), j);
         children.entry(joint.parent.link.as_str()).or_default().push(j);
     }
-    // With one parent per link, a loop is a cycle of parent pointers: walk up from every link.
-    for link in &robot.links {
-        let mut seen = 0usize;
-        let mut cursor = link.name.as_str();
-        while let Some(&j) = parent_joint.get(cursor) {
-            cursor = robot.joints[j].parent.link.as_str();
-            seen += 1;
-            if cursor == link.name || seen > robot.joints.len() {
-                return Err(UrdfError::Loop {
-                    at: src.link_at(&link.name),
-                    link: link.name.clone(),
-                    detail: format!("is its own ancestor through joint '{}'", robot.joints[j].name),
-                });
+    // With one parent per link, a loop is a cycle of parent pointers. Walk up from every link,
+    // marking links on the current walk and links already known to reach a root, so that every
+    // link is walked over once (linear; walking to the root from each link is quadratic on a
+    // long chain).
+    #[derive(Clone, Copy, PartialEq)]
+    enum Mark {
+        Unseen,
+        OnWalk,
+        ReachesRoot,
+    }
+    let mut mark = vec![Mark::Unseen; robot.links.len()];
+    let mut walk = Vec::new();
+    for start in 0..robot.links.len() {
+        walk.clear();
+        let mut cursor = start;
+        while mark[cursor] == Mark::Unseen {
+            limits::work::charge(1);
+            mark[cursor] = Mark::OnWalk;
+            walk.push(cursor);
+            match parent_joint.get(robot.links[cursor].name.as_str()) {
+                Some(&j) => cursor = link_index[robot.joints[j].parent.link.as_str()],
+                None => break,
             }
+        }
+        if mark[cursor] == Mark::OnWalk && parent_joint.contains_key(robot.links[cursor].name.as_str()) {
+            // The walk came back to a link of its own: report the first link of the cycle.
+            let cycle_link = &robot.links[cursor];
+            let j = parent_joint[cycle_link.name.as_str()];
+            return Err(UrdfError::Loop {
+                at: src.link_at(&cycle_link.name),
+                link: cycle_link.name.clone(),
+                detail: format!("is its own ancestor through joint '{}'", robot.joints[j].name),
+            });
+        }
+        for &l in &walk {
+            mark[l] = Mark::ReachesRoot;
         }
     }
 
@@ -246,6 +406,17 @@ fn build(robot: &urdf_rs::Robot, src: &Source, base: &str, tip: &str) -> Result<
         }
         for &j in children.get(link_name).map(Vec::as_slice).unwrap_or(&[]) {
             let joint = &robot.joints[j];
+            // Every joint's origin, fixed and locked ones too, places frames and inertias.
+            let values = [joint.origin.xyz.0, joint.origin.rpy.0].concat();
+            if values.iter().any(|v| !v.is_finite()) {
+                return Err(UrdfError::BadValue {
+                    at: src.joint_at(&joint.name),
+                    element: "joint",
+                    name: joint.name.clone(),
+                    field: "<origin>",
+                    problem: format!("has a non-finite entry: {values:?}"),
+                });
+            }
             let origin = pose_transform(&joint.origin);
             let child = joint.child.link.as_str();
             if let Some(&dof) = dof_of_joint.get(&j) {
@@ -362,6 +533,25 @@ fn make_joint(
         return Err(bad(
             "<limit lower upper>",
             format!("lower = {} must not exceed upper = {}", limits.lower, limits.upper),
+        ));
+    }
+    if limits.lower == f64::INFINITY || limits.upper == f64::NEG_INFINITY {
+        return Err(bad(
+            "<limit lower upper>",
+            format!("lower = {}, upper = {} leave no position the joint may take", limits.lower, limits.upper),
+        ));
+    }
+    // A joint that cannot move (docs/model.md, "Joint limits"): refused, not guessed at.
+    if limits.upper - limits.lower < limits::MIN_JOINT_RANGE {
+        return Err(bad(
+            "<limit lower upper>",
+            format!(
+                "lower = {}, upper = {} leave a range of {:e}, below {:e} (limits::MIN_JOINT_RANGE): a joint on the chain that cannot move must be written as type=\"fixed\"",
+                limits.lower,
+                limits.upper,
+                limits.upper - limits.lower,
+                limits::MIN_JOINT_RANGE
+            ),
         ));
     }
     if limits.velocity.is_nan() || limits.velocity <= 0.0 {

@@ -23,7 +23,8 @@ fn shipped_scenarios_load() {
         let travel = (w.last().unwrap().position - w[0].position).norm();
         if name == "heavy-lift" {
             assert!((travel - 0.70).abs() < 1e-9, "{travel}");
-            assert!((s.params.alpha1 - (-10.0 / 3600.0)).abs() < 1e-15);
+            // alpha1_fr2 = -15 divided by F_R^2 = 60^2 (Table 2 has -10; heavy-lift.toml says why).
+            assert!((s.params.alpha1 - (-15.0 / 3600.0)).abs() < 1e-15);
         } else {
             assert!(travel < 1e-12);
             assert!((s.params.alpha1 - (-4.0 / 900.0)).abs() < 1e-15);
@@ -64,7 +65,7 @@ fn bad_scenarios_name_the_field_and_the_expected_form() {
         (Box::new(|s| s.replace("robot = \"../arm6-ball.urdf\"", "robot = \"../nope.urdf\"")), "nope.urdf"),
         (Box::new(|s| s.replace("joint_limit_gamma = 1.0", "joint_limit_gamma = 0.0")), "joint_limit_gamma"),
         (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_switch = \"soft\"")), "field `controller.limit_switch`: expected \"smooth\" or \"literal\""),
-        (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_blend_time = 0.0")), "field `controller.limit_blend_time`: expected a time > 0"),
+        (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_blend_time = 0.0")), "field `controller.limit_blend_time`: expected a finite number > 0, got 0"),
         (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\npayload_model = \"mass\"")), "field `controller.payload_model`"),
         (Box::new(|s| s.replace("[start]", "[payload]\nframe = \"frame6\"\nmass = 1.0\ninertia = [0.01, 0.01]\n\n[start]")), "field `payload.inertia`: expected 6 numbers"),
         (Box::new(|s| s.replace("[start]", "[payload]\nframe = \"virtual_ee\"\nmass = 1.0\ninertia = [0.01, 0.01, 0.01, 0.0, 0.0, 0.0]\n\n[start]")), "field `payload.frame`: 'virtual_ee' is moved by virtual joint"),

@@ -7,7 +7,7 @@ mod common;
 use brace_control::controllers::Method;
 use brace_control::plant::Plant;
 use brace_control::scenario::Scenario;
-use brace_control::simulation::simulate;
+use brace_control::simulation::{simulate_with, Record};
 use common::*;
 use nalgebra::DVector;
 use std::ffi::{c_int, CString};
@@ -65,12 +65,19 @@ fn reproduces_simulate(duration: Option<f64>) {
             let mut s = fmu.contents.scenario.clone();
             s.duration = duration.unwrap_or(s.duration);
             s.record_rate = s.control_rate;
-            let reference = simulate(&s, method, |_| {}).unwrap();
+            // Every recorded row (the returned records are decimated for plots).
+            let mut records: Vec<Record> = Vec::new();
+            simulate_with(&s, method, |_| {}, |r: &Record| {
+                records.push(r.clone());
+                Ok::<(), std::convert::Infallible>(())
+            })
+            .unwrap();
             let inst = Instance::new(&fmi, &fmu, "loop");
             inst.initialise(0.0);
-            let rows = fmu_loop(&inst, &io, &s, 0.0, reference.records.len());
+            let rows = fmu_loop(&inst, &io, &s, 0.0, records.len());
             let mut worst: f64 = 0.0;
-            for (k, (record, row)) in reference.records.iter().zip(&rows).enumerate() {
+            assert_eq!(records.len(), (s.duration * s.control_rate).round() as usize);
+            for (k, (record, row)) in records.iter().zip(&rows).enumerate() {
                 for (j, &i) in io.physical.iter().enumerate() {
                     let e = (record.tau[i] - row[j]).abs();
                     assert!(e <= 1e-9, "{name} {method} step {k} joint {i}: simulate {} FMU {}", record.tau[i], row[j]);
