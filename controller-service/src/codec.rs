@@ -1,0 +1,497 @@
+//! Payloads of the protocol (docs/protocol.md): joint states in, commands out, in two encodings.
+//!
+//! * JSON (`application/json`, also `text/json` and the default `zenoh/bytes`): readable, for tools.
+//! * zenoh-ext serialization (`zenoh/serialized`): compact, the hot path; the tuple layouts are
+//!   [`STATE_TUPLE`] and [`COMMAND_TUPLE`].
+//!
+//! Every decoding error names the payload field. Sizes are bounded before anything is allocated:
+//! a payload of at most [`MAX_PAYLOAD`] bytes, at most [`MAX_JOINTS`] joints, names of at most
+//! [`MAX_NAME`] bytes.
+
+use crate::zext::{Reader, Writer};
+use serde::{Deserialize, Serialize};
+use zenoh::bytes::Encoding;
+
+/// Largest accepted payload (bytes).
+pub const MAX_PAYLOAD: usize = 64 * 1024;
+/// Most joints in a message.
+pub const MAX_JOINTS: usize = 64;
+/// Longest joint name (bytes).
+pub const MAX_NAME: usize = 256;
+
+/// The zenoh-ext layout of a state, as a Python type for `zenoh.ext.z_serialize`.
+pub const STATE_TUPLE: &str =
+    "(Int64 stamp_ns, UInt64 seq, list[str] name, list[float] position, list[float] velocity, list[float] wrench)";
+/// The zenoh-ext layout of a command, as a Python type for `zenoh.ext.z_deserialize`.
+pub const COMMAND_TUPLE: &str = "(Int64 stamp_ns, UInt64 seq, list[str] name, list[float] effort, list[float] tau_R, float h, \
+float sum_abs_tau, float position_error, float orientation_error, float null_space_velocity, float min_singular_value, \
+float singularity_damping, list[float] q_virtual)";
+
+/// Which of the two encodings a payload uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// JSON text.
+    Json,
+    /// zenoh-ext serialization.
+    ZenohExt,
+}
+
+impl Format {
+    /// The format of a sample or query with this encoding, or an error naming it.
+    pub fn of(encoding: Option<&Encoding>) -> Result<Format, FieldError> {
+        let Some(e) = encoding else { return Ok(Format::Json) };
+        if *e == Encoding::ZENOH_SERIALIZED {
+            Ok(Format::ZenohExt)
+        } else if *e == Encoding::APPLICATION_JSON || *e == Encoding::TEXT_JSON || *e == Encoding::ZENOH_BYTES || *e == Encoding::TEXT_PLAIN {
+            Ok(Format::Json)
+        } else {
+            Err(FieldError::new(
+                "encoding",
+                format!("unsupported encoding '{e}'; use application/json or zenoh/serialized"),
+            ))
+        }
+    }
+
+    /// The Zenoh encoding to reply with.
+    pub fn encoding(self) -> Encoding {
+        match self {
+            Format::Json => Encoding::APPLICATION_JSON,
+            Format::ZenohExt => Encoding::ZENOH_SERIALIZED,
+        }
+    }
+}
+
+/// A refused input: which field and why.
+#[derive(Clone, Debug, PartialEq, Serialize, thiserror::Error)]
+#[error("{field}: {message}")]
+pub struct FieldError {
+    /// The payload field (`position[3]`, `name[1]`, `stamp_ns`, ...), `payload` or `encoding`.
+    pub field: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl FieldError {
+    /// An error on `field`.
+    pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self { field: field.into(), message: message.into() }
+    }
+}
+
+impl From<crate::zext::ReadError> for FieldError {
+    fn from(e: crate::zext::ReadError) -> Self {
+        FieldError { field: e.field, message: e.problem }
+    }
+}
+
+/// A joint state, shaped like ROS 2 `sensor_msgs/JointState` (physical joints only).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointState {
+    /// Measurement time (integer nanoseconds, any origin).
+    pub stamp_ns: i64,
+    /// Sequence number, echoed in the command.
+    pub seq: u64,
+    /// Joint names (URDF).
+    pub name: Vec<String>,
+    /// Joint positions (rad or m), in `name` order.
+    pub position: Vec<f64>,
+    /// Joint velocities (rad/s or m/s), in `name` order.
+    pub velocity: Vec<f64>,
+    /// Measured wrench `[fx, fy, fz, mx, my, mz]` (N, N m) in the scenario's wrench axes; optional.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wrench: Option<Vec<f64>>,
+}
+
+/// Pulls the field name out of a serde_json message (`missing field `seq``, `unknown field `x``).
+fn serde_field(message: &str) -> String {
+    let mut parts = message.split('`');
+    match (parts.next(), parts.next()) {
+        (Some(before), Some(name)) if before.contains("field") => name.to_string(),
+        _ => "payload".to_string(),
+    }
+}
+
+/// Parses JSON into `T`, naming the field on failure.
+pub fn from_json<'a, T: Deserialize<'a>>(bytes: &'a [u8]) -> Result<T, FieldError> {
+    check_size(bytes)?;
+    serde_json::from_slice(bytes).map_err(|e| {
+        let message = e.to_string();
+        FieldError::new(serde_field(&message), message)
+    })
+}
+
+fn check_size(bytes: &[u8]) -> Result<(), FieldError> {
+    if bytes.len() > MAX_PAYLOAD {
+        return Err(FieldError::new("payload", format!("{} bytes; at most {MAX_PAYLOAD}", bytes.len())));
+    }
+    if bytes.is_empty() {
+        return Err(FieldError::new("payload", "empty payload"));
+    }
+    Ok(())
+}
+
+impl JointState {
+    /// Decodes a state into `self` (buffers reused).
+    pub fn decode_into(&mut self, format: Format, bytes: &[u8]) -> Result<(), FieldError> {
+        match format {
+            Format::Json => {
+                *self = from_json(bytes)?;
+            }
+            Format::ZenohExt => {
+                check_size(bytes)?;
+                let mut r = Reader::new(bytes);
+                self.stamp_ns = r.i64("stamp_ns")?;
+                self.seq = r.u64("seq")?;
+                let n = r.len("name", MAX_JOINTS)?;
+                self.name.truncate(n);
+                for i in 0..n {
+                    let s = r.str(&format!("name[{i}]"), MAX_NAME)?;
+                    if i < self.name.len() {
+                        if self.name[i] != s {
+                            self.name[i].clear();
+                            self.name[i].push_str(s);
+                        }
+                    } else {
+                        self.name.push(s.to_string());
+                    }
+                }
+                r.f64s_into("position", MAX_JOINTS, &mut self.position)?;
+                r.f64s_into("velocity", MAX_JOINTS, &mut self.velocity)?;
+                let mut w = self.wrench.take().unwrap_or_default();
+                r.f64s_into("wrench", 6, &mut w)?;
+                self.wrench = if w.is_empty() { None } else { Some(w) };
+                r.finish()?;
+            }
+        }
+        self.check_shape()
+    }
+
+    /// Sizes and finiteness (joint names are matched later, against the robot).
+    pub fn check_shape(&self) -> Result<(), FieldError> {
+        let n = self.name.len();
+        if n > MAX_JOINTS {
+            return Err(FieldError::new("name", format!("{n} joints; at most {MAX_JOINTS}")));
+        }
+        if let Some((i, s)) = self.name.iter().enumerate().find(|(_, s)| s.len() > MAX_NAME) {
+            return Err(FieldError::new(format!("name[{i}]"), format!("{} bytes; at most {MAX_NAME}", s.len())));
+        }
+        for (field, values) in [("position", &self.position), ("velocity", &self.velocity)] {
+            if values.len() != n {
+                return Err(FieldError::new(field, format!("{} values for {n} names", values.len())));
+            }
+            if let Some((i, v)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(FieldError::new(format!("{field}[{i}]"), format!("not finite: {v} (joint {})", self.name[i])));
+            }
+        }
+        if let Some(w) = &self.wrench {
+            if w.len() != 6 {
+                return Err(FieldError::new("wrench", format!("{} values; expected 6 [fx, fy, fz, mx, my, mz] (N, N m)", w.len())));
+            }
+            if let Some((i, v)) = w.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(FieldError::new(format!("wrench[{i}]"), format!("not finite: {v}")));
+            }
+        }
+        Ok(())
+    }
+
+    /// Encodes (for clients and tests).
+    pub fn encode(&self, format: Format) -> Vec<u8> {
+        match format {
+            Format::Json => serde_json::to_vec(self).expect("a state serialises"),
+            Format::ZenohExt => {
+                let mut w = Writer::new();
+                w.i64(self.stamp_ns);
+                w.u64(self.seq);
+                w.strs(&self.name);
+                w.f64s(&self.position);
+                w.f64s(&self.velocity);
+                w.f64s(self.wrench.as_deref().unwrap_or(&[]));
+                w.bytes
+            }
+        }
+    }
+}
+
+/// A torque command: the controller's answer to one state.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Command {
+    /// The state's stamp (ns).
+    pub stamp_ns: i64,
+    /// The state's sequence number.
+    pub seq: u64,
+    /// Physical joint names, chain order.
+    pub name: Vec<String>,
+    /// Joint torques (N m or N), `name` order.
+    pub effort: Vec<f64>,
+    /// `tau_R = J^T R nu`, the part of the torque that holds the external wrench (N m), eq. (11).
+    #[serde(rename = "tau_R")]
+    pub tau_r: Vec<f64>,
+    /// Torque cost `h` (eq. 28).
+    pub h: f64,
+    /// `sum |tau_i|` (N m).
+    pub sum_abs_tau: f64,
+    /// Task position error (m).
+    pub position_error: f64,
+    /// Task orientation error (rad).
+    pub orientation_error: f64,
+    /// `|N qd|` (rad/s).
+    pub null_space_velocity: f64,
+    /// Smallest singular value of the task Jacobian (lower bound).
+    pub min_singular_value: f64,
+    /// DLS damping in use (eq. 7).
+    pub singularity_damping: f64,
+    /// Virtual joint positions (rad), in the order of the config's `virtual_joints`.
+    pub q_virtual: Vec<f64>,
+}
+
+impl Command {
+    /// Encodes into `out` (cleared first).
+    pub fn encode_into(&self, format: Format, out: &mut Vec<u8>) {
+        out.clear();
+        match format {
+            Format::Json => serde_json::to_writer(&mut *out, self).expect("a command serialises"),
+            Format::ZenohExt => {
+                let mut w = Writer { bytes: std::mem::take(out) };
+                w.i64(self.stamp_ns);
+                w.u64(self.seq);
+                w.strs(&self.name);
+                w.f64s(&self.effort);
+                w.f64s(&self.tau_r);
+                for v in [
+                    self.h,
+                    self.sum_abs_tau,
+                    self.position_error,
+                    self.orientation_error,
+                    self.null_space_velocity,
+                    self.min_singular_value,
+                    self.singularity_damping,
+                ] {
+                    w.f64(v);
+                }
+                w.f64s(&self.q_virtual);
+                *out = w.bytes;
+            }
+        }
+    }
+
+    /// Decodes (for clients and tests).
+    pub fn decode(format: Format, bytes: &[u8]) -> Result<Command, FieldError> {
+        match format {
+            Format::Json => from_json(bytes),
+            Format::ZenohExt => {
+                let mut r = Reader::new(bytes);
+                let mut c = Command { stamp_ns: r.i64("stamp_ns")?, seq: r.u64("seq")?, ..Default::default() };
+                let n = r.len("name", MAX_JOINTS)?;
+                for i in 0..n {
+                    c.name.push(r.str(&format!("name[{i}]"), MAX_NAME)?.to_string());
+                }
+                r.f64s_into("effort", MAX_JOINTS, &mut c.effort)?;
+                r.f64s_into("tau_R", MAX_JOINTS, &mut c.tau_r)?;
+                c.h = r.f64("h")?;
+                c.sum_abs_tau = r.f64("sum_abs_tau")?;
+                c.position_error = r.f64("position_error")?;
+                c.orientation_error = r.f64("orientation_error")?;
+                c.null_space_velocity = r.f64("null_space_velocity")?;
+                c.min_singular_value = r.f64("min_singular_value")?;
+                c.singularity_damping = r.f64("singularity_damping")?;
+                r.f64s_into("q_virtual", MAX_JOINTS, &mut c.q_virtual)?;
+                r.finish()?;
+                Ok(c)
+            }
+        }
+    }
+}
+
+/// The attachment on every command, reply and status: `(UInt64 seq, Int64 stamp_ns)` in zenoh-ext
+/// serialization (the state's sequence number and stamp; for a status the last accepted ones, and
+/// the wall-clock time of the status for `stamp_ns`).
+pub fn attachment(seq: u64, stamp_ns: i64) -> Vec<u8> {
+    let mut w = Writer::new();
+    w.u64(seq);
+    w.i64(stamp_ns);
+    w.bytes
+}
+
+/// Reads an attachment written by [`attachment`].
+pub fn read_attachment(bytes: &[u8]) -> Result<(u64, i64), FieldError> {
+    let mut r = Reader::new(bytes);
+    let seq = r.u64("attachment.seq")?;
+    let stamp = r.i64("attachment.stamp_ns")?;
+    r.finish()?;
+    Ok((seq, stamp))
+}
+
+/// A target pose on `.../reference`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceMsg {
+    /// Time of the target (ns); must increase.
+    pub stamp_ns: i64,
+    /// Position of the task point (m, base frame).
+    pub position: Vec<f64>,
+    /// Orientation as a unit quaternion `[w, x, y, z]` (base frame).
+    pub quaternion: Vec<f64>,
+    /// Desired twist `[vx, vy, vz, wx, wy, wz]` (m/s, rad/s, base axes); zero when absent.
+    #[serde(default)]
+    pub twist: Option<Vec<f64>>,
+    /// Desired acceleration (m/s^2, rad/s^2); zero when absent.
+    #[serde(default)]
+    pub acceleration: Option<Vec<f64>>,
+}
+
+/// A measured wrench on `.../wrench`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WrenchMsg {
+    /// Time of the measurement (ns); must increase.
+    pub stamp_ns: i64,
+    /// Force (N), in the scenario's wrench axes.
+    pub force: Vec<f64>,
+    /// Moment (N m); zero when absent.
+    #[serde(default)]
+    pub moment: Option<Vec<f64>>,
+}
+
+/// `N` finite numbers from `values`, or an error naming `field`.
+pub fn fixed<const N: usize>(field: &str, values: &[f64], form: &str) -> Result<[f64; N], FieldError> {
+    let array: [f64; N] = values
+        .try_into()
+        .map_err(|_| FieldError::new(field, format!("{} values; expected {N} {form}", values.len())))?;
+    if let Some((i, v)) = array.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(FieldError::new(format!("{field}[{i}]"), format!("not finite: {v}")));
+    }
+    Ok(array)
+}
+
+impl ReferenceMsg {
+    /// Checked position, unit quaternion, twist and acceleration.
+    pub fn checked(&self) -> Result<([f64; 3], [f64; 4], [f64; 6], [f64; 6]), FieldError> {
+        let p = fixed::<3>("position", &self.position, "[x, y, z] (m)")?;
+        let q = fixed::<4>("quaternion", &self.quaternion, "[w, x, y, z]")?;
+        let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if (norm - 1.0).abs() > 1e-6 {
+            return Err(FieldError::new("quaternion", format!("norm {norm}; expected a unit quaternion (within 1e-6)")));
+        }
+        let t = match &self.twist {
+            Some(v) => fixed::<6>("twist", v, "[vx, vy, vz, wx, wy, wz]")?,
+            None => [0.0; 6],
+        };
+        let a = match &self.acceleration {
+            Some(v) => fixed::<6>("acceleration", v, "[ax, ay, az, alphax, alphay, alphaz]")?,
+            None => [0.0; 6],
+        };
+        Ok((p, q, t, a))
+    }
+}
+
+impl WrenchMsg {
+    /// Checked `[f; m]`.
+    pub fn checked(&self) -> Result<[f64; 6], FieldError> {
+        let f = fixed::<3>("force", &self.force, "[fx, fy, fz] (N)")?;
+        let m = match &self.moment {
+            Some(v) => fixed::<3>("moment", v, "[mx, my, mz] (N m)")?,
+            None => [0.0; 3],
+        };
+        Ok([f[0], f[1], f[2], m[0], m[1], m[2]])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use zenoh_ext::z_serialize;
+
+    fn state() -> JointState {
+        JointState {
+            stamp_ns: 1_000_000,
+            seq: 3,
+            name: vec!["a".into(), "b".into()],
+            position: vec![0.1, -0.2],
+            velocity: vec![0.0, 1.5],
+            wrench: None,
+        }
+    }
+
+    #[test]
+    fn state_round_trips_in_both_encodings_and_matches_z_serialize() {
+        for format in [Format::Json, Format::ZenohExt] {
+            let mut back = JointState::default();
+            back.decode_into(format, &state().encode(format)).unwrap();
+            assert_eq!(back, state());
+        }
+        let s = state();
+        let z = z_serialize(&(s.stamp_ns, s.seq, s.name.clone(), s.position.clone(), s.velocity.clone(), Vec::<f64>::new()));
+        assert_eq!(z.to_bytes().as_ref(), s.encode(Format::ZenohExt).as_slice());
+    }
+
+    #[test]
+    fn command_zext_matches_z_serialize() {
+        let c = Command {
+            stamp_ns: 5,
+            seq: 9,
+            name: vec!["j".into()],
+            effort: vec![1.0],
+            tau_r: vec![2.0],
+            h: 3.0,
+            sum_abs_tau: 1.0,
+            position_error: 0.1,
+            orientation_error: 0.2,
+            null_space_velocity: 0.3,
+            min_singular_value: 0.4,
+            singularity_damping: 0.0,
+            q_virtual: vec![0.5, 0.6],
+        };
+        let mut bytes = Vec::new();
+        c.encode_into(Format::ZenohExt, &mut bytes);
+        let z = z_serialize(&(5i64, 9u64, vec!["j".to_string()], vec![1.0f64], vec![2.0f64], 3.0f64, 1.0f64, 0.1f64, 0.2f64, 0.3f64, 0.4f64, 0.0f64, vec![0.5f64, 0.6]));
+        assert_eq!(bytes, z.to_bytes().as_ref());
+        assert_eq!(Command::decode(Format::ZenohExt, &bytes).unwrap(), c);
+        c.encode_into(Format::Json, &mut bytes);
+        assert!(std::str::from_utf8(&bytes).unwrap().contains("\"tau_R\":[2.0]"));
+        assert_eq!(Command::decode(Format::Json, &bytes).unwrap(), c);
+    }
+
+    #[test]
+    fn bad_states_name_the_field() {
+        let decode = |format, bytes: &[u8]| JointState::default().decode_into(format, bytes).unwrap_err();
+        assert_eq!(decode(Format::Json, b"{\"stamp_ns\": 1, \"name\": [], \"position\": [], \"velocity\": []}").field, "seq");
+        assert_eq!(decode(Format::Json, b"{\"stamp_ns\": 1, \"seq\": 1, \"name\": [], \"position\": [], \"velocity\": [], \"effort\": []}").field, "effort");
+        assert_eq!(decode(Format::Json, b"not json").field, "payload");
+        assert_eq!(decode(Format::Json, b"").field, "payload");
+        assert_eq!(decode(Format::Json, &vec![b' '; MAX_PAYLOAD + 1]).field, "payload");
+        let mut s = state();
+        s.position[1] = f64::NAN;
+        assert_eq!(decode(Format::ZenohExt, &s.encode(Format::ZenohExt)).field, "position[1]");
+        let mut s = state();
+        s.velocity.pop();
+        assert_eq!(decode(Format::Json, &s.encode(Format::Json)).field, "velocity");
+        let mut s = state();
+        s.wrench = Some(vec![1.0; 5]);
+        assert_eq!(decode(Format::Json, &s.encode(Format::Json)).field, "wrench");
+        let bytes = state().encode(Format::ZenohExt);
+        assert_eq!(decode(Format::ZenohExt, &bytes[..bytes.len() - 1]).field, "wrench");
+        assert_eq!(decode(Format::ZenohExt, &bytes[..bytes.len() - 3]).field, "velocity");
+        let mut long = bytes.clone();
+        long.push(0);
+        assert_eq!(decode(Format::ZenohExt, &long).field, "payload");
+        let mut s = state();
+        s.name[0] = "x".repeat(MAX_NAME + 1);
+        assert_eq!(decode(Format::ZenohExt, &s.encode(Format::ZenohExt)).field, "name[0]");
+        assert_eq!(Format::of(Some(&Encoding::IMAGE_PNG)).unwrap_err().field, "encoding");
+        assert_eq!(Format::of(Some(&Encoding::ZENOH_SERIALIZED)).unwrap(), Format::ZenohExt);
+    }
+
+    #[test]
+    fn reference_and_wrench_checks() {
+        let r = ReferenceMsg { stamp_ns: 0, position: vec![0.0; 3], quaternion: vec![0.5, 0.5, 0.5, 0.5], twist: None, acceleration: None };
+        assert!(r.checked().is_ok());
+        let bad = ReferenceMsg { quaternion: vec![1.0, 1.0, 0.0, 0.0], ..r.clone() };
+        assert_eq!(bad.checked().unwrap_err().field, "quaternion");
+        let bad = ReferenceMsg { twist: Some(vec![0.0; 5]), ..r };
+        assert_eq!(bad.checked().unwrap_err().field, "twist");
+        let w = WrenchMsg { stamp_ns: 0, force: vec![0.0, f64::INFINITY, 0.0], moment: None };
+        assert_eq!(w.checked().unwrap_err().field, "force[1]");
+    }
+}

@@ -1,0 +1,297 @@
+//! One controller behind the service: the shared runtime plus the service's own bookkeeping (the
+//! stamp clock, joint reordering by name, the watchdog's resume rule). No Zenoh here.
+//!
+//! Time: the trajectory clock is `t = (stamp - first_stamp - paused) / 1e9` s, where `first_stamp`
+//! is the stamp of the first state accepted after start or reset and `paused` the time spent stale
+//! (see [`Engine::resume_after_stale`]). A state whose stamp is not greater than the last accepted one
+//! is refused. Before computing the answer to a new state, the runtime is advanced over
+//! `[t_prev, t]`: the previous answer becomes the controller's memory and the virtual joints are
+//! integrated over the real elapsed time.
+
+use crate::codec::{Command, FieldError, JointState};
+pub use crate::runtime_shim as runtime;
+use brace_control::controllers::Method;
+use brace_control::scenario::Scenario;
+use runtime::{ExternalReference, Runtime, RuntimeOptions, Variability};
+
+/// Why a state or a change was refused.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum EngineError {
+    /// A payload field is wrong; the controller is unchanged.
+    #[error(transparent)]
+    Input(#[from] FieldError),
+    /// The controller failed on valid input (no torque is published).
+    #[error("controller: {0}")]
+    Controller(String),
+}
+
+impl EngineError {
+    /// The field the error names (`controller` for a controller failure).
+    pub fn field(&self) -> &str {
+        match self {
+            EngineError::Input(e) => &e.field,
+            EngineError::Controller(_) => "controller",
+        }
+    }
+}
+
+/// The stamp clock.
+#[derive(Clone, Copy, Debug, Default)]
+struct Clock {
+    first: Option<i64>,
+    last: Option<i64>,
+    paused_ns: i64,
+    last_time: f64,
+}
+
+/// A controller with its clock.
+pub struct Engine {
+    runtime: Runtime,
+    joints: Vec<String>,
+    order: Vec<usize>,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    clock: Clock,
+    period_ns: i64,
+    reference_stamp: Option<i64>,
+    wrench_stamp: Option<i64>,
+    external_wrench: bool,
+    /// The last command (buffers reused).
+    pub command: Command,
+}
+
+impl Engine {
+    /// A controller for `scenario`.
+    pub fn new(scenario: &Scenario, options: RuntimeOptions) -> Result<Engine, String> {
+        let external_wrench = options.external_wrench;
+        let runtime = Runtime::new(scenario, options).map_err(|e| e.to_string())?;
+        let joints = runtime.physical_joints().to_vec();
+        let n = joints.len();
+        let command = Command { name: joints.clone(), effort: vec![0.0; n], tau_r: vec![0.0; n], ..Default::default() };
+        Ok(Engine {
+            runtime,
+            order: (0..n).collect(),
+            q: vec![0.0; n],
+            qd: vec![0.0; n],
+            joints,
+            clock: Clock::default(),
+            period_ns: (1e9 / scenario.control_rate).round() as i64,
+            reference_stamp: None,
+            wrench_stamp: None,
+            external_wrench,
+            command,
+        })
+    }
+
+    /// The runtime (read-only).
+    pub fn runtime(&self) -> &Runtime {
+        &self.runtime
+    }
+
+    /// The method.
+    pub fn method(&self) -> Method {
+        self.runtime.method()
+    }
+
+    /// Physical joints, chain order.
+    pub fn joints(&self) -> &[String] {
+        &self.joints
+    }
+
+    /// The last accepted stamp.
+    pub fn last_stamp(&self) -> Option<i64> {
+        self.clock.last
+    }
+
+    /// The trajectory time of the last accepted state (s).
+    pub fn last_time(&self) -> f64 {
+        self.clock.last_time
+    }
+
+    /// Maps `state.name` onto the chain order into `self.order` (`order[k]` = index in the message
+    /// of joint k), or names the problem.
+    fn match_names(&mut self, state: &JointState) -> Result<(), FieldError> {
+        let n = self.joints.len();
+        if state.name.iter().eq(self.joints.iter()) {
+            for (k, o) in self.order.iter_mut().enumerate() {
+                *o = k;
+            }
+            return Ok(());
+        }
+        let list = || self.joints.join(", ");
+        for (i, name) in state.name.iter().enumerate() {
+            if !self.joints.contains(name) {
+                return Err(FieldError::new(format!("name[{i}]"), format!("unknown joint '{name}'; the joints are {}", list())));
+            }
+            if state.name[..i].contains(name) {
+                return Err(FieldError::new(format!("name[{i}]"), format!("joint '{name}' appears twice")));
+            }
+        }
+        if state.name.len() != n {
+            let missing: Vec<&str> = self.joints.iter().filter(|j| !state.name.contains(j)).map(String::as_str).collect();
+            return Err(FieldError::new("name", format!("{} joints, expected {n}; missing {}", state.name.len(), missing.join(", "))));
+        }
+        for (k, joint) in self.joints.iter().enumerate() {
+            self.order[k] = state.name.iter().position(|s| s == joint).expect("checked above");
+        }
+        Ok(())
+    }
+
+    /// The answer to one state: checks it fully (nothing changes on an input error), advances the
+    /// runtime over the time since the last accepted state, computes the command into
+    /// `self.command`.
+    ///
+    /// `resume` applies the watchdog's resume rule ([`Engine::resume_after_stale`]) once the state
+    /// has passed every check.
+    pub fn accept(&mut self, state: &JointState, resume: bool) -> Result<&Command, EngineError> {
+        state.check_shape()?;
+        if let Some(last) = self.clock.last {
+            if state.stamp_ns <= last {
+                return Err(FieldError::new("stamp_ns", format!("{} is not after the last accepted stamp {last}", state.stamp_ns)).into());
+            }
+        }
+        self.match_names(state)?;
+        let wrench = match &state.wrench {
+            Some(_) if !self.external_wrench => {
+                return Err(FieldError::new("wrench", "a measured wrench was sent but use_measured_wrench is off for this controller").into());
+            }
+            Some(w) => Some(crate::codec::fixed::<6>("wrench", w, "[fx, fy, fz, mx, my, mz]")?),
+            None => None,
+        };
+        for (k, &i) in self.order.iter().enumerate() {
+            self.q[k] = state.position[i];
+            self.qd[k] = state.velocity[i];
+        }
+        if resume {
+            self.resume_after_stale(state.stamp_ns);
+        }
+        let first = self.clock.first.unwrap_or(state.stamp_ns);
+        let time = (state.stamp_ns - first - self.clock.paused_ns) as f64 * 1e-9;
+        if self.clock.last.is_some() {
+            let h = time - self.clock.last_time;
+            self.runtime.advance(self.clock.last_time, h).map_err(|e| EngineError::Controller(e.to_string()))?;
+        }
+        // From here on the runtime has moved to this state's time: the stamp is accepted.
+        self.clock.first = Some(first);
+        self.clock.last = Some(state.stamp_ns);
+        self.clock.last_time = time;
+        if let Some(w) = wrench {
+            self.runtime.set_wrench(&w).map_err(|e| EngineError::Controller(e.to_string()))?;
+        }
+        self.runtime.set_state(&self.q, &self.qd).map_err(|e| EngineError::Controller(e.to_string()))?;
+        let out = self.runtime.outputs(time).map_err(|e| EngineError::Controller(e.to_string()))?;
+        let c = &mut self.command;
+        c.stamp_ns = state.stamp_ns;
+        c.seq = state.seq;
+        c.effort.copy_from_slice(&out.tau);
+        c.tau_r.copy_from_slice(&out.tau_external);
+        c.h = out.torque_cost;
+        c.sum_abs_tau = out.sum_abs_tau;
+        c.position_error = out.position_error;
+        c.orientation_error = out.orientation_error;
+        c.null_space_velocity = out.null_space_velocity;
+        c.min_singular_value = out.min_singular_value;
+        c.singularity_damping = out.singularity_damping;
+        c.q_virtual.clear();
+        c.q_virtual.extend_from_slice(&out.q_virtual);
+        Ok(&self.command)
+    }
+
+    /// The watchdog's resume rule: after a stale period the trajectory clock does not count the gap.
+    /// The next state is taken as one control period after the last accepted one (the trajectory
+    /// continues where it stopped, the virtual joints move over one period), so a robot that held
+    /// still during its fallback is not pulled towards where the trajectory would be by now.
+    fn resume_after_stale(&mut self, next_stamp: i64) {
+        if let Some(last) = self.clock.last {
+            let gap = next_stamp - last;
+            if gap > self.period_ns {
+                self.clock.paused_ns += gap - self.period_ns;
+            }
+        }
+    }
+
+    /// Forgets the clock (the next state's stamp is the new start), the memory, the virtual joints;
+    /// keeps the tunables.
+    pub fn reset(&mut self) {
+        self.runtime.reset();
+        self.clock = Clock::default();
+        self.reference_stamp = None;
+        self.wrench_stamp = None;
+    }
+
+    /// A target pose (when `use_external_reference` is on).
+    pub fn set_reference(&mut self, msg: &crate::codec::ReferenceMsg) -> Result<(), EngineError> {
+        let (position, quaternion, twist, acceleration) = msg.checked()?;
+        if self.reference_stamp.is_some_and(|s| msg.stamp_ns <= s) {
+            return Err(FieldError::new("stamp_ns", "not after the last accepted reference").into());
+        }
+        self.runtime
+            .set_reference(&ExternalReference { position, quaternion, twist, acceleration })
+            .map_err(|e| EngineError::Input(FieldError::new("reference", e.to_string())))?;
+        self.reference_stamp = Some(msg.stamp_ns);
+        Ok(())
+    }
+
+    /// A measured wrench (when `use_measured_wrench` is on).
+    pub fn set_wrench(&mut self, msg: &crate::codec::WrenchMsg) -> Result<(), EngineError> {
+        let nu = msg.checked()?;
+        if self.wrench_stamp.is_some_and(|s| msg.stamp_ns <= s) {
+            return Err(FieldError::new("stamp_ns", "not after the last accepted wrench").into());
+        }
+        self.runtime.set_wrench(&nu).map_err(|e| EngineError::Input(FieldError::new("wrench", e.to_string())))?;
+        self.wrench_stamp = Some(msg.stamp_ns);
+        Ok(())
+    }
+
+    /// The live tunables, name -> value.
+    pub fn tunables(&self) -> Vec<(String, f64)> {
+        self.runtime
+            .variables()
+            .iter()
+            .filter(|v| v.variability == Variability::Tunable && self.uses(v.methods))
+            .filter_map(|v| self.runtime.tunable(&v.name).map(|x| (v.name.clone(), x)))
+            .collect()
+    }
+
+    fn uses(&self, methods: &[Method]) -> bool {
+        methods.is_empty() || methods.contains(&self.method())
+    }
+
+    /// Applies a set of tunable changes atomically: all are checked (known, tunable, used by this
+    /// method, finite, within bounds) before any is applied; if the runtime refuses one, the ones
+    /// already applied are put back.
+    pub fn set_tunables(&mut self, changes: &[(String, f64)]) -> Result<(), FieldError> {
+        if changes.is_empty() {
+            return Err(FieldError::new("set", "no change given"));
+        }
+        for (name, value) in changes {
+            let field = || format!("set.{name}");
+            let var = self.runtime.variables().get(name).ok_or_else(|| FieldError::new(field(), "unknown parameter"))?;
+            if var.variability != Variability::Tunable {
+                return Err(FieldError::new(field(), "not tunable while running"));
+            }
+            if !self.uses(var.methods) {
+                return Err(FieldError::new(field(), format!("not used by method {}", self.method())));
+            }
+            if !value.is_finite() {
+                return Err(FieldError::new(field(), format!("not finite: {value}")));
+            }
+            if let Some(min) = var.min.filter(|m| value < m) {
+                return Err(FieldError::new(field(), format!("{value} is below the minimum {min}")));
+            }
+            if let Some(max) = var.max.filter(|m| value > m) {
+                return Err(FieldError::new(field(), format!("{value} is above the maximum {max}")));
+            }
+        }
+        let before: Vec<(String, f64)> = changes.iter().filter_map(|(n, _)| self.runtime.tunable(n).map(|v| (n.clone(), v))).collect();
+        for (i, (name, value)) in changes.iter().enumerate() {
+            if let Err(e) = self.runtime.set_tunable(name, *value) {
+                for (n, v) in before[..i].iter().rev() {
+                    let _ = self.runtime.set_tunable(n, *v);
+                }
+                return Err(FieldError::new(format!("set.{name}"), e.to_string()));
+            }
+        }
+        Ok(())
+    }
+}

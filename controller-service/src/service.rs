@@ -1,0 +1,523 @@
+//! One controller on a Zenoh session: its subscribers, queryables, publishers, liveliness token
+//! and the worker thread that owns the controller.
+//!
+//! Zenoh's callbacks only hand samples and queries to the worker through a bounded queue; the worker
+//! alone touches the controller, so no lock is taken around it. Quality of service (docs/protocol.md):
+//! commands are published with priority `RealTime`, `express` (no batching) and congestion control
+//! `Drop`: a control loop wants the freshest command, never a queue of old ones. Status uses
+//! priority `Data` and `Drop`.
+
+use crate::codec::{attachment, from_json, FieldError, Format, JointState, ReferenceMsg, WrenchMsg};
+use crate::engine::runtime::{Causality, RuntimeOptions, Variability, VariableType};
+use crate::engine::{Engine, EngineError};
+use crate::keys::Keys;
+use crate::settings::ControllerSettings;
+use crate::status::{now_ns, Counters, LastError, LatencyRing, State, Status};
+use brace_control::scenario::Scenario;
+use serde::Deserialize;
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+use zenoh::bytes::{Encoding, ZBytes};
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::query::{Query, Queryable};
+use zenoh::sample::Sample;
+use zenoh::{Session, Wait};
+
+/// Depth of a controller's input queue.
+const QUEUE: usize = 256;
+/// Fastest rate of statuses published on change (one per this interval at most).
+const STATUS_MIN_INTERVAL: Duration = Duration::from_millis(20);
+
+enum Event {
+    State(Sample, Instant),
+    Step(Query, Instant),
+    Config(Query),
+    Reset(Query),
+    Reference(Sample),
+    Wrench(Sample),
+    Stop,
+}
+
+/// A running controller. Dropping it without [`ControllerService::stop`] also stops it.
+pub struct ControllerService {
+    /// Its settings.
+    pub settings: ControllerSettings,
+    /// Its keys.
+    pub keys: Keys,
+    tx: SyncSender<Event>,
+    thread: Option<JoinHandle<()>>,
+    _subscribers: Vec<Subscriber<()>>,
+    _queryables: Vec<Queryable<()>>,
+}
+
+fn reply_error(query: &Query, source: &str, e: &FieldError, seq: Option<u64>) {
+    let body = json!({ "error": source, "field": e.field, "message": e.message, "seq": seq, "time_ns": now_ns() });
+    if let Err(err) = query.reply_err(body.to_string()).encoding(Encoding::APPLICATION_JSON).wait() {
+        tracing::warn!("cannot send an error reply on {}: {err}", query.key_expr());
+    }
+}
+
+impl ControllerService {
+    /// Loads the scenario, builds the controller and declares everything on `session`.
+    pub fn start(session: &Session, settings: ControllerSettings) -> Result<ControllerService, String> {
+        let scenario = Scenario::load(&settings.scenario).map_err(|e| e.to_string())?;
+        let mut options = RuntimeOptions::new(settings.method);
+        options.overrides = settings.overrides.clone();
+        options.external_reference = settings.external_reference;
+        options.external_wrench = settings.external_wrench;
+        let engine = Engine::new(&scenario, options).map_err(|e| format!("robot {}: {e}", settings.robot_id))?;
+        let keys = Keys::new(&settings.key_prefix);
+        let zerr = |what: &str, e: zenoh::Error| format!("robot {}: cannot declare {what}: {e}", settings.robot_id);
+        let command = session
+            .declare_publisher(keys.command.clone())
+            .congestion_control(CongestionControl::Drop)
+            .priority(Priority::RealTime)
+            .express(true)
+            .wait()
+            .map_err(|e| zerr("the command publisher", e))?;
+        let status = session
+            .declare_publisher(keys.status.clone())
+            .congestion_control(CongestionControl::Drop)
+            .priority(Priority::Data)
+            .wait()
+            .map_err(|e| zerr("the status publisher", e))?;
+        let token = session.liveliness().declare_token(keys.alive.clone()).wait().map_err(|e| zerr("the liveliness token", e))?;
+        let (tx, rx) = sync_channel::<Event>(QUEUE);
+        let dropped = Arc::new(AtomicU64::new(0));
+
+        let sample_sink = |wrap: fn(Sample) -> Event| {
+            let tx = tx.clone();
+            let dropped = dropped.clone();
+            move |sample: Sample| {
+                if tx.try_send(wrap(sample)).is_err() {
+                    dropped.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+        };
+        let query_sink = |wrap: fn(Query) -> Event| {
+            let tx = tx.clone();
+            let dropped = dropped.clone();
+            move |query: Query| match tx.try_send(wrap(query)) {
+                Ok(()) => {}
+                Err(TrySendError::Full(Event::Step(q, _) | Event::Config(q) | Event::Reset(q))) => {
+                    dropped.fetch_add(1, Ordering::Relaxed);
+                    reply_error(&q, "busy", &FieldError::new("queue", format!("the controller's queue of {QUEUE} is full")), None);
+                }
+                Err(_) => {}
+            }
+        };
+        let mut subscribers = Vec::new();
+        let state_tx = tx.clone();
+        let state_dropped = dropped.clone();
+        subscribers.push(
+            session
+                .declare_subscriber(keys.state.clone())
+                .callback(move |sample: Sample| {
+                    if state_tx.try_send(Event::State(sample, Instant::now())).is_err() {
+                        state_dropped.fetch_add(1, Ordering::Relaxed);
+                    }
+                })
+                .wait()
+                .map_err(|e| zerr("the state subscriber", e))?,
+        );
+        subscribers.push(session.declare_subscriber(keys.reference.clone()).callback(sample_sink(Event::Reference)).wait().map_err(|e| zerr("the reference subscriber", e))?);
+        subscribers.push(session.declare_subscriber(keys.wrench.clone()).callback(sample_sink(Event::Wrench)).wait().map_err(|e| zerr("the wrench subscriber", e))?);
+        let mut queryables = Vec::new();
+        let step_tx = tx.clone();
+        let step_dropped = dropped.clone();
+        queryables.push(
+            session
+                .declare_queryable(keys.step.clone())
+                .callback(move |query: Query| match step_tx.try_send(Event::Step(query, Instant::now())) {
+                    Ok(()) => {}
+                    Err(TrySendError::Full(Event::Step(q, _)) | TrySendError::Disconnected(Event::Step(q, _))) => {
+                        step_dropped.fetch_add(1, Ordering::Relaxed);
+                        reply_error(&q, "busy", &FieldError::new("queue", "the controller's queue is full or stopped"), None);
+                    }
+                    Err(_) => {}
+                })
+                .wait()
+                .map_err(|e| zerr("the step queryable", e))?,
+        );
+        queryables.push(session.declare_queryable(keys.config.clone()).callback(query_sink(Event::Config)).wait().map_err(|e| zerr("the config queryable", e))?);
+        queryables.push(session.declare_queryable(keys.reset.clone()).callback(query_sink(Event::Reset)).wait().map_err(|e| zerr("the reset queryable", e))?);
+
+        let mut worker = Worker {
+            status: Status {
+                robot_id: settings.robot_id.clone(),
+                key_prefix: settings.key_prefix.clone(),
+                method: settings.method.name().to_string(),
+                state: State::Waiting,
+                last_error: None,
+                last_seq: None,
+                last_stamp_ns: None,
+                trajectory_time_s: 0.0,
+                time_ns: 0,
+                watchdog_timeout_ms: settings.watchdog.timeout_ms,
+                counters: Counters::default(),
+                latency: Default::default(),
+            },
+            settings: settings.clone(),
+            scenario,
+            keys: keys.clone(),
+            engine,
+            state: JointState::default(),
+            command,
+            status_pub: status,
+            token: Some(token),
+            buf: Vec::with_capacity(1024),
+            latencies: LatencyRing::new(),
+            dropped,
+            last_state_at: None,
+            last_status_at: None,
+            status_dirty: true,
+            pubsub_armed: false,
+        };
+        let thread = std::thread::Builder::new()
+            .name(format!("brace-{}", settings.robot_id))
+            .spawn(move || worker.run(rx))
+            .map_err(|e| format!("cannot start the worker thread: {e}"))?;
+        Ok(ControllerService { settings, keys, tx, thread: Some(thread), _subscribers: subscribers, _queryables: queryables })
+    }
+
+    /// Publishes status `stopped`, drops the liveliness token, undeclares everything, joins the worker.
+    pub fn stop(mut self) {
+        self.shutdown();
+    }
+
+    fn shutdown(&mut self) {
+        self._subscribers.clear();
+        self._queryables.clear();
+        // A blocking send: the worker drains what is queued, then stops.
+        let _ = self.tx.send(Event::Stop);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for ControllerService {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+struct Worker {
+    settings: ControllerSettings,
+    scenario: Scenario,
+    keys: Keys,
+    engine: Engine,
+    state: JointState,
+    command: Publisher<'static>,
+    status_pub: Publisher<'static>,
+    token: Option<LivelinessToken>,
+    status: Status,
+    buf: Vec<u8>,
+    latencies: LatencyRing,
+    dropped: Arc<AtomicU64>,
+    /// When the last pub/sub state was accepted (the watchdog's reference).
+    last_state_at: Option<Instant>,
+    last_status_at: Option<Instant>,
+    status_dirty: bool,
+    /// The watchdog watches the pub/sub path only (lock-step `step` queries run on simulated time).
+    pubsub_armed: bool,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ConfigChange {
+    set: BTreeMap<String, f64>,
+}
+
+impl Worker {
+    fn run(&mut self, rx: Receiver<Event>) {
+        let timeout = self.settings.watchdog.timeout();
+        let period = self.settings.watchdog.status_period();
+        self.publish_status();
+        loop {
+            let now = Instant::now();
+            let mut deadline = self.last_status_at.map_or(now, |t| t + period);
+            if self.status_dirty {
+                deadline = deadline.min(self.last_status_at.map_or(now, |t| t + STATUS_MIN_INTERVAL));
+            }
+            if let (true, Some(at)) = (self.pubsub_armed && self.status.state != State::Stale, self.last_state_at) {
+                deadline = deadline.min(at + timeout);
+            }
+            match rx.recv_timeout(deadline.saturating_duration_since(now)) {
+                Ok(Event::Stop) | Err(RecvTimeoutError::Disconnected) => break,
+                Ok(event) => self.handle(event),
+                Err(RecvTimeoutError::Timeout) => {}
+            }
+            let now = Instant::now();
+            if self.pubsub_armed && self.status.state != State::Stale && self.last_state_at.is_some_and(|t| now >= t + timeout) {
+                tracing::warn!(robot = %self.settings.robot_id, "no state for {} ms: stale", timeout.as_millis());
+                self.status.state = State::Stale;
+                self.status.counters.stale_events += 1;
+                self.status_dirty = true;
+                self.publish_status();
+            }
+            let due = self.last_status_at.is_none_or(|t| now >= t + period)
+                || (self.status_dirty && self.last_status_at.is_none_or(|t| now >= t + STATUS_MIN_INTERVAL));
+            if due {
+                self.publish_status();
+            }
+        }
+        self.status.state = State::Stopped;
+        self.publish_status();
+        if let Some(token) = self.token.take() {
+            if let Err(e) = token.undeclare().wait() {
+                tracing::warn!("cannot undeclare the liveliness token: {e}");
+            }
+        }
+        tracing::info!(robot = %self.settings.robot_id, "stopped");
+    }
+
+    fn handle(&mut self, event: Event) {
+        match event {
+            Event::State(sample, at) => self.on_state(&sample, at),
+            Event::Step(query, at) => self.on_step(&query, at),
+            Event::Config(query) => self.on_config(&query),
+            Event::Reset(query) => self.on_reset(&query),
+            Event::Reference(sample) => self.on_reference(&sample),
+            Event::Wrench(sample) => self.on_wrench(&sample),
+            Event::Stop => {}
+        }
+    }
+
+    fn refuse(&mut self, source: &'static str, field: &str, message: &str, seq: Option<u64>) {
+        tracing::debug!(robot = %self.settings.robot_id, source, field, message, "refused");
+        self.status.last_error = Some(LastError { source, field: field.to_string(), message: message.to_string(), seq, time_ns: now_ns() });
+        if self.status.state != State::Stale {
+            self.status.state = State::Error;
+        }
+        self.status_dirty = true;
+    }
+
+    fn decode(&mut self, encoding: &Encoding, payload: Option<&ZBytes>) -> Result<Format, FieldError> {
+        let format = Format::of(Some(encoding))?;
+        let payload = payload.ok_or_else(|| FieldError::new("payload", "a state is required"))?;
+        self.state.decode_into(format, &payload.to_bytes())?;
+        Ok(format)
+    }
+
+    /// The answer to `self.state`, encoded into `self.buf`.
+    fn answer(&mut self, format: Format, resume: bool) -> Result<(), EngineError> {
+        let command = self.engine.accept(&self.state, resume)?;
+        command.encode_into(format, &mut self.buf);
+        self.status.last_seq = Some(self.state.seq);
+        self.status.last_stamp_ns = Some(self.state.stamp_ns);
+        self.status.trajectory_time_s = self.engine.last_time();
+        if self.status.state != State::Running {
+            self.status.state = State::Running;
+            self.status_dirty = true;
+        }
+        Ok(())
+    }
+
+    fn on_state(&mut self, sample: &Sample, at: Instant) {
+        self.status.counters.states_received += 1;
+        let result = self.decode(sample.encoding(), Some(sample.payload())).map_err(EngineError::from);
+        let seq = result.as_ref().ok().map(|_| self.state.seq);
+        let resume = self.status.state == State::Stale;
+        let result = result.and_then(|format| self.answer(format, resume).map(|_| format));
+        match result {
+            Ok(format) => {
+                let put = self
+                    .command
+                    .put(self.buf.clone())
+                    .encoding(format.encoding())
+                    .attachment(attachment(self.state.seq, self.state.stamp_ns))
+                    .wait();
+                if let Err(e) = put {
+                    tracing::warn!("cannot publish a command: {e}");
+                }
+                self.status.counters.commands_published += 1;
+                self.latencies.push(at.elapsed().as_nanos() as u64);
+                self.last_state_at = Some(Instant::now());
+                self.pubsub_armed = true;
+            }
+            Err(e) => {
+                self.status.counters.states_rejected += 1;
+                self.refuse("state", e.field(), &e.to_string(), seq);
+            }
+        }
+    }
+
+    fn on_step(&mut self, query: &Query, at: Instant) {
+        let encoding = query.encoding().cloned().unwrap_or(Encoding::ZENOH_BYTES);
+        let result = self.decode(&encoding, query.payload()).map_err(EngineError::from);
+        let seq = result.as_ref().ok().map(|_| self.state.seq);
+        let result = result.and_then(|format| self.answer(format, false).map(|_| format));
+        match result {
+            Ok(format) => {
+                let reply = query
+                    .reply(self.keys.step.clone(), self.buf.clone())
+                    .encoding(format.encoding())
+                    .attachment(attachment(self.state.seq, self.state.stamp_ns))
+                    .wait();
+                if let Err(e) = reply {
+                    tracing::warn!("cannot reply to a step: {e}");
+                }
+                self.status.counters.steps_answered += 1;
+                self.latencies.push(at.elapsed().as_nanos() as u64);
+                // Lock-step time is the simulator's: the watchdog does not watch it.
+                self.pubsub_armed = false;
+            }
+            Err(e) => {
+                self.status.counters.steps_rejected += 1;
+                let fe = match &e {
+                    EngineError::Input(fe) => fe.clone(),
+                    EngineError::Controller(m) => FieldError::new("controller", m.clone()),
+                };
+                reply_error(query, "step", &fe, seq);
+                self.refuse("step", e.field(), &e.to_string(), seq);
+            }
+        }
+    }
+
+    fn config_json(&self) -> Value {
+        let rt = self.engine.runtime();
+        let variables: Vec<Value> = rt.variables().iter().map(|v| variable_json(v)).collect();
+        let tunables: serde_json::Map<String, Value> = self.engine.tunables().into_iter().map(|(k, v)| (k, json!(v))).collect();
+        json!({
+            "robot_id": self.settings.robot_id,
+            "key_prefix": self.settings.key_prefix,
+            "scenario": self.scenario.name,
+            "scenario_file": self.settings.scenario.display().to_string(),
+            "method": self.settings.method.name(),
+            "joints": self.engine.joints(),
+            "virtual_joints": rt.virtual_joints(),
+            "control_rate_hz": self.scenario.control_rate,
+            "use_external_reference": self.settings.external_reference,
+            "use_measured_wrench": self.settings.external_wrench,
+            "watchdog": { "timeout_ms": self.settings.watchdog.timeout_ms, "status_period_ms": self.settings.watchdog.status_period_ms },
+            "tunables": tunables,
+            "variables": variables,
+            "time_ns": now_ns(),
+        })
+    }
+
+    fn on_config(&mut self, query: &Query) {
+        let json_only = |query: &Query| -> Result<(), FieldError> {
+            match query.encoding() {
+                Some(e) if Format::of(Some(e))? == Format::ZenohExt => {
+                    Err(FieldError::new("encoding", "config takes and answers JSON only (application/json)"))
+                }
+                _ => Ok(()),
+            }
+        };
+        let change = json_only(query).and_then(|_| match query.payload().map(|p| p.to_bytes()) {
+            Some(bytes) if !bytes.is_empty() => {
+                let change: ConfigChange = from_json(&bytes)?;
+                let changes: Vec<(String, f64)> = change.set.into_iter().collect();
+                self.engine.set_tunables(&changes).map(|_| true)
+            }
+            _ => Ok(false),
+        });
+        match change {
+            Ok(changed) => {
+                if changed {
+                    self.status.counters.config_changes += 1;
+                    self.status_dirty = true;
+                    tracing::info!(robot = %self.settings.robot_id, "tunables changed");
+                }
+                let body = self.config_json().to_string();
+                if let Err(e) = query.reply(self.keys.config.clone(), body).encoding(Encoding::APPLICATION_JSON).wait() {
+                    tracing::warn!("cannot reply to config: {e}");
+                }
+            }
+            Err(e) => {
+                reply_error(query, "config", &e, None);
+                self.refuse("config", &e.field.clone(), &e.to_string(), None);
+            }
+        }
+    }
+
+    fn on_reset(&mut self, query: &Query) {
+        self.engine.reset();
+        self.status.counters.resets += 1;
+        self.status.state = State::Waiting;
+        self.status.last_seq = None;
+        self.status.last_stamp_ns = None;
+        self.status.trajectory_time_s = 0.0;
+        self.last_state_at = None;
+        self.pubsub_armed = false;
+        self.status_dirty = true;
+        let body = json!({ "reset": true, "robot_id": self.settings.robot_id, "time_ns": now_ns() }).to_string();
+        if let Err(e) = query.reply(self.keys.reset.clone(), body).encoding(Encoding::APPLICATION_JSON).wait() {
+            tracing::warn!("cannot reply to reset: {e}");
+        }
+        tracing::info!(robot = %self.settings.robot_id, "reset");
+        self.publish_status();
+    }
+
+    fn on_reference(&mut self, sample: &Sample) {
+        let r = Format::of(Some(sample.encoding()))
+            .and_then(|f| if f == Format::Json { Ok(()) } else { Err(FieldError::new("encoding", "reference takes JSON only")) })
+            .and_then(|_| from_json::<ReferenceMsg>(&sample.payload().to_bytes()))
+            .map_err(EngineError::from)
+            .and_then(|msg| self.engine.set_reference(&msg));
+        if let Err(e) = r {
+            self.refuse("reference", e.field(), &e.to_string(), None);
+        }
+    }
+
+    fn on_wrench(&mut self, sample: &Sample) {
+        let r = Format::of(Some(sample.encoding()))
+            .and_then(|f| if f == Format::Json { Ok(()) } else { Err(FieldError::new("encoding", "wrench takes JSON only")) })
+            .and_then(|_| from_json::<WrenchMsg>(&sample.payload().to_bytes()))
+            .map_err(EngineError::from)
+            .and_then(|msg| {
+                if self.settings.external_wrench {
+                    self.engine.set_wrench(&msg)
+                } else {
+                    Err(FieldError::new("wrench", "use_measured_wrench is off for this controller").into())
+                }
+            });
+        if let Err(e) = r {
+            self.refuse("wrench", e.field(), &e.to_string(), None);
+        }
+    }
+
+    fn publish_status(&mut self) {
+        self.status.time_ns = now_ns();
+        self.status.counters.queue_dropped = self.dropped.load(Ordering::Relaxed);
+        self.status.latency = self.latencies.stats();
+        let body = serde_json::to_string(&self.status).expect("a status serialises");
+        let seq = self.status.last_seq.unwrap_or(0);
+        if let Err(e) = self.status_pub.put(body).encoding(Encoding::APPLICATION_JSON).attachment(attachment(seq, self.status.time_ns)).wait() {
+            tracing::warn!("cannot publish status: {e}");
+        }
+        self.last_status_at = Some(Instant::now());
+        self.status_dirty = false;
+    }
+}
+
+/// One row of the variable table as JSON (for `config` and docs/protocol.md).
+pub fn variable_json(v: &crate::engine::runtime::Variable) -> Value {
+    json!({
+        "name": v.name,
+        "value_reference": v.value_reference,
+        "causality": match v.causality { Causality::Input => "input", Causality::Output => "output", Causality::Parameter => "parameter" },
+        "variability": match v.variability {
+            Variability::Fixed => "fixed",
+            Variability::Tunable => "tunable",
+            Variability::Discrete => "discrete",
+            Variability::Continuous => "continuous",
+        },
+        "type": match v.ty { VariableType::Real => json!("real"), VariableType::Boolean => json!("boolean"), VariableType::Enumeration(items) => json!({ "enumeration": items }) },
+        "unit": v.unit,
+        "description": v.description,
+        "start": v.start,
+        "min": v.min,
+        "max": v.max,
+        "methods": v.methods.iter().map(|m| m.name()).collect::<Vec<_>>(),
+    })
+}

@@ -1,0 +1,120 @@
+//! Zenoh session configurations: the service's embedded default, a user's json5 file on top of it,
+//! and the loopback client configuration the tests and the benchmark use.
+//!
+//! The default is peer mode, listening only on `tcp/127.0.0.1:7447`, connecting nowhere, with
+//! multicast scouting and gossip off: nothing leaves the machine unless a config says so. A user's
+//! file overrides it key by key (every leaf it sets replaces the default's; what it does not set
+//! stays loopback-only), so a file that only switches on access control keeps the safe endpoints.
+
+use serde_json::Value;
+use std::path::Path;
+use zenoh::Config;
+
+/// The default endpoint.
+pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7447";
+
+/// The embedded default (json5).
+pub const DEFAULT_CONFIG: &str = r#"{
+  mode: "peer",
+  listen: { endpoints: ["tcp/127.0.0.1:7447"] },
+  connect: { endpoints: [] },
+  scouting: { multicast: { enabled: false }, gossip: { enabled: false } },
+}"#;
+
+/// A configuration that cannot be used.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct ConfigError(pub String);
+
+fn leaves(prefix: &str, value: &Value, out: &mut Vec<(String, String)>) {
+    match value {
+        Value::Object(map) if !map.is_empty() => {
+            for (k, v) in map {
+                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}/{k}") };
+                leaves(&key, v, out);
+            }
+        }
+        _ => out.push((prefix.to_string(), value.to_string())),
+    }
+}
+
+/// Applies json5 `text` on top of `config`, leaf by leaf. `origin` labels errors.
+pub fn overlay(config: &mut Config, text: &str, origin: &str) -> Result<(), ConfigError> {
+    let value: Value = json5::from_str(text).map_err(|e| ConfigError(format!("{origin}: not json5: {e}")))?;
+    if !value.is_object() {
+        return Err(ConfigError(format!("{origin}: expected a json5 object")));
+    }
+    let mut list = Vec::new();
+    leaves("", &value, &mut list);
+    for (key, json) in list {
+        config.insert_json5(&key, &json).map_err(|e| ConfigError(format!("{origin}: key `{key}`: {e}")))?;
+    }
+    Ok(())
+}
+
+/// The service's configuration: the embedded default, then `file` (json5) if given, then `listen`
+/// endpoints if given.
+pub fn service(file: Option<&Path>, listen: &[String]) -> Result<Config, ConfigError> {
+    let mut config = Config::from_json5(DEFAULT_CONFIG).map_err(|e| ConfigError(format!("embedded default config: {e}")))?;
+    if let Some(path) = file {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError(format!("{}: cannot read: {e}", path.display())))?;
+        overlay(&mut config, &text, &path.display().to_string())?;
+    }
+    if !listen.is_empty() {
+        let json = serde_json::to_string(listen).expect("strings serialise");
+        config.insert_json5("listen/endpoints", &json).map_err(|e| ConfigError(format!("--listen: {e}")))?;
+    }
+    Ok(config)
+}
+
+/// The endpoints `config` listens on (for the `serving` line).
+pub fn listen_endpoints(config: &Config) -> Vec<String> {
+    config
+        .get_json("listen/endpoints")
+        .ok()
+        .and_then(|s| serde_json::from_str::<Value>(&s).ok())
+        .map(|v| {
+            let list = match &v {
+                Value::Object(m) => m.values().next().cloned().unwrap_or(Value::Null),
+                other => other.clone(),
+            };
+            list.as_array().map(|a| a.iter().filter_map(|e| e.as_str().map(String::from)).collect()).unwrap_or_default()
+        })
+        .unwrap_or_default()
+}
+
+/// A client session that connects to `tcp/127.0.0.1:port` and listens nowhere, multicast scouting
+/// and gossip off; `extra` (json5) is applied on top (credentials, for example).
+pub fn client(port: u16, extra: Option<&str>) -> Result<Config, ConfigError> {
+    let text = format!(
+        r#"{{ mode: "peer", listen: {{ endpoints: [] }}, connect: {{ endpoints: ["tcp/127.0.0.1:{port}"] }},
+             scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }} }}"#
+    );
+    let mut config = Config::from_json5(&text).map_err(|e| ConfigError(format!("client config: {e}")))?;
+    if let Some(extra) = extra {
+        overlay(&mut config, extra, "client config")?;
+    }
+    Ok(config)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_is_loopback_only_and_a_file_overrides_leaf_by_leaf() {
+        let c = service(None, &[]).unwrap();
+        assert_eq!(listen_endpoints(&c), vec![DEFAULT_LISTEN.to_string()]);
+        assert_eq!(c.get_json("scouting/multicast/enabled").unwrap(), "false");
+        assert_eq!(c.get_json("scouting/gossip/enabled").unwrap(), "false");
+        let mut c = service(None, &["tcp/127.0.0.1:9999".into()]).unwrap();
+        assert_eq!(listen_endpoints(&c), vec!["tcp/127.0.0.1:9999".to_string()]);
+        overlay(&mut c, "{ scouting: { gossip: { enabled: true } }, mode: 'router' }", "test").unwrap();
+        assert_eq!(c.get_json("scouting/gossip/enabled").unwrap(), "true");
+        assert_eq!(c.get_json("scouting/multicast/enabled").unwrap(), "false", "untouched leaves keep the default");
+        assert_eq!(c.get_json("mode").unwrap(), "\"router\"");
+        let e = overlay(&mut c, "{ scouting: { multicast: { enabled: 'yes' } } }", "f.json5").unwrap_err();
+        assert!(e.0.contains("scouting/multicast/enabled"), "{e}");
+        assert!(overlay(&mut c, "[1]", "f.json5").is_err());
+    }
+}
