@@ -158,6 +158,7 @@ impl ControllerService {
                 last_error: None,
                 last_seq: None,
                 last_stamp_ns: None,
+                last_accepted_time_ns: None,
                 trajectory_time_s: 0.0,
                 time_ns: 0,
                 watchdog_timeout_ms: settings.watchdog.timeout_ms,
@@ -314,6 +315,7 @@ impl Worker {
         self.status.last_seq = Some(self.state.seq);
         self.status.last_stamp_ns = Some(self.state.stamp_ns);
         self.status.trajectory_time_s = self.engine.last_time();
+        self.status.last_accepted_time_ns = Some(now_ns());
         if self.status.state != State::Running {
             self.status.state = State::Running;
             self.status_dirty = true;
@@ -446,6 +448,7 @@ impl Worker {
         self.status.state = State::Waiting;
         self.status.last_seq = None;
         self.status.last_stamp_ns = None;
+        self.status.last_accepted_time_ns = None;
         self.status.trajectory_time_s = 0.0;
         self.last_state_at = None;
         self.pubsub_armed = false;

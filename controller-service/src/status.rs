@@ -132,6 +132,8 @@ pub struct Status {
     pub last_seq: Option<u64>,
     /// Stamp of the last accepted state (ns).
     pub last_stamp_ns: Option<i64>,
+    /// Wall-clock time at which the last state was accepted (ns since the Unix epoch).
+    pub last_accepted_time_ns: Option<i64>,
     /// Trajectory time of the last accepted state (s).
     pub trajectory_time_s: f64,
     /// Wall-clock time of this status (ns since the Unix epoch).

@@ -1,0 +1,92 @@
+//! Lock-step closed loop through `.../step` against the built-in plant: the service's torques are
+//! `brace simulate`'s (the library's `simulate`) to 1e-9 on the three case studies. A debug build
+//! runs the first 2 s of each (the loop is causal, so a prefix is the same as the full run's first
+//! 2 s); a release build (`cargo test --release -p brace-service --test lockstep`) the whole run.
+
+mod common;
+
+use brace_control::controllers::Method;
+use brace_control::plant::Plant;
+use brace_control::scenario::Scenario;
+use brace_control::simulation::simulate;
+use brace_service::codec::{Format, JointState};
+use common::{client, scenario, step, wait_ready, Service};
+use nalgebra::DVector;
+
+fn lockstep(name: &str, method: Method) {
+    let path = scenario(name);
+    let mut scenario = Scenario::load(&path).unwrap();
+    if cfg!(debug_assertions) {
+        scenario.duration = scenario.duration.min(2.0);
+    }
+    let reference = simulate(&scenario, method, |_| {}).unwrap();
+    let service = Service::start(&["--scenario", path.to_str().unwrap(), "--method", method.name(), "--robot-id", "r1"]);
+    let session = client(service.port, None);
+    wait_ready(&session, "brace/r1");
+
+    let model = &scenario.model;
+    let n = model.nv();
+    let physical: Vec<usize> = (0..n).filter(|&i| !model.joints[i].is_virtual).collect();
+    let names: Vec<String> = physical.iter().map(|&i| model.joints[i].name.clone()).collect();
+    let mut plant = Plant::new(model, &scenario.q0, &vec![0.0; n], scenario.params.wrench, scenario.integrator, scenario.plant_rate).unwrap();
+    let dt = 1.0 / scenario.control_rate;
+    let period_ns = (1e9 / scenario.control_rate).round() as i64;
+    let steps = (scenario.duration * scenario.control_rate).round() as usize;
+    let record_every = ((scenario.control_rate / scenario.record_rate).round() as usize).max(1);
+    // Any origin: a wall-clock-like stamp.
+    let origin: i64 = 1_765_000_000_000_000_000;
+    let mut tau = DVector::zeros(n);
+    let commanded = DVector::zeros(n);
+    let mut state = JointState { name: names.clone(), ..Default::default() };
+    let mut compared = 0;
+    let mut worst: f64 = 0.0;
+    for k in 0..steps {
+        state.stamp_ns = origin + k as i64 * period_ns;
+        state.seq = k as u64;
+        state.position = physical.iter().map(|&i| plant.q[i]).collect();
+        state.velocity = physical.iter().map(|&i| plant.qd[i]).collect();
+        // Every 7th state lists the joints in reverse order: the service reorders by name.
+        let mut sent = state.clone();
+        if k % 7 == 3 {
+            sent.name.reverse();
+            sent.position.reverse();
+            sent.velocity.reverse();
+        }
+        let format = if k % 2 == 0 { Format::ZenohExt } else { Format::Json };
+        let command = step(&session, "brace/r1", &sent, format).unwrap_or_else(|e| panic!("{name} step {k}: {e}"));
+        assert_eq!(command.seq, k as u64);
+        assert_eq!(command.name, names);
+        for (c, &i) in physical.iter().enumerate() {
+            tau[i] = command.effort[c];
+        }
+        if k % record_every == 0 || k + 1 == steps {
+            let record = reference.records.iter().find(|r| (r.time - k as f64 * dt).abs() < 0.25 * dt).expect("a record at this step");
+            for (c, &i) in physical.iter().enumerate() {
+                let d = (record.tau[i] - command.effort[c]).abs();
+                worst = worst.max(d);
+                assert!(d <= 1e-9, "{name} {method} t = {:.3} joint {}: service {} vs simulate {}", record.time, names[c], command.effort[c], record.tau[i]);
+                assert!((record.tau_external[i] - command.tau_r[c]).abs() <= 1e-9);
+            }
+            assert!((record.torque_cost - command.h).abs() <= 1e-9 * record.torque_cost.abs().max(1.0));
+            compared += 1;
+        }
+        plant.advance(model, &tau, &commanded, dt).unwrap();
+    }
+    assert_eq!(compared, reference.records.len());
+    eprintln!("{name} {method}: {steps} lock-step queries, {compared} records within {worst:.2e} N m");
+}
+
+#[test]
+fn heavy_lift_proposed_descent() {
+    lockstep("heavy-lift", Method::ProposedDescent);
+}
+
+#[test]
+fn blasting_b_proposed() {
+    lockstep("blasting-b", Method::Proposed);
+}
+
+#[test]
+fn blasting_a_mke_damped() {
+    lockstep("blasting-a", Method::MkeDamped);
+}

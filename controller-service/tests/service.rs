@@ -1,0 +1,443 @@
+//! The service on loopback: pub/sub, bad input, watchdog, config, reset, shutdown, two services.
+//! Each test starts its own service on its own free port and stops it by its PID.
+
+mod common;
+
+use brace_control::controllers::Method;
+use brace_control::scenario::Scenario;
+use brace_service::codec::{read_attachment, Command, Format, JointState};
+use common::{client, get_json, scenario, step, step_raw, wait_ready, Service};
+use serde_json::Value;
+use std::time::{Duration, Instant};
+use zenoh::bytes::Encoding;
+use zenoh::sample::SampleKind;
+use zenoh::{Session, Wait};
+
+const PREFIX: &str = "brace/sawyer";
+
+fn heavy_lift(extra: &[&str]) -> Service {
+    let path = scenario("heavy-lift");
+    let mut args = vec!["--scenario", path.to_str().unwrap(), "--method", "proposed-descent", "--robot-id", "sawyer"];
+    args.extend_from_slice(extra);
+    let args: Vec<String> = args.into_iter().map(String::from).collect();
+    Service::start(&args.iter().map(String::as_str).collect::<Vec<_>>())
+}
+
+/// The scenario's start state as a message.
+fn start_state(name: &str, stamp_ns: i64, seq: u64) -> JointState {
+    let s = Scenario::load(scenario(name)).unwrap();
+    let m = &s.model;
+    let physical: Vec<usize> = (0..m.nv()).filter(|&i| !m.joints[i].is_virtual).collect();
+    JointState {
+        stamp_ns,
+        seq,
+        name: physical.iter().map(|&i| m.joints[i].name.clone()).collect(),
+        position: physical.iter().map(|&i| s.q0[i]).collect(),
+        velocity: vec![0.0; physical.len()],
+        wrench: None,
+    }
+}
+
+/// Collects status samples until `until` holds for one (at most `within`).
+fn wait_status(sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>, within: Duration, until: impl Fn(&Value) -> bool) -> Value {
+    let deadline = Instant::now() + within;
+    while let Some(left) = deadline.checked_duration_since(Instant::now()) {
+        if let Ok(Some(sample)) = sub.recv_timeout(left) {
+            let v: Value = serde_json::from_slice(&sample.payload().to_bytes()).unwrap();
+            if until(&v) {
+                return v;
+            }
+        }
+    }
+    panic!("no matching status within {within:?}");
+}
+
+fn declare_and_sync<'a>(session: &'a Session, key: &str) -> zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>> {
+    let sub = session.declare_subscriber(key.to_string()).wait().unwrap();
+    // A round trip after the declaration: the service has seen it when the reply comes back.
+    wait_ready(session, PREFIX);
+    sub
+}
+
+#[test]
+fn pubsub_one_command_per_state_with_matching_seq_in_both_encodings() {
+    let service = heavy_lift(&[]);
+    let session = client(service.port, None);
+    wait_ready(&session, PREFIX);
+    let commands = declare_and_sync(&session, &format!("{PREFIX}/command"));
+    let publisher = session.declare_publisher(format!("{PREFIX}/state")).wait().unwrap();
+    let n = 200u64;
+    let base = start_state("heavy-lift", 0, 0);
+    let mut received: Vec<(u64, Format, Command)> = Vec::new();
+    for k in 0..n {
+        let format = if k % 2 == 0 { Format::Json } else { Format::ZenohExt };
+        let mut s = base.clone();
+        s.stamp_ns = 5_000 + k as i64 * 1_000_000;
+        s.seq = 1000 + k;
+        s.position[0] += 1e-4 * k as f64;
+        publisher.put(s.encode(format)).encoding(format.encoding()).wait().unwrap();
+        // Paced like a 1 kHz plant; each command is collected before the next state.
+        let sample = commands.recv_timeout(Duration::from_secs(5)).unwrap().expect("a command for every state");
+        let f = Format::of(Some(sample.encoding())).unwrap();
+        let c = Command::decode(f, &sample.payload().to_bytes()).unwrap();
+        let (seq, stamp) = read_attachment(&sample.attachment().unwrap().to_bytes()).unwrap();
+        assert_eq!((seq, stamp), (c.seq, c.stamp_ns));
+        received.push((k, f, c));
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    // Nothing else arrives.
+    assert!(commands.recv_timeout(Duration::from_millis(300)).unwrap().is_none(), "exactly one command per state");
+    assert_eq!(received.len() as u64, n);
+    for (k, f, c) in &received {
+        assert_eq!(c.seq, 1000 + k);
+        assert_eq!(c.stamp_ns, 5_000 + *k as i64 * 1_000_000);
+        assert_eq!(*f, if k % 2 == 0 { Format::Json } else { Format::ZenohExt }, "the command uses the state's encoding");
+        assert_eq!(c.effort.len(), 7);
+        assert!(c.effort.iter().all(|t| t.is_finite()));
+    }
+    // The pub/sub answers are the step answers: a fresh run through `step` gives the same torques.
+    get_json(&session, &format!("{PREFIX}/reset"), None).unwrap().unwrap();
+    for (k, _, c) in received.iter().take(20) {
+        let mut s = base.clone();
+        s.stamp_ns = 5_000 + *k as i64 * 1_000_000;
+        s.seq = 1000 + k;
+        s.position[0] += 1e-4 * *k as f64;
+        let again = step(&session, PREFIX, &s, Format::ZenohExt).unwrap();
+        assert_eq!(again.effort, c.effort, "seq {}", c.seq);
+    }
+    let status = get_status(&session);
+    assert_eq!(status["counters"]["commands_published"], n);
+    assert_eq!(status["counters"]["states_rejected"], 0);
+}
+
+fn get_status(session: &Session) -> Value {
+    let sub = declare_and_sync(session, &format!("{PREFIX}/status"));
+    // A status is published on change and every second.
+    wait_status(&sub, Duration::from_secs(3), |_| true)
+}
+
+#[test]
+fn every_bad_input_is_refused_naming_the_field_and_changes_nothing() {
+    let service = heavy_lift(&[]);
+    let session = client(service.port, None);
+    wait_ready(&session, PREFIX);
+    let good = |stamp: i64, seq: u64| {
+        let mut s = start_state("heavy-lift", stamp, seq);
+        s.velocity[1] = 0.05 * seq as f64;
+        s
+    };
+    let first = step(&session, PREFIX, &good(1_000_000, 1), Format::Json).unwrap();
+
+    let json = |s: &JointState| s.encode(Format::Json);
+    let zext = |s: &JointState| s.encode(Format::ZenohExt);
+    let with = |f: &dyn Fn(&mut JointState)| {
+        let mut s = good(2_000_000, 2);
+        f(&mut s);
+        s
+    };
+    let cases: Vec<(&str, Vec<u8>, Encoding, &str)> = vec![
+        ("malformed JSON", b"{\"stamp_ns\": 1,".to_vec(), Encoding::APPLICATION_JSON, "payload"),
+        ("missing field", br#"{"stamp_ns": 2000000, "name": [], "position": [], "velocity": []}"#.to_vec(), Encoding::APPLICATION_JSON, "seq"),
+        ("unknown field", String::from_utf8(json(&good(2_000_000, 2))).unwrap().replacen('{', "{\"effort\": [], ", 1).into_bytes(), Encoding::APPLICATION_JSON, "effort"),
+        ("wrong joint count", json(&with(&|s| { s.name.pop(); s.position.pop(); s.velocity.pop(); })), Encoding::APPLICATION_JSON, "name"),
+        ("unknown joint", json(&with(&|s| s.name[2] = "elbow".into())), Encoding::APPLICATION_JSON, "name[2]"),
+        ("duplicate joint", json(&with(&|s| s.name[3] = s.name[0].clone())), Encoding::APPLICATION_JSON, "name[3]"),
+        ("position count", json(&with(&|s| { s.position.pop(); })), Encoding::APPLICATION_JSON, "position"),
+        ("NaN position", zext(&with(&|s| s.position[4] = f64::NAN)), Encoding::ZENOH_SERIALIZED, "position[4]"),
+        ("Inf velocity", zext(&with(&|s| s.velocity[6] = f64::INFINITY)), Encoding::ZENOH_SERIALIZED, "velocity[6]"),
+        ("JSON number out of range", String::from_utf8(json(&good(2_000_000, 2))).unwrap().replacen("\"velocity\":[", "\"velocity\":[1e999,", 1).into_bytes(), Encoding::APPLICATION_JSON, "payload"),
+        ("truncated zenoh-ext", zext(&good(2_000_000, 2))[..40].to_vec(), Encoding::ZENOH_SERIALIZED, "name[2]"),
+        ("trailing bytes", [zext(&good(2_000_000, 2)), vec![0]].concat(), Encoding::ZENOH_SERIALIZED, "payload"),
+        ("huge length", { let mut b = zext(&good(2_000_000, 2))[..16].to_vec(); b.extend_from_slice(&[0xff, 0xff, 0xff, 0xff, 0x0f]); b }, Encoding::ZENOH_SERIALIZED, "name"),
+        ("oversize payload", vec![b' '; 70_000], Encoding::APPLICATION_JSON, "payload"),
+        ("unsupported encoding", json(&good(2_000_000, 2)), Encoding::IMAGE_PNG, "encoding"),
+        ("stamp equal to the last", json(&good(1_000_000, 2)), Encoding::APPLICATION_JSON, "stamp_ns"),
+        ("stamp older than the last", json(&good(999_999, 2)), Encoding::APPLICATION_JSON, "stamp_ns"),
+        ("wrench while use_measured_wrench is off", json(&with(&|s| s.wrench = Some(vec![0.0; 6]))), Encoding::APPLICATION_JSON, "wrench"),
+        ("wrench of 5", json(&with(&|s| s.wrench = Some(vec![0.0; 5]))), Encoding::APPLICATION_JSON, "wrench"),
+    ];
+    let status_sub = declare_and_sync(&session, &format!("{PREFIX}/status"));
+    let commands = declare_and_sync(&session, &format!("{PREFIX}/command"));
+    let publisher = session.declare_publisher(format!("{PREFIX}/state")).wait().unwrap();
+    for (what, bytes, encoding, field) in &cases {
+        // Through step: an error reply naming the field.
+        let e = step_raw(&session, PREFIX, bytes.clone(), encoding.clone()).expect_err(what);
+        assert_eq!(e["field"], *field, "{what}: {e}");
+        assert_eq!(e["error"], "step", "{what}: {e}");
+        assert!(e["message"].as_str().unwrap().len() > 5, "{what}: {e}");
+        // Through pub/sub: no command, a status naming the field.
+        publisher.put(bytes.clone()).encoding(encoding.clone()).wait().unwrap();
+        let st = wait_status(&status_sub, Duration::from_secs(3), |v| {
+            v["last_error"]["source"] == "state" && v["last_error"]["field"] == *field && v["state"] == "error"
+        });
+        assert!(st["last_error"]["message"].as_str().unwrap().contains(field.trim_end_matches(|c: char| !c.is_alphabetic())), "{what}: {st}");
+    }
+    assert!(commands.recv_timeout(Duration::from_millis(200)).unwrap().is_none(), "no command for a refused state");
+    // A step without payload.
+    let replies = session.get(format!("{PREFIX}/step")).timeout(Duration::from_secs(5)).wait().unwrap();
+    let e = replies.recv().unwrap();
+    let body: Value = serde_json::from_slice(&e.result().unwrap_err().payload().to_bytes()).unwrap();
+    assert_eq!(body["field"], "payload");
+
+    // The controller is unchanged: the next valid state gets what a fresh run gives it.
+    let second = step(&session, PREFIX, &good(2_000_000, 2), Format::Json).unwrap();
+    get_json(&session, &format!("{PREFIX}/reset"), None).unwrap().unwrap();
+    assert_eq!(step(&session, PREFIX, &good(1_000_000, 1), Format::Json).unwrap().effort, first.effort);
+    assert_eq!(step(&session, PREFIX, &good(2_000_000, 2), Format::Json).unwrap().effort, second.effort);
+    let st = wait_status(&status_sub, Duration::from_secs(3), |v| v["state"] == "running");
+    assert!(st["counters"]["states_rejected"].as_u64().unwrap() >= cases.len() as u64);
+}
+
+#[test]
+fn config_get_and_atomic_validated_set() {
+    let service = heavy_lift(&[]);
+    let session = client(service.port, None);
+    let config = wait_ready(&session, PREFIX);
+    assert_eq!(config["method"], "proposed-descent");
+    assert_eq!(config["joints"].as_array().unwrap().len(), 7);
+    assert_eq!(config["tunables"]["kp.x"], 400.0);
+    assert!(config["variables"].as_array().unwrap().iter().any(|v| v["name"] == "null_space_gain"));
+    let key = format!("{PREFIX}/config");
+    let set = |body: &str| get_json(&session, &key, Some(body)).unwrap();
+
+    let changed = set(r#"{"set": {"kp.x": 300.0, "null_space_gain": 2.5}}"#).unwrap();
+    assert_eq!(changed["tunables"]["kp.x"], 300.0);
+    assert_eq!(changed["tunables"]["null_space_gain"], 2.5);
+    assert_eq!(get_json(&session, &key, None).unwrap().unwrap()["tunables"]["kp.x"], 300.0);
+
+    for (body, field) in [
+        (r#"{"set": {"kp.y": 100.0, "kp.z": -1.0}}"#, "set.kp.z"),
+        (r#"{"set": {"kp.y": 100.0, "gain": 1.0}}"#, "set.gain"),
+        (r#"{"set": {"kp.y": 100.0, "beta": 2.0}}"#, "set.beta"),
+        (r#"{"set": {}}"#, "set"),
+        (r#"{"sett": {"kp.y": 1.0}}"#, "sett"),
+        (r#"{"set": {"kp.y": "fast"}}"#, "payload"),
+        ("{", "payload"),
+    ] {
+        let e = set(body).expect_err(body);
+        assert_eq!(e["field"], field, "{body}: {e}");
+        assert_eq!(e["error"], "config");
+    }
+    // Nothing of a refused change was applied.
+    let now = get_json(&session, &key, None).unwrap().unwrap();
+    assert_eq!(now["tunables"]["kp.y"], 400.0);
+    assert_eq!(now["tunables"]["kp.x"], 300.0);
+
+    // A tunable change changes the torque.
+    let s0 = start_state("heavy-lift", 10, 0);
+    let mut s1 = s0.clone();
+    s1.stamp_ns = 1_000_010;
+    s1.position[0] += 0.01;
+    step(&session, PREFIX, &s0, Format::Json).unwrap();
+    let a = step(&session, PREFIX, &s1, Format::Json).unwrap();
+    get_json(&session, &format!("{PREFIX}/reset"), None).unwrap().unwrap();
+    set(r#"{"set": {"kp.x": 600.0}}"#).unwrap();
+    step(&session, PREFIX, &s0, Format::Json).unwrap();
+    let b = step(&session, PREFIX, &s1, Format::Json).unwrap();
+    assert!(a.effort.iter().zip(&b.effort).any(|(x, y)| (x - y).abs() > 1e-6), "kp.x acts");
+}
+
+#[test]
+fn reset_restarts_the_clock_forgets_the_stamp_and_keeps_tunables() {
+    let service = heavy_lift(&[]);
+    let session = client(service.port, None);
+    wait_ready(&session, PREFIX);
+    get_json(&session, &format!("{PREFIX}/config"), Some(r#"{"set": {"kd.z": 35.0}}"#)).unwrap().unwrap();
+    let run = |origin: i64| -> Vec<Command> {
+        (0..30)
+            .map(|k| {
+                let mut s = start_state("heavy-lift", origin + k * 1_000_000, k as u64);
+                s.velocity[3] = 0.01 * k as f64;
+                step(&session, PREFIX, &s, Format::ZenohExt).unwrap()
+            })
+            .collect()
+    };
+    let a = run(5_000_000_000);
+    let reply = get_json(&session, &format!("{PREFIX}/reset"), None).unwrap().unwrap();
+    assert_eq!(reply["reset"], true);
+    // An earlier stamp is accepted after a reset: the clock starts again at the next state.
+    let b = run(1_000);
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(x.effort, y.effort, "same torques from the restarted clock and forgotten memory");
+    }
+    let config = get_json(&session, &format!("{PREFIX}/config"), None).unwrap().unwrap();
+    assert_eq!(config["tunables"]["kd.z"], 35.0, "tunables survive a reset");
+}
+
+#[test]
+fn virtual_joints_go_back_to_their_start_on_reset() {
+    let path = scenario("blasting-b");
+    let service = Service::start(&["--scenario", path.to_str().unwrap(), "--method", "proposed", "--robot-id", "arm"]);
+    let session = client(service.port, None);
+    let config = wait_ready(&session, "brace/arm");
+    assert_eq!(config["virtual_joints"].as_array().unwrap().len(), 3);
+    let run = || -> Vec<Command> {
+        (0..40)
+            .map(|k| {
+                let mut s = start_state("blasting-b", k * 1_000_000, k as u64);
+                s.velocity[0] = 0.02;
+                step(&session, "brace/arm", &s, Format::Json).unwrap()
+            })
+            .collect()
+    };
+    let a = run();
+    assert_ne!(a[0].q_virtual, a[39].q_virtual, "the virtual joints move");
+    get_json(&session, "brace/arm/reset", None).unwrap().unwrap();
+    let b = run();
+    assert_eq!(a[0].q_virtual, b[0].q_virtual);
+    assert_eq!(a[39].q_virtual, b[39].q_virtual);
+    assert_eq!(a[39].effort, b[39].effort);
+}
+
+#[test]
+fn watchdog_goes_stale_publishes_nothing_and_resumes() {
+    let service = heavy_lift(&["--watchdog-ms", "50"]);
+    let session = client(service.port, None);
+    wait_ready(&session, PREFIX);
+    let status = declare_and_sync(&session, &format!("{PREFIX}/status"));
+    let commands = declare_and_sync(&session, &format!("{PREFIX}/command"));
+    let publisher = session.declare_publisher(format!("{PREFIX}/state")).wait().unwrap();
+    let period = 1_000_000i64;
+    let mut last_sent = Instant::now();
+    for k in 0..20 {
+        publisher.put(start_state("heavy-lift", k * period, k as u64).encode(Format::Json)).encoding(Encoding::APPLICATION_JSON).wait().unwrap();
+        commands.recv_timeout(Duration::from_secs(5)).unwrap().expect("command");
+        last_sent = Instant::now();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let stale = wait_status(&status, Duration::from_secs(3), |v| v["state"] == "stale");
+    assert!(last_sent.elapsed() >= Duration::from_millis(40));
+    assert_eq!(stale["counters"]["stale_events"], 1);
+    assert_eq!(stale["last_seq"], 19);
+    // The service's own clock: from accepting the last state to publishing `stale`.
+    let after_ms = (stale["time_ns"].as_i64().unwrap() - stale["last_accepted_time_ns"].as_i64().unwrap()) as f64 * 1e-6;
+    eprintln!("stale published {after_ms:.3} ms after the last accepted state (timeout 50 ms, control period 1 ms)");
+    assert!(after_ms >= 50.0, "stale only after the timeout ({after_ms} ms)");
+    // Two control periods (2 ms) is the target; a loaded 2-core CI machine gets a wide margin.
+    assert!(after_ms < 50.0 + 25.0, "stale {after_ms} ms after the last state");
+    assert!(commands.recv_timeout(Duration::from_millis(100)).unwrap().is_none(), "nothing published while stale");
+    // Resume: the next valid state gets a command; the trajectory continues one period after the
+    // last accepted state (the gap is not counted).
+    std::thread::sleep(Duration::from_millis(200));
+    publisher.put(start_state("heavy-lift", 2_000 * period, 20).encode(Format::Json)).encoding(Encoding::APPLICATION_JSON).wait().unwrap();
+    let c = commands.recv_timeout(Duration::from_secs(5)).unwrap().expect("a command on resume");
+    let c = Command::decode(Format::Json, &c.payload().to_bytes()).unwrap();
+    assert_eq!(c.seq, 20);
+    let running = wait_status(&status, Duration::from_secs(3), |v| v["state"] == "running");
+    let t = running["trajectory_time_s"].as_f64().unwrap();
+    assert!((t - 0.020).abs() < 1e-12, "trajectory time after resume {t}");
+}
+
+#[test]
+fn sigterm_and_sigint_stop_cleanly() {
+    for signal in ["TERM", "INT"] {
+        let mut service = heavy_lift(&[]);
+        let session = client(service.port, None);
+        wait_ready(&session, PREFIX);
+        let alive = session.liveliness().declare_subscriber(format!("{PREFIX}/alive")).history(true).wait().unwrap();
+        let first = alive.recv_timeout(Duration::from_secs(5)).unwrap().expect("the token is alive");
+        assert_eq!(first.kind(), SampleKind::Put);
+        let status = declare_and_sync(&session, &format!("{PREFIX}/status"));
+        let exit = service.signal_and_wait(signal);
+        assert_eq!(exit.code(), Some(0), "SIG{signal}: exit code 0");
+        wait_status(&status, Duration::from_secs(3), |v| v["state"] == "stopped");
+        let gone = alive.recv_timeout(Duration::from_secs(5)).unwrap().expect("the token goes");
+        assert_eq!(gone.kind(), SampleKind::Delete);
+    }
+}
+
+#[test]
+fn two_services_two_robots_one_client() {
+    let path_a = scenario("heavy-lift");
+    let path_b = scenario("blasting-a");
+    let a = Service::start(&["--scenario", path_a.to_str().unwrap(), "--method", "proposed-descent", "--robot-id", "sawyer"]);
+    // The second service joins the first one's network.
+    let dir = std::env::temp_dir().join(format!("brace-two-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let zconf = dir.join("b.json5");
+    std::fs::write(&zconf, format!("{{ connect: {{ endpoints: [\"tcp/127.0.0.1:{}\"] }} }}", a.port)).unwrap();
+    let b = Service::start(&["--scenario", path_b.to_str().unwrap(), "--method", "mke-damped", "--robot-id", "blaster", "--zenoh-config", zconf.to_str().unwrap()]);
+    let session = zenoh::open(
+        brace_service::zconf::client(a.port, Some(&format!("{{ connect: {{ endpoints: [\"tcp/127.0.0.1:{}\", \"tcp/127.0.0.1:{}\"] }} }}", a.port, b.port))).unwrap(),
+    )
+    .wait()
+    .unwrap();
+    assert_eq!(wait_ready(&session, "brace/sawyer")["method"], "proposed-descent");
+    assert_eq!(wait_ready(&session, "brace/blaster")["method"], "mke-damped");
+    for k in 0..10 {
+        let ca = step(&session, "brace/sawyer", &start_state("heavy-lift", k * 1_000_000, k as u64), Format::ZenohExt).unwrap();
+        let cb = step(&session, "brace/blaster", &start_state("blasting-a", k * 1_000_000, k as u64), Format::Json).unwrap();
+        assert_eq!(ca.effort.len(), 7);
+        assert_eq!(cb.effort.len(), 6);
+        assert_eq!(cb.q_virtual.len(), 3);
+    }
+    // A wildcard query reaches both.
+    let replies = session.get("brace/*/config").timeout(Duration::from_secs(5)).wait().unwrap();
+    let mut robots: Vec<String> = Vec::new();
+    while let Ok(r) = replies.recv() {
+        let v: Value = serde_json::from_slice(&r.result().unwrap().payload().to_bytes()).unwrap();
+        robots.push(v["robot_id"].as_str().unwrap().to_string());
+    }
+    robots.sort();
+    assert_eq!(robots, ["blaster", "sawyer"]);
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = Method::ALL;
+}
+
+#[test]
+fn config_file_serves_several_controllers() {
+    let dir = std::env::temp_dir().join(format!("brace-cfg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("service.toml");
+    std::fs::write(
+        &file,
+        format!(
+            r#"
+[[controller]]
+robot_id = "sawyer"
+scenario = "{}"
+method = "mke"
+overrides = {{ "kp.x" = 250.0 }}
+watchdog = {{ timeout_ms = 40 }}
+
+[[controller]]
+robot_id = "blaster"
+scenario = "{}"
+method = "proposed"
+key_prefix = "lab/cell2/blaster"
+"#,
+            scenario("heavy-lift").display(),
+            scenario("blasting-b").display()
+        ),
+    )
+    .unwrap();
+    let service = Service::start(&["--config", file.to_str().unwrap()]);
+    assert!(service.serving.contains("robots=sawyer,blaster"), "{}", service.serving);
+    assert!(service.serving.contains("lab/cell2/blaster"), "{}", service.serving);
+    let session = client(service.port, None);
+    let a = wait_ready(&session, "brace/sawyer");
+    assert_eq!(a["tunables"]["kp.x"], 250.0);
+    assert_eq!(a["watchdog"]["timeout_ms"], 40);
+    let b = wait_ready(&session, "lab/cell2/blaster");
+    assert_eq!(b["method"], "proposed");
+    assert!(step(&session, "lab/cell2/blaster", &start_state("blasting-b", 0, 0), Format::Json).is_ok());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_command_lines_and_files_exit_2_naming_the_problem() {
+    let bin = env!("CARGO_BIN_EXE_brace-service");
+    let run = |args: &[&str]| {
+        let out = std::process::Command::new(bin).args(args).output().unwrap();
+        (out.status.code(), String::from_utf8_lossy(&out.stderr).to_string())
+    };
+    let (code, err) = run(&["--scenario", "/nonexistent.toml", "--method", "mke", "--robot-id", "x", "--listen", "tcp/127.0.0.1:1"]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("/nonexistent.toml"), "{err}");
+    let (code, err) = run(&["--scenario", "s.toml", "--method", "fast", "--robot-id", "x"]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("fast"), "{err}");
+    let (code, err) = run(&["--scenario", scenario("heavy-lift").to_str().unwrap(), "--method", "mke", "--robot-id", "bad/id"]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("robot_id"), "{err}");
+}
