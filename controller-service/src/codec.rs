@@ -25,7 +25,7 @@ pub const STATE_TUPLE: &str =
 /// The zenoh-ext layout of a command, as a Python type for `zenoh.ext.z_deserialize`.
 pub const COMMAND_TUPLE: &str = "(Int64 stamp_ns, UInt64 seq, list[str] name, list[float] effort, list[float] tau_R, float h, \
 float sum_abs_tau, float position_error, float orientation_error, float null_space_velocity, float min_singular_value, \
-float singularity_damping, list[float] q_virtual)";
+float singularity_damping, list[float] q_virtual, list[str] saturated, list[str] rate_limited)";
 
 /// Which of the two encodings a payload uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -244,6 +244,10 @@ pub struct Command {
     pub singularity_damping: f64,
     /// Virtual joint positions (rad), in the order of the config's `virtual_joints`.
     pub q_virtual: Vec<f64>,
+    /// Joints whose torque the safety layer clamped to the effort limit this step (empty when off).
+    pub saturated: Vec<String>,
+    /// Joints whose torque change the safety layer limited this step (empty when off).
+    pub rate_limited: Vec<String>,
 }
 
 impl Command {
@@ -271,6 +275,8 @@ impl Command {
                     w.f64(v);
                 }
                 w.f64s(&self.q_virtual);
+                w.strs(&self.saturated);
+                w.strs(&self.rate_limited);
                 *out = w.bytes;
             }
         }
@@ -297,6 +303,12 @@ impl Command {
                 c.min_singular_value = r.f64("min_singular_value")?;
                 c.singularity_damping = r.f64("singularity_damping")?;
                 r.f64s_into("q_virtual", MAX_JOINTS, &mut c.q_virtual)?;
+                for (field, list) in [("saturated", &mut c.saturated), ("rate_limited", &mut c.rate_limited)] {
+                    let n = r.len(field, MAX_JOINTS)?;
+                    for i in 0..n {
+                        list.push(r.str(&format!("{field}[{i}]"), MAX_NAME)?.to_string());
+                    }
+                }
                 r.finish()?;
                 Ok(c)
             }
@@ -442,10 +454,12 @@ mod tests {
             min_singular_value: 0.4,
             singularity_damping: 0.0,
             q_virtual: vec![0.5, 0.6],
+            saturated: vec![],
+            rate_limited: vec!["j".into()],
         };
         let mut bytes = Vec::new();
         c.encode_into(Format::ZenohExt, &mut bytes);
-        let z = z_serialize(&(5i64, 9u64, vec!["j".to_string()], vec![1.0f64], vec![2.0f64], 3.0f64, 1.0f64, 0.1f64, 0.2f64, 0.3f64, 0.4f64, 0.0f64, vec![0.5f64, 0.6]));
+        let z = z_serialize(&(5i64, 9u64, vec!["j".to_string()], vec![1.0f64], vec![2.0f64], 3.0f64, 1.0f64, 0.1f64, 0.2f64, 0.3f64, 0.4f64, 0.0f64, vec![0.5f64, 0.6], Vec::<String>::new(), vec!["j".to_string()]));
         assert_eq!(bytes, z.to_bytes().as_ref());
         assert_eq!(Command::decode(Format::ZenohExt, &bytes).unwrap(), c);
         c.encode_into(Format::Json, &mut bytes);

@@ -9,7 +9,7 @@
 //! integrated over the real elapsed time.
 
 use crate::codec::{Command, FieldError, JointState};
-pub use crate::runtime_shim as runtime;
+pub use brace_control::runtime;
 use brace_control::controllers::Method;
 use brace_control::scenario::Scenario;
 use runtime::{ExternalReference, Runtime, RuntimeOptions, Variability};
@@ -55,7 +55,6 @@ pub struct Engine {
     period_ns: i64,
     reference_stamp: Option<i64>,
     wrench_stamp: Option<i64>,
-    external_wrench: bool,
     /// The last command (buffers reused).
     pub command: Command,
 }
@@ -63,7 +62,6 @@ pub struct Engine {
 impl Engine {
     /// A controller for `scenario`.
     pub fn new(scenario: &Scenario, options: RuntimeOptions) -> Result<Engine, String> {
-        let external_wrench = options.external_wrench;
         let runtime = Runtime::new(scenario, options).map_err(|e| e.to_string())?;
         let joints = runtime.physical_joints().to_vec();
         let n = joints.len();
@@ -78,7 +76,6 @@ impl Engine {
             period_ns: (1e9 / scenario.control_rate).round() as i64,
             reference_stamp: None,
             wrench_stamp: None,
-            external_wrench,
             command,
         })
     }
@@ -152,7 +149,7 @@ impl Engine {
         }
         self.match_names(state)?;
         let wrench = match &state.wrench {
-            Some(_) if !self.external_wrench => {
+            Some(_) if !self.runtime.options().external_wrench => {
                 return Err(FieldError::new("wrench", "a measured wrench was sent but use_measured_wrench is off for this controller").into());
             }
             Some(w) => Some(crate::codec::fixed::<6>("wrench", w, "[fx, fy, fz, mx, my, mz]")?),
@@ -194,6 +191,16 @@ impl Engine {
         c.singularity_damping = out.singularity_damping;
         c.q_virtual.clear();
         c.q_virtual.extend_from_slice(&out.q_virtual);
+        c.saturated.clear();
+        c.rate_limited.clear();
+        for (k, name) in self.joints.iter().enumerate() {
+            if out.safety.saturated.get(k).copied().unwrap_or(false) {
+                c.saturated.push(name.clone());
+            }
+            if out.safety.rate_limited.get(k).copied().unwrap_or(false) {
+                c.rate_limited.push(name.clone());
+            }
+        }
         Ok(&self.command)
     }
 
@@ -221,12 +228,15 @@ impl Engine {
 
     /// A target pose (when `use_external_reference` is on).
     pub fn set_reference(&mut self, msg: &crate::codec::ReferenceMsg) -> Result<(), EngineError> {
+        if !self.runtime.options().external_reference {
+            return Err(FieldError::new("reference", "use_external_reference is off for this controller").into());
+        }
         let (position, quaternion, twist, acceleration) = msg.checked()?;
         if self.reference_stamp.is_some_and(|s| msg.stamp_ns <= s) {
             return Err(FieldError::new("stamp_ns", "not after the last accepted reference").into());
         }
         self.runtime
-            .set_reference(&ExternalReference { position, quaternion, twist, acceleration })
+            .set_reference(&ExternalReference { position, orientation: quaternion, twist, acceleration })
             .map_err(|e| EngineError::Input(FieldError::new("reference", e.to_string())))?;
         self.reference_stamp = Some(msg.stamp_ns);
         Ok(())
@@ -245,12 +255,7 @@ impl Engine {
 
     /// The live tunables, name -> value.
     pub fn tunables(&self) -> Vec<(String, f64)> {
-        self.runtime
-            .variables()
-            .iter()
-            .filter(|v| v.variability == Variability::Tunable && self.uses(v.methods))
-            .filter_map(|v| self.runtime.tunable(&v.name).map(|x| (v.name.clone(), x)))
-            .collect()
+        self.runtime.tunables().filter(|(name, _)| self.runtime.variables().get(name).is_some_and(|v| self.uses(v.methods))).collect()
     }
 
     fn uses(&self, methods: &[Method]) -> bool {

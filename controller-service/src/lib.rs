@@ -10,8 +10,6 @@
 pub mod codec;
 pub mod engine;
 pub mod keys;
-#[doc(hidden)]
-pub mod runtime_shim;
 pub mod service;
 pub mod settings;
 pub mod status;

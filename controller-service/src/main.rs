@@ -47,6 +47,12 @@ struct ServeArgs {
     /// Watchdog timeout (ms): no state for this long and the status goes to stale.
     #[arg(long, conflicts_with = "config", default_value_t = 100)]
     watchdog_ms: u64,
+    /// Clamp every torque to its URDF effort limit (reported in each command).
+    #[arg(long, conflicts_with = "config")]
+    saturate_effort: bool,
+    /// Limit each torque's rate of change (N m/s per joint; 1000 is libfranka's cap).
+    #[arg(long, conflicts_with = "config")]
+    torque_rate_limit: Option<f64>,
     /// Service config file (TOML) with several controllers.
     #[arg(long)]
     config: Option<PathBuf>,
@@ -70,6 +76,8 @@ fn settings(args: &ServeArgs) -> Result<ServiceSettings, String> {
                 c.key_prefix = p.clone();
             }
             c.watchdog = Watchdog { timeout_ms: args.watchdog_ms, ..Watchdog::default() };
+            c.saturate_effort = args.saturate_effort;
+            c.torque_rate_limit = args.torque_rate_limit;
             ServiceSettings { controllers: vec![c], zenoh_config: None, listen: Vec::new() }
         }
     };

@@ -72,6 +72,8 @@ impl ControllerService {
         options.overrides = settings.overrides.clone();
         options.external_reference = settings.external_reference;
         options.external_wrench = settings.external_wrench;
+        options.safety.saturate_effort = settings.saturate_effort;
+        options.safety.torque_rate_limit = settings.torque_rate_limit;
         let engine = Engine::new(&scenario, options).map_err(|e| format!("robot {}: {e}", settings.robot_id))?;
         let keys = Keys::new(&settings.key_prefix);
         let zerr = |what: &str, e: zenoh::Error| format!("robot {}: cannot declare {what}: {e}", settings.robot_id);
@@ -399,6 +401,7 @@ impl Worker {
             "control_rate_hz": self.scenario.control_rate,
             "use_external_reference": self.settings.external_reference,
             "use_measured_wrench": self.settings.external_wrench,
+            "safety": { "saturate_effort": self.settings.saturate_effort, "torque_rate_limit": self.settings.torque_rate_limit },
             "watchdog": { "timeout_ms": self.settings.watchdog.timeout_ms, "status_period_ms": self.settings.watchdog.status_period_ms },
             "tunables": tunables,
             "variables": variables,

@@ -15,6 +15,7 @@
 //! use_measured_wrench = false           # use .../wrench (or a state's wrench) instead of the scenario's
 //! overrides = { "kp.x" = 300.0 }        # parameters by variable-table name
 //! watchdog = { timeout_ms = 100, status_period_ms = 1000 }
+//! safety = { saturate_effort = true, torque_rate_limit = 1000.0 }   # off when absent
 //! ```
 
 use crate::keys::check_prefix;
@@ -85,6 +86,16 @@ struct ControllerFile {
     overrides: BTreeMap<String, f64>,
     #[serde(default)]
     watchdog: Watchdog,
+    #[serde(default)]
+    safety: SafetyFile,
+}
+
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SafetyFile {
+    #[serde(default)]
+    saturate_effort: bool,
+    torque_rate_limit: Option<f64>,
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -115,6 +126,10 @@ pub struct ControllerSettings {
     pub overrides: Vec<(String, f64)>,
     /// Watchdog.
     pub watchdog: Watchdog,
+    /// Safety layer of the runtime: clamp to the URDF effort limits.
+    pub saturate_effort: bool,
+    /// Safety layer of the runtime: torque-rate limit (N m/s per joint).
+    pub torque_rate_limit: Option<f64>,
 }
 
 /// Everything the service runs.
@@ -148,6 +163,8 @@ impl ControllerSettings {
             external_wrench: false,
             overrides: Vec::new(),
             watchdog: Watchdog::default(),
+            saturate_effort: false,
+            torque_rate_limit: None,
         }
     }
 }
@@ -166,6 +183,11 @@ impl ServiceSettings {
             check_robot_id(&c.robot_id).map_err(|e| at(format!("robot_id {e}")))?;
             check_prefix(&c.key_prefix).map_err(|e| at(format!("key_prefix {e}")))?;
             c.watchdog.check().map_err(at)?;
+            if let Some(r) = c.torque_rate_limit {
+                if !(r.is_finite() && r > 0.0) {
+                    return Err(at(format!("safety.torque_rate_limit: {r}; expected a positive number (N m/s)")));
+                }
+            }
             for other in &self.controllers[..i] {
                 if other.robot_id == c.robot_id {
                     return Err(at("robot_id is used twice".into()));
@@ -201,6 +223,8 @@ impl ServiceSettings {
             s.external_wrench = c.use_measured_wrench;
             s.overrides = c.overrides.into_iter().collect();
             s.watchdog = c.watchdog;
+            s.saturate_effort = c.safety.saturate_effort;
+            s.torque_rate_limit = c.safety.torque_rate_limit;
             controllers.push(s);
         }
         let settings = ServiceSettings { controllers, zenoh_config: file.zenoh_config.map(|p| dir.join(p)), listen: file.listen };
