@@ -1,20 +1,501 @@
-//! `brace-service bench` (written below).
+//! `brace-service bench`: state-to-command latency of the service under a paced, plant-like client,
+//! against a bare Zenoh echo measured in the same run with the same session config and payload size.
+//!
+//! The benchmark starts two child processes of this binary on free loopback ports: the service
+//! (one controller) and `brace-service echo` (republishes `bench/echo/ping` on `bench/echo/pong`).
+//! One client session connects to both. Phases, in this order, in one run:
+//! 1. echo: states paced at `--rate` for `--duration` s, round trip ping -> pong;
+//! 2. service: a closed loop at `--rate` for `--duration` s: the built-in plant publishes its state,
+//!    the service answers, the plant holds the latest command for one period (zero-order hold);
+//!    latency = command received - state sent (same process, same monotonic clock);
+//! 3. rate search: the states of phase 2 replayed open loop at increasing rates for
+//!    `--search-duration` s each; the highest rate at which every state got its command.
+//!
+//! A state counts as lost when no command (or pong) with its sequence number arrived by the end of
+//! a 500 ms drain after the last send. In-process, the controller step (`Engine::accept`: advance
+//! and outputs) is timed on the same states for the comparison "overhead above the echo".
+
+use brace_control::controllers::Method;
+use brace_control::plant::Plant;
+use brace_control::runtime::RuntimeOptions;
+use brace_control::scenario::Scenario;
+use brace_service::codec::{attachment, read_attachment, Command, Format, JointState};
+use brace_service::engine::Engine;
+use brace_service::zconf;
 use clap::Args;
+use nalgebra::DVector;
+use serde::Serialize;
+use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
+use std::process::{Child, Command as Process, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+use zenoh::bytes::Encoding;
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::{Session, Wait};
 
 /// Arguments of `bench`.
 #[derive(Args, Debug)]
-pub struct BenchArgs {}
+pub struct BenchArgs {
+    /// Scenario of the controller under test.
+    #[arg(long, default_value = "robots/scenarios/heavy-lift.toml")]
+    scenario: PathBuf,
+    /// Controller.
+    #[arg(long, default_value = "proposed-descent")]
+    method: Method,
+    /// State rate (Hz) of the echo and closed-loop phases.
+    #[arg(long, default_value_t = 1000.0)]
+    rate: f64,
+    /// Length of the echo and closed-loop phases (s); 60 for the figures, a few for CI.
+    #[arg(long, default_value_t = 60.0)]
+    duration: f64,
+    /// Rates (Hz) tried by the loss-free search, in order (empty: no search).
+    #[arg(long, value_delimiter = ',', default_value = "1000,2000,5000,10000,20000")]
+    search_rates: Vec<f64>,
+    /// Length of each rate in the search (s).
+    #[arg(long, default_value_t = 3.0)]
+    search_duration: f64,
+    /// Payload encoding of states and commands: zenoh-ext (the hot path) or json.
+    #[arg(long, default_value = "zenoh-ext")]
+    encoding: String,
+    /// Also write the figures as JSON here.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
 
 /// Arguments of `echo`.
 #[derive(Args, Debug)]
-pub struct EchoArgs {}
-
-/// Runs the benchmark.
-pub fn run(_: &BenchArgs) -> Result<(), String> {
-    Err("not yet".into())
+pub struct EchoArgs {
+    /// Listen endpoint(s).
+    #[arg(long)]
+    listen: Vec<String>,
 }
 
-/// Runs the echo.
-pub fn echo(_: &EchoArgs) -> Result<(), String> {
-    Err("not yet".into())
+/// Latency figures of one phase.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Figures {
+    /// What was measured.
+    pub path: String,
+    /// Rate (Hz).
+    pub rate_hz: f64,
+    /// Samples sent.
+    pub sent: usize,
+    /// Answers received.
+    pub received: usize,
+    /// Sent without an answer.
+    pub lost: usize,
+    /// Median (us).
+    pub median_us: f64,
+    /// 99th percentile (us).
+    pub p99_us: f64,
+    /// Largest (us).
+    pub max_us: f64,
+}
+
+fn figures(path: &str, rate: f64, sent: &[Option<Instant>], got: &[Option<Instant>]) -> Figures {
+    let mut lat: Vec<f64> = sent
+        .iter()
+        .zip(got)
+        .filter_map(|(s, g)| match (s, g) {
+            (Some(s), Some(g)) => Some(g.saturating_duration_since(*s).as_secs_f64() * 1e6),
+            _ => None,
+        })
+        .collect();
+    lat.sort_by(f64::total_cmp);
+    let n = lat.len();
+    let at = |q: f64| if n == 0 { f64::NAN } else { lat[((q * (n - 1) as f64).round() as usize).min(n - 1)] };
+    let sent_n = sent.iter().filter(|s| s.is_some()).count();
+    Figures { path: path.into(), rate_hz: rate, sent: sent_n, received: n, lost: sent_n - n, median_us: at(0.5), p99_us: at(0.99), max_us: at(1.0) }
+}
+
+/// A child process of this binary, killed (SIGTERM by PID, then SIGKILL) when dropped.
+struct ChildProcess(Child);
+
+impl ChildProcess {
+    fn start(args: &[String], what: &str) -> Result<ChildProcess, String> {
+        let exe = std::env::current_exe().map_err(|e| format!("current_exe: {e}"))?;
+        let mut child = Process::new(exe).args(args).stdout(Stdio::piped()).stderr(Stdio::inherit()).spawn().map_err(|e| format!("cannot start {what}: {e}"))?;
+        let out = child.stdout.take().expect("piped");
+        let (tx, rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(out).lines().map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        });
+        let child = ChildProcess(child);
+        let deadline = Instant::now() + Duration::from_secs(60);
+        loop {
+            match rx.recv_timeout(deadline.saturating_duration_since(Instant::now())) {
+                Ok(line) if line.starts_with("serving") => return Ok(child),
+                Ok(_) => {}
+                Err(_) => return Err(format!("{what} did not start within 60 s")),
+            }
+        }
+    }
+}
+
+impl Drop for ChildProcess {
+    fn drop(&mut self) {
+        let _ = Process::new("kill").arg("-TERM").arg(self.0.id().to_string()).status();
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = self.0.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn free_port() -> Result<u16, String> {
+    std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).map(|a| a.port()).map_err(|e| format!("no free port: {e}"))
+}
+
+/// Sleeps until `deadline`: the OS sleep for all but the last 200 us, then a yielding spin.
+fn pace(deadline: Instant) {
+    loop {
+        let now = Instant::now();
+        if now >= deadline {
+            return;
+        }
+        let left = deadline - now;
+        if left > Duration::from_micros(200) {
+            std::thread::sleep(left - Duration::from_micros(200));
+        } else {
+            std::thread::yield_now();
+        }
+    }
+}
+
+/// Receive instants by sequence number, filled from a Zenoh callback.
+fn collector(session: &Session, key: &str) -> Result<(zenoh::pubsub::Subscriber<()>, mpsc::Receiver<(u64, Instant)>), String> {
+    let (tx, rx) = mpsc::channel::<(u64, Instant)>();
+    let sub = session
+        .declare_subscriber(key.to_string())
+        .callback(move |sample| {
+            let at = Instant::now();
+            if let Some(Ok((seq, _))) = sample.attachment().map(|a| read_attachment(&a.to_bytes())) {
+                let _ = tx.send((seq, at));
+            }
+        })
+        .wait()
+        .map_err(|e| format!("subscriber {key}: {e}"))?;
+    Ok((sub, rx))
+}
+
+fn drain(rx: &mpsc::Receiver<(u64, Instant)>, got: &mut [Option<Instant>], base: u64) {
+    while let Ok((seq, at)) = rx.try_recv() {
+        if let Some(slot) = seq.checked_sub(base).and_then(|i| got.get_mut(i as usize)) {
+            slot.get_or_insert(at);
+        }
+    }
+}
+
+struct Setup {
+    scenario: Scenario,
+    physical: Vec<usize>,
+    names: Vec<String>,
+    format: Format,
+}
+
+impl Setup {
+    fn state(&self, plant_q: &DVector<f64>, plant_qd: &DVector<f64>, stamp_ns: i64, seq: u64) -> JointState {
+        JointState {
+            stamp_ns,
+            seq,
+            name: self.names.clone(),
+            position: self.physical.iter().map(|&i| plant_q[i]).collect(),
+            velocity: self.physical.iter().map(|&i| plant_qd[i]).collect(),
+            wrench: None,
+        }
+    }
+}
+
+fn publisher<'a>(session: &'a Session, key: &str) -> Result<zenoh::pubsub::Publisher<'a>, String> {
+    session
+        .declare_publisher(key.to_string())
+        .congestion_control(CongestionControl::Drop)
+        .priority(Priority::RealTime)
+        .express(true)
+        .wait()
+        .map_err(|e| format!("publisher {key}: {e}"))
+}
+
+/// Phase 1: the bare echo.
+fn echo_phase(session: &Session, setup: &Setup, states: &[Vec<u8>], rate: f64, count: usize, base: u64) -> Result<Figures, String> {
+    let (_sub, rx) = collector(session, "bench/echo/pong")?;
+    let ping = publisher(session, "bench/echo/ping")?;
+    std::thread::sleep(Duration::from_millis(300));
+    let period = Duration::from_secs_f64(1.0 / rate);
+    let mut sent = vec![None; count];
+    let mut got = vec![None; count];
+    let start = Instant::now() + Duration::from_millis(10);
+    for k in 0..count {
+        pace(start + period * k as u32);
+        let bytes = states[k % states.len()].clone();
+        sent[k] = Some(Instant::now());
+        ping.put(bytes).encoding(setup.format.encoding()).attachment(attachment(base + k as u64, 0)).wait().map_err(|e| e.to_string())?;
+        if k % 64 == 0 {
+            drain(&rx, &mut got, base);
+        }
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    drain(&rx, &mut got, base);
+    Ok(figures("zenoh echo (floor)", rate, &sent, &got))
+}
+
+/// Phase 2: the closed loop. Returns the figures and the states it sent (encoded).
+fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize) -> Result<(Figures, Vec<Vec<u8>>), String> {
+    let s = &setup.scenario;
+    let model = &s.model;
+    let n = model.nv();
+    let (tx, rx) = mpsc::channel::<(u64, Instant, Vec<f64>)>();
+    let format = setup.format;
+    let _sub = session
+        .declare_subscriber("brace/bench/command")
+        .callback(move |sample| {
+            let at = Instant::now();
+            let fmt = Format::of(Some(sample.encoding())).unwrap_or(format);
+            if let Ok(c) = Command::decode(fmt, &sample.payload().to_bytes()) {
+                let _ = tx.send((c.seq, at, c.effort));
+            }
+        })
+        .wait()
+        .map_err(|e| format!("command subscriber: {e}"))?;
+    let states_pub = publisher(session, "brace/bench/state")?;
+    std::thread::sleep(Duration::from_millis(300));
+    let mut plant = Plant::new(model, &s.q0, &vec![0.0; n], s.params.wrench, s.integrator, s.plant_rate).map_err(|e| e.to_string())?;
+    let period_s = 1.0 / rate;
+    let period = Duration::from_secs_f64(period_s);
+    let period_ns = (1e9 / rate).round() as i64;
+    let mut tau = DVector::zeros(n);
+    let zeros = DVector::zeros(n);
+    let mut sent = vec![None; count];
+    let mut got = vec![None; count];
+    let mut encoded = Vec::with_capacity(count);
+    let start = Instant::now() + Duration::from_millis(10);
+    for k in 0..count {
+        pace(start + period * k as u32);
+        // Zero-order hold: the freshest command received so far.
+        while let Ok((seq, at, effort)) = rx.try_recv() {
+            if let Some(slot) = got.get_mut(seq as usize) {
+                slot.get_or_insert(at);
+            }
+            if effort.len() == setup.physical.len() {
+                for (c, &i) in setup.physical.iter().enumerate() {
+                    tau[i] = effort[c];
+                }
+            }
+        }
+        if k > 0 {
+            plant.advance(model, &tau, &zeros, period_s).map_err(|e| format!("plant: {e}"))?;
+        }
+        let bytes = setup.state(&plant.q, &plant.qd, k as i64 * period_ns, k as u64).encode(format);
+        sent[k] = Some(Instant::now());
+        states_pub.put(bytes.clone()).encoding(format.encoding()).wait().map_err(|e| e.to_string())?;
+        encoded.push(bytes);
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    while let Ok((seq, at, _)) = rx.try_recv() {
+        if let Some(slot) = got.get_mut(seq as usize) {
+            slot.get_or_insert(at);
+        }
+    }
+    Ok((figures("service state -> command", rate, &sent, &got), encoded))
+}
+
+/// Phase 3: open-loop replay at `rate` (states re-stamped after the last accepted stamp).
+fn replay(session: &Session, setup: &Setup, states: &[Vec<u8>], rate: f64, count: usize, stamp0: i64, seq0: u64) -> Result<Figures, String> {
+    let (_sub, rx) = collector(session, "brace/bench/command")?;
+    let states_pub = publisher(session, "brace/bench/state")?;
+    std::thread::sleep(Duration::from_millis(200));
+    let period = Duration::from_secs_f64(1.0 / rate);
+    let period_ns = (1e9 / rate).round().max(1.0) as i64;
+    let mut sent = vec![None; count];
+    let mut got = vec![None; count];
+    let mut state = JointState::default();
+    let start = Instant::now() + Duration::from_millis(10);
+    for k in 0..count {
+        pace(start + period * k as u32);
+        state.decode_into(setup.format, &states[k % states.len()]).map_err(|e| e.to_string())?;
+        state.stamp_ns = stamp0 + k as i64 * period_ns;
+        state.seq = seq0 + k as u64;
+        let bytes = state.encode(setup.format);
+        sent[k] = Some(Instant::now());
+        states_pub.put(bytes).encoding(setup.format.encoding()).wait().map_err(|e| e.to_string())?;
+        if k % 64 == 0 {
+            drain(&rx, &mut got, seq0);
+        }
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    drain(&rx, &mut got, seq0);
+    Ok(figures("service open loop", rate, &sent, &got))
+}
+
+/// In-process controller step (`Engine::accept`) on the same states: median and p99 (us).
+fn step_time(setup: &Setup, method: Method, states: &[Vec<u8>]) -> Result<(f64, f64), String> {
+    let mut engine = Engine::new(&setup.scenario, RuntimeOptions::new(method))?;
+    let mut state = JointState::default();
+    let mut times = Vec::with_capacity(states.len());
+    for bytes in states {
+        state.decode_into(setup.format, bytes).map_err(|e| e.to_string())?;
+        let t = Instant::now();
+        engine.accept(&state, false).map_err(|e| e.to_string())?;
+        times.push(t.elapsed().as_secs_f64() * 1e6);
+    }
+    times.sort_by(f64::total_cmp);
+    let n = times.len().max(1);
+    Ok((times[n / 2], times[((0.99 * (n - 1) as f64).round() as usize).min(times.len() - 1)]))
+}
+
+/// Runs the benchmark.
+pub fn run(args: &BenchArgs) -> Result<(), String> {
+    if !(args.rate.is_finite() && args.rate > 0.0 && args.rate <= 100_000.0) {
+        return Err(format!("--rate {}: expected 0 < rate <= 100000 Hz", args.rate));
+    }
+    if !(args.duration > 0.0 && args.duration <= 3600.0 && args.search_duration > 0.0 && args.search_duration <= 600.0) {
+        return Err("--duration must be in (0, 3600] s and --search-duration in (0, 600] s".into());
+    }
+    let format = match args.encoding.as_str() {
+        "zenoh-ext" => Format::ZenohExt,
+        "json" => Format::Json,
+        other => return Err(format!("--encoding {other}: expected zenoh-ext or json")),
+    };
+    let scenario = Scenario::load(&args.scenario).map_err(|e| e.to_string())?;
+    let model = &scenario.model;
+    let physical: Vec<usize> = (0..model.nv()).filter(|&i| !model.joints[i].is_virtual).collect();
+    let names = physical.iter().map(|&i| model.joints[i].name.clone()).collect();
+    let setup = Setup { scenario, physical, names, format };
+
+    let (p_service, p_echo) = (free_port()?, free_port()?);
+    let scenario_arg = args.scenario.display().to_string();
+    let _service = ChildProcess::start(
+        &["--scenario", &scenario_arg, "--method", args.method.name(), "--robot-id", "bench", "--watchdog-ms", "1000", "--listen", &format!("tcp/127.0.0.1:{p_service}")]
+            .map(String::from),
+        "the service",
+    )?;
+    let _echo = ChildProcess::start(&["echo".to_string(), "--listen".to_string(), format!("tcp/127.0.0.1:{p_echo}")], "the echo")?;
+    let extra = format!("{{ connect: {{ endpoints: [\"tcp/127.0.0.1:{p_service}\", \"tcp/127.0.0.1:{p_echo}\"] }} }}");
+    let session = zenoh::open(zconf::client(p_service, Some(&extra)).map_err(|e| e.to_string())?).wait().map_err(|e| format!("client session: {e}"))?;
+    // Wait until the service answers.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let replies = session.get("brace/bench/config").timeout(Duration::from_secs(1)).wait().map_err(|e| e.to_string())?;
+        if replies.recv().is_ok_and(|r| r.result().is_ok()) {
+            break;
+        }
+        if Instant::now() > deadline {
+            return Err("the service did not answer within 20 s".into());
+        }
+    }
+
+    let count = (args.duration * args.rate).round().max(1.0) as usize;
+    println!(
+        "brace-service bench: {} {}, {} Hz for {} s, {} payloads; one client session, loopback TCP, child processes",
+        setup.scenario.name, args.method, args.rate, args.duration, args.encoding
+    );
+    // Phase 2 first produces the states; the echo then sends the same bytes.
+    let (service, states) = closed_loop(&session, &setup, args.rate, count)?;
+    let echo = echo_phase(&session, &setup, &states, args.rate, count, 1 << 40)?;
+    let state_bytes = states.first().map_or(0, Vec::len);
+    let (step_median, step_p99) = step_time(&setup, args.method, &states)?;
+    let mut search = Vec::new();
+    let mut stamp0 = (count as i64 + 10) * (1e9 / args.rate).round() as i64;
+    let mut seq0 = count as u64 + 10;
+    for &rate in &args.search_rates {
+        if !(rate > 0.0 && rate <= 100_000.0) {
+            return Err(format!("--search-rates: {rate} Hz is outside (0, 100000]"));
+        }
+        // A reset first: the clock restarts, so the replayed stamps start after nothing.
+        let replies = session.get("brace/bench/reset").timeout(Duration::from_secs(5)).wait().map_err(|e| e.to_string())?;
+        let _ = replies.recv();
+        let n = (args.search_duration * rate).round().max(1.0) as usize;
+        let f = replay(&session, &setup, &states, rate, n, stamp0, seq0)?;
+        stamp0 += n as i64 * (1e9 / rate).round().max(1.0) as i64 + 1_000_000;
+        seq0 += n as u64 + 10;
+        let lost = f.lost;
+        search.push(f);
+        if lost > 0 {
+            break;
+        }
+    }
+
+    println!("state payload {state_bytes} bytes; latency = answer received - state sent, in the client process");
+    println!("{:<28} {:>8} {:>8} {:>6} {:>10} {:>10} {:>10}", "path", "sent", "received", "lost", "median_us", "p99_us", "max_us");
+    for f in [&echo, &service].into_iter().chain(search.iter()) {
+        let label = if f.path == "service open loop" { format!("{} {} Hz", f.path, f.rate_hz) } else { f.path.clone() };
+        println!("{:<28} {:>8} {:>8} {:>6} {:>10.1} {:>10.1} {:>10.1}", label, f.sent, f.received, f.lost, f.median_us, f.p99_us, f.max_us);
+    }
+    println!("controller step in-process (Engine::accept: advance + outputs): median {step_median:.1} us, p99 {step_p99:.1} us");
+    println!(
+        "overhead above the echo: median {:.1} us (target <= step + 20 us = {:.1} us); p99 {:.1} us (target <= 1000 us)",
+        service.median_us - echo.median_us,
+        step_median + 20.0,
+        service.p99_us
+    );
+    let best = search.iter().filter(|f| f.lost == 0).map(|f| f.rate_hz).fold(f64::NAN, f64::max);
+    match search.iter().find(|f| f.lost > 0) {
+        Some(f) => println!("highest loss-free rate: {best} Hz ({} Hz lost {} of {})", f.rate_hz, f.lost, f.sent),
+        None if !search.is_empty() => println!("highest loss-free rate: {best} Hz (the highest tried)"),
+        None => {}
+    }
+    if let Some(path) = &args.json {
+        #[derive(Serialize)]
+        struct Out<'a> {
+            scenario: &'a str,
+            method: &'a str,
+            encoding: &'a str,
+            state_bytes: usize,
+            echo: &'a Figures,
+            service: &'a Figures,
+            step_median_us: f64,
+            step_p99_us: f64,
+            search: &'a [Figures],
+        }
+        let out = Out { scenario: &setup.scenario.name, method: args.method.name(), encoding: &args.encoding, state_bytes, echo: &echo, service: &service, step_median_us: step_median, step_p99_us: step_p99, search: &search };
+        std::fs::write(path, serde_json::to_string_pretty(&out).expect("figures serialise")).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    if let Err(e) = session.close().wait() {
+        tracing::warn!("closing: {e}");
+    }
+    Ok(())
+}
+
+/// Runs the echo: `bench/echo/ping` back on `bench/echo/pong`, payload, encoding and attachment unchanged.
+pub fn echo(args: &EchoArgs) -> Result<(), String> {
+    let config = zconf::service(None, &args.listen).map_err(|e| e.to_string())?;
+    let session = zenoh::open(config).wait().map_err(|e| format!("cannot open the Zenoh session: {e}"))?;
+    let pong = session
+        .declare_publisher("bench/echo/pong")
+        .congestion_control(CongestionControl::Drop)
+        .priority(Priority::RealTime)
+        .express(true)
+        .wait()
+        .map_err(|e| e.to_string())?;
+    let _sub = session
+        .declare_subscriber("bench/echo/ping")
+        .callback(move |sample| {
+            let mut put = pong.put(sample.payload().clone()).encoding(sample.encoding().clone());
+            if let Some(a) = sample.attachment() {
+                put = put.attachment(a.clone());
+            }
+            let _ = put.wait();
+        })
+        .wait()
+        .map_err(|e| e.to_string())?;
+    println!("serving echo bench/echo/ping -> bench/echo/pong");
+    use std::io::Write;
+    let _ = std::io::stdout().flush();
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(|e| e.to_string())?;
+    rt.block_on(async {
+        use tokio::signal::unix::{signal, SignalKind};
+        let mut term = signal(SignalKind::terminate()).map_err(|e| e.to_string())?;
+        let mut int = signal(SignalKind::interrupt()).map_err(|e| e.to_string())?;
+        tokio::select! { _ = term.recv() => {}, _ = int.recv() => {} }
+        Ok::<(), String>(())
+    })?;
+    let _ = Encoding::ZENOH_BYTES;
+    Ok(())
 }

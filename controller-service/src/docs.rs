@@ -1,0 +1,61 @@
+//! The generated part of docs/protocol.md: per scenario, the joints of `.../state` and
+//! `.../command`, the virtual joints of `q_virtual`, and the parameters that `.../config` can change,
+//! all read from the runtime's variable table. `tests/protocol_doc.rs` fails when the page is stale
+//! (`BRACE_WRITE_DOCS=1 cargo test -p brace-service --test protocol_doc` rewrites it).
+
+use crate::engine::runtime::{Causality, Runtime, RuntimeOptions, Variability};
+use brace_control::controllers::Method;
+use brace_control::scenario::Scenario;
+use std::fmt::Write as _;
+
+/// Start of the generated block in docs/protocol.md.
+pub const BEGIN: &str = "<!-- BEGIN GENERATED: variable table (controller-service/src/docs.rs) -->";
+/// End of the generated block.
+pub const END: &str = "<!-- END GENERATED -->";
+
+fn number(v: Option<f64>) -> String {
+    v.map_or("-".into(), |x| format!("{x}"))
+}
+
+/// The generated block (between [`BEGIN`] and [`END`], markers included).
+pub fn generated(scenarios: &[(&str, &Scenario)]) -> Result<String, String> {
+    let mut s = String::new();
+    let _ = writeln!(s, "{BEGIN}");
+    for (file, scenario) in scenarios {
+        let rt = Runtime::new(scenario, RuntimeOptions::new(Method::Proposed)).map_err(|e| e.to_string())?;
+        let _ = writeln!(s, "\n### `{}` ({file})\n", scenario.name);
+        let _ = writeln!(s, "- `name` of `.../state` and `.../command`, chain order: {}", rt.physical_joints().iter().map(|j| format!("`{j}`")).collect::<Vec<_>>().join(", "));
+        let _ = writeln!(
+            s,
+            "- `q_virtual` of `.../command`: {}",
+            if rt.virtual_joints().is_empty() { "empty (no virtual joints)".to_string() } else { rt.virtual_joints().iter().map(|j| format!("`{j}`")).collect::<Vec<_>>().join(", ") }
+        );
+        let _ = writeln!(s, "- control rate {} Hz (the watchdog's resume rule uses this period)\n", scenario.control_rate);
+        let _ = writeln!(s, "Parameters a `.../config` set may change (tunable; start values are the scenario's):\n");
+        let _ = writeln!(s, "| name | unit | start | min | max | methods | description |");
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+        for v in rt.variables().iter().filter(|v| v.causality == Causality::Parameter && v.variability == Variability::Tunable) {
+            let methods = if v.methods.is_empty() || v.methods.len() == Method::ALL.len() { "all".to_string() } else { v.methods.iter().map(|m| m.name()).collect::<Vec<_>>().join(", ") };
+            let _ = writeln!(
+                s,
+                "| `{}` | {} | {} | {} | {} | {} | {} |",
+                v.name,
+                v.unit.unwrap_or("-"),
+                number(rt.tunable(&v.name).or(v.start)),
+                number(v.min),
+                number(v.max),
+                methods,
+                v.description.replace('|', "\\|")
+            );
+        }
+        let fixed: Vec<String> = rt
+            .variables()
+            .iter()
+            .filter(|v| v.causality == Causality::Parameter && v.variability != Variability::Tunable)
+            .map(|v| format!("`{}`", v.name))
+            .collect();
+        let _ = writeln!(s, "\nFixed at start (a `config` set of these is refused): {}.", fixed.join(", "));
+    }
+    let _ = write!(s, "{END}");
+    Ok(s)
+}

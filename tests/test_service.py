@@ -1,0 +1,196 @@
+"""The Zenoh service driven by the eclipse-zenoh Python client (pinned to the crate's 1.10).
+
+`brace simulate` records every control step of a short blasting-b run (virtual joints included);
+a Python client then replays the recorded joint states to `brace-service` through `step` and
+through pub/sub, in JSON and in zenoh-ext serialization, and must get the library's torques back.
+Replaying the states of a closed-loop run reproduces it exactly: the service is deterministic and
+its own state (controller memory, virtual joints) depends only on the states it is given.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import queue
+import re
+import subprocess
+import time
+from dataclasses import dataclass
+from importlib.metadata import version
+from pathlib import Path
+from typing import Iterator
+
+import pytest
+import zenoh
+import zenoh.ext as zext
+
+from service_proc import running_service
+
+SCENARIO = "blasting-b"
+METHOD = "proposed"
+ROBOT = "arm"
+PREFIX = f"brace/{ROBOT}"
+DURATION_S = 2.0
+TOL = 1e-9
+
+
+@dataclass
+class Run:
+    """One recorded control step."""
+
+    stamp_ns: int
+    names: list[str]
+    position: list[float]
+    velocity: list[float]
+    tau: list[float]
+
+
+def short_scenario(repo: Path, out: Path) -> Path:
+    """The scenario with a 2 s duration and every control step recorded."""
+    text = (repo / "robots" / "scenarios" / f"{SCENARIO}.toml").read_text()
+    text = re.sub(r"(?m)^duration = .*$", f"duration = {DURATION_S}", text)
+    text = re.sub(r"(?m)^record_rate = .*$", "record_rate = 1000.0", text)
+    text = re.sub(r'(?m)^robot = "\.\./(.*)"$', lambda m: f'robot = "{(repo / "robots" / m.group(1)).as_posix()}"', text)
+    path = out / f"{SCENARIO}-short.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture(scope="module")
+def recorded(release_bin: Path, repo: Path, tmp_path_factory: pytest.TempPathFactory) -> list[Run]:
+    out = tmp_path_factory.mktemp("sim")
+    scenario = short_scenario(repo, out)
+    subprocess.run(
+        [str(release_bin / "brace"), "simulate", str(scenario), "--method", METHOD, "--out", str(out / "run"), "--no-plots"],
+        check=True, capture_output=True, timeout=120,
+    )
+    with open(out / "run" / "timeseries.csv") as f:
+        rows = list(csv.reader(f))
+    header, data = rows[0], rows[1:]
+    joints = [h[2:] for h in header if h.startswith("q_")]
+    physical = [j for j in joints if not j.startswith("virtual_")]
+    col = {h: i for i, h in enumerate(header)}
+    runs = []
+    for row in data:
+        t = float(row[0])
+        runs.append(Run(
+            stamp_ns=round(t * 1e9),
+            names=physical,
+            position=[float(row[col[f"q_{j}"]]) for j in physical],
+            velocity=[float(row[col[f"qd_{j}"]]) for j in physical],
+            tau=[float(row[col[f"tau_{j}"]]) for j in physical],
+        ))
+    assert len(runs) == round(DURATION_S * 1000)
+    return runs
+
+
+def session_config(port: int) -> zenoh.Config:
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("listen/endpoints", "[]")
+    conf.insert_json5("connect/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("scouting/gossip/enabled", "false")
+    return conf
+
+
+@pytest.fixture
+def service(release_bin: Path, repo: Path) -> Iterator[int]:
+    """A brace-service on a free loopback port; stopped by SIGTERM (exit code 0) at the end."""
+    args = ["--scenario", str(repo / "robots" / "scenarios" / f"{SCENARIO}.toml"), "--method", METHOD, "--robot-id", ROBOT]
+    with running_service(release_bin, args) as port:
+        yield port
+
+
+@pytest.fixture
+def session(service: int) -> Iterator[zenoh.Session]:
+    s = zenoh.open(session_config(service))
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        if any(r.ok is not None for r in s.get(f"{PREFIX}/config", timeout=2.0)):
+            break
+        time.sleep(0.05)
+    else:
+        pytest.fail("the service's config queryable did not answer")
+    yield s
+    s.close()
+
+
+def state_json(run: Run, seq: int) -> bytes:
+    return json.dumps({"stamp_ns": run.stamp_ns, "seq": seq, "name": run.names,
+                       "position": run.position, "velocity": run.velocity}).encode()
+
+
+def state_zext(run: Run, seq: int) -> zenoh.ZBytes:
+    # Integers are typed: a plain Python int would go on the wire as an i32.
+    return zext.z_serialize((zext.Int64(run.stamp_ns), zext.UInt64(seq), run.names, run.position, run.velocity, []))
+
+
+COMMAND_TYPE = tuple[zext.Int64, zext.UInt64, list[str], list[float], list[float], float, float, float, float, float,
+                     float, float, list[float], list[str], list[str]]
+
+
+def effort_of(sample: zenoh.Sample) -> tuple[int, list[float]]:
+    """(seq, effort) of a command in either encoding."""
+    if sample.encoding == zenoh.Encoding.ZENOH_SERIALIZED:
+        fields = zext.z_deserialize(COMMAND_TYPE, sample.payload)
+        return int(fields[1]), list(fields[3])
+    assert sample.encoding == zenoh.Encoding.APPLICATION_JSON, str(sample.encoding)
+    command = json.loads(sample.payload.to_bytes())
+    return command["seq"], command["effort"]
+
+
+def check(run: Run, seq: int, got_seq: int, effort: list[float]) -> None:
+    assert got_seq == seq
+    assert len(effort) == len(run.tau)
+    worst = max(abs(a - b) for a, b in zip(effort, run.tau))
+    assert worst <= TOL, f"step {seq}: |service - simulate| = {worst:.3e} N m"
+
+
+def test_client_version_matches_the_crate() -> None:
+    assert version("eclipse-zenoh").startswith("1.10.")
+
+
+def test_step_in_both_encodings_gives_the_library_torques(recorded: list[Run], session: zenoh.Session) -> None:
+    for seq, run in enumerate(recorded):
+        use_zext = seq % 2 == 1
+        payload = state_zext(run, seq) if use_zext else state_json(run, seq)
+        encoding = zenoh.Encoding.ZENOH_SERIALIZED if use_zext else zenoh.Encoding.APPLICATION_JSON
+        replies = list(session.get(f"{PREFIX}/step", payload=payload, encoding=encoding, timeout=5.0))
+        assert len(replies) == 1
+        sample = replies[0].ok
+        assert sample is not None, replies[0].err.payload.to_bytes()
+        assert (sample.encoding == zenoh.Encoding.ZENOH_SERIALIZED) == use_zext, "the reply uses the query's encoding"
+        seq_att, stamp_att = zext.z_deserialize(tuple[zext.UInt64, zext.Int64], sample.attachment)
+        assert (int(seq_att), int(stamp_att)) == (seq, run.stamp_ns)
+        got_seq, effort = effort_of(sample)
+        check(run, seq, got_seq, effort)
+
+
+def test_pubsub_in_both_encodings_gives_the_library_torques(recorded: list[Run], session: zenoh.Session) -> None:
+    commands: queue.Queue[zenoh.Sample] = queue.Queue()
+    sub = session.declare_subscriber(f"{PREFIX}/command", lambda s: commands.put(s))
+    # A round trip after declaring: the service knows the subscriber when the reply is back.
+    assert any(r.ok is not None for r in session.get(f"{PREFIX}/config", timeout=5.0))
+    pub = session.declare_publisher(f"{PREFIX}/state", express=True)
+    half = len(recorded) // 2
+    for seq, run in enumerate(recorded):
+        if seq < half:
+            pub.put(state_json(run, seq), encoding=zenoh.Encoding.APPLICATION_JSON)
+        else:
+            pub.put(state_zext(run, seq), encoding=zenoh.Encoding.ZENOH_SERIALIZED)
+        sample = commands.get(timeout=5.0)
+        got_seq, effort = effort_of(sample)
+        check(run, seq, got_seq, effort)
+    time.sleep(0.2)
+    assert commands.empty(), "exactly one command per state"
+    sub.undeclare()
+
+
+def test_bad_state_gets_an_error_reply_naming_the_field(recorded: list[Run], session: zenoh.Session) -> None:
+    run = recorded[0]
+    bad = json.dumps({"stamp_ns": 1, "seq": 1, "name": run.names, "position": run.position[:-1], "velocity": run.velocity})
+    replies = list(session.get(f"{PREFIX}/step", payload=bad, encoding=zenoh.Encoding.APPLICATION_JSON, timeout=5.0))
+    assert len(replies) == 1 and replies[0].err is not None
+    body = json.loads(replies[0].err.payload.to_bytes())
+    assert body["field"] == "position" and body["error"] == "step", body
