@@ -29,6 +29,11 @@ cargo build --locked --benches -p brace-control
 # eclipse-zenoh, the MuJoCo and exudyn harness), in the venv that scripts/venv.sh pins.
 # They use the release binaries built above and below.
 cargo build --release --locked --workspace
+# The service's lock-step test over the whole case studies (the debug run above covers 2 s of each),
+# and a short run of its latency benchmark (figures printed, nothing asserted; 60 s runs by hand:
+# brace-service bench).
+cargo test --release --locked -p brace-service --test lockstep
+"${CARGO_TARGET_DIR:-target}/release/brace-service" bench --duration 3 --search-rates 1000,5000 --search-duration 1
 python=$(./scripts/venv.sh)
 set +e
 "$python" -m pytest -q tests

@@ -146,7 +146,7 @@ impl JointState {
                 let n = r.len("name", MAX_JOINTS)?;
                 self.name.truncate(n);
                 for i in 0..n {
-                    let s = r.str(&format!("name[{i}]"), MAX_NAME)?;
+                    let s = r.str_at("name", i, MAX_NAME)?;
                     if i < self.name.len() {
                         if self.name[i] != s {
                             self.name[i].clear();
@@ -291,7 +291,7 @@ impl Command {
                 let mut c = Command { stamp_ns: r.i64("stamp_ns")?, seq: r.u64("seq")?, ..Default::default() };
                 let n = r.len("name", MAX_JOINTS)?;
                 for i in 0..n {
-                    c.name.push(r.str(&format!("name[{i}]"), MAX_NAME)?.to_string());
+                    c.name.push(r.str_at("name", i, MAX_NAME)?.to_string());
                 }
                 r.f64s_into("effort", MAX_JOINTS, &mut c.effort)?;
                 r.f64s_into("tau_R", MAX_JOINTS, &mut c.tau_r)?;
@@ -306,7 +306,7 @@ impl Command {
                 for (field, list) in [("saturated", &mut c.saturated), ("rate_limited", &mut c.rate_limited)] {
                     let n = r.len(field, MAX_JOINTS)?;
                     for i in 0..n {
-                        list.push(r.str(&format!("{field}[{i}]"), MAX_NAME)?.to_string());
+                        list.push(r.str_at(field, i, MAX_NAME)?.to_string());
                     }
                 }
                 r.finish()?;

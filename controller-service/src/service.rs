@@ -434,7 +434,8 @@ impl Worker {
                     tracing::info!(robot = %self.settings.robot_id, "tunables changed");
                 }
                 let body = self.config_json().to_string();
-                if let Err(e) = query.reply(self.keys.config.clone(), body).encoding(Encoding::APPLICATION_JSON).wait() {
+                let att = attachment(self.status.last_seq.unwrap_or(0), now_ns());
+                if let Err(e) = query.reply(self.keys.config.clone(), body).encoding(Encoding::APPLICATION_JSON).attachment(att).wait() {
                     tracing::warn!("cannot reply to config: {e}");
                 }
             }
@@ -457,7 +458,7 @@ impl Worker {
         self.pubsub_armed = false;
         self.status_dirty = true;
         let body = json!({ "reset": true, "robot_id": self.settings.robot_id, "time_ns": now_ns() }).to_string();
-        if let Err(e) = query.reply(self.keys.reset.clone(), body).encoding(Encoding::APPLICATION_JSON).wait() {
+        if let Err(e) = query.reply(self.keys.reset.clone(), body).encoding(Encoding::APPLICATION_JSON).attachment(attachment(0, now_ns())).wait() {
             tracing::warn!("cannot reply to reset: {e}");
         }
         tracing::info!(robot = %self.settings.robot_id, "reset");

@@ -89,6 +89,19 @@ impl<'a> Reader<'a> {
         std::str::from_utf8(bytes).map_err(|e| Self::error(field, format!("not UTF-8: {e}")))
     }
 
+    /// Element `index` of the string sequence `field`; errors name `field[index]` (the name is
+    /// formatted only on error, so reading allocates nothing).
+    pub fn str_at(&mut self, field: &str, index: usize, max: usize) -> Result<&'a str, ReadError> {
+        let result = (|| {
+            let n = self.len(field, max)?;
+            let bytes = self.take(field, n)?;
+            std::str::from_utf8(bytes).map_err(|e| Self::error(field, format!("not UTF-8: {e}")))
+        })();
+        result.map_err(|e| {
+            ReadError { field: format!("{field}[{index}]"), problem: e.problem }
+        })
+    }
+
     /// Fails unless every byte was read.
     pub fn finish(&self) -> Result<(), ReadError> {
         if self.pos == self.bytes.len() {

@@ -146,7 +146,11 @@ pub fn get_json(session: &Session, key: &str, payload: Option<&str>) -> Result<R
     let replies = get.wait().unwrap();
     let reply = replies.recv().map_err(|_| ())?;
     Ok(match reply.result() {
-        Ok(sample) => Ok(serde_json::from_slice(&sample.payload().to_bytes()).unwrap()),
+        Ok(sample) => {
+            let (_, time_ns) = read_attachment(&sample.attachment().expect("config and reset replies carry an attachment").to_bytes()).unwrap();
+            assert!(time_ns > 1_600_000_000_000_000_000, "the attachment's time is wall-clock ns");
+            Ok(serde_json::from_slice(&sample.payload().to_bytes()).unwrap())
+        }
         Err(e) => Err(serde_json::from_slice(&e.payload().to_bytes()).unwrap_or(Value::String(format!("{e:?}")))),
     })
 }

@@ -1,0 +1,73 @@
+//! The service's hot path allocates nothing in steady state: decoding a zenoh-ext state into reused
+//! buffers, `Engine::accept` (reorder by name, the runtime's advance and outputs), encoding the
+//! command into a reused buffer. Counted with a counting global allocator.
+
+mod common;
+
+use brace_control::controllers::Method;
+use brace_control::runtime::RuntimeOptions;
+use brace_control::scenario::Scenario;
+use brace_service::codec::{Format, JointState};
+use brace_service::engine::Engine;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn decode_accept_encode_allocates_nothing() {
+    for (name, method) in [("heavy-lift", Method::ProposedDescent), ("blasting-b", Method::Proposed), ("blasting-a", Method::MkeDamped)] {
+        let scenario = Scenario::load(common::scenario(name)).unwrap();
+        let mut engine = Engine::new(&scenario, RuntimeOptions::new(method)).unwrap();
+        let m = &scenario.model;
+        let physical: Vec<usize> = (0..m.nv()).filter(|&i| !m.joints[i].is_virtual).collect();
+        let mut names: Vec<String> = physical.iter().map(|&i| m.joints[i].name.clone()).collect();
+        names.reverse(); // reordered by name on every step
+        let wire: Vec<Vec<u8>> = (0..50)
+            .map(|k| {
+                JointState {
+                    stamp_ns: k * 1_000_000,
+                    seq: k as u64,
+                    name: names.clone(),
+                    position: physical.iter().rev().map(|&i| scenario.q0[i] + 1e-3 * k as f64).collect(),
+                    velocity: vec![0.01; physical.len()],
+                    wrench: None,
+                }
+                .encode(Format::ZenohExt)
+            })
+            .collect();
+        let mut state = JointState::default();
+        let mut out = Vec::new();
+        // Warm-up: buffers reach their sizes.
+        for bytes in &wire[..5] {
+            state.decode_into(Format::ZenohExt, bytes).unwrap();
+            engine.accept(&state, false).unwrap().encode_into(Format::ZenohExt, &mut out);
+        }
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        for bytes in &wire[5..] {
+            state.decode_into(Format::ZenohExt, bytes).unwrap();
+            engine.accept(&state, false).unwrap().encode_into(Format::ZenohExt, &mut out);
+        }
+        let after = ALLOCATIONS.load(Ordering::Relaxed);
+        assert_eq!(after - before, 0, "{name} {method}: {} allocations in 45 steps", after - before);
+        assert!(out.len() > 100);
+    }
+}
