@@ -169,8 +169,11 @@ fn pace(deadline: Instant) {
     }
 }
 
+/// A subscriber and the (sequence number, receive instant) pairs its callback sends.
+type Collector = (zenoh::pubsub::Subscriber<()>, mpsc::Receiver<(u64, Instant)>);
+
 /// Receive instants by sequence number, filled from a Zenoh callback.
-fn collector(session: &Session, key: &str) -> Result<(zenoh::pubsub::Subscriber<()>, mpsc::Receiver<(u64, Instant)>), String> {
+fn collector(session: &Session, key: &str) -> Result<Collector, String> {
     let (tx, rx) = mpsc::channel::<(u64, Instant)>();
     let sub = session
         .declare_subscriber(key.to_string())

@@ -377,9 +377,12 @@ pub fn fixed<const N: usize>(field: &str, values: &[f64], form: &str) -> Result<
     Ok(array)
 }
 
+/// A checked target: position (m), unit quaternion `[w, x, y, z]`, twist, acceleration.
+pub type CheckedReference = ([f64; 3], [f64; 4], [f64; 6], [f64; 6]);
+
 impl ReferenceMsg {
     /// Checked position, unit quaternion, twist and acceleration.
-    pub fn checked(&self) -> Result<([f64; 3], [f64; 4], [f64; 6], [f64; 6]), FieldError> {
+    pub fn checked(&self) -> Result<CheckedReference, FieldError> {
         let p = fixed::<3>("position", &self.position, "[x, y, z] (m)")?;
         let q = fixed::<4>("quaternion", &self.quaternion, "[w, x, y, z]")?;
         let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();

@@ -388,7 +388,7 @@ impl Worker {
 
     fn config_json(&self) -> Value {
         let rt = self.engine.runtime();
-        let variables: Vec<Value> = rt.variables().iter().map(|v| variable_json(v)).collect();
+        let variables: Vec<Value> = rt.variables().iter().map(variable_json).collect();
         let tunables: serde_json::Map<String, Value> = self.engine.tunables().into_iter().map(|(k, v)| (k, json!(v))).collect();
         json!({
             "robot_id": self.settings.robot_id,

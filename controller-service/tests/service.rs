@@ -52,7 +52,7 @@ fn wait_status(sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandl
     panic!("no matching status within {within:?}");
 }
 
-fn declare_and_sync<'a>(session: &'a Session, key: &str) -> zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>> {
+fn declare_and_sync(session: &Session, key: &str) -> zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>> {
     let sub = session.declare_subscriber(key.to_string()).wait().unwrap();
     // A round trip after the declaration: the service has seen it when the reply comes back.
     wait_ready(session, PREFIX);
