@@ -1,7 +1,8 @@
 //! Lock-step closed loop through `.../step` against the built-in plant: the service's torques are
 //! `brace simulate`'s (the library's `simulate`) to 1e-9 on the three case studies. A debug build
 //! runs the first 2 s of each (the loop is causal, so a prefix is the same as the full run's first
-//! 2 s); a release build (`cargo test --release -p brace-service --test lockstep`) the whole run.
+//! 2 s) with one method each; a release build (`cargo test --release -p brace-service --test
+//! lockstep`) the whole runs with all four methods.
 
 mod common;
 
@@ -76,17 +77,32 @@ fn lockstep(name: &str, method: Method) {
     eprintln!("{name} {method}: {steps} lock-step queries, {compared} records within {worst:.2e} N m");
 }
 
-#[test]
-fn heavy_lift_proposed_descent() {
-    lockstep("heavy-lift", Method::ProposedDescent);
+/// One method per scenario in a debug build; all four in release.
+fn methods(debug: Method) -> Vec<Method> {
+    if cfg!(debug_assertions) {
+        vec![debug]
+    } else {
+        Method::ALL.to_vec()
+    }
 }
 
 #[test]
-fn blasting_b_proposed() {
-    lockstep("blasting-b", Method::Proposed);
+fn heavy_lift() {
+    for m in methods(Method::ProposedDescent) {
+        lockstep("heavy-lift", m);
+    }
 }
 
 #[test]
-fn blasting_a_mke_damped() {
-    lockstep("blasting-a", Method::MkeDamped);
+fn blasting_b() {
+    for m in methods(Method::Proposed) {
+        lockstep("blasting-b", m);
+    }
+}
+
+#[test]
+fn blasting_a() {
+    for m in methods(Method::MkeDamped) {
+        lockstep("blasting-a", m);
+    }
 }
