@@ -55,7 +55,7 @@ fn wait_status(sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandl
 fn declare_and_sync(session: &Session, key: &str) -> zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>> {
     let sub = session.declare_subscriber(key.to_string()).wait().unwrap();
     // A round trip after the declaration: the service has seen it when the reply comes back.
-    wait_ready(session, PREFIX);
+    wait_ready(session, key.rsplit_once('/').map_or(PREFIX, |(prefix, _)| prefix));
     sub
 }
 
@@ -440,4 +440,67 @@ fn bad_command_lines_and_files_exit_2_naming_the_problem() {
     let (code, err) = run(&["--scenario", scenario("heavy-lift").to_str().unwrap(), "--method", "mke", "--robot-id", "bad/id"]);
     assert_eq!(code, Some(2));
     assert!(err.contains("robot_id"), "{err}");
+}
+
+#[test]
+fn external_reference_and_measured_wrench_when_switched_on_refused_when_off() {
+    let dir = std::env::temp_dir().join(format!("brace-ref-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("service.toml");
+    let path = scenario("heavy-lift");
+    std::fs::write(
+        &file,
+        format!(
+            "[[controller]]\nrobot_id = \"on\"\nscenario = \"{p}\"\nmethod = \"mke-damped\"\nuse_external_reference = true\nuse_measured_wrench = true\n\n\
+             [[controller]]\nrobot_id = \"off\"\nscenario = \"{p}\"\nmethod = \"mke-damped\"\n",
+            p = path.display()
+        ),
+    )
+    .unwrap();
+    let service = Service::start(&["--config", file.to_str().unwrap()]);
+    let session = client(service.port, None);
+    let config = wait_ready(&session, "brace/on");
+    assert_eq!(config["use_external_reference"], true);
+    wait_ready(&session, "brace/off");
+    let s = Scenario::load(&path).unwrap();
+    let start = s.trajectory.sample(0.0);
+    let quaternion = brace_control::runtime::rotation_to_quaternion(&start.rotation);
+    let put = |key: &str, body: Value| session.put(key, body.to_string()).encoding(Encoding::APPLICATION_JSON).wait().unwrap();
+    let state = |k: i64| start_state("heavy-lift", k * 1_000_000, k as u64);
+
+    // Target 0.1 m beside the start pose: the position error is 0.1 m.
+    put("brace/on/reference", serde_json::json!({"stamp_ns": 1, "position": [start.position.x + 0.1, start.position.y, start.position.z], "quaternion": quaternion}));
+    let full = step(&session, "brace/on", &state(0), Format::Json).unwrap();
+    assert!((full.position_error - 0.1).abs() < 1e-9, "position error {}", full.position_error);
+    assert!(full.tau_r.iter().any(|t| t.abs() > 1.0), "the scenario's 60 N at first: {:?}", full.tau_r);
+    // A measured zero wrench: tau_R vanishes.
+    put("brace/on/wrench", serde_json::json!({"stamp_ns": 1, "force": [0.0, 0.0, 0.0]}));
+    let c = step(&session, "brace/on", &state(1), Format::Json).unwrap();
+    assert!(c.tau_r.iter().all(|t| t.abs() < 1e-12), "{:?}", c.tau_r);
+    // A wrench in the state is the same input: 30 N is half the scenario's 60 N.
+    let mut st = state(2);
+    st.wrench = Some(vec![0.0, 0.0, 30.0, 0.0, 0.0, 0.0]);
+    let half = step(&session, "brace/on", &st, Format::ZenohExt).unwrap();
+    for (h, f) in half.tau_r.iter().zip(&full.tau_r) {
+        assert!((h - 0.5 * f).abs() < 1e-9, "tau_R is linear in the wrench: {h} vs {f} / 2");
+    }
+    let status = declare_and_sync(&session, "brace/on/status");
+    // Refused: a non-unit quaternion, an old stamp.
+    put("brace/on/reference", serde_json::json!({"stamp_ns": 2, "position": [0.0, 0.0, 0.0], "quaternion": [1.0, 1.0, 0.0, 0.0]}));
+    wait_status(&status, Duration::from_secs(3), |v| v["last_error"]["source"] == "reference" && v["last_error"]["field"] == "quaternion");
+    put("brace/on/wrench", serde_json::json!({"stamp_ns": 1, "force": [0.0, 0.0, 1.0]}));
+    wait_status(&status, Duration::from_secs(3), |v| v["last_error"]["source"] == "wrench" && v["last_error"]["field"] == "stamp_ns");
+    let same = step(&session, "brace/on", &state(3), Format::Json).unwrap();
+    assert!((same.position_error - half.position_error).abs() < 0.01, "the refused reference changed nothing");
+    assert_eq!(same.tau_r, half.tau_r, "the refused wrench changed nothing (still the state's 30 N)");
+
+    // Switched off: refused, naming the input.
+    let off = declare_and_sync(&session, "brace/off/status");
+    put("brace/off/reference", serde_json::json!({"stamp_ns": 1, "position": [0.0, 0.0, 0.0], "quaternion": [1.0, 0.0, 0.0, 0.0]}));
+    wait_status(&off, Duration::from_secs(3), |v| v["last_error"]["field"] == "reference");
+    put("brace/off/wrench", serde_json::json!({"stamp_ns": 1, "force": [0.0, 0.0, 0.0]}));
+    wait_status(&off, Duration::from_secs(3), |v| v["last_error"]["field"] == "wrench");
+    let c = step(&session, "brace/off", &state(0), Format::Json).unwrap();
+    assert!(c.position_error < 1e-6 && c.tau_r.iter().any(|t| t.abs() > 1.0), "the off controller follows the scenario");
+    let _ = std::fs::remove_dir_all(&dir);
 }

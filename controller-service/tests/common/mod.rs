@@ -50,6 +50,7 @@ impl Service {
             .arg("--listen")
             .arg(format!("tcp/127.0.0.1:{port}"))
             .args(args)
+            .env("RUST_LOG", std::env::var("RUST_LOG").unwrap_or_else(|_| "warn,zenoh=error".into()))
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
             .spawn()
