@@ -1,8 +1,12 @@
 //! One controller on a Zenoh session: its subscribers, queryables, publishers, liveliness token
 //! and the worker thread that owns the controller.
 //!
-//! Zenoh's callbacks only hand samples and queries to the worker through a bounded queue; the worker
-//! alone touches the controller, so no lock is taken around it. Quality of service (docs/protocol.md):
+//! Zenoh's callbacks handle each sample or query at once, in the thread Zenoh delivers it on (no hop
+//! to another thread: that hop was most of the service's latency above a bare echo). The
+//! controller sits behind one mutex, taken by those callbacks and by the controller's timer thread
+//! (watchdog, periodic status); it is uncontended except when two inputs arrive at the same moment,
+//! which it then serialises. The control step itself (the runtime) takes no lock. Quality of
+//! service (docs/protocol.md):
 //! commands are published with priority `RealTime`, `express` (no batching) and congestion control
 //! `Drop`: a control loop wants the freshest command, never a queue of old ones. Status uses
 //! priority `Data` and `Drop`.
@@ -17,9 +21,8 @@ use brace_control::scenario::Scenario;
 use serde::Deserialize;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
-use std::sync::Arc;
+use std::sync::mpsc::RecvTimeoutError;
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 use zenoh::bytes::{Encoding, ZBytes};
@@ -30,10 +33,16 @@ use zenoh::query::{Query, Queryable};
 use zenoh::sample::Sample;
 use zenoh::{Session, Wait};
 
-/// Depth of a controller's input queue.
-const QUEUE: usize = 256;
 /// Fastest rate of statuses published on change (one per this interval at most).
 const STATUS_MIN_INTERVAL: Duration = Duration::from_millis(20);
+
+/// Messages to a controller's timer thread.
+enum TimerMsg {
+    /// Look at the deadline again (it moved earlier).
+    Wake,
+    /// Publish `stopped` and end.
+    Stop,
+}
 
 enum Event {
     State(Sample, Instant),
@@ -42,7 +51,6 @@ enum Event {
     Reset(Query),
     Reference(Sample),
     Wrench(Sample),
-    Stop,
 }
 
 /// A running controller. Dropping it without [`ControllerService::stop`] also stops it.
@@ -51,7 +59,7 @@ pub struct ControllerService {
     pub settings: ControllerSettings,
     /// Its keys.
     pub keys: Keys,
-    tx: SyncSender<Event>,
+    tx: std::sync::mpsc::Sender<TimerMsg>,
     thread: Option<JoinHandle<()>>,
     _subscribers: Vec<Subscriber<()>>,
     _queryables: Vec<Queryable<()>>,
@@ -91,67 +99,10 @@ impl ControllerService {
             .wait()
             .map_err(|e| zerr("the status publisher", e))?;
         let token = session.liveliness().declare_token(keys.alive.clone()).wait().map_err(|e| zerr("the liveliness token", e))?;
-        let (tx, rx) = sync_channel::<Event>(QUEUE);
-        let dropped = Arc::new(AtomicU64::new(0));
-
-        let sample_sink = |wrap: fn(Sample) -> Event| {
-            let tx = tx.clone();
-            let dropped = dropped.clone();
-            move |sample: Sample| {
-                if tx.try_send(wrap(sample)).is_err() {
-                    dropped.fetch_add(1, Ordering::Relaxed);
-                }
-            }
-        };
-        let query_sink = |wrap: fn(Query) -> Event| {
-            let tx = tx.clone();
-            let dropped = dropped.clone();
-            move |query: Query| match tx.try_send(wrap(query)) {
-                Ok(()) => {}
-                Err(TrySendError::Full(Event::Step(q, _) | Event::Config(q) | Event::Reset(q))) => {
-                    dropped.fetch_add(1, Ordering::Relaxed);
-                    reply_error(&q, "busy", &FieldError::new("queue", format!("the controller's queue of {QUEUE} is full")), None);
-                }
-                Err(_) => {}
-            }
-        };
-        let mut subscribers = Vec::new();
-        let state_tx = tx.clone();
-        let state_dropped = dropped.clone();
-        subscribers.push(
-            session
-                .declare_subscriber(keys.state.clone())
-                .callback(move |sample: Sample| {
-                    if state_tx.try_send(Event::State(sample, Instant::now())).is_err() {
-                        state_dropped.fetch_add(1, Ordering::Relaxed);
-                    }
-                })
-                .wait()
-                .map_err(|e| zerr("the state subscriber", e))?,
-        );
-        subscribers.push(session.declare_subscriber(keys.reference.clone()).callback(sample_sink(Event::Reference)).wait().map_err(|e| zerr("the reference subscriber", e))?);
-        subscribers.push(session.declare_subscriber(keys.wrench.clone()).callback(sample_sink(Event::Wrench)).wait().map_err(|e| zerr("the wrench subscriber", e))?);
-        let mut queryables = Vec::new();
-        let step_tx = tx.clone();
-        let step_dropped = dropped.clone();
-        queryables.push(
-            session
-                .declare_queryable(keys.step.clone())
-                .callback(move |query: Query| match step_tx.try_send(Event::Step(query, Instant::now())) {
-                    Ok(()) => {}
-                    Err(TrySendError::Full(Event::Step(q, _)) | TrySendError::Disconnected(Event::Step(q, _))) => {
-                        step_dropped.fetch_add(1, Ordering::Relaxed);
-                        reply_error(&q, "busy", &FieldError::new("queue", "the controller's queue is full or stopped"), None);
-                    }
-                    Err(_) => {}
-                })
-                .wait()
-                .map_err(|e| zerr("the step queryable", e))?,
-        );
-        queryables.push(session.declare_queryable(keys.config.clone()).callback(query_sink(Event::Config)).wait().map_err(|e| zerr("the config queryable", e))?);
-        queryables.push(session.declare_queryable(keys.reset.clone()).callback(query_sink(Event::Reset)).wait().map_err(|e| zerr("the reset queryable", e))?);
-
-        let mut worker = Worker {
+        let (tx, rx) = std::sync::mpsc::channel::<TimerMsg>();
+        let worker = Arc::new(Mutex::new(Worker {
+            timer: tx.clone(),
+            timer_deadline: Instant::now(),
             status: Status {
                 robot_id: settings.robot_id.clone(),
                 key_prefix: settings.key_prefix.clone(),
@@ -177,15 +128,57 @@ impl ControllerService {
             token: Some(token),
             buf: Vec::with_capacity(1024),
             latencies: LatencyRing::new(),
-            dropped,
+            stopped: false,
             last_state_at: None,
             last_status_at: None,
             status_dirty: true,
             pubsub_armed: false,
+        }));
+
+        let on_sample = |wrap: fn(Sample, Instant) -> Event| {
+            let worker = worker.clone();
+            move |sample: Sample| {
+                let at = Instant::now();
+                let mut w = lock(&worker);
+                if !w.stopped {
+                    w.handle(wrap(sample, at));
+                    w.after_event();
+                }
+            }
         };
+        let on_query = |wrap: fn(Query, Instant) -> Event| {
+            let worker = worker.clone();
+            move |query: Query| {
+                let at = Instant::now();
+                let mut w = lock(&worker);
+                if w.stopped {
+                    reply_error(&query, "stopped", &FieldError::new("service", "the controller is shutting down"), None);
+                } else {
+                    w.handle(wrap(query, at));
+                    w.after_event();
+                }
+            }
+        };
+        let sub = |key: &String, what: &str, wrap: fn(Sample, Instant) -> Event| {
+            session.declare_subscriber(key.clone()).callback(on_sample(wrap)).wait().map_err(|e| zerr(what, e))
+        };
+        let subscribers = vec![
+            sub(&keys.state, "the state subscriber", Event::State)?,
+            sub(&keys.reference, "the reference subscriber", |s, _| Event::Reference(s))?,
+            sub(&keys.wrench, "the wrench subscriber", |s, _| Event::Wrench(s))?,
+        ];
+        let queryable = |key: &String, what: &str, wrap: fn(Query, Instant) -> Event| {
+            session.declare_queryable(key.clone()).callback(on_query(wrap)).wait().map_err(|e| zerr(what, e))
+        };
+        let queryables = vec![
+            queryable(&keys.step, "the step queryable", Event::Step)?,
+            queryable(&keys.config, "the config queryable", |q, _| Event::Config(q))?,
+            queryable(&keys.reset, "the reset queryable", |q, _| Event::Reset(q))?,
+        ];
+        let timer = worker.clone();
         let thread = std::thread::Builder::new()
             .name(format!("brace-{}", settings.robot_id))
-            .spawn(move || worker.run(rx))
+            .spawn(move || run_timer(&timer, rx))
             .map_err(|e| format!("cannot start the worker thread: {e}"))?;
         Ok(ControllerService { settings, keys, tx, thread: Some(thread), _subscribers: subscribers, _queryables: queryables })
     }
@@ -198,8 +191,8 @@ impl ControllerService {
     fn shutdown(&mut self) {
         self._subscribers.clear();
         self._queryables.clear();
-        // A blocking send: the worker drains what is queued, then stops.
-        let _ = self.tx.send(Event::Stop);
+        // The timer thread publishes `stopped` and drops the token.
+        let _ = self.tx.send(TimerMsg::Stop);
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
@@ -210,6 +203,30 @@ impl Drop for ControllerService {
     fn drop(&mut self) {
         self.shutdown();
     }
+}
+
+fn lock(worker: &Mutex<Worker>) -> std::sync::MutexGuard<'_, Worker> {
+    worker.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// The controller's timer thread: watchdog and periodic status until told to stop.
+fn run_timer(worker: &Mutex<Worker>, stop: std::sync::mpsc::Receiver<TimerMsg>) {
+    lock(worker).publish_status();
+    loop {
+        let now = Instant::now();
+        let deadline = {
+            let mut w = lock(worker);
+            let d = w.next_deadline(now);
+            w.timer_deadline = d;
+            d
+        };
+        match stop.recv_timeout(deadline.saturating_duration_since(now)) {
+            Ok(TimerMsg::Stop) | Err(RecvTimeoutError::Disconnected) => break,
+            Ok(TimerMsg::Wake) => {}
+            Err(RecvTimeoutError::Timeout) => lock(worker).tick(),
+        }
+    }
+    lock(worker).finish();
 }
 
 struct Worker {
@@ -224,7 +241,12 @@ struct Worker {
     status: Status,
     buf: Vec<u8>,
     latencies: LatencyRing,
-    dropped: Arc<AtomicU64>,
+    /// Set once `stopped` is published: later callbacks do nothing.
+    stopped: bool,
+    /// Wakes the timer thread when its deadline moves earlier.
+    timer: std::sync::mpsc::Sender<TimerMsg>,
+    /// When the timer thread will look next.
+    timer_deadline: Instant,
     /// When the last pub/sub state was accepted (the watchdog's reference).
     last_state_at: Option<Instant>,
     last_status_at: Option<Instant>,
@@ -240,40 +262,53 @@ struct ConfigChange {
 }
 
 impl Worker {
-    fn run(&mut self, rx: Receiver<Event>) {
-        let timeout = self.settings.watchdog.timeout();
+    /// When the timer must next look: the periodic status, a due on-change status, the watchdog.
+    fn next_deadline(&self, now: Instant) -> Instant {
         let period = self.settings.watchdog.status_period();
-        self.publish_status();
-        loop {
-            let now = Instant::now();
-            let mut deadline = self.last_status_at.map_or(now, |t| t + period);
-            if self.status_dirty {
-                deadline = deadline.min(self.last_status_at.map_or(now, |t| t + STATUS_MIN_INTERVAL));
-            }
-            if let (true, Some(at)) = (self.pubsub_armed && self.status.state != State::Stale, self.last_state_at) {
-                deadline = deadline.min(at + timeout);
-            }
-            match rx.recv_timeout(deadline.saturating_duration_since(now)) {
-                Ok(Event::Stop) | Err(RecvTimeoutError::Disconnected) => break,
-                Ok(event) => self.handle(event),
-                Err(RecvTimeoutError::Timeout) => {}
-            }
-            let now = Instant::now();
-            if self.pubsub_armed && self.status.state != State::Stale && self.last_state_at.is_some_and(|t| now >= t + timeout) {
-                tracing::warn!(robot = %self.settings.robot_id, "no state for {} ms: stale", timeout.as_millis());
-                self.status.state = State::Stale;
-                self.status.counters.stale_events += 1;
-                self.status_dirty = true;
-                self.publish_status();
-            }
-            let due = self.last_status_at.is_none_or(|t| now >= t + period)
-                || (self.status_dirty && self.last_status_at.is_none_or(|t| now >= t + STATUS_MIN_INTERVAL));
-            if due {
-                self.publish_status();
-            }
+        let mut deadline = self.last_status_at.map_or(now, |t| t + period);
+        if self.status_dirty {
+            deadline = deadline.min(self.last_status_at.map_or(now, |t| t + STATUS_MIN_INTERVAL));
         }
+        if let (true, Some(at)) = (self.pubsub_armed && self.status.state != State::Stale, self.last_state_at) {
+            deadline = deadline.min(at + self.settings.watchdog.timeout());
+        }
+        deadline
+    }
+
+    /// The watchdog and the statuses that are due.
+    fn tick(&mut self) {
+        let now = Instant::now();
+        let timeout = self.settings.watchdog.timeout();
+        if self.pubsub_armed && self.status.state != State::Stale && self.last_state_at.is_some_and(|t| now >= t + timeout) {
+            tracing::warn!(robot = %self.settings.robot_id, "no state for {} ms: stale", timeout.as_millis());
+            self.status.state = State::Stale;
+            self.status.counters.stale_events += 1;
+            self.status_dirty = true;
+            self.publish_status();
+        }
+        self.after_event();
+    }
+
+    /// Publishes the status when it is due: periodic, or changed and not published for 20 ms.
+    fn after_event(&mut self) {
+        let now = Instant::now();
+        let due = self.last_status_at.is_none_or(|t| now >= t + self.settings.watchdog.status_period())
+            || (self.status_dirty && self.last_status_at.is_none_or(|t| now >= t + STATUS_MIN_INTERVAL));
+        if due {
+            self.publish_status();
+        }
+        // The watchdog was just armed, or a status is pending: the timer must look earlier.
+        if self.next_deadline(now) < self.timer_deadline {
+            self.timer_deadline = now;
+            let _ = self.timer.send(TimerMsg::Wake);
+        }
+    }
+
+    /// Status `stopped`, token dropped; later callbacks do nothing.
+    fn finish(&mut self) {
         self.status.state = State::Stopped;
         self.publish_status();
+        self.stopped = true;
         if let Some(token) = self.token.take() {
             if let Err(e) = token.undeclare().wait() {
                 tracing::warn!("cannot undeclare the liveliness token: {e}");
@@ -290,7 +325,6 @@ impl Worker {
             Event::Reset(query) => self.on_reset(&query),
             Event::Reference(sample) => self.on_reference(&sample),
             Event::Wrench(sample) => self.on_wrench(&sample),
-            Event::Stop => {}
         }
     }
 
@@ -495,7 +529,6 @@ impl Worker {
 
     fn publish_status(&mut self) {
         self.status.time_ns = now_ns();
-        self.status.counters.queue_dropped = self.dropped.load(Ordering::Relaxed);
         self.status.latency = self.latencies.stats();
         let body = serde_json::to_string(&self.status).expect("a status serialises");
         let seq = self.status.last_seq.unwrap_or(0);

@@ -47,8 +47,6 @@ pub struct Counters {
     pub steps_answered: u64,
     /// `step` queries answered with an error.
     pub steps_rejected: u64,
-    /// Samples or queries dropped because the controller's queue was full.
-    pub queue_dropped: u64,
     /// Times the watchdog fired.
     pub stale_events: u64,
     /// Successful `config` changes.
