@@ -4,11 +4,12 @@
 //! The benchmark starts two child processes of this binary on free loopback ports: the service
 //! (one controller) and `brace-service echo` (republishes `bench/echo/ping` on `bench/echo/pong`).
 //! One client session connects to both. Phases, in this order, in one run:
-//! 1. echo: states paced at `--rate` for `--duration` s, round trip ping -> pong;
-//! 2. service: a closed loop at `--rate` for `--duration` s: the built-in plant publishes its state,
-//!    the service answers, the plant holds the latest command for one period (zero-order hold);
-//!    latency = command received - state sent (same process, same monotonic clock);
-//! 3. rate search: the states of phase 2 replayed open loop at increasing rates for
+//! 1. closed loop at `--rate` for `--duration` s: the built-in plant publishes its state, the
+//!    service answers, the plant holds the latest command for one period (zero-order hold);
+//!    latency = command received - state sent (same process, same monotonic clock). Half a period
+//!    after each state the same bytes go to the echo (`bench/echo/ping` -> `bench/echo/pong`), so
+//!    the floor is measured at the same rate under the same conditions, interleaved;
+//! 2. rate search: the states of phase 1 replayed open loop at increasing rates for
 //!    `--search-duration` s each; the highest rate at which every state got its command.
 //!
 //! A state counts as lost when no command (or pong) with its sequence number arrived by the end of
@@ -226,31 +227,9 @@ fn publisher<'a>(session: &'a Session, key: &str) -> Result<zenoh::pubsub::Publi
         .map_err(|e| format!("publisher {key}: {e}"))
 }
 
-/// Phase 1: the bare echo.
-fn echo_phase(session: &Session, setup: &Setup, states: &[Vec<u8>], rate: f64, count: usize, base: u64) -> Result<Figures, String> {
-    let (_sub, rx) = collector(session, "bench/echo/pong")?;
-    let ping = publisher(session, "bench/echo/ping")?;
-    std::thread::sleep(Duration::from_millis(300));
-    let period = Duration::from_secs_f64(1.0 / rate);
-    let mut sent = vec![None; count];
-    let mut got = vec![None; count];
-    let start = Instant::now() + Duration::from_millis(10);
-    for k in 0..count {
-        pace(start + period * k as u32);
-        let bytes = states[k % states.len()].clone();
-        sent[k] = Some(Instant::now());
-        ping.put(bytes).encoding(setup.format.encoding()).attachment(attachment(base + k as u64, 0)).wait().map_err(|e| e.to_string())?;
-        if k % 64 == 0 {
-            drain(&rx, &mut got, base);
-        }
-    }
-    std::thread::sleep(Duration::from_millis(500));
-    drain(&rx, &mut got, base);
-    Ok(figures("zenoh echo (floor)", rate, &sent, &got))
-}
-
-/// Phase 2: the closed loop. Returns the figures and the states it sent (encoded).
-fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize) -> Result<(Figures, Vec<Vec<u8>>), String> {
+/// The closed loop, with the echo interleaved half a period after each state. Returns the
+/// service's figures, the echo's and the states sent (encoded).
+fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize) -> Result<(Figures, Figures, Vec<Vec<u8>>), String> {
     let s = &setup.scenario;
     let model = &s.model;
     let n = model.nv();
@@ -268,6 +247,9 @@ fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize) -> Res
         .wait()
         .map_err(|e| format!("command subscriber: {e}"))?;
     let states_pub = publisher(session, "brace/bench/state")?;
+    let (_pong, pong_rx) = collector(session, "bench/echo/pong")?;
+    let ping = publisher(session, "bench/echo/ping")?;
+    let echo_base: u64 = 1 << 40;
     std::thread::sleep(Duration::from_millis(300));
     let mut plant = Plant::new(model, &s.q0, &vec![0.0; n], s.params.wrench, s.integrator, s.plant_rate).map_err(|e| e.to_string())?;
     let period_s = 1.0 / rate;
@@ -277,9 +259,20 @@ fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize) -> Res
     let zeros = DVector::zeros(n);
     let mut sent = vec![None; count];
     let mut got = vec![None; count];
-    let mut encoded = Vec::with_capacity(count);
+    let mut encoded: Vec<Vec<u8>> = Vec::with_capacity(count);
+    let mut ping_sent = vec![None; count];
+    let mut pong_got = vec![None; count];
     let start = Instant::now() + Duration::from_millis(10);
     for k in 0..count {
+        // The echo, half a period after each state: same payload, same rate, same conditions.
+        if k > 0 {
+            pace(start + period * (k - 1) as u32 + period / 2);
+            ping_sent[k - 1] = Some(Instant::now());
+            ping.put(encoded[k - 1].clone()).encoding(format.encoding()).attachment(attachment(echo_base + (k - 1) as u64, 0)).wait().map_err(|e| e.to_string())?;
+            if k % 64 == 0 {
+                drain(&pong_rx, &mut pong_got, echo_base);
+            }
+        }
         pace(start + period * k as u32);
         // Zero-order hold: the freshest command received so far.
         while let Ok((seq, at, effort)) = rx.try_recv() {
@@ -300,13 +293,19 @@ fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize) -> Res
         states_pub.put(bytes.clone()).encoding(format.encoding()).wait().map_err(|e| e.to_string())?;
         encoded.push(bytes);
     }
+    if let Some(last) = encoded.last() {
+        pace(start + period * (count - 1) as u32 + period / 2);
+        ping_sent[count - 1] = Some(Instant::now());
+        ping.put(last.clone()).encoding(format.encoding()).attachment(attachment(echo_base + (count - 1) as u64, 0)).wait().map_err(|e| e.to_string())?;
+    }
     std::thread::sleep(Duration::from_millis(500));
     while let Ok((seq, at, _)) = rx.try_recv() {
         if let Some(slot) = got.get_mut(seq as usize) {
             slot.get_or_insert(at);
         }
     }
-    Ok((figures("service state -> command", rate, &sent, &got), encoded))
+    drain(&pong_rx, &mut pong_got, echo_base);
+    Ok((figures("service state -> command", rate, &sent, &got), figures("zenoh echo (floor)", rate, &ping_sent, &pong_got), encoded))
 }
 
 /// Phase 3: open-loop replay at `rate` (states re-stamped after the last accepted stamp).
@@ -400,8 +399,7 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         setup.scenario.name, args.method, args.rate, args.duration, args.encoding
     );
     // Phase 2 first produces the states; the echo then sends the same bytes.
-    let (service, states) = closed_loop(&session, &setup, args.rate, count)?;
-    let echo = echo_phase(&session, &setup, &states, args.rate, count, 1 << 40)?;
+    let (service, echo, states) = closed_loop(&session, &setup, args.rate, count)?;
     let state_bytes = states.first().map_or(0, Vec::len);
     let (step_median, step_p99) = step_time(&setup, args.method, &states)?;
     let mut search = Vec::new();
@@ -438,10 +436,11 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         step_median + 20.0,
         service.p99_us
     );
-    let best = search.iter().filter(|f| f.lost == 0).map(|f| f.rate_hz).fold(f64::NAN, f64::max);
+    let best = search.iter().filter(|f| f.lost == 0).map(|f| f.rate_hz).reduce(f64::max);
+    let best = best.map_or("none of the rates tried".to_string(), |r| format!("{r} Hz"));
     match search.iter().find(|f| f.lost > 0) {
-        Some(f) => println!("highest loss-free rate: {best} Hz ({} Hz lost {} of {})", f.rate_hz, f.lost, f.sent),
-        None if !search.is_empty() => println!("highest loss-free rate: {best} Hz (the highest tried)"),
+        Some(f) => println!("highest loss-free rate: {best} ({} Hz lost {} of {})", f.rate_hz, f.lost, f.sent),
+        None if !search.is_empty() => println!("highest loss-free rate: {best} (the highest tried)"),
         None => {}
     }
     if let Some(path) = &args.json {
