@@ -5,7 +5,8 @@
 //! (one controller) and `brace-service echo` (republishes `bench/echo/ping` on `bench/echo/pong`).
 //! One client session connects to both. Phases, in this order, in one run:
 //! 1. closed loop at `--rate` for `--duration` s: the built-in plant publishes its state, the
-//!    service answers, the plant holds the latest command for one period (zero-order hold);
+//!    service answers, the plant holds the latest command for one period (zero-order hold; a
+//!    command not there at the next tick is waited for, at most 50 ms);
 //!    latency = command received - state sent (same process, same monotonic clock). Half a period
 //!    after each state the same bytes go to the echo (`bench/echo/ping` -> `bench/echo/pong`), so
 //!    the floor is measured at the same rate under the same conditions, interleaved;
@@ -260,6 +261,7 @@ fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize) -> Res
     let mut sent = vec![None; count];
     let mut got = vec![None; count];
     let mut encoded: Vec<Vec<u8>> = Vec::with_capacity(count);
+    let mut newest = 0u64;
     let mut ping_sent = vec![None; count];
     let mut pong_got = vec![None; count];
     let start = Instant::now() + Duration::from_millis(10);
@@ -274,12 +276,19 @@ fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize) -> Res
             }
         }
         pace(start + period * k as u32);
-        // Zero-order hold: the freshest command received so far.
-        while let Ok((seq, at, effort)) = rx.try_recv() {
+        // Zero-order hold of the freshest command. The previous state's command is waited for (at
+        // most 50 ms; a late answer only delays this send, which the latency then shows): a plant
+        // integrating with stale torques on a stalled machine would diverge, not measure.
+        let wait_until = Instant::now() + Duration::from_millis(50);
+        loop {
+            let answered = k == 0 || got[k - 1].is_some();
+            let next = if answered { rx.try_recv().ok() } else { rx.recv_timeout(wait_until.saturating_duration_since(Instant::now())).ok() };
+            let Some((seq, at, effort)) = next else { break };
             if let Some(slot) = got.get_mut(seq as usize) {
                 slot.get_or_insert(at);
             }
-            if effort.len() == setup.physical.len() {
+            if seq >= newest && effort.len() == setup.physical.len() {
+                newest = seq;
                 for (c, &i) in setup.physical.iter().enumerate() {
                     tau[i] = effort[c];
                 }
