@@ -150,11 +150,48 @@ fn is_png(path: &std::path::Path) -> bool {
     std::fs::read(path).map(|b| b.len() > 5000 && b.starts_with(b"\x89PNG\r\n\x1a\n")).unwrap_or(false)
 }
 
-const SUMMARY_KEYS: [&str; 12] = [
+const SUMMARY_KEYS: [&str; 17] = [
     "method", "mean_sum_abs_tau", "integral_sum_abs_tau", "final_sum_abs_tau", "peak_abs_tau",
     "torque_limit_violations", "joint_limit_violations", "max_position_error_m",
     "max_orientation_error_rad", "max_null_space_velocity", "steps", "wall_time_s",
+    "max_torque_rate", "max_torque_rate_joint", "max_torque_rate_time", "peak_torque_rate",
+    "torque_rate_steps_over_limit",
 ];
+
+/// `max_torque_rate` in summary.json is what differencing every control step of the recorded
+/// torques gives (record_rate = control rate), with its joint and time; the table prints it.
+#[test]
+fn summary_torque_rate_matches_the_recorded_torques() {
+    let (scenario, out) = short_scenario("rate");
+    let text = std::fs::read_to_string(&scenario).unwrap().replace("record_rate = 100.0", "record_rate = 1000.0");
+    std::fs::write(&scenario, text).unwrap();
+    let run = brace(&["simulate", scenario.to_str().unwrap(), "--method", "proposed-descent", "--out", out.to_str().unwrap(), "--no-plots"]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let summary: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let taus: Vec<usize> = (0..header.len()).filter(|&i| header[i].starts_with("tau_") && !header[i].starts_with("tau_R_")).collect();
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), 1500);
+    let (mut best, mut joint, mut time) = (0.0, "", 0.0);
+    for (a, b) in rows.iter().zip(rows.iter().skip(1)) {
+        for &i in &taus {
+            let rate = (b[i] - a[i]).abs() / (b[0] - a[0]);
+            if rate > best {
+                (best, joint, time) = (rate, &header[i][4..], b[0]);
+            }
+        }
+    }
+    let reported = summary["max_torque_rate"].as_f64().unwrap();
+    // The CSV prints shortest round-trip decimals, so the difference is exact to a few ulps.
+    assert!((reported - best).abs() < 1e-6 * best, "{reported} vs {best}");
+    assert_eq!(summary["max_torque_rate_joint"], joint);
+    assert!((summary["max_torque_rate_time"].as_f64().unwrap() - time).abs() < 1e-12);
+    assert_eq!(summary["peak_torque_rate"].as_array().unwrap().len(), 9);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(stdout.contains("dtau/dt N m/s") && stdout.contains(&format!("{reported:.1}")), "{stdout}");
+}
 
 #[test]
 fn simulate_writes_timeseries_summary_and_plots() {
@@ -229,4 +266,60 @@ fn simulate_and_compare_reject_bad_input_clearly() {
     let run = brace(&["compare", scenario.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(!run.status.success() && err.contains("line") && err.contains("kp"), "{err}");
+}
+
+#[test]
+fn fmu_packs_the_fmu_and_cross_check_files() {
+    let (scenario, out) = short_scenario("fmu");
+    std::fs::create_dir_all(&out).unwrap();
+    let fmu = out.join("short.fmu");
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    // Missing library: says how to build it; nothing is written.
+    let missing = brace(&["fmu", &s(&scenario), "-o", &s(&fmu), "--lib", "/nonexistent/libbrace_fmu.so"]);
+    assert!(!missing.status.success());
+    let err = String::from_utf8_lossy(&missing.stderr);
+    assert!(err.contains("cargo build --release -p brace-fmu-export"), "{err}");
+    assert!(!fmu.exists());
+    let not_elf = brace(&["fmu", &s(&scenario), "-o", &s(&fmu), "--lib", &s(&scenario)]);
+    assert!(String::from_utf8_lossy(&not_elf.stderr).contains("not an ELF"));
+    let wrong_name = brace(&["fmu", &s(&scenario), "-o", &s(&out.join("x.zip")), "--lib", "/bin/true"]);
+    assert!(String::from_utf8_lossy(&wrong_name.stderr).contains("must end in .fmu"));
+    // Any ELF file stands in for the library here (the FMU tests load the real one).
+    let ok = brace(&["fmu", &s(&scenario), "-o", &s(&fmu), "--lib", "/bin/true", "--method", "mke-damped"]);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    let stdout = String::from_utf8_lossy(&ok.stdout);
+    assert!(stdout.contains("modelIdentifier blasting_b") && stdout.contains("1500 of 1500"), "{stdout}");
+    let mut zip = zip::ZipArchive::new(std::fs::File::open(&fmu).unwrap()).unwrap();
+    let mut names: Vec<String> = (0..zip.len()).map(|i| zip.by_index(i).unwrap().name().to_string()).collect();
+    names.sort();
+    assert_eq!(
+        names,
+        [
+            "binaries/linux64/blasting_b.so",
+            "documentation/index.html",
+            "modelDescription.xml",
+            "resources/brace-fmu.toml",
+            "resources/robot.urdf",
+            "resources/scenario.toml",
+        ]
+    );
+    let mut md = String::new();
+    std::io::Read::read_to_string(&mut zip.by_name("modelDescription.xml").unwrap(), &mut md).unwrap();
+    assert!(md.contains("name=\"method\"") && md.contains("declaredType=\"Method\" start=\"2\""), "mke-damped is item 2");
+    assert!(std::fs::read(&fmu).unwrap().len() > 1000);
+    let input = std::fs::read_to_string(out.join("blasting_b_in.csv")).unwrap();
+    let reference = std::fs::read_to_string(out.join("blasting_b_ref.csv")).unwrap();
+    let opt = std::fs::read_to_string(out.join("blasting_b_ref.opt")).unwrap();
+    assert!(input.starts_with("\"time\",\"q.joint1\""), "{}", &input[..80]);
+    assert!(reference.starts_with("\"time\",\"tau.joint1\""));
+    assert!(!input.contains("virtual_joint"), "virtual joints are not inputs");
+    assert_eq!(input.lines().count(), 1501);
+    assert_eq!(reference.lines().count(), 1501);
+    assert!(opt.contains("StopTime, 1.499") && opt.contains("StepSize, 0.001"), "{opt}");
+    // Round-trip precision: every number parses back and the reference times equal the inputs'.
+    for (a, b) in input.lines().skip(1).zip(reference.lines().skip(1)) {
+        assert_eq!(a.split(',').next(), b.split(',').next());
+        assert!(b.split(',').all(|x| x.parse::<f64>().is_ok_and(f64::is_finite)));
+    }
+    assert!(!out.join("short.fmu.partial").exists());
 }

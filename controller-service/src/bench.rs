@@ -252,12 +252,11 @@ fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize) -> Res
     let ping = publisher(session, "bench/echo/ping")?;
     let echo_base: u64 = 1 << 40;
     std::thread::sleep(Duration::from_millis(300));
-    let mut plant = Plant::new(model, &s.q0, &vec![0.0; n], s.params.wrench, s.integrator, s.plant_rate).map_err(|e| e.to_string())?;
+    let mut plant = Plant::new(&s.plant_model, &s.q0, &vec![0.0; n], s.plant_wrench, s.integrator, s.plant_rate).map_err(|e| e.to_string())?;
     let period_s = 1.0 / rate;
     let period = Duration::from_secs_f64(period_s);
     let period_ns = (1e9 / rate).round() as i64;
     let mut tau = DVector::zeros(n);
-    let zeros = DVector::zeros(n);
     let mut sent = vec![None; count];
     let mut got = vec![None; count];
     let mut encoded: Vec<Vec<u8>> = Vec::with_capacity(count);
@@ -295,7 +294,7 @@ fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize) -> Res
             }
         }
         if k > 0 {
-            plant.advance(model, &tau, &zeros, period_s).map_err(|e| format!("plant: {e}"))?;
+            plant.advance(&s.plant_model, &tau, period_s).map_err(|e| format!("plant: {e}"))?;
         }
         let bytes = setup.state(&plant.q, &plant.qd, k as i64 * period_ns, k as u64).encode(format);
         sent[k] = Some(Instant::now());

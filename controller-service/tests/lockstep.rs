@@ -29,7 +29,7 @@ fn lockstep(name: &str, method: Method) {
     let n = model.nv();
     let physical: Vec<usize> = (0..n).filter(|&i| !model.joints[i].is_virtual).collect();
     let names: Vec<String> = physical.iter().map(|&i| model.joints[i].name.clone()).collect();
-    let mut plant = Plant::new(model, &scenario.q0, &vec![0.0; n], scenario.params.wrench, scenario.integrator, scenario.plant_rate).unwrap();
+    let mut plant = Plant::new(&scenario.plant_model, &scenario.q0, &vec![0.0; n], scenario.plant_wrench, scenario.integrator, scenario.plant_rate).unwrap();
     let dt = 1.0 / scenario.control_rate;
     let period_ns = (1e9 / scenario.control_rate).round() as i64;
     let steps = (scenario.duration * scenario.control_rate).round() as usize;
@@ -37,7 +37,6 @@ fn lockstep(name: &str, method: Method) {
     // Any origin: a wall-clock-like stamp.
     let origin: i64 = 1_765_000_000_000_000_000;
     let mut tau = DVector::zeros(n);
-    let commanded = DVector::zeros(n);
     let mut state = JointState { name: names.clone(), ..Default::default() };
     let mut compared = 0;
     let mut worst: f64 = 0.0;
@@ -71,7 +70,7 @@ fn lockstep(name: &str, method: Method) {
             assert!((record.torque_cost - command.h).abs() <= 1e-9 * record.torque_cost.abs().max(1.0));
             compared += 1;
         }
-        plant.advance(model, &tau, &commanded, dt).unwrap();
+        plant.advance(&scenario.plant_model, &tau, dt).unwrap();
     }
     assert_eq!(compared, reference.records.len());
     eprintln!("{name} {method}: {steps} lock-step queries, {compared} records within {worst:.2e} N m");

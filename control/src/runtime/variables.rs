@@ -89,6 +89,8 @@ pub enum Param {
     DlsMax,
     /// Null-space velocity bound as a fraction of the velocity limits (0 = off).
     NullVelocityLimit,
+    /// Time constant of the smooth eq. (34) switch (s); 0 = the paper's literal on/off rule (fixed).
+    LimitBlendTime,
     /// Regularising inertia of virtual joints (fixed).
     VirtualInertia,
     /// Sec. 7.1 adaptive alphas (fixed).
@@ -268,6 +270,7 @@ impl Builder {
         self.variables.push(Variable { name, value_reference, causality, variability, ty, unit, description, start, min: bounds.0, max: bounds.1, methods, kind });
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn real_param(&mut self, name: &str, unit: Option<&'static str>, description: &str, start: f64, bounds: (f64, f64), methods: &'static [Method], tunable: bool, param: Param) {
         self.push(
             name.to_string(),
@@ -316,6 +319,7 @@ pub fn parameter_bounds(param: Param) -> (f64, f64) {
         Param::DlsThreshold | Param::DlsMax => (0.0, 1.0),
         Param::NullVelocityLimit => (0.0, 10.0),
         Param::VirtualInertia => (1e-12, 1.0),
+        Param::LimitBlendTime => (0.0, 10.0),
         Param::TorqueRateLimit => (0.0, 1e7),
         Param::AdaptiveAlphas | Param::CompensateDamping | Param::UseExternalReference | Param::UseMeasuredWrench | Param::SaturateEffort => (0.0, 1.0),
     }
@@ -407,6 +411,7 @@ impl VariableTable {
         b.real_param("dls_threshold", None, "smallest singular value below which J^+ is damped (eq. 7)", value(Param::DlsThreshold), parameter_bounds(Param::DlsThreshold), ALL, true, Param::DlsThreshold);
         b.real_param("dls_max", None, "damping of J^+ at a singularity (eq. 7)", value(Param::DlsMax), parameter_bounds(Param::DlsMax), ALL, true, Param::DlsMax);
         b.real_param("null_velocity_limit", None, "bound on N_W ydot as a fraction of each joint's velocity limit (0 = off)", value(Param::NullVelocityLimit), parameter_bounds(Param::NullVelocityLimit), PROPOSED, true, Param::NullVelocityLimit);
+        b.real_param("limit_blend_time", Some("s"), "time constant of the smooth eq. (34) joint-limit switch; 0 = the paper's literal on/off rule", value(Param::LimitBlendTime), parameter_bounds(Param::LimitBlendTime), PROPOSED, false, Param::LimitBlendTime);
         b.real_param("virtual_inertia", Some("kg.m2"), "inertia added to virtual joints where M is inverted (Sec. 6.2)", value(Param::VirtualInertia), parameter_bounds(Param::VirtualInertia), ALL, false, Param::VirtualInertia);
         b.bool_param("adaptive_alphas", "scale alpha_1, alpha_2 by the load shares (Sec. 7.1)", value(Param::AdaptiveAlphas), Param::AdaptiveAlphas);
         b.bool_param("compensate_damping", "add the URDF joint damping D (qd + qdd T/2) to the torque", value(Param::CompensateDamping), Param::CompensateDamping);
