@@ -1,0 +1,563 @@
+//! One controller on a Zenoh session: its subscribers, queryables, publishers, liveliness token
+//! and the worker thread that owns the controller.
+//!
+//! Zenoh's callbacks handle each sample or query at once, in the thread Zenoh delivers it on (no hop
+//! to another thread: that hop was most of the service's latency above a bare echo). The
+//! controller sits behind one mutex, taken by those callbacks and by the controller's timer thread
+//! (watchdog, periodic status); it is uncontended except when two inputs arrive at the same moment,
+//! which it then serialises. The control step itself (the runtime) takes no lock. Quality of
+//! service (docs/protocol.md):
+//! commands are published with priority `RealTime`, `express` (no batching) and congestion control
+//! `Drop`: a control loop wants the freshest command, never a queue of old ones. Status uses
+//! priority `Data` and `Drop`.
+
+use crate::codec::{attachment, from_json, FieldError, Format, JointState, ReferenceMsg, WrenchMsg};
+use crate::engine::runtime::{Causality, RuntimeOptions, Variability, VariableType};
+use crate::engine::{Engine, EngineError};
+use crate::keys::Keys;
+use crate::settings::ControllerSettings;
+use crate::status::{now_ns, Counters, LastError, LatencyRing, State, Status};
+use brace_control::scenario::Scenario;
+use serde::Deserialize;
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
+use std::sync::mpsc::RecvTimeoutError;
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+use zenoh::bytes::{Encoding, ZBytes};
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::query::{Query, Queryable};
+use zenoh::sample::Sample;
+use zenoh::{Session, Wait};
+
+/// Fastest rate of statuses published on change (one per this interval at most).
+const STATUS_MIN_INTERVAL: Duration = Duration::from_millis(20);
+
+/// Messages to a controller's timer thread.
+enum TimerMsg {
+    /// Look at the deadline again (it moved earlier).
+    Wake,
+    /// Publish `stopped` and end.
+    Stop,
+}
+
+enum Event {
+    State(Sample, Instant),
+    Step(Query, Instant),
+    Config(Query),
+    Reset(Query),
+    Reference(Sample),
+    Wrench(Sample),
+}
+
+/// A running controller. Dropping it without [`ControllerService::stop`] also stops it.
+pub struct ControllerService {
+    /// Its settings.
+    pub settings: ControllerSettings,
+    /// Its keys.
+    pub keys: Keys,
+    tx: std::sync::mpsc::Sender<TimerMsg>,
+    thread: Option<JoinHandle<()>>,
+    _subscribers: Vec<Subscriber<()>>,
+    _queryables: Vec<Queryable<()>>,
+}
+
+fn reply_error(query: &Query, source: &str, e: &FieldError, seq: Option<u64>) {
+    let body = json!({ "error": source, "field": e.field, "message": e.message, "seq": seq, "time_ns": now_ns() });
+    if let Err(err) = query.reply_err(body.to_string()).encoding(Encoding::APPLICATION_JSON).wait() {
+        tracing::warn!("cannot send an error reply on {}: {err}", query.key_expr());
+    }
+}
+
+impl ControllerService {
+    /// Loads the scenario, builds the controller and declares everything on `session`.
+    pub fn start(session: &Session, settings: ControllerSettings) -> Result<ControllerService, String> {
+        let scenario = Scenario::load(&settings.scenario).map_err(|e| e.to_string())?;
+        let mut options = RuntimeOptions::new(settings.method);
+        options.overrides = settings.overrides.clone();
+        options.external_reference = settings.external_reference;
+        options.external_wrench = settings.external_wrench;
+        options.safety.saturate_effort = settings.saturate_effort;
+        options.safety.torque_rate_limit = settings.torque_rate_limit;
+        let engine = Engine::new(&scenario, options).map_err(|e| format!("robot {}: {e}", settings.robot_id))?;
+        let keys = Keys::new(&settings.key_prefix);
+        let zerr = |what: &str, e: zenoh::Error| format!("robot {}: cannot declare {what}: {e}", settings.robot_id);
+        let command = session
+            .declare_publisher(keys.command.clone())
+            .congestion_control(CongestionControl::Drop)
+            .priority(Priority::RealTime)
+            .express(true)
+            .wait()
+            .map_err(|e| zerr("the command publisher", e))?;
+        let status = session
+            .declare_publisher(keys.status.clone())
+            .congestion_control(CongestionControl::Drop)
+            .priority(Priority::Data)
+            .wait()
+            .map_err(|e| zerr("the status publisher", e))?;
+        let token = session.liveliness().declare_token(keys.alive.clone()).wait().map_err(|e| zerr("the liveliness token", e))?;
+        let (tx, rx) = std::sync::mpsc::channel::<TimerMsg>();
+        let worker = Arc::new(Mutex::new(Worker {
+            timer: tx.clone(),
+            timer_deadline: Instant::now(),
+            status: Status {
+                robot_id: settings.robot_id.clone(),
+                key_prefix: settings.key_prefix.clone(),
+                method: settings.method.name().to_string(),
+                state: State::Waiting,
+                last_error: None,
+                last_seq: None,
+                last_stamp_ns: None,
+                last_accepted_time_ns: None,
+                trajectory_time_s: 0.0,
+                time_ns: 0,
+                watchdog_timeout_ms: settings.watchdog.timeout_ms,
+                counters: Counters::default(),
+                latency: Default::default(),
+            },
+            settings: settings.clone(),
+            scenario,
+            keys: keys.clone(),
+            engine,
+            state: JointState::default(),
+            command,
+            status_pub: status,
+            token: Some(token),
+            buf: Vec::with_capacity(1024),
+            latencies: LatencyRing::new(),
+            stopped: false,
+            last_state_at: None,
+            last_status_at: None,
+            status_dirty: true,
+            pubsub_armed: false,
+        }));
+
+        let on_sample = |wrap: fn(Sample, Instant) -> Event| {
+            let worker = worker.clone();
+            move |sample: Sample| {
+                let at = Instant::now();
+                let mut w = lock(&worker);
+                if !w.stopped {
+                    w.handle(wrap(sample, at));
+                    w.after_event();
+                }
+            }
+        };
+        let on_query = |wrap: fn(Query, Instant) -> Event| {
+            let worker = worker.clone();
+            move |query: Query| {
+                let at = Instant::now();
+                let mut w = lock(&worker);
+                if w.stopped {
+                    reply_error(&query, "stopped", &FieldError::new("service", "the controller is shutting down"), None);
+                } else {
+                    w.handle(wrap(query, at));
+                    w.after_event();
+                }
+            }
+        };
+        let sub = |key: &String, what: &str, wrap: fn(Sample, Instant) -> Event| {
+            session.declare_subscriber(key.clone()).callback(on_sample(wrap)).wait().map_err(|e| zerr(what, e))
+        };
+        let subscribers = vec![
+            sub(&keys.state, "the state subscriber", Event::State)?,
+            sub(&keys.reference, "the reference subscriber", |s, _| Event::Reference(s))?,
+            sub(&keys.wrench, "the wrench subscriber", |s, _| Event::Wrench(s))?,
+        ];
+        let queryable = |key: &String, what: &str, wrap: fn(Query, Instant) -> Event| {
+            session.declare_queryable(key.clone()).callback(on_query(wrap)).wait().map_err(|e| zerr(what, e))
+        };
+        let queryables = vec![
+            queryable(&keys.step, "the step queryable", Event::Step)?,
+            queryable(&keys.config, "the config queryable", |q, _| Event::Config(q))?,
+            queryable(&keys.reset, "the reset queryable", |q, _| Event::Reset(q))?,
+        ];
+        let timer = worker.clone();
+        let thread = std::thread::Builder::new()
+            .name(format!("brace-{}", settings.robot_id))
+            .spawn(move || run_timer(&timer, rx))
+            .map_err(|e| format!("cannot start the worker thread: {e}"))?;
+        Ok(ControllerService { settings, keys, tx, thread: Some(thread), _subscribers: subscribers, _queryables: queryables })
+    }
+
+    /// Publishes status `stopped`, drops the liveliness token, undeclares everything, joins the worker.
+    pub fn stop(mut self) {
+        self.shutdown();
+    }
+
+    fn shutdown(&mut self) {
+        self._subscribers.clear();
+        self._queryables.clear();
+        // The timer thread publishes `stopped` and drops the token.
+        let _ = self.tx.send(TimerMsg::Stop);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for ControllerService {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+fn lock(worker: &Mutex<Worker>) -> std::sync::MutexGuard<'_, Worker> {
+    worker.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// The controller's timer thread: watchdog and periodic status until told to stop.
+fn run_timer(worker: &Mutex<Worker>, stop: std::sync::mpsc::Receiver<TimerMsg>) {
+    lock(worker).publish_status();
+    loop {
+        let now = Instant::now();
+        let deadline = {
+            let mut w = lock(worker);
+            let d = w.next_deadline(now);
+            w.timer_deadline = d;
+            d
+        };
+        match stop.recv_timeout(deadline.saturating_duration_since(now)) {
+            Ok(TimerMsg::Stop) | Err(RecvTimeoutError::Disconnected) => break,
+            Ok(TimerMsg::Wake) => {}
+            Err(RecvTimeoutError::Timeout) => lock(worker).tick(),
+        }
+    }
+    lock(worker).finish();
+}
+
+struct Worker {
+    settings: ControllerSettings,
+    scenario: Scenario,
+    keys: Keys,
+    engine: Engine,
+    state: JointState,
+    command: Publisher<'static>,
+    status_pub: Publisher<'static>,
+    token: Option<LivelinessToken>,
+    status: Status,
+    buf: Vec<u8>,
+    latencies: LatencyRing,
+    /// Set once `stopped` is published: later callbacks do nothing.
+    stopped: bool,
+    /// Wakes the timer thread when its deadline moves earlier.
+    timer: std::sync::mpsc::Sender<TimerMsg>,
+    /// When the timer thread will look next.
+    timer_deadline: Instant,
+    /// When the last pub/sub state was accepted (the watchdog's reference).
+    last_state_at: Option<Instant>,
+    last_status_at: Option<Instant>,
+    status_dirty: bool,
+    /// The watchdog watches the pub/sub path only (lock-step `step` queries run on simulated time).
+    pubsub_armed: bool,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ConfigChange {
+    set: BTreeMap<String, f64>,
+}
+
+impl Worker {
+    /// When the timer must next look: the periodic status, a due on-change status, the watchdog.
+    fn next_deadline(&self, now: Instant) -> Instant {
+        let period = self.settings.watchdog.status_period();
+        let mut deadline = self.last_status_at.map_or(now, |t| t + period);
+        if self.status_dirty {
+            deadline = deadline.min(self.last_status_at.map_or(now, |t| t + STATUS_MIN_INTERVAL));
+        }
+        if let (true, Some(at)) = (self.pubsub_armed && self.status.state != State::Stale, self.last_state_at) {
+            deadline = deadline.min(at + self.settings.watchdog.timeout());
+        }
+        deadline
+    }
+
+    /// The watchdog and the statuses that are due.
+    fn tick(&mut self) {
+        let now = Instant::now();
+        let timeout = self.settings.watchdog.timeout();
+        if self.pubsub_armed && self.status.state != State::Stale && self.last_state_at.is_some_and(|t| now >= t + timeout) {
+            tracing::warn!(robot = %self.settings.robot_id, "no state for {} ms: stale", timeout.as_millis());
+            self.status.state = State::Stale;
+            self.status.counters.stale_events += 1;
+            self.status_dirty = true;
+            self.publish_status();
+        }
+        self.after_event();
+    }
+
+    /// Publishes the status when it is due: periodic, or changed and not published for 20 ms.
+    fn after_event(&mut self) {
+        let now = Instant::now();
+        let due = self.last_status_at.is_none_or(|t| now >= t + self.settings.watchdog.status_period())
+            || (self.status_dirty && self.last_status_at.is_none_or(|t| now >= t + STATUS_MIN_INTERVAL));
+        if due {
+            self.publish_status();
+        }
+        // The watchdog was just armed, or a status is pending: the timer must look earlier.
+        if self.next_deadline(now) < self.timer_deadline {
+            self.timer_deadline = now;
+            let _ = self.timer.send(TimerMsg::Wake);
+        }
+    }
+
+    /// Status `stopped`, token dropped; later callbacks do nothing.
+    fn finish(&mut self) {
+        self.status.state = State::Stopped;
+        self.publish_status();
+        self.stopped = true;
+        if let Some(token) = self.token.take() {
+            if let Err(e) = token.undeclare().wait() {
+                tracing::warn!("cannot undeclare the liveliness token: {e}");
+            }
+        }
+        tracing::info!(robot = %self.settings.robot_id, "stopped");
+    }
+
+    fn handle(&mut self, event: Event) {
+        match event {
+            Event::State(sample, at) => self.on_state(&sample, at),
+            Event::Step(query, at) => self.on_step(&query, at),
+            Event::Config(query) => self.on_config(&query),
+            Event::Reset(query) => self.on_reset(&query),
+            Event::Reference(sample) => self.on_reference(&sample),
+            Event::Wrench(sample) => self.on_wrench(&sample),
+        }
+    }
+
+    fn refuse(&mut self, source: &'static str, field: &str, message: &str, seq: Option<u64>) {
+        tracing::debug!(robot = %self.settings.robot_id, source, field, message, "refused");
+        self.status.last_error = Some(LastError { source, field: field.to_string(), message: message.to_string(), seq, time_ns: now_ns() });
+        if self.status.state != State::Stale {
+            self.status.state = State::Error;
+        }
+        self.status_dirty = true;
+    }
+
+    fn decode(&mut self, encoding: &Encoding, payload: Option<&ZBytes>) -> Result<Format, FieldError> {
+        let format = Format::of(Some(encoding))?;
+        let payload = payload.ok_or_else(|| FieldError::new("payload", "a state is required"))?;
+        self.state.decode_into(format, &payload.to_bytes())?;
+        Ok(format)
+    }
+
+    /// The answer to `self.state`, encoded into `self.buf`.
+    fn answer(&mut self, format: Format, resume: bool) -> Result<(), EngineError> {
+        let command = self.engine.accept(&self.state, resume)?;
+        command.encode_into(format, &mut self.buf);
+        self.status.last_seq = Some(self.state.seq);
+        self.status.last_stamp_ns = Some(self.state.stamp_ns);
+        self.status.trajectory_time_s = self.engine.last_time();
+        self.status.last_accepted_time_ns = Some(now_ns());
+        if self.status.state != State::Running {
+            self.status.state = State::Running;
+            self.status_dirty = true;
+        }
+        Ok(())
+    }
+
+    fn on_state(&mut self, sample: &Sample, at: Instant) {
+        self.status.counters.states_received += 1;
+        let result = self.decode(sample.encoding(), Some(sample.payload())).map_err(EngineError::from);
+        let seq = result.as_ref().ok().map(|_| self.state.seq);
+        let resume = self.status.state == State::Stale;
+        let result = result.and_then(|format| self.answer(format, resume).map(|_| format));
+        match result {
+            Ok(format) => {
+                let put = self
+                    .command
+                    .put(self.buf.clone())
+                    .encoding(format.encoding())
+                    .attachment(attachment(self.state.seq, self.state.stamp_ns))
+                    .wait();
+                if let Err(e) = put {
+                    tracing::warn!("cannot publish a command: {e}");
+                }
+                self.status.counters.commands_published += 1;
+                self.latencies.push(at.elapsed().as_nanos() as u64);
+                self.last_state_at = Some(Instant::now());
+                self.pubsub_armed = true;
+            }
+            Err(e) => {
+                self.status.counters.states_rejected += 1;
+                self.refuse("state", e.field(), &e.to_string(), seq);
+            }
+        }
+    }
+
+    fn on_step(&mut self, query: &Query, at: Instant) {
+        let encoding = query.encoding().cloned().unwrap_or(Encoding::ZENOH_BYTES);
+        let result = self.decode(&encoding, query.payload()).map_err(EngineError::from);
+        let seq = result.as_ref().ok().map(|_| self.state.seq);
+        let result = result.and_then(|format| self.answer(format, false).map(|_| format));
+        match result {
+            Ok(format) => {
+                let reply = query
+                    .reply(self.keys.step.clone(), self.buf.clone())
+                    .encoding(format.encoding())
+                    .attachment(attachment(self.state.seq, self.state.stamp_ns))
+                    .wait();
+                if let Err(e) = reply {
+                    tracing::warn!("cannot reply to a step: {e}");
+                }
+                self.status.counters.steps_answered += 1;
+                self.latencies.push(at.elapsed().as_nanos() as u64);
+                // Lock-step time is the simulator's: the watchdog does not watch it.
+                self.pubsub_armed = false;
+            }
+            Err(e) => {
+                self.status.counters.steps_rejected += 1;
+                let fe = match &e {
+                    EngineError::Input(fe) => fe.clone(),
+                    EngineError::Controller(m) => FieldError::new("controller", m.clone()),
+                };
+                reply_error(query, "step", &fe, seq);
+                self.refuse("step", e.field(), &e.to_string(), seq);
+            }
+        }
+    }
+
+    fn config_json(&self) -> Value {
+        let rt = self.engine.runtime();
+        let variables: Vec<Value> = rt.variables().iter().map(variable_json).collect();
+        let tunables: serde_json::Map<String, Value> = self.engine.tunables().into_iter().map(|(k, v)| (k, json!(v))).collect();
+        json!({
+            "robot_id": self.settings.robot_id,
+            "key_prefix": self.settings.key_prefix,
+            "scenario": self.scenario.name,
+            "scenario_file": self.settings.scenario.display().to_string(),
+            "method": self.settings.method.name(),
+            "joints": self.engine.joints(),
+            "virtual_joints": rt.virtual_joints(),
+            "control_rate_hz": self.scenario.control_rate,
+            "use_external_reference": self.settings.external_reference,
+            "use_measured_wrench": self.settings.external_wrench,
+            "safety": { "saturate_effort": self.settings.saturate_effort, "torque_rate_limit": self.settings.torque_rate_limit },
+            "watchdog": { "timeout_ms": self.settings.watchdog.timeout_ms, "status_period_ms": self.settings.watchdog.status_period_ms },
+            "tunables": tunables,
+            "variables": variables,
+            "time_ns": now_ns(),
+        })
+    }
+
+    fn on_config(&mut self, query: &Query) {
+        let json_only = |query: &Query| -> Result<(), FieldError> {
+            match query.encoding() {
+                Some(e) if Format::of(Some(e))? == Format::ZenohExt => {
+                    Err(FieldError::new("encoding", "config takes and answers JSON only (application/json)"))
+                }
+                _ => Ok(()),
+            }
+        };
+        let change = json_only(query).and_then(|_| match query.payload().map(|p| p.to_bytes()) {
+            Some(bytes) if !bytes.is_empty() => {
+                let change: ConfigChange = from_json(&bytes)?;
+                let changes: Vec<(String, f64)> = change.set.into_iter().collect();
+                self.engine.set_tunables(&changes).map(|_| true)
+            }
+            _ => Ok(false),
+        });
+        match change {
+            Ok(changed) => {
+                if changed {
+                    self.status.counters.config_changes += 1;
+                    self.status_dirty = true;
+                    tracing::info!(robot = %self.settings.robot_id, "tunables changed");
+                }
+                let body = self.config_json().to_string();
+                let att = attachment(self.status.last_seq.unwrap_or(0), now_ns());
+                if let Err(e) = query.reply(self.keys.config.clone(), body).encoding(Encoding::APPLICATION_JSON).attachment(att).wait() {
+                    tracing::warn!("cannot reply to config: {e}");
+                }
+            }
+            Err(e) => {
+                reply_error(query, "config", &e, None);
+                self.refuse("config", &e.field.clone(), &e.to_string(), None);
+            }
+        }
+    }
+
+    fn on_reset(&mut self, query: &Query) {
+        self.engine.reset();
+        self.status.counters.resets += 1;
+        self.status.state = State::Waiting;
+        self.status.last_seq = None;
+        self.status.last_stamp_ns = None;
+        self.status.last_accepted_time_ns = None;
+        self.status.trajectory_time_s = 0.0;
+        self.last_state_at = None;
+        self.pubsub_armed = false;
+        self.status_dirty = true;
+        let body = json!({ "reset": true, "robot_id": self.settings.robot_id, "time_ns": now_ns() }).to_string();
+        if let Err(e) = query.reply(self.keys.reset.clone(), body).encoding(Encoding::APPLICATION_JSON).attachment(attachment(0, now_ns())).wait() {
+            tracing::warn!("cannot reply to reset: {e}");
+        }
+        tracing::info!(robot = %self.settings.robot_id, "reset");
+        self.publish_status();
+    }
+
+    fn on_reference(&mut self, sample: &Sample) {
+        let r = Format::of(Some(sample.encoding()))
+            .and_then(|f| if f == Format::Json { Ok(()) } else { Err(FieldError::new("encoding", "reference takes JSON only")) })
+            .and_then(|_| from_json::<ReferenceMsg>(&sample.payload().to_bytes()))
+            .map_err(EngineError::from)
+            .and_then(|msg| self.engine.set_reference(&msg));
+        if let Err(e) = r {
+            self.refuse("reference", e.field(), &e.to_string(), None);
+        }
+    }
+
+    fn on_wrench(&mut self, sample: &Sample) {
+        let r = Format::of(Some(sample.encoding()))
+            .and_then(|f| if f == Format::Json { Ok(()) } else { Err(FieldError::new("encoding", "wrench takes JSON only")) })
+            .and_then(|_| from_json::<WrenchMsg>(&sample.payload().to_bytes()))
+            .map_err(EngineError::from)
+            .and_then(|msg| {
+                if self.settings.external_wrench {
+                    self.engine.set_wrench(&msg)
+                } else {
+                    Err(FieldError::new("wrench", "use_measured_wrench is off for this controller").into())
+                }
+            });
+        if let Err(e) = r {
+            self.refuse("wrench", e.field(), &e.to_string(), None);
+        }
+    }
+
+    fn publish_status(&mut self) {
+        self.status.time_ns = now_ns();
+        self.status.latency = self.latencies.stats();
+        let body = serde_json::to_string(&self.status).expect("a status serialises");
+        let seq = self.status.last_seq.unwrap_or(0);
+        if let Err(e) = self.status_pub.put(body).encoding(Encoding::APPLICATION_JSON).attachment(attachment(seq, self.status.time_ns)).wait() {
+            tracing::warn!("cannot publish status: {e}");
+        }
+        self.last_status_at = Some(Instant::now());
+        self.status_dirty = false;
+    }
+}
+
+/// One row of the variable table as JSON (for `config` and docs/protocol.md).
+pub fn variable_json(v: &crate::engine::runtime::Variable) -> Value {
+    json!({
+        "name": v.name,
+        "value_reference": v.value_reference,
+        "causality": match v.causality { Causality::Input => "input", Causality::Output => "output", Causality::Parameter => "parameter" },
+        "variability": match v.variability {
+            Variability::Fixed => "fixed",
+            Variability::Tunable => "tunable",
+            Variability::Discrete => "discrete",
+            Variability::Continuous => "continuous",
+        },
+        "type": match v.ty { VariableType::Real => json!("real"), VariableType::Boolean => json!("boolean"), VariableType::Enumeration(items) => json!({ "enumeration": items }) },
+        "unit": v.unit,
+        "description": v.description,
+        "start": v.start,
+        "min": v.min,
+        "max": v.max,
+        "methods": v.methods.iter().map(|m| m.name()).collect::<Vec<_>>(),
+    })
+}
