@@ -1,0 +1,164 @@
+"""MuJoCo plant: the scenario's URDF compiled by MuJoCo's own URDF reader, adjusted through `MjSpec`.
+
+What MuJoCo's URDF import changes, and what we do about it:
+- it fuses links on fixed joints into their parent: `compiler.fusestatic = False` keeps every
+  link as a body, so the wrench and payload frames are bodies whose pose MuJoCo computes;
+- it turns URDF `friction` into `dof_frictionloss`: set to 0 (the built-in plant has no friction);
+- it reads `<dynamics damping>` into `dof_damping` (kept; checked against our reading) and leaves
+  armature at 0 (forced to 0);
+- joint limits and contacts are on: both disabled (`mjDSBL_LIMIT`, `mjDSBL_CONTACT`; `limited`
+  off per joint); a plant records limit violations, it never stops a joint.
+
+Virtual joints' bodies (and everything below them, massless) are deleted; moving joints off the
+chain are deleted, which welds their body (locked at zero, as brace does). Torques enter through
+`qfrc_applied`; the integrator is MuJoCo's `Euler` (semi-implicit, joint damping implicit), the
+timestep the scenario's plant rate: the scheme of the built-in plant.
+
+The wrench: `xfrc_applied` acts at the body's centre of mass (`xipos`), so a force `F` at point
+`p` is given as `[F, M + (p - xipos) x F]`. It is recomputed at every plant step from that step's
+kinematics (`mj_step1`, then the load, then `mj_step2`).
+"""
+
+from __future__ import annotations
+
+import time
+
+import mujoco
+import numpy as np
+
+from ..robot import PhysicalRobot
+from ..scenario import Payload, Scenario
+from ..spatial import Mat
+from .base import Controller, Dynamics, FramePose, Plant, PlantError
+
+
+class MujocoPlant(Plant):
+    kind = "mujoco"
+
+    def __init__(self, scenario: Scenario, robot: PhysicalRobot, payload: Payload | None) -> None:
+        super().__init__(scenario, robot, payload)
+        self.spec = self._spec()
+        try:
+            self.model = self.spec.compile()
+        except Exception as e:  # MuJoCo raises ValueError with its compiler message
+            raise PlantError(f"mujoco: cannot compile {robot.file}: {e}") from None
+        m = self.model
+        self.data = mujoco.MjData(m)
+        self.qpos = np.array([m.joint(n).qposadr[0] for n in robot.joint_names])
+        self.dofs = np.array([m.joint(n).dofadr[0] for n in robot.joint_names])
+        if m.nv != robot.nv or m.nq != robot.nv:
+            raise PlantError(f"mujoco: compiled {m.nv} dofs from {robot.file}, expected the {robot.nv} physical joints {robot.joint_names}")
+        for j, d in zip(robot.joints, self.dofs):
+            if abs(m.dof_damping[d] - j.damping) > 1e-12 * max(1.0, j.damping):
+                raise PlantError(f"mujoco: joint {j.name}: damping {m.dof_damping[d]} differs from the URDF's {j.damping}")
+        self.wrench_body = m.body(self.wrench.frame).id
+        self.axes_body = None if self.wrench.axes == "base" else m.body(self.wrench.axes).id
+        self._mass = np.zeros((m.nv, m.nv))
+
+    def _spec(self) -> mujoco.MjSpec:
+        robot = self.robot
+        try:
+            spec = mujoco.MjSpec.from_file(str(robot.file))
+        except Exception as e:
+            raise PlantError(f"mujoco: cannot read {robot.file}: {e}") from None
+        spec.compiler.fusestatic = False
+        spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+        for name in robot.virtual_joints:
+            joint = spec.joint(name)  # None once an upper virtual joint's subtree is deleted
+            if joint is not None:
+                spec.delete(joint.parent)
+        for name in robot.locked_joints:
+            joint = spec.joint(name)
+            if joint is not None:
+                spec.delete(joint)
+        for joint in spec.joints:
+            joint.frictionloss = 0.0
+            joint.armature = 0.0
+            joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+            joint.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
+            joint.stiffness = np.zeros_like(np.asarray(joint.stiffness))
+        opt = spec.option
+        opt.timestep = self.step
+        opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+        opt.gravity = np.array([0.0, 0.0, -9.81])
+        # No contacts, no limits, no friction loss; no silent reset of a diverging state (a NaN
+        # must reach the divergence check, not be replaced by the start pose).
+        for bit in ("mjDSBL_CONTACT", "mjDSBL_LIMIT", "mjDSBL_FRICTIONLOSS", "mjDSBL_AUTORESET"):
+            opt.disableflags |= int(getattr(mujoco.mjtDisableBit, bit))
+        if self.payload is not None:
+            p = self.payload
+            parent = spec.body(p.frame)
+            if parent is None:
+                raise PlantError(f"mujoco: payload frame '{p.frame}' is not a body of {robot.file}")
+            i = p.inertia
+            parent.add_body(
+                name="brace_payload",
+                pos=np.zeros(3),
+                explicitinertial=True,
+                mass=p.mass,
+                ipos=p.com,
+                fullinertia=np.array([i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]]),
+            )
+        return spec
+
+    def _set(self, q: Mat, qd: Mat) -> None:
+        self.data.qpos[self.qpos] = q
+        self.data.qvel[self.dofs] = qd
+
+    def dynamics(self, q: Mat, qd: Mat) -> Dynamics:
+        m, d = self.model, self.data
+        self._set(q, np.zeros_like(qd))
+        mujoco.mj_forward(m, d)
+        mujoco.mj_fullM(m, d, self._mass)
+        idx = np.ix_(self.dofs, self.dofs)
+        mass = self._mass[idx].copy()
+        gravity = d.qfrc_bias[self.dofs].copy()
+        self._set(q, qd)
+        mujoco.mj_forward(m, d)
+        coriolis = d.qfrc_bias[self.dofs] - gravity
+        return Dynamics(mass, coriolis, gravity)
+
+    def frame_pose(self, frame: str, q: Mat) -> FramePose:
+        m, d = self.model, self.data
+        self._set(q, np.zeros(self.robot.nv))
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        body = m.body(frame).id
+        pose = np.eye(4)
+        pose[:3, :3] = d.xmat[body].reshape(3, 3)
+        pose[:3, 3] = d.xpos[body]
+        jacp = np.zeros((3, m.nv))
+        jacr = np.zeros((3, m.nv))
+        mujoco.mj_jac(m, d, jacp, jacr, d.xpos[body], body)
+        return FramePose(pose, np.vstack([jacp[:, self.dofs], jacr[:, self.dofs]]))
+
+    def _apply_wrench(self) -> None:
+        d = self.data
+        b = self.wrench_body
+        rot = np.eye(3) if self.axes_body is None else d.xmat[self.axes_body].reshape(3, 3)
+        force = -(rot @ self.wrench.force)
+        moment = -(rot @ self.wrench.moment)
+        d.xfrc_applied[b, :3] = force
+        d.xfrc_applied[b, 3:] = moment + np.cross(d.xpos[b] - d.xipos[b], force)
+
+    def run(self, q0: Mat, qd0: Mat, steps: int, controller: Controller) -> tuple[Mat, Mat]:
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        self._set(np.asarray(q0, float), np.asarray(qd0, float))
+        d.time = 0.0
+        for k in range(steps):
+            q = d.qpos[self.qpos].copy()
+            qd = d.qvel[self.dofs].copy()
+            self.check_state(k, q, qd)
+            tau = self.check_torque(k, controller(k, k * self.control_period, q, qd))
+            started = time.perf_counter()
+            d.qfrc_applied[self.dofs] = tau
+            for _ in range(self.substeps):
+                mujoco.mj_step1(m, d)
+                self._apply_wrench()
+                mujoco.mj_step2(m, d)
+            self.plant_seconds += time.perf_counter() - started
+        q = d.qpos[self.qpos].copy()
+        qd = d.qvel[self.dofs].copy()
+        self.check_state(steps, q, qd)
+        return q, qd
