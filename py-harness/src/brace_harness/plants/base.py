@@ -72,6 +72,15 @@ class Plant(ABC):
             robot.frame(payload.frame, "payload.frame")
         #: Seconds spent inside the simulator (for the benchmark).
         self.plant_seconds = 0.0
+        lower = np.array([j.lower for j in robot.joints])
+        upper = np.array([j.upper for j in robot.joints])
+        self._lower, self._upper = lower, upper
+        #: Largest excursion past a position limit per joint over the last run (rad or m; <= 0 within),
+        #: seen after every plant step, as the built-in plant records it.
+        self.joint_excess = np.full(robot.nv, -np.inf)
+
+    def record_limits(self, q: Mat) -> None:
+        np.maximum(self.joint_excess, np.maximum(self._lower - q, q - self._upper), out=self.joint_excess)
 
     @property
     def joint_names(self) -> list[str]:

@@ -252,15 +252,22 @@ class ExudynPlant(Plant):
         plant_started = [time.perf_counter()]
         sd = mbs.systemData
 
+        self.joint_excess[:] = -np.inf
+        self.record_limits(q0)
+
         def pre_step(mbs_: exu.MainSystem, t: float) -> bool:
             n_plant = counter["plant"]
             counter["plant"] = n_plant + 1
-            if n_plant % self.substeps != 0 or n_plant == 0:
+            if n_plant == 0:
+                return True
+            if n_plant % self.substeps != 0:
+                self.record_limits(np.array(sd.GetODE2Coordinates(configuration=exu.ConfigurationType.StartOfStep)))
                 return True
             self.plant_seconds += time.perf_counter() - plant_started[0]
             k = n_plant // self.substeps
             try:
                 q = np.array(sd.GetODE2Coordinates(configuration=exu.ConfigurationType.StartOfStep))
+                self.record_limits(q)
                 qd = np.array(sd.GetODE2Coordinates_t(configuration=exu.ConfigurationType.StartOfStep))
                 self.check_state(k, q, qd)
                 tau = self.check_torque(k, controller(k, k * self.control_period, q, qd))
@@ -288,6 +295,7 @@ class ExudynPlant(Plant):
         q = np.array(sd.GetODE2Coordinates())[:n]
         qd = np.array(sd.GetODE2Coordinates_t())[:n]
         self.check_state(steps, q, qd)
+        self.record_limits(q)
         if not ok:
             raise PlantError("exudyn solver stopped before the end of the run")
         return q, qd

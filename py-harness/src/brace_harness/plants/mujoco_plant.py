@@ -29,7 +29,18 @@ import numpy as np
 from ..robot import PhysicalRobot
 from ..scenario import Payload, Scenario
 from ..spatial import Mat
-from .base import Controller, Dynamics, FramePose, Plant, PlantError
+from .base import Controller, Dynamics, FramePose, Plant, PlantDiverged, PlantError
+
+#: MuJoCo's warnings (instead of its MUJOCO_LOG.TXT in the working folder), the latest few.
+WARNINGS: list[str] = []
+
+
+def _on_warning(text: str) -> None:
+    WARNINGS.append(text.strip())
+    del WARNINGS[:-10]
+
+
+mujoco.set_mju_user_warning(_on_warning)
 
 
 class MujocoPlant(Plant):
@@ -146,10 +157,16 @@ class MujocoPlant(Plant):
         mujoco.mj_resetData(m, d)
         self._set(np.asarray(q0, float), np.asarray(qd0, float))
         d.time = 0.0
+        self.joint_excess[:] = -np.inf
+        self.record_limits(d.qpos[self.qpos])
+        WARNINGS.clear()
         for k in range(steps):
             q = d.qpos[self.qpos].copy()
             qd = d.qvel[self.dofs].copy()
-            self.check_state(k, q, qd)
+            try:
+                self.check_state(k, q, qd)
+            except PlantDiverged as e:
+                raise PlantDiverged(f"{e}; MuJoCo: {WARNINGS[0] if WARNINGS else 'no warning'}") from None
             tau = self.check_torque(k, controller(k, k * self.control_period, q, qd))
             started = time.perf_counter()
             d.qfrc_applied[self.dofs] = tau
@@ -157,6 +174,7 @@ class MujocoPlant(Plant):
                 mujoco.mj_step1(m, d)
                 self._apply_wrench()
                 mujoco.mj_step2(m, d)
+                self.record_limits(d.qpos[self.qpos])
             self.plant_seconds += time.perf_counter() - started
         q = d.qpos[self.qpos].copy()
         qd = d.qvel[self.dofs].copy()
