@@ -1,0 +1,200 @@
+"""`python -m brace_harness`: the controller (FMU or Zenoh service) on a MuJoCo or exudyn plant.
+
+    run SCENARIO --via fmu|zenoh --plant mujoco|exudyn --method M --out DIR
+    compare SCENARIO --out DIR [--methods a,b] [--runs fmu:mujoco,fmu:exudyn,zenoh:mujoco]
+
+`run` writes what `brace simulate` writes (timeseries.csv, summary.json, plots) plus run.json;
+`compare` runs the built-in simulation (`brace simulate`) and every coupling x plant per method,
+prints one table and writes comparison.json and overlaid plots per method.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from contextlib import ExitStack
+from pathlib import Path
+from typing import Any
+
+from .binaries import BinaryError, find, run as run_program
+from .coupling import RunResult, run_coupled, write_run
+from .plants.base import PlantError
+from .plants.factory import KINDS, make_plant
+from .plots import all_plots
+from .results import format_table, read_timeseries, write_json
+from .robot import PhysicalRobot, RobotError
+from .scenario import Scenario, ScenarioError
+from .shells.base import Shell, ShellError
+
+METHODS = ("mke", "mke-damped", "proposed", "proposed-descent")
+VIAS = ("fmu", "zenoh")
+
+
+def pack_fmu(brace_bin: Path | None, scenario: Path, out: Path) -> Path:
+    """`brace fmu SCENARIO --out FILE`: the FMU of the scenario, packed into the output folder."""
+    brace = find("brace", brace_bin)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    run_program([str(brace), "fmu", str(scenario), "--out", str(out)], timeout=300)
+    if not out.is_file():
+        raise BinaryError(f"`brace fmu` wrote no {out}")
+    return out
+
+
+def open_shell(args: argparse.Namespace, via: str, scenario: Scenario, robot: PhysicalRobot, method: str, out: Path, stack: ExitStack) -> Shell:
+    duration = scenario.timing.duration if args.duration is None else min(args.duration, scenario.timing.duration)
+    if via == "fmu":
+        from .shells.fmu import FmuShell
+
+        fmu = Path(args.fmu) if args.fmu else pack_fmu(args.brace_bin, scenario.file, out / f"{scenario.name}.fmu")
+        return stack.enter_context(FmuShell(fmu, robot, method, scenario.timing.control_rate, duration))
+    from .shells.zenoh_service import ZenohShell
+
+    return stack.enter_context(
+        ZenohShell.open(
+            scenario=scenario,
+            robot=robot,
+            method=method,
+            connect=args.connect,
+            start_service=args.start_service,
+            brace_bin=args.brace_bin,
+            mode=args.mode,
+            timeout=args.timeout,
+            work=out,
+        )
+    )
+
+
+def one_run(args: argparse.Namespace, scenario: Scenario, via: str, plant_kind: str, method: str, out: Path, work: Path) -> RunResult:
+    brace = find("brace", args.brace_bin)
+    plant, report = make_plant(plant_kind, scenario, brace, work, states=args.check_states)
+    print(report, file=sys.stderr)
+    with ExitStack() as stack:
+        shell = open_shell(args, via, scenario, plant.robot, method, out, stack)
+        return run_coupled(scenario, plant, shell, method, duration=args.duration, check=report)
+
+
+def cmd_run(args: argparse.Namespace) -> None:
+    scenario = Scenario.load(args.scenario)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="brace-harness-") as work:
+        result = one_run(args, scenario, args.via, args.plant, args.method, out, Path(work))
+    write_run(out, scenario, result, plots=not args.no_plots)
+    label = f"{args.method} ({args.via} x {args.plant})"
+    print(format_table(f"scenario {scenario.name}: {scenario.description}", [(label, result.summary)], None))
+    i = result.info
+    print(f"wall {i['wall_time_s']:.2f} s for {i['simulated_s']:.2f} s simulated: plant {i['plant_time_s']:.2f} s, shell {i['shell_time_s']:.2f} s, glue {i['glue_time_s']:.2f} s")
+    print(f"wrote {out}")
+
+
+def builtin(args: argparse.Namespace, scenario: Scenario, method: str, out: Path) -> dict[str, Any]:
+    """`brace simulate` (the built-in plant) for one method; its summary."""
+    brace = find("brace", args.brace_bin)
+    run_program([str(brace), "simulate", str(scenario.file), "--method", method, "--out", str(out), "--no-plots"], timeout=600)
+    return json.loads((out / "summary.json").read_text())
+
+
+def cmd_compare(args: argparse.Namespace) -> None:
+    scenario = Scenario.load(args.scenario)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    methods = list(dict.fromkeys(args.methods.split(","))) if args.methods else ["mke-damped", "proposed"]
+    for m in methods:
+        if m not in METHODS:
+            raise ScenarioError(f"--methods: unknown method '{m}' (expected {', '.join(METHODS)})")
+    runs = []
+    for item in args.runs.split(","):
+        via, _, plant = item.partition(":")
+        if via not in VIAS or plant not in KINDS:
+            raise ScenarioError(f"--runs: '{item}' is not COUPLING:PLANT with COUPLING in {VIAS} and PLANT in {KINDS}")
+        runs.append((via, plant))
+    if args.duration is not None and args.duration < scenario.timing.duration:
+        raise ScenarioError("compare runs whole scenarios (the built-in run has no --duration); leave --duration out")
+    comparison: dict[str, dict[str, Any]] = {}
+    rows: list[tuple[str, dict[str, Any]]] = []
+    failures: list[str] = []
+    robot = PhysicalRobot.from_urdf(scenario.robot, scenario.base, scenario.task_frame)
+    with tempfile.TemporaryDirectory(prefix="brace-harness-") as work:
+        if args.via_fmu_once and any(v == "fmu" for v, _ in runs) and not args.fmu:
+            args.fmu = str(pack_fmu(args.brace_bin, scenario.file, out / f"{scenario.name}.fmu"))
+        for method in methods:
+            series = []
+            base_dir = out / method / "builtin"
+            summary = builtin(args, scenario, method, base_dir)
+            comparison.setdefault(method, {})["builtin"] = summary
+            rows.append((f"{method} built-in", summary))
+            series.append(("built-in", read_timeseries(base_dir / "timeseries.csv")))
+            for via, plant in runs:
+                label = f"{via}:{plant}"
+                run_dir = out / method / f"{via}-{plant}"
+                try:
+                    result = one_run(args, scenario, via, plant, method, run_dir, Path(work))
+                except (ShellError, PlantError, BinaryError) as e:
+                    failures.append(f"{method} {label}: {e}")
+                    continue
+                write_run(run_dir, scenario, result, plots=False)
+                comparison[method][label] = result.summary
+                rows.append((f"{method} {label}", result.summary))
+                series.append((label, read_timeseries(run_dir / "timeseries.csv")))
+            if not args.no_plots:
+                all_plots(out / method, f"{scenario.name} {method}", robot, series)
+    write_json(out / "comparison.json", comparison)
+    baseline = comparison.get("mke-damped", {}).get("builtin", {}).get("mean_sum_abs_tau")
+    print(format_table(f"scenario {scenario.name}: {scenario.description}", rows, baseline))
+    print(f"wrote {out}")
+    if failures:
+        raise ShellError(f"{len(failures)} run(s) failed (the others were written):\n  " + "\n  ".join(failures))
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m brace_harness", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def common(q: argparse.ArgumentParser) -> None:
+        q.add_argument("scenario", help="scenario file (TOML), e.g. robots/scenarios/blasting-b.toml")
+        q.add_argument("--out", required=True, help="output folder (created)")
+        q.add_argument("--fmu", help="FMU file (default: pack one with `brace fmu` into the output folder)")
+        q.add_argument("--connect", help="endpoint of a running brace-service, e.g. tcp/127.0.0.1:7447")
+        q.add_argument("--start-service", action="store_true", help="start brace-service for the run and stop it afterwards")
+        q.add_argument("--brace-bin", type=Path, help="folder with brace and brace-service (default: PATH)")
+        q.add_argument("--mode", choices=("lockstep", "free"), default="lockstep", help="Zenoh coupling: lock-step `step` queries, or free-running against the wall clock")
+        q.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the service (default 10)")
+        q.add_argument("--duration", type=float, help="simulate only the first S seconds")
+        q.add_argument("--check-states", type=int, default=20, help="random states of the plant check against brace inspect (default 20)")
+        q.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+
+    r = sub.add_parser("run", help="one coupled run")
+    common(r)
+    r.add_argument("--via", choices=VIAS, required=True)
+    r.add_argument("--plant", choices=KINDS, required=True)
+    r.add_argument("--method", choices=METHODS, required=True)
+    c = sub.add_parser("compare", help="built-in and coupled runs side by side")
+    common(c)
+    c.add_argument("--methods", help="comma-separated methods (default mke-damped,proposed)")
+    c.add_argument("--runs", default="fmu:mujoco,fmu:exudyn,zenoh:mujoco", help="comma-separated COUPLING:PLANT (default fmu:mujoco,fmu:exudyn,zenoh:mujoco)")
+    c.set_defaults(via_fmu_once=True)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    if args.check_states < 1 or args.check_states > 10000:
+        print("error: --check-states: expected 1 to 10000", file=sys.stderr)
+        return 2
+    if args.duration is not None and not args.duration > 0:
+        print("error: --duration: expected a positive number of seconds", file=sys.stderr)
+        return 2
+    try:
+        if args.command == "run":
+            cmd_run(args)
+        else:
+            cmd_compare(args)
+    except (ShellError, PlantError, BinaryError, ScenarioError, RobotError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+    return 0

@@ -1,0 +1,1 @@
+"""Controller shells: the FMU (fmpy) and the Zenoh service (eclipse-zenoh)."""

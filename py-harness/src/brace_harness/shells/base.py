@@ -1,0 +1,42 @@
+"""What a controller shell (the FMU, the Zenoh service) offers the coupled loop."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from types import TracebackType
+
+from ..results import ShellOutput
+from ..spatial import Mat
+
+
+class ShellError(RuntimeError):
+    """The shell is missing, corrupt, silent or refused a step; the message says which and when."""
+
+
+class Shell(ABC):
+    kind: str = ""
+
+    def __init__(self) -> None:
+        #: Seconds spent in the shell's calls (for the benchmark).
+        self.shell_seconds = 0.0
+
+    @abstractmethod
+    def start(self) -> tuple[Mat, Mat]:
+        """The start configuration the shell solved: physical joints, virtual joints."""
+
+    @abstractmethod
+    def step(self, k: int, t: float, q: Mat, qd: Mat) -> ShellOutput:
+        """The controller's answer to the state at control step k (t = k dt)."""
+
+    def finish(self, steps: int) -> None:
+        """Completes the last period (the FMU's last doStep)."""
+
+    @abstractmethod
+    def close(self) -> None:
+        """Releases everything (instances, processes, sessions); safe to call twice."""
+
+    def __enter__(self) -> "Shell":
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None, tb: TracebackType | None) -> None:
+        self.close()

@@ -1,0 +1,140 @@
+"""The FMU coupling: our FMI 2.0 co-simulation FMU (packed by `brace fmu`) through fmpy's
+`FMU2Slave`, in the call order of docs/fmu.md, the zero-delay loop of `brace simulate`:
+
+    at t_k:  setReal(q, qd)  ->  getReal(tau, ...)  ->  plant steps over [t_k, t_k + dt]  ->  doStep(t_k, dt)
+
+The plant calls `step(k, t, q, qd)` at each control instant; the `doStep` of the previous period
+is made there, after the plant has stepped. The start configuration is the FMU's: the `start`
+attributes of the `q.<joint>` inputs (the scenario's start, solved by the shell's IK), and the
+virtual joints' `q_virtual.<joint>` outputs after initialisation.
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from ..results import ShellOutput
+from ..robot import PhysicalRobot
+from ..spatial import Mat
+from .base import Shell, ShellError
+
+SCALARS = ("h", "sum_abs_tau", "position_error", "orientation_error", "null_space_velocity", "min_singular_value")
+
+
+class FmuShell(Shell):
+    kind = "fmu"
+
+    def __init__(self, fmu: Path, robot: PhysicalRobot, method: str, control_rate: float, stop_time: float) -> None:
+        super().__init__()
+        import fmpy
+        from fmpy.fmi2 import FMU2Slave
+
+        self.fmu_path = Path(fmu)
+        if not self.fmu_path.is_file():
+            raise ShellError(f"FMU file {self.fmu_path} does not exist (pack one with `brace fmu SCENARIO --out FILE`, or leave --fmu out)")
+        if not zipfile.is_zipfile(self.fmu_path):
+            raise ShellError(f"{self.fmu_path} is not an FMU (not a zip archive)")
+        try:
+            md = fmpy.read_model_description(str(self.fmu_path), validate=False)
+        except Exception as e:
+            raise ShellError(f"{self.fmu_path}: cannot read modelDescription.xml: {e}") from None
+        if md.coSimulation is None:
+            raise ShellError(f"{self.fmu_path}: not a co-simulation FMU")
+        self.dt = 1.0 / control_rate
+        self.robot = robot
+        variables = {v.name: v for v in md.modelVariables}
+
+        def vr(name: str) -> int:
+            if name not in variables:
+                raise ShellError(f"{self.fmu_path}: has no variable '{name}' (is it the FMU of this scenario? it was built for '{md.modelName}')")
+            return int(variables[name].valueReference)
+
+        phys, virt = robot.joint_names, robot.virtual_joints
+        self.vr_inputs = [vr(f"q.{j}") for j in phys] + [vr(f"qd.{j}") for j in phys]
+        self.vr_tau = [vr(f"tau.{j}") for j in phys]
+        self.vr_outputs = self.vr_tau + [vr(f"tau_R.{j}") for j in phys] + [vr(s) for s in SCALARS] + [vr(f"q_virtual.{j}") for j in virt] + [vr(f"virtual_limit_excursion.{j}") for j in virt]
+        self.vr_status = vr("status")
+        self.n, self.nv_ = len(phys), len(virt)
+        try:
+            q0 = [float(variables[f"q.{j}"].start) for j in phys]
+        except (TypeError, ValueError):
+            raise ShellError(f"{self.fmu_path}: the q.<joint> inputs carry no start values") from None
+        self._start = np.array(q0)
+        method_var = variables.get("method")
+        if method_var is None:
+            raise ShellError(f"{self.fmu_path}: has no 'method' parameter")
+        items = [item.name for item in method_var.declaredType.items] if method_var.declaredType is not None else []
+        if method not in items:
+            raise ShellError(f"{self.fmu_path}: method '{method}' is not one of {', '.join(items)}")
+        self.unzip = Path(fmpy.extract(str(self.fmu_path)))
+        self.fmu = None
+        try:
+            self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(self.unzip), modelIdentifier=md.coSimulation.modelIdentifier, instanceName="brace_harness")
+            self.fmu.instantiate()
+            self.fmu.setupExperiment(startTime=0.0, stopTime=stop_time)
+            self.fmu.setInteger([int(method_var.valueReference)], [items.index(method) + 1])
+            self.fmu.enterInitializationMode()
+            self.fmu.exitInitializationMode()
+            outputs = self.fmu.getReal(self.vr_outputs)
+        except ShellError:
+            self.close()
+            raise
+        except Exception as e:
+            self.close()
+            raise ShellError(f"{self.fmu_path}: FMI call failed while instantiating and initialising: {e}") from None
+        base = 2 * self.n + len(SCALARS)
+        self._start_virtual = np.array(outputs[base : base + self.nv_])
+
+    def start(self) -> tuple[Mat, Mat]:
+        return self._start.copy(), self._start_virtual.copy()
+
+    def step(self, k: int, t: float, q: Mat, qd: Mat) -> ShellOutput:
+        assert self.fmu is not None
+        started = time.perf_counter()
+        try:
+            if k > 0:
+                self.fmu.doStep(currentCommunicationPoint=(k - 1) * self.dt, communicationStepSize=self.dt)
+            self.fmu.setReal(self.vr_inputs, [*map(float, q), *map(float, qd)])
+            values = self.fmu.getReal(self.vr_outputs)
+            status = self.fmu.getInteger([self.vr_status])[0]
+        except Exception as e:
+            raise ShellError(f"FMU at t = {t:.4f} s (step {k}): {e}") from None
+        finally:
+            self.shell_seconds += time.perf_counter() - started
+        if status == 3:
+            raise ShellError(f"FMU at t = {t:.4f} s (step {k}): status 'failed' (the controller refused the step; see the FMU's log)")
+        return self.unpack(values)
+
+    def unpack(self, values: list[float]) -> ShellOutput:
+        n, nv = self.n, self.nv_
+        v = np.array(values, dtype=float)
+        s = v[2 * n : 2 * n + len(SCALARS)]
+        rest = v[2 * n + len(SCALARS) :]
+        return ShellOutput(v[:n], v[n : 2 * n], *map(float, s), rest[:nv], rest[nv : 2 * nv])
+
+    def finish(self, steps: int) -> None:
+        if self.fmu is not None and steps > 0:
+            try:
+                self.fmu.doStep(currentCommunicationPoint=(steps - 1) * self.dt, communicationStepSize=self.dt)
+            except Exception as e:
+                raise ShellError(f"FMU final doStep: {e}") from None
+
+    def close(self) -> None:
+        if self.fmu is not None:
+            try:
+                self.fmu.terminate()
+            except Exception:
+                pass
+            try:
+                self.fmu.freeInstance()
+            except Exception:
+                pass
+            self.fmu = None
+        if getattr(self, "unzip", None) is not None:
+            shutil.rmtree(self.unzip, ignore_errors=True)
+            self.unzip = None
