@@ -68,10 +68,12 @@ def open_shell(args: argparse.Namespace, via: str, scenario: Scenario, robot: Ph
 
 def one_run(args: argparse.Namespace, scenario: Scenario, via: str, plant_kind: str, method: str, out: Path, work: Path) -> RunResult:
     brace = find("brace", args.brace_bin)
-    plant, report = make_plant(plant_kind, scenario, brace, work, states=args.check_states)
-    print(report, file=sys.stderr)
+    robot = PhysicalRobot.from_urdf(scenario.robot, scenario.base, scenario.task_frame)
     with ExitStack() as stack:
-        shell = open_shell(args, via, scenario, plant.robot, method, out, stack)
+        # The shell first (a missing FMU or service is the quicker error), then the checked plant.
+        shell = open_shell(args, via, scenario, robot, method, out, stack)
+        plant, report = make_plant(plant_kind, scenario, brace, work, states=args.check_states)
+        print(report, file=sys.stderr)
         return run_coupled(scenario, plant, shell, method, duration=args.duration, check=report)
 
 

@@ -7,15 +7,22 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import matplotlib
+from typing import Any
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
 
-from .robot import PhysicalRobot  # noqa: E402
+from .robot import PhysicalRobot
 
 Series = dict[str, np.ndarray]
+
+
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def all_plots(out: Path, title: str, robot: PhysicalRobot, runs: list[tuple[str, Series]]) -> None:
@@ -25,6 +32,7 @@ def all_plots(out: Path, title: str, robot: PhysicalRobot, runs: list[tuple[str,
 
 
 def sum_abs_tau(path: Path, title: str, runs: list[tuple[str, Series]]) -> None:
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(10, 6))
     for label, s in runs:
         ax.plot(s["t"], s["sum_abs_tau"], label=label, linewidth=1.5)
@@ -40,6 +48,7 @@ def sum_abs_tau(path: Path, title: str, runs: list[tuple[str, Series]]) -> None:
 
 
 def per_joint(path: Path, title: str, robot: PhysicalRobot, runs: list[tuple[str, Series]], quantity: str) -> None:
+    plt = _pyplot()
     chain = robot.chain()
     assert robot.urdf is not None
     urdf_joints = {j.name: j for j in robot.urdf.joints}

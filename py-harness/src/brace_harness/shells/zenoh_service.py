@@ -1,0 +1,332 @@
+"""The Zenoh coupling: `brace-service` through the eclipse-zenoh client (docs/protocol.md).
+
+Keys under the controller's prefix (default `brace/<robot id>`): `config` (JSON queryable: joints,
+virtual joints, the variable table with start values), `step` (lock-step queryable: one state in,
+one command out), `state` (states in) and `command` (commands out).
+
+- Lock-step (`mode="lockstep"`): one `step` query per control period with the state at `t_k`,
+  stamped `k * dt` in integer nanoseconds (the service's trajectory clock is the stamp); the
+  answer's torque is held over `[t_k, t_k + dt]`. Deterministic: the zero-delay loop of `brace
+  simulate`.
+- Free-running (`mode="free"`): the plant publishes its state on `state` at the control rate
+  against the wall clock and applies the latest command it has received, as a real robot does. It
+  waits for the answer to the state it just sent at most until 80 % of the period has passed; a
+  period whose answer did not arrive by then is a *missed period* (the previous command is held).
+  The run reports the latency (state published -> its command received) percentiles and the
+  missed periods.
+
+The session is a client of the service's endpoint on 127.0.0.1, with multicast scouting and gossip
+off. `--start-service` starts `brace-service` on a free loopback port and stops it (by its PID)
+when the run ends; a service that does not answer `config` within the timeout is an error.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import signal
+import socket
+import subprocess
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..binaries import find
+from ..results import ShellOutput
+from ..robot import PhysicalRobot
+from ..scenario import Scenario
+from ..spatial import Mat
+from .base import Shell, ShellError
+
+STAMP0_NS = 1_000_000_000
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def robot_id(scenario: Scenario) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]", "-", scenario.name) or "robot"
+
+
+def client_config(endpoint: str):  # type: ignore[no-untyped-def]
+    import zenoh
+
+    if not re.fullmatch(r"tcp/127\.0\.0\.1:\d{1,5}", endpoint) and not re.fullmatch(r"tcp/localhost:\d{1,5}", endpoint):
+        raise ShellError(f"--connect {endpoint}: expected tcp/127.0.0.1:PORT (the harness talks to loopback services only)")
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"client"')
+    conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
+    conf.insert_json5("listen/endpoints", "[]")
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("scouting/gossip/enabled", "false")
+    return conf
+
+
+class ZenohShell(Shell):
+    kind = "zenoh"
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.process: subprocess.Popen[bytes] | None = None
+        self.session: Any = None
+        self.log_path: Path | None = None
+        self.latencies_ns: list[int] = []
+        self.missed = 0
+        self.periods = 0
+        self.late_commands = 0
+
+    # -- opening ---------------------------------------------------------------------------
+    @classmethod
+    def open(cls, scenario: Scenario, robot: PhysicalRobot, method: str, connect: str | None, start_service: bool,
+             brace_bin: Path | None, mode: str, timeout: float, work: Path, key_prefix: str | None = None) -> "ZenohShell":
+        import zenoh
+
+        shell = cls()
+        try:
+            shell.mode = mode
+            shell.robot = robot
+            shell.dt = 1.0 / scenario.timing.control_rate
+            shell.timeout = timeout
+            rid = robot_id(scenario)
+            shell.prefix = key_prefix or f"brace/{rid}"
+            if start_service:
+                if connect:
+                    raise ShellError("give either --connect ENDPOINT (a running service) or --start-service, not both")
+                port = free_port()
+                connect = f"tcp/127.0.0.1:{port}"
+                exe = find("brace-service", brace_bin)
+                work.mkdir(parents=True, exist_ok=True)
+                shell.log_path = work / f"brace-service-{port}.log"
+                log = shell.log_path.open("wb")
+                shell.process = subprocess.Popen(
+                    [str(exe), "--scenario", str(scenario.file), "--method", method, "--robot-id", rid, "--listen", connect],
+                    stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+                )
+                log.close()
+            elif not connect:
+                raise ShellError("--via zenoh needs --connect ENDPOINT (a running brace-service) or --start-service")
+            shell.endpoint = connect
+            shell._connect(zenoh, method, timeout)
+        except BaseException:
+            shell.close()
+            raise
+        return shell
+
+    def _service_log(self) -> str:
+        if self.log_path is None or not self.log_path.exists():
+            return ""
+        text = self.log_path.read_text(errors="replace").strip().splitlines()
+        return ("; brace-service said: " + " | ".join(text[-5:])) if text else ""
+
+    def _connect(self, zenoh: Any, method: str, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        last_error = ""
+        while self.session is None:
+            if self.process is not None and self.process.poll() is not None:
+                raise ShellError(f"brace-service exited with status {self.process.returncode} before answering{self._service_log()}")
+            try:
+                self.session = zenoh.open(client_config(self.endpoint))
+            except Exception as e:  # nobody listening yet
+                last_error = str(e)
+                if time.monotonic() > deadline:
+                    raise ShellError(f"no Zenoh service at {self.endpoint} within {timeout:.0f} s ({last_error}){self._service_log()}") from None
+                time.sleep(0.1)
+        config = None
+        while config is None:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                raise ShellError(f"the service at {self.endpoint} did not answer {self.prefix}/config within {timeout:.0f} s (is the key prefix right?){self._service_log()}")
+            config = self._get_json(f"{self.prefix}/config", min(1.0, remaining))
+            if self.process is not None and self.process.poll() is not None:
+                raise ShellError(f"brace-service exited with status {self.process.returncode}{self._service_log()}")
+        self.config = config
+        joints = list(config.get("joints", []))
+        virtual = list(config.get("virtual_joints", []))
+        if joints != self.robot.joint_names or virtual != self.robot.virtual_joints:
+            raise ShellError(f"the service at {self.endpoint} controls joints {joints} + virtual {virtual}, the plant has {self.robot.joint_names} + virtual {self.robot.virtual_joints}")
+        if config.get("method") != method:
+            raise ShellError(f"the service at {self.endpoint} runs method '{config.get('method')}', not '{method}'")
+        starts = {v["name"]: v.get("start") for v in config.get("variables", []) if isinstance(v, dict) and "name" in v}
+        try:
+            self._start = np.array([float(starts[f"q.{j}"]) for j in joints])
+        except (KeyError, TypeError, ValueError):
+            raise ShellError(f"the service's config reply carries no start values for q.<joint>") from None
+        self._start_virtual = np.array([float(starts.get(f"q_virtual.{j}") or 0.0) for j in virtual])
+        urdf = {j.name: j for j in self.robot.urdf.joints} if self.robot.urdf else {}
+        self.v_lower = np.array([urdf[j].lower for j in virtual]) if virtual else np.zeros(0)
+        self.v_upper = np.array([urdf[j].upper for j in virtual]) if virtual else np.zeros(0)
+        self.querier = self.session.declare_querier(f"{self.prefix}/step", timeout=self.timeout)
+        if self.mode == "free":
+            self._setup_free()
+
+    def _get_json(self, key: str, timeout: float) -> dict[str, Any] | None:
+        import zenoh
+
+        for reply in self.session.get(key, timeout=timeout, encoding=zenoh.Encoding.APPLICATION_JSON):
+            if reply.ok is not None:
+                try:
+                    return json.loads(reply.ok.payload.to_bytes())
+                except json.JSONDecodeError as e:
+                    raise ShellError(f"{key}: reply is not JSON: {e}") from None
+            raise ShellError(f"{key}: error reply: {reply.err.payload.to_bytes().decode(errors='replace')}")
+        return None
+
+    def start(self) -> tuple[Mat, Mat]:
+        return self._start.copy(), self._start_virtual.copy()
+
+    # -- payloads --------------------------------------------------------------------------
+    def _state(self, k: int, q: Mat, qd: Mat):  # type: ignore[no-untyped-def]
+        from zenoh.ext import Int64, UInt64, z_serialize
+
+        return z_serialize((Int64(STAMP0_NS + k * round(self.dt * 1e9)), UInt64(k), list(self.robot.joint_names), [float(v) for v in q], [float(v) for v in qd], []))
+
+    def _command(self, payload: bytes, k: int, t: float) -> ShellOutput:
+        from zenoh.ext import Int64, UInt64, z_deserialize
+
+        layout = tuple[Int64, UInt64, list[str], list[float], list[float], float, float, float, float, float, float, float, list[float]]
+        try:
+            (_, seq, names, effort, tau_r, h, s, pos, ori, null, sigma, _damping, qv) = z_deserialize(layout, payload)
+        except Exception as e:
+            raise ShellError(f"step at t = {t:.4f} s: cannot decode the command: {e}") from None
+        if int(seq) != k:
+            raise ShellError(f"step at t = {t:.4f} s: the command answers state {int(seq)}, not {k}")
+        if list(names) != self.robot.joint_names:
+            raise ShellError(f"step at t = {t:.4f} s: the command names joints {names}")
+        qv = np.array(qv, dtype=float)
+        excursion = np.maximum(0.0, np.maximum(self.v_lower - qv, qv - self.v_upper)) if len(qv) else qv
+        return ShellOutput(np.array(effort), np.array(tau_r), h, s, pos, ori, null, sigma, qv, excursion)
+
+    # -- lock-step -------------------------------------------------------------------------
+    def step(self, k: int, t: float, q: Mat, qd: Mat) -> ShellOutput:
+        if self.mode == "free":
+            return self._free_step(k, t, q, qd)
+        import zenoh
+
+        started = time.perf_counter()
+        try:
+            replies = self.querier.get(payload=self._state(k, q, qd), encoding=zenoh.Encoding.ZENOH_SERIALIZED)
+            for reply in replies:
+                if reply.ok is None:
+                    raise ShellError(f"step at t = {t:.4f} s (state {k}): the service refused it: {reply.err.payload.to_bytes().decode(errors='replace')}")
+                return self._command(reply.ok.payload.to_bytes(), k, t)
+        finally:
+            self.shell_seconds += time.perf_counter() - started
+        alive = "" if self.process is None or self.process.poll() is None else f" (brace-service exited with status {self.process.returncode}{self._service_log()})"
+        raise ShellError(f"step at t = {t:.4f} s (state {k}): no answer from {self.prefix}/step within {self.timeout:.0f} s{alive}")
+
+    # -- free-running ----------------------------------------------------------------------
+    def _setup_free(self) -> None:
+        import zenoh
+
+        self.lock = threading.Condition()
+        self.latest: dict[int, tuple[bytes, int]] = {}
+        self.sent_ns: dict[int, int] = {}
+
+        def on_command(sample: Any) -> None:
+            arrived = time.perf_counter_ns()
+            payload = sample.payload.to_bytes()
+            with self.lock:
+                self.latest[-1] = (payload, arrived)
+                self.lock.notify_all()
+
+        self.subscriber = self.session.declare_subscriber(f"{self.prefix}/command", on_command)
+        self.publisher = self.session.declare_publisher(f"{self.prefix}/state", encoding=zenoh.Encoding.ZENOH_SERIALIZED, congestion_control=zenoh.CongestionControl.DROP, express=True)
+        self.clock0: float | None = None
+        self.held: ShellOutput | None = None
+
+    def _seq_of(self, payload: bytes) -> int:
+        # The command starts with (Int64 stamp_ns, UInt64 seq): 8 + 8 little-endian bytes.
+        return int.from_bytes(payload[8:16], "little")
+
+    def _free_step(self, k: int, t: float, q: Mat, qd: Mat) -> ShellOutput:
+        if self.clock0 is None:
+            self.clock0 = time.perf_counter()
+        tick = self.clock0 + k * self.dt
+        while True:  # pace: the state of t_k leaves at wall time clock0 + k dt
+            now = time.perf_counter()
+            if now >= tick:
+                break
+            time.sleep(min(tick - now, 0.0005) if tick - now > 0.0006 else 0)
+        started = time.perf_counter()
+        sent = time.perf_counter_ns()
+        self.publisher.put(self._state(k, q, qd))
+        deadline = tick + 0.8 * self.dt
+        answer: ShellOutput | None = None
+        with self.lock:
+            while True:
+                got = self.latest.get(-1)
+                if got is not None and self._seq_of(got[0]) == k:
+                    self.latencies_ns.append(got[1] - sent)
+                    answer = self._command(got[0], k, t)
+                    break
+                remaining = deadline - time.perf_counter()
+                if remaining <= 0:
+                    break
+                self.lock.wait(remaining)
+        self.periods += 1
+        self.shell_seconds += time.perf_counter() - started
+        if answer is None:
+            self.missed += 1
+            if self.held is None:
+                # Nothing to hold yet: wait for the first answer (bounded by the timeout).
+                deadline = time.perf_counter() + self.timeout
+                with self.lock:
+                    while answer is None:
+                        got = self.latest.get(-1)
+                        if got is not None and self._seq_of(got[0]) == k:
+                            answer = self._command(got[0], k, t)
+                            break
+                        remaining = deadline - time.perf_counter()
+                        if remaining <= 0:
+                            raise ShellError(f"no command on {self.prefix}/command within {self.timeout:.0f} s of the first state")
+                        self.lock.wait(remaining)
+            else:
+                answer = self.held
+        self.held = answer
+        return answer
+
+    def report(self) -> dict[str, Any]:
+        if self.mode != "free":
+            return {"zenoh_mode": "lockstep"}
+        lat = np.array(self.latencies_ns, dtype=float) * 1e-6
+        pct = {f"p{p}": float(np.percentile(lat, p)) for p in (50, 90, 99, 99.9)} if len(lat) else {}
+        return {
+            "zenoh_mode": "free",
+            "periods": self.periods,
+            "missed_periods": self.missed,
+            "missed_fraction": self.missed / self.periods if self.periods else math.nan,
+            "latency_ms": {**pct, "max": float(lat.max()) if len(lat) else math.nan, "answered": int(len(lat))},
+        }
+
+    # -- closing ---------------------------------------------------------------------------
+    def close(self) -> None:
+        for name in ("subscriber", "publisher", "querier"):
+            obj = getattr(self, name, None)
+            if obj is not None:
+                try:
+                    obj.undeclare()
+                except Exception:
+                    pass
+                setattr(self, name, None)
+        if self.session is not None:
+            try:
+                self.session.close()
+            except Exception:
+                pass
+            self.session = None
+        if self.process is not None:
+            if self.process.poll() is None:
+                self.process.send_signal(signal.SIGINT)
+                try:
+                    self.process.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    self.process.kill()
+                    self.process.wait(timeout=5)
+            self.process = None

@@ -1,0 +1,58 @@
+"""The harness command line refuses what it cannot use with a clear message and a non-zero exit,
+within its timeout, leaving nothing running: a missing or corrupt FMU, an absent service."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+from conftest import free_port
+
+HEAVY = "robots/scenarios/heavy-lift.toml"
+
+
+def harness(repo: Path, release_bin: Path, *args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "brace_harness", *args, "--brace-bin", str(release_bin), "--check-states", "2", "--no-plots"],
+        cwd=repo, capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL,
+    )
+
+
+def test_missing_fmu(repo: Path, release_bin: Path, tmp_path: Path) -> None:
+    done = harness(repo, release_bin, "run", HEAVY, "--via", "fmu", "--plant", "mujoco", "--method", "proposed", "--out", str(tmp_path / "o"), "--fmu", str(tmp_path / "none.fmu"))
+    assert done.returncode == 1
+    assert f"error: FMU file {tmp_path / 'none.fmu'} does not exist" in done.stderr
+    assert not (tmp_path / "o" / "summary.json").exists()
+
+
+def test_corrupt_fmus(repo: Path, release_bin: Path, tmp_path: Path) -> None:
+    junk = tmp_path / "junk.fmu"
+    junk.write_bytes(b"not a zip at all")
+    done = harness(repo, release_bin, "run", HEAVY, "--via", "fmu", "--plant", "exudyn", "--method", "proposed", "--out", str(tmp_path / "o"), "--fmu", str(junk))
+    assert done.returncode == 1 and "is not an FMU (not a zip archive)" in done.stderr
+    empty = tmp_path / "empty.fmu"
+    with zipfile.ZipFile(empty, "w") as z:
+        z.writestr("readme.txt", "no model description")
+    done = harness(repo, release_bin, "run", HEAVY, "--via", "fmu", "--plant", "mujoco", "--method", "proposed", "--out", str(tmp_path / "o"), "--fmu", str(empty))
+    assert done.returncode == 1 and "cannot read modelDescription.xml" in done.stderr
+    assert not (tmp_path / "o" / "summary.json").exists()
+
+
+def test_absent_service_is_an_error_within_the_timeout(repo: Path, release_bin: Path, tmp_path: Path) -> None:
+    port = free_port()
+    started = time.monotonic()
+    done = harness(repo, release_bin, "run", HEAVY, "--via", "zenoh", "--plant", "mujoco", "--method", "proposed", "--out", str(tmp_path / "o"), "--connect", f"tcp/127.0.0.1:{port}", "--timeout", "2")
+    elapsed = time.monotonic() - started
+    assert done.returncode == 1
+    assert f"error: no Zenoh service at tcp/127.0.0.1:{port} within 2 s" in done.stderr
+    assert elapsed < 30
+
+
+def test_zenoh_needs_an_endpoint_on_loopback(repo: Path, release_bin: Path, tmp_path: Path) -> None:
+    done = harness(repo, release_bin, "run", HEAVY, "--via", "zenoh", "--plant", "mujoco", "--method", "proposed", "--out", str(tmp_path / "o"))
+    assert done.returncode == 1 and "needs --connect ENDPOINT" in done.stderr
+    done = harness(repo, release_bin, "run", HEAVY, "--via", "zenoh", "--plant", "mujoco", "--method", "proposed", "--out", str(tmp_path / "o"), "--connect", "tcp/10.1.2.3:7447")
+    assert done.returncode == 1 and "expected tcp/127.0.0.1:PORT" in done.stderr
