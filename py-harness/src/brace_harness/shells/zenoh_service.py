@@ -128,25 +128,26 @@ class ZenohShell(Shell):
     def _connect(self, zenoh: Any, method: str, timeout: float) -> None:
         deadline = time.monotonic() + timeout
         last_error = ""
+        config = client_config(self.endpoint)
         while self.session is None:
             if self.process is not None and self.process.poll() is not None:
                 raise ShellError(f"brace-service exited with status {self.process.returncode} before answering{self._service_log()}")
             try:
-                self.session = zenoh.open(client_config(self.endpoint))
+                self.session = zenoh.open(config)
             except Exception as e:  # nobody listening yet
                 last_error = str(e)
                 if time.monotonic() > deadline:
                     raise ShellError(f"no Zenoh service at {self.endpoint} within {timeout:.0f} s ({last_error}){self._service_log()}") from None
                 time.sleep(0.1)
-        config = None
-        while config is None:
+        reply = None
+        while reply is None:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 raise ShellError(f"the service at {self.endpoint} did not answer {self.prefix}/config within {timeout:.0f} s (is the key prefix right?){self._service_log()}")
-            config = self._get_json(f"{self.prefix}/config", min(1.0, remaining))
+            reply = self._get_json(f"{self.prefix}/config", min(1.0, remaining))
             if self.process is not None and self.process.poll() is not None:
                 raise ShellError(f"brace-service exited with status {self.process.returncode}{self._service_log()}")
-        self.config = config
+        self.config = config = reply
         joints = list(config.get("joints", []))
         virtual = list(config.get("virtual_joints", []))
         if joints != self.robot.joint_names or virtual != self.robot.virtual_joints:
