@@ -117,6 +117,12 @@ def test_payload_is_the_same_body_in_every_plant(repo: Path, release_bin: Path, 
         expected = -j_com.T @ np.array([0.0, 0.0, -9.81 * p.mass])
         assert np.allclose(a.gravity - c.gravity, expected, rtol=1e-9, atol=1e-9)
         assert np.linalg.norm(a.mass_matrix - c.mass_matrix) > 1e-3
+    # Carrying the body replaces the wrench: g of the carrying arm (from the other plant) holds it still.
+    q0, _ = mj.robot.random_state(rng)
+    for runner, other in ((mj, ex), (ex, mj)):
+        hold = other.dynamics(q0, np.zeros_like(q0)).gravity
+        q, qd = runner.run(q0, np.zeros_like(q0), 50, lambda k, t, q, qd: hold)
+        assert np.max(np.abs(qd)) < 1e-8 and np.max(np.abs(q - q0)) < 1e-10
 
 
 @pytest.mark.parametrize("plant_kind", PLANTS)
@@ -146,7 +152,7 @@ def test_scenario_errors_name_the_field(repo: Path, tmp_path: Path) -> None:
         "wrench.force": good.replace("force = [0.0, 0.0, 60.0]", "force = [0.0, 60.0]"),
         "timing.plant_rate": good.replace("plant_rate = 2000.0", "plant_rate = 1500.0"),
         "payload.mass": good + '\n[payload]\nframe = "right_hand"\nmass = -1.0\n',
-        "payload.inertia": good + '\n[payload]\nframe = "right_hand"\nmass = 1.0\ninertia = [1.0, 0.1, 0.1]\n',
+        "payload.inertia": good + '\n[payload]\nframe = "right_hand"\nmass = 1.0\ninertia = [1.0, 0.1, 0.1, 0.0, 0.0, 0.0]\n',
     }
     for field, text in cases.items():
         path = tmp_path / "bad.toml"

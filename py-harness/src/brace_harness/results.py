@@ -28,6 +28,9 @@ import numpy as np
 from .robot import PhysicalRobot
 from .spatial import Mat
 
+#: libfranka's bound on the commanded torque rate of each joint (N m/s).
+TORQUE_RATE_LIMIT = 1000.0
+
 
 @dataclass
 class ShellOutput:
@@ -75,6 +78,13 @@ class Recorder:
         self.torque_excess = np.full(self.robot.nv, -np.inf)
         self.virtual_excess = np.zeros(len(self.virt))
         self.previous_qv: Mat | None = None
+        # Torque rate |tau_k - tau_k-1| / dt (libfranka's check), from the second step on.
+        self.previous_tau: Mat | None = None
+        self.peak_rate = np.zeros(n)
+        self.max_rate = 0.0
+        self.max_rate_joint: str | None = None
+        self.max_rate_time: float | None = None
+        self.rate_steps_over = 0
 
     def add(self, k: int, t: float, q: Mat, qd: Mat, out: ShellOutput) -> None:
         dt = 1.0 / self.control_rate
@@ -88,6 +98,15 @@ class Recorder:
         self.sum_abs += s
         self.taken += 1
         tau = np.asarray(out.tau, float)
+        if self.previous_tau is not None:
+            rate = np.abs(tau - self.previous_tau) / dt
+            self.peak_rate[self.phys] = np.maximum(self.peak_rate[self.phys], rate)
+            i = int(np.argmax(rate))
+            if self.max_rate_joint is None or rate[i] > self.max_rate:
+                self.max_rate, self.max_rate_joint, self.max_rate_time = float(rate[i]), self.robot.joint_names[i], t
+            if rate[i] > TORQUE_RATE_LIMIT:
+                self.rate_steps_over += 1
+        self.previous_tau = tau
         self.peak[self.phys] = np.maximum(self.peak[self.phys], np.abs(tau))
         np.maximum(self.torque_excess, np.abs(tau) - self.effort, out=self.torque_excess)
         if len(self.virt):
@@ -130,6 +149,11 @@ class Recorder:
             "max_position_error_m": self.max_pos,
             "max_orientation_error_rad": self.max_ori,
             "max_null_space_velocity": self.max_null,
+            "max_torque_rate": self.max_rate,
+            "max_torque_rate_joint": self.max_rate_joint,
+            "max_torque_rate_time": self.max_rate_time,
+            "peak_torque_rate": self.peak_rate.tolist(),
+            "torque_rate_steps_over_limit": self.rate_steps_over,
             "steps": self.taken,
             "wall_time_s": wall_time,
         }

@@ -36,8 +36,10 @@ class Wrench:
 
 @dataclass(frozen=True)
 class Payload:
-    """`[payload]`: a rigid body fixed to `frame`: mass (kg), centre of mass (m, frame axes) and
-    inertia about the centre of mass (kg m^2, frame axes)."""
+    """`[payload]`: a rigid body fixed to `frame`: mass (kg), centre of mass (m, frame axes; the
+    frame origin when absent) and inertia about the centre of mass (kg m^2, frame axes, given as
+    `[ixx, iyy, izz, ixy, ixz, iyz]`), the shape `brace` reads. With a payload the plant carries the
+    body, weight and all, and does not apply `[wrench]` (the controller keeps the wrench as F_R)."""
 
     frame: str
     mass: float
@@ -123,12 +125,9 @@ def read_payload(file: Path, table: dict) -> Payload:
     if mass <= 0.0:
         raise ScenarioError(f"{file}: field `payload.mass`: expected a positive mass (kg), got {mass}")
     com = _vector(file, table.get("com", [0.0, 0.0, 0.0]), "payload.com", 3, "[x, y, z] (m, frame axes)")
-    raw = table.get("inertia", [0.0] * 6)
-    if isinstance(raw, list) and len(raw) == 3:
-        inertia = np.diag(_vector(file, raw, "payload.inertia", 3, "[ixx, iyy, izz] (kg m^2)"))
-    else:
-        ixx, iyy, izz, ixy, ixz, iyz = _vector(file, raw, "payload.inertia", 6, "[ixx, iyy, izz, ixy, ixz, iyz] (kg m^2)")
-        inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    raw = _field(file, table, "inertia", p)
+    ixx, iyy, izz, ixy, ixz, iyz = _vector(file, raw, "payload.inertia", 6, "[ixx, iyy, izz, ixy, ixz, iyz] (kg m^2)")
+    inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
     eig = np.linalg.eigvalsh(inertia)
     if eig[0] < -1e-12 * max(1.0, eig[-1]) or eig[0] + eig[1] < eig[2] - 1e-12 * max(1.0, eig[-1]):
         raise ScenarioError(f"{file}: field `payload.inertia`: not a physical inertia (principal moments {eig.tolist()} must be >= 0 and satisfy the triangle inequality)")

@@ -2,7 +2,9 @@
 
 A plant is the physical arm of a scenario (virtual joints excluded), simulated at the scenario's
 plant rate under joint torques held over each control period, with the scenario's wrench applied
-as the environment's push `-nu` at the wrench frame, and the payload body (if any) attached.
+as the environment's push `-nu` at the wrench frame; or, when the scenario has a `[payload]`, with
+the payload body attached instead of the wrench (its weight is then the load, as in `brace
+simulate`; the controller keeps the wrench as its F_R).
 
 The loop is the zero-delay loop of `brace simulate`: at control step `k` (time `t_k = k dt`) the
 plant's state `(q, qd)` goes to the controller, whose torque the plant then holds over
@@ -62,6 +64,8 @@ class Plant(ABC):
         self.robot = robot
         self.payload = payload
         self.wrench: Wrench = scenario.wrench
+        #: A carried payload replaces the wrench: the body's weight is the load (as in brace).
+        self.apply_wrench = payload is None
         self.step = 1.0 / scenario.timing.plant_rate
         self.control_period = 1.0 / scenario.timing.control_rate
         self.substeps = scenario.timing.substeps

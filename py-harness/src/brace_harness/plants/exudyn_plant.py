@@ -12,7 +12,8 @@ solver (generalized-alpha, fixed step = the scenario's plant rate).
 - The wrench: the environment's push `-nu` as a `LoadForceVector` and a `LoadTorqueVector` on a
   `MarkerKinematicTreeRigid` at the wrench frame's origin; `bodyFixed` when the wrench is given in
   the axes of a frame on the same link (the load turns with the link), global for base axes.
-- The payload: its mass, centre of mass and inertia merged into the link it is fixed to.
+- The payload: its mass, centre of mass and inertia merged into the link it is fixed to (and then
+  no wrench: the body's weight is the load).
 
 The controller is called from the pre-step user function (exudyn owns the time loop). exudyn
 passes the end time of the step there; the coordinates are still those at the start of the
@@ -123,7 +124,7 @@ class ExudynPlant(Plant):
 
     def _add_wrench(self) -> None:
         """The environment's push -nu at the wrench frame (added once, before the first run)."""
-        if self.loads:
+        if self.loads or not self.apply_wrench:
             return
         w = self.wrench
         marker = self._marker(w.frame)

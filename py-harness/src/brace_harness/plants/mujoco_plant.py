@@ -172,7 +172,8 @@ class MujocoPlant(Plant):
             d.qfrc_applied[self.dofs] = tau
             for _ in range(self.substeps):
                 mujoco.mj_step1(m, d)
-                self._apply_wrench()
+                if self.apply_wrench:
+                    self._apply_wrench()
                 mujoco.mj_step2(m, d)
                 self.record_limits(d.qpos[self.qpos])
             self.plant_seconds += time.perf_counter() - started
