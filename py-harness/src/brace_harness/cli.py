@@ -145,9 +145,34 @@ def cmd_compare(args: argparse.Namespace) -> None:
     write_json(out / "comparison.json", comparison)
     baseline = comparison.get("mke-damped", {}).get("builtin", {}).get("mean_sum_abs_tau")
     print(format_table(f"scenario {scenario.name}: {scenario.description}", rows, baseline))
+    print()
+    print(pivot_table(comparison, [f"{v}:{p}" for v, p in runs]))
     print(f"wrote {out}")
     if failures:
         raise ShellError(f"{len(failures)} run(s) failed (the others were written):\n  " + "\n  ".join(failures))
+
+
+LABELS = {"builtin": "built-in", "fmu:mujoco": "MuJoCo via FMU", "zenoh:mujoco": "MuJoCo via Zenoh", "fmu:exudyn": "exudyn via FMU", "zenoh:exudyn": "exudyn via Zenoh"}
+
+
+def pivot_table(comparison: dict[str, dict[str, Any]], runs: list[str]) -> str:
+    """mean sum|tau| per method (rows) and plant/coupling (columns), with the ratio to the built-in run."""
+    columns = ["builtin", *runs]
+    width = 24
+    lines = ["mean sum|tau| (N m), ratio to the built-in run in brackets", f"{'method':<18}" + "".join(f"{LABELS.get(c, c):>{width}}" for c in columns)]
+    for method, by_run in comparison.items():
+        base = by_run.get("builtin", {}).get("mean_sum_abs_tau")
+        cells = []
+        for c in columns:
+            v = by_run.get(c, {}).get("mean_sum_abs_tau")
+            if v is None:
+                cells.append(f"{'failed':>{width}}")
+            elif c == "builtin" or not base:
+                cells.append(f"{v:>{width}.3f}")
+            else:
+                cells.append(f"{f'{v:.3f} ({v / base:.4f})':>{width}}")
+        lines.append(f"{method:<18}" + "".join(cells))
+    return "\n".join(lines)
 
 
 def parser() -> argparse.ArgumentParser:

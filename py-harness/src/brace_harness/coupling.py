@@ -28,11 +28,13 @@ class RunResult:
     recorder: Recorder
 
 
-def run_coupled(scenario: Scenario, plant: Plant, shell: Shell, method: str, duration: float | None = None, label: str = "", check: CheckReport | None = None) -> RunResult:
-    """Runs `duration` seconds (default: the scenario's) and returns the summary (brace's keys),
-    the run information and the recorded rows."""
+def run_coupled(scenario: Scenario, plant: Plant, shell: Shell, method: str, duration: float | None = None, label: str = "",
+                check: CheckReport | None = None, extend: bool = False) -> RunResult:
+    """Runs `duration` seconds (default: the scenario's; longer only with `extend`, the trajectory
+    then holding its last pose) and returns the summary (brace's keys), the run information and the
+    recorded rows."""
     timing = scenario.timing
-    total = timing.duration if duration is None else min(duration, timing.duration)
+    total = timing.duration if duration is None else (duration if extend else min(duration, timing.duration))
     steps = int(round(total * timing.control_rate))
     record_every = max(1, int(round(timing.control_rate / timing.record_rate)))
     recorder = Recorder(plant.robot, method, timing.control_rate, record_every, steps)

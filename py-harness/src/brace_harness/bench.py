@@ -1,0 +1,94 @@
+"""`python -m brace_harness.bench`: wall time per simulated second of each coupling x plant at the
+scenario's control rate (1 kHz in our scenarios), split into the time inside the plant (MuJoCo
+or exudyn calls), inside the shell (FMI calls, Zenoh round trips) and the rest (Python glue:
+the loop, recording); and the free-running Zenoh coupling over a wall-clock span: missed periods
+and latency percentiles. All figures of one invocation come from the same run on the same machine.
+
+    python -m brace_harness.bench robots/scenarios/blasting-b.toml --brace-bin target/release \\
+        [--seconds 5] [--free-seconds 60] [--method proposed] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from contextlib import ExitStack
+from pathlib import Path
+from typing import Any
+
+from .binaries import BinaryError
+from .cli import pack_fmu
+from .coupling import run_coupled
+from .plants.base import PlantError
+from .plants.factory import make_plant
+from .binaries import find
+from .robot import PhysicalRobot
+from .scenario import Scenario
+from .shells.base import ShellError
+
+
+def bench(args: argparse.Namespace) -> dict[str, Any]:
+    scenario = Scenario.load(args.scenario)
+    brace = find("brace", args.brace_bin)
+    robot = PhysicalRobot.from_urdf(scenario.robot, scenario.base, scenario.task_frame)
+    results: dict[str, Any] = {"scenario": scenario.name, "method": args.method, "control_rate_hz": scenario.timing.control_rate, "runs": {}}
+    with tempfile.TemporaryDirectory(prefix="brace-bench-") as tmp:
+        work = Path(tmp)
+        fmu = pack_fmu(args.brace_bin, scenario.file, work / "bench.fmu")
+        plants = {kind: make_plant(kind, scenario, brace, work, states=5)[0] for kind in ("mujoco", "exudyn")}
+        combos = [("fmu", "mujoco"), ("fmu", "exudyn"), ("zenoh", "mujoco"), ("zenoh", "exudyn")]
+        for via, kind in combos:
+            with ExitStack() as stack:
+                if via == "fmu":
+                    from .shells.fmu import FmuShell
+
+                    shell = stack.enter_context(FmuShell(fmu, robot, args.method, scenario.timing.control_rate, args.seconds))
+                else:
+                    from .shells.zenoh_service import ZenohShell
+
+                    shell = stack.enter_context(ZenohShell.open(scenario, robot, args.method, None, True, args.brace_bin, "lockstep", 10.0, work))
+                r = run_coupled(scenario, plants[kind], shell, args.method, duration=args.seconds)
+            i = r.info
+            s = i["simulated_s"]
+            row = {k: i[f"{k}_time_s"] / s for k in ("wall", "plant", "shell", "glue")}
+            row["real_time_factor"] = 1.0 / row["wall"]
+            results["runs"][f"{via}-lockstep:{kind}" if via == "zenoh" else f"{via}:{kind}"] = row
+            print(f"{via + (' lock-step' if via == 'zenoh' else ''):<16} x {kind:<7} wall {row['wall']:.3f} s per simulated s "
+                  f"({row['real_time_factor']:.1f}x real time): plant {row['plant']:.3f}, shell {row['shell']:.3f}, glue {row['glue']:.3f}", flush=True)
+        if args.free_seconds > 0:
+            from .shells.zenoh_service import ZenohShell
+
+            with ZenohShell.open(scenario, robot, args.method, None, True, args.brace_bin, "free", 10.0, work) as shell:
+                r = run_coupled(scenario, plants["mujoco"], shell, args.method, duration=args.free_seconds, extend=True)
+            i = r.info
+            results["free_running"] = {k: i[k] for k in ("simulated_s", "wall_time_s", "periods", "missed_periods", "missed_fraction", "latency_ms")}
+            lat = i["latency_ms"]
+            print(f"zenoh free-running x mujoco over {i['simulated_s']:.0f} s: {i['missed_periods']} of {i['periods']} periods missed "
+                  f"({100 * i['missed_fraction']:.3f} %); latency ms p50 {lat.get('p50', float('nan')):.3f}, p90 {lat.get('p90', float('nan')):.3f}, "
+                  f"p99 {lat.get('p99', float('nan')):.3f}, p99.9 {lat.get('p99.9', float('nan')):.3f}, max {lat['max']:.3f}", flush=True)
+    return results
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m brace_harness.bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scenario")
+    p.add_argument("--brace-bin", type=Path)
+    p.add_argument("--method", default="proposed")
+    p.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per lock-step run (default 5)")
+    p.add_argument("--free-seconds", type=float, default=60.0, help="wall-clock seconds of the free-running run (default 60; 0 skips)")
+    p.add_argument("--json", type=Path, help="also write the figures as JSON")
+    args = p.parse_args(argv)
+    try:
+        results = bench(args)
+    except (ShellError, PlantError, BinaryError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
