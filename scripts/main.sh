@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The main job: build brace in release mode and compare every controller on both case studies
-# (tables on stdout; comparison.json, per-method timeseries and the paper's plots under out/).
+# (tables on stdout; comparison.json, per-method timeseries and the paper's plots under out/), then
+# blasting-b through the FMU and the Zenoh service on MuJoCo and exudyn plants (out/harness/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if ! fc-list 2>/dev/null | grep -qi dejavu || ! pkg-config --exists fontconfig 2>/dev/null; then
@@ -13,3 +14,11 @@ for scenario in blasting-b blasting-a heavy-lift; do
     ./target/release/brace compare "robots/scenarios/$scenario.toml" --out "out/$scenario"
     echo
 done
+
+# The whole system: blasting-b through the FMU on MuJoCo and exudyn and through the Zenoh service
+# (lock-step) on MuJoCo, against the built-in run, one table (py-harness, docs in README).
+cargo build --release --locked --workspace
+python=$(./scripts/venv.sh)
+target=${CARGO_TARGET_DIR:-target}
+"$python" -m brace_harness compare robots/scenarios/blasting-b.toml --out out/harness/blasting-b \
+    --methods mke-damped,proposed --runs fmu:mujoco,fmu:exudyn,zenoh:mujoco --start-service --brace-bin "$target/release"

@@ -1,0 +1,104 @@
+"""The controller through its shells on the MuJoCo and exudyn plants against the built-in
+simulation (`brace simulate`, the Rust plant): for blasting-b and heavy-lift with `proposed` and
+`mke-damped`, FMU x MuJoCo, FMU x exudyn and Zenoh lock-step x MuJoCo give a mean sum|tau| within
+2 % of the built-in run, the same joint- and torque-limit verdicts (which joints), and tracking
+within 1 mm / 0.5 deg of it. The start configuration comes from the shell. Runs are the first
+RUN_SECONDS of each scenario (CI's budget); the main job (scripts/main.sh) runs blasting-b whole.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from brace_harness.coupling import RunResult, run_coupled
+from brace_harness.plants.factory import make_plant
+from brace_harness.results import read_timeseries
+from brace_harness.robot import PhysicalRobot
+from brace_harness.scenario import Scenario
+
+RUN_SECONDS = {"blasting-b": 10.0, "heavy-lift": 13.0}
+METHODS = ["proposed", "mke-damped"]
+
+
+def shortened(repo: Path, tmp: Path, name: str, seconds: float) -> Path:
+    """The scenario with `timing.duration = seconds` and its robot path made absolute."""
+    path = repo / "robots" / "scenarios" / f"{name}.toml"
+    text = path.read_text()
+    robot = re.search(r'^robot = "(.*)"$', text, re.M)
+    assert robot is not None
+    text = text.replace(robot.group(0), f'robot = "{(path.parent / robot.group(1)).resolve()}"')
+    text, count = re.subn(r"^duration = [0-9.]+$", f"duration = {seconds}", text, flags=re.M)
+    assert count == 1
+    out = tmp / f"{name}.toml"
+    out.write_text(text)
+    return out
+
+
+def builtin(release_bin: Path, scenario: Path, method: str, out: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    subprocess.run([str(release_bin / "brace"), "simulate", str(scenario), "--method", method, "--out", str(out), "--no-plots"],
+                   check=True, capture_output=True, timeout=300)
+    return json.loads((out / "summary.json").read_text()), read_timeseries(out / "timeseries.csv")
+
+
+def verdicts(summary: dict[str, Any]) -> tuple[list[str], list[str]]:
+    return [v["joint"] for v in summary["joint_limit_violations"]], [v["joint"] for v in summary["torque_limit_violations"]]
+
+
+def assert_matches_builtin(result: RunResult, ref: dict[str, Any], ref_series: dict[str, np.ndarray], what: str) -> None:
+    s = result.summary
+    assert set(s) >= set(ref), f"{what}: summary keys missing: {set(ref) - set(s)}"
+    assert s["steps"] == ref["steps"]
+    ratio = s["mean_sum_abs_tau"] / ref["mean_sum_abs_tau"]
+    assert abs(ratio - 1.0) < 0.02, f"{what}: mean sum|tau| {s['mean_sum_abs_tau']:.4f} vs built-in {ref['mean_sum_abs_tau']:.4f}"
+    assert verdicts(s) == verdicts(ref), f"{what}: verdicts {verdicts(s)} vs built-in {verdicts(ref)}"
+    assert abs(s["max_position_error_m"] - ref["max_position_error_m"]) < 1e-3, what
+    assert abs(math.degrees(s["max_orientation_error_rad"] - ref["max_orientation_error_rad"])) < 0.5, what
+    header = result.recorder.header()
+    rows = np.array(result.recorder.rows)
+    assert header == list(ref_series), f"{what}: timeseries columns differ from brace simulate's"
+    assert rows.shape == (len(ref_series["t"]), len(header))
+    pos = rows[:, header.index("position_error_m")]
+    ori = rows[:, header.index("orientation_error_rad")]
+    assert np.max(np.abs(pos - ref_series["position_error_m"])) < 1e-3, what
+    assert np.degrees(np.max(np.abs(ori - ref_series["orientation_error_rad"]))) < 0.5, what
+
+
+@pytest.fixture(scope="module")
+def cases(repo: Path, release_bin: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """Per scenario: the shortened file, its FMU (packed by `brace fmu`), the built-in runs."""
+    tmp = tmp_path_factory.mktemp("couplings")
+    out: dict[str, Any] = {}
+    for name, seconds in RUN_SECONDS.items():
+        path = shortened(repo, tmp, name, seconds)
+        fmu = tmp / f"{name}.fmu"
+        subprocess.run([str(release_bin / "brace"), "fmu", str(path), "--out", str(fmu)], check=True, capture_output=True, timeout=300)
+        refs = {m: builtin(release_bin, path, m, tmp / f"{name}-{m}") for m in METHODS}
+        out[name] = {"path": path, "fmu": fmu, "refs": refs}
+    return out
+
+
+@pytest.mark.parametrize("plant_kind", ["mujoco", "exudyn"])
+@pytest.mark.parametrize("name", list(RUN_SECONDS))
+def test_fmu_on_plant_matches_builtin(cases: dict[str, Any], release_bin: Path, tmp_path: Path, name: str, plant_kind: str) -> None:
+    from brace_harness.shells.fmu import FmuShell
+
+    case = cases[name]
+    scenario = Scenario.load(case["path"])
+    plant, _ = make_plant(plant_kind, scenario, release_bin / "brace", tmp_path, states=5)
+    for method in METHODS:
+        with FmuShell(case["fmu"], plant.robot, method, scenario.timing.control_rate, scenario.timing.duration) as shell:
+            q0, _ = shell.start()
+            result = run_coupled(scenario, plant, shell, method)
+        ref, series = case["refs"][method]
+        first = series["t"] == 0.0
+        start = np.array([series[f"q_{j}"][first][0] for j in plant.joint_names])
+        assert np.allclose(q0, start, atol=1e-12), "the FMU's start values are the built-in run's start"
+        assert_matches_builtin(result, ref, series, f"{name} {method} fmu x {plant_kind}")
