@@ -79,7 +79,7 @@ def cases(repo: Path, release_bin: Path, tmp_path_factory: pytest.TempPathFactor
     for name, seconds in RUN_SECONDS.items():
         path = shortened(repo, tmp, name, seconds)
         fmu = tmp / f"{name}.fmu"
-        subprocess.run([str(release_bin / "brace"), "fmu", str(path), "--out", str(fmu)], check=True, capture_output=True, timeout=300)
+        subprocess.run([str(release_bin / "brace"), "fmu", str(path), "--output", str(fmu)], check=True, capture_output=True, timeout=300)
         refs = {m: builtin(release_bin, path, m, tmp / f"{name}-{m}") for m in METHODS}
         out[name] = {"path": path, "fmu": fmu, "refs": refs}
     return out

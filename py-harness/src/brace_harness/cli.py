@@ -32,11 +32,12 @@ METHODS = ("mke", "mke-damped", "proposed", "proposed-descent")
 VIAS = ("fmu", "zenoh")
 
 
-def pack_fmu(brace_bin: Path | None, scenario: Path, out: Path) -> Path:
-    """`brace fmu SCENARIO --out FILE`: the FMU of the scenario, packed into the output folder."""
+def pack_fmu(brace_bin: Path | None, scenario: Path, out: Path, method: str = "proposed") -> Path:
+    """`brace fmu SCENARIO --output FILE --method M`: the FMU of the scenario, packed into the
+    output folder (the FMU library is found next to `brace`)."""
     brace = find("brace", brace_bin)
     out.parent.mkdir(parents=True, exist_ok=True)
-    run_program([str(brace), "fmu", str(scenario), "--out", str(out)], timeout=300)
+    run_program([str(brace), "fmu", str(scenario), "--output", str(out), "--method", method], timeout=300)
     if not out.is_file():
         raise BinaryError(f"`brace fmu` wrote no {out}")
     return out
@@ -47,7 +48,7 @@ def open_shell(args: argparse.Namespace, via: str, scenario: Scenario, robot: Ph
     if via == "fmu":
         from .shells.fmu import FmuShell
 
-        fmu = Path(args.fmu) if args.fmu else pack_fmu(args.brace_bin, scenario.file, out / f"{scenario.name}.fmu")
+        fmu = Path(args.fmu) if args.fmu else pack_fmu(args.brace_bin, scenario.file, out / f"{scenario.name}.fmu", method)
         return stack.enter_context(FmuShell(fmu, robot, method, scenario.timing.control_rate, duration))
     from .shells.zenoh_service import ZenohShell
 

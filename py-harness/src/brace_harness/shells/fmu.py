@@ -36,7 +36,7 @@ class FmuShell(Shell):
 
         self.fmu_path = Path(fmu)
         if not self.fmu_path.is_file():
-            raise ShellError(f"FMU file {self.fmu_path} does not exist (pack one with `brace fmu SCENARIO --out FILE`, or leave --fmu out)")
+            raise ShellError(f"FMU file {self.fmu_path} does not exist (pack one with `brace fmu SCENARIO --output FILE`, or leave --fmu out)")
         if not zipfile.is_zipfile(self.fmu_path):
             raise ShellError(f"{self.fmu_path} is not an FMU (not a zip archive)")
         try:
@@ -68,7 +68,8 @@ class FmuShell(Shell):
         method_var = variables.get("method")
         if method_var is None:
             raise ShellError(f"{self.fmu_path}: has no 'method' parameter")
-        items = [item.name for item in method_var.declaredType.items] if method_var.declaredType is not None else []
+        declared = method_var.declaredType.items if method_var.declaredType is not None else []
+        items = {item.name: int(item.value) if item.value not in (None, "") else i + 1 for i, item in enumerate(declared)}
         if method not in items:
             raise ShellError(f"{self.fmu_path}: method '{method}' is not one of {', '.join(items)}")
         self.unzip = Path(fmpy.extract(str(self.fmu_path)))
@@ -77,7 +78,7 @@ class FmuShell(Shell):
             self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(self.unzip), modelIdentifier=md.coSimulation.modelIdentifier, instanceName="brace_harness")
             self.fmu.instantiate()
             self.fmu.setupExperiment(startTime=0.0, stopTime=stop_time)
-            self.fmu.setInteger([int(method_var.valueReference)], [items.index(method) + 1])
+            self.fmu.setInteger([int(method_var.valueReference)], [items[method]])
             self.fmu.enterInitializationMode()
             self.fmu.exitInitializationMode()
             outputs = self.fmu.getReal(self.vr_outputs)

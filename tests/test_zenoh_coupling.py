@@ -1,0 +1,107 @@
+"""The Zenoh service (`brace-service`, started here by PID on a free loopback port) through the
+eclipse-zenoh client: lock-step x MuJoCo against the built-in simulation, the same torques as the
+FMU for the same state sequence, the free-running coupling, and no process left behind."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from brace_harness.coupling import run_coupled
+from brace_harness.plants.factory import make_plant
+from brace_harness.robot import PhysicalRobot
+from brace_harness.scenario import Scenario
+from brace_harness.shells.zenoh_service import ZenohShell
+from test_couplings import METHODS, RUN_SECONDS, assert_matches_builtin, builtin, shortened
+
+
+def service_gone(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    # A zombie is gone for our purpose only once reaped; Popen.wait in close() reaps it.
+    return False
+
+
+@pytest.fixture(scope="module")
+def scenarios(repo: Path, release_bin: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    if not (release_bin / "brace-service").exists():
+        pytest.fail(f"{release_bin / 'brace-service'} is missing: build with `cargo build --release --workspace` first")
+    tmp = tmp_path_factory.mktemp("zenoh")
+    out: dict[str, Any] = {}
+    for name, seconds in RUN_SECONDS.items():
+        path = shortened(repo, tmp, name, seconds)
+        out[name] = {"path": path, "refs": {m: builtin(release_bin, path, m, tmp / f"{name}-{m}") for m in METHODS}}
+    return out
+
+
+@pytest.mark.parametrize("name", list(RUN_SECONDS))
+def test_lockstep_on_mujoco_matches_builtin(scenarios: dict[str, Any], release_bin: Path, tmp_path: Path, name: str) -> None:
+    scenario = Scenario.load(scenarios[name]["path"])
+    plant, _ = make_plant("mujoco", scenario, release_bin / "brace", tmp_path, states=5)
+    for method in METHODS:
+        shell = ZenohShell.open(scenario, plant.robot, method, None, True, release_bin, "lockstep", 20.0, tmp_path)
+        pid = shell.process.pid if shell.process else -1
+        with shell:
+            q0, _ = shell.start()
+            result = run_coupled(scenario, plant, shell, method)
+        assert service_gone(pid), "brace-service is stopped by the PID the harness started"
+        ref, series = scenarios[name]["refs"][method]
+        start = np.array([series[f"q_{j}"][0] for j in plant.joint_names])
+        assert np.allclose(q0, start, atol=1e-12), "the service's config start values are the built-in run's start"
+        assert_matches_builtin(result, ref, series, f"{name} {method} zenoh lock-step x mujoco")
+
+
+def test_fmu_and_service_give_equal_torques(repo: Path, release_bin: Path, tmp_path: Path) -> None:
+    """The same state sequence (a recorded closed-loop run) into the FMU and into the service:
+    every output equal to 1e-12."""
+    from brace_harness.shells.fmu import FmuShell
+
+    path = shortened(repo, tmp_path, "blasting-b", 1.0)
+    scenario = Scenario.load(path)
+    robot = PhysicalRobot.from_urdf(scenario.robot, scenario.base, scenario.task_frame)
+    fmu = tmp_path / "b.fmu"
+    subprocess.run([str(release_bin / "brace"), "fmu", str(path), "--output", str(fmu)], check=True, capture_output=True, timeout=300)
+    plant, _ = make_plant("mujoco", scenario, release_bin / "brace", tmp_path, states=3)
+    for method in METHODS:
+        states: list[tuple[np.ndarray, np.ndarray]] = []
+        with FmuShell(fmu, robot, method, scenario.timing.control_rate, scenario.timing.duration) as f, \
+                ZenohShell.open(scenario, robot, method, None, True, release_bin, "lockstep", 20.0, tmp_path) as z:
+            assert np.array_equal(f.start()[0], z.start()[0])
+
+            def both(k: int, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+                a, b = f.step(k, t, q, qd), z.step(k, t, q, qd)
+                for field in ("tau", "tau_R", "q_virtual"):
+                    x, y = getattr(a, field), getattr(b, field)
+                    assert np.max(np.abs(x - y), initial=0.0) <= 1e-12, (method, k, field, x, y)
+                for field in ("h", "sum_abs_tau", "position_error", "orientation_error", "null_space_velocity", "min_singular_value"):
+                    assert abs(getattr(a, field) - getattr(b, field)) <= 1e-12 * max(1.0, abs(getattr(a, field))), (method, k, field)
+                states.append((q, qd))
+                return a.tau
+
+            plant.run(f.start()[0], np.zeros(robot.nv), 1000, both)
+        assert len(states) == 1000
+        assert np.max(np.abs(states[-1][0] - states[0][0])) > 1e-3  # the states did change along the run
+
+
+def test_free_running_reports_latency_and_missed_periods(repo: Path, release_bin: Path, tmp_path: Path) -> None:
+    path = shortened(repo, tmp_path, "heavy-lift", 2.0)
+    scenario = Scenario.load(path)
+    plant, _ = make_plant("mujoco", scenario, release_bin / "brace", tmp_path, states=3)
+    with ZenohShell.open(scenario, plant.robot, "proposed", None, True, release_bin, "free", 20.0, tmp_path) as shell:
+        result = run_coupled(scenario, plant, shell, "proposed")
+    info = result.info
+    assert info["zenoh_mode"] == "free" and info["periods"] == 2000
+    assert 0 <= info["missed_periods"] <= info["periods"]
+    lat = info["latency_ms"]
+    assert lat["answered"] + info["missed_periods"] >= info["periods"] - 1
+    assert 0.0 < lat["p50"] <= lat["p99"] <= lat["max"]
+    # Wall-clock pacing: 2 s simulated take at least 2 s.
+    assert info["wall_time_s"] >= 1.99
+    assert result.summary["max_position_error_m"] < 0.01
