@@ -86,6 +86,19 @@ def test_wrench_is_the_environments_push_at_the_frame(repo: Path, release_bin: P
     assert np.max(np.abs(qd)) > 1e-2  # without J^T nu the push moves the arm
 
 
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_mujoco_wrench_actuator_is_minus_jt_nu(repo: Path, release_bin: Path, tmp_path: Path, name: str) -> None:
+    s = scenario(repo, name)
+    robot = PhysicalRobot.from_urdf(s.robot, s.base, s.task_frame)
+    mj = plant_class("mujoco")(s, robot, None)
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        q, _ = robot.random_state(rng)
+        gravity, hold = hold_torque(release_bin, tmp_path, s, robot, q)
+        expected = -(hold - gravity)
+        assert np.linalg.norm(mj.wrench_generalized_force(q) - expected) <= 1e-12 * np.linalg.norm(expected)
+
+
 def payload_scenario(repo: Path, tmp_path: Path) -> Scenario:
     text = (repo / "robots" / "scenarios" / "heavy-lift.toml").read_text()
     text = text.replace('robot = "../sawyer.urdf"', f'robot = "{repo / "robots" / "sawyer.urdf"}"')

@@ -14,9 +14,13 @@ chain are deleted, which welds their body (locked at zero, as brace does). Torqu
 `qfrc_applied`; the integrator is MuJoCo's `Euler` (semi-implicit, joint damping implicit), the
 timestep the scenario's plant rate: the scheme of the built-in plant.
 
-The wrench: `xfrc_applied` acts at the body's centre of mass (`xipos`), so a force `F` at point
-`p` is given as `[F, M + (p - xipos) x F]`. It is recomputed at every plant step from that step's
-kinematics (`mj_step1`, then the load, then `mj_step2`).
+The wrench: `xfrc_applied` would act at the body's centre of mass (`xipos`, so a force `F` at point
+`p` would need the moment `(p - xipos) x F` and a Python update at every plant step); instead the
+environment's push `-nu` is a site actuator (`mjTRN_SITE`) at the wrench frame's origin with
+`gear = -[f; m]` and `ctrl = 1`: MuJoCo applies `-J_site^T [R f; R m]` with `R` the axes of the
+site (the wrench frame) or of its `refsite` (the axes frame, or a world site for "base"),
+re-evaluated at every plant step in C. The check against `J^T nu` from `brace inspect` is in
+tests/test_plants.py.
 """
 
 from __future__ import annotations
@@ -64,6 +68,7 @@ class MujocoPlant(Plant):
                 raise PlantError(f"mujoco: joint {j.name}: damping {m.dof_damping[d]} differs from the URDF's {j.damping}")
         self.wrench_body = m.body(self.wrench.frame).id
         self.axes_body = None if self.wrench.axes == "base" else m.body(self.wrench.axes).id
+        self.wrench_actuator = m.actuator("brace_wrench").id if self.apply_wrench else None
         self._mass = np.zeros((m.nv, m.nv))
 
     def _spec(self) -> mujoco.MjSpec:
@@ -96,6 +101,31 @@ class MujocoPlant(Plant):
         # must reach the divergence check, not be replaced by the start pose).
         for bit in ("mjDSBL_CONTACT", "mjDSBL_LIMIT", "mjDSBL_FRICTIONLOSS", "mjDSBL_AUTORESET"):
             opt.disableflags |= int(getattr(mujoco.mjtDisableBit, bit))
+        if self.apply_wrench:
+            # The environment's push -nu as a site actuator (C-level, no Python per plant step):
+            # a site at the wrench frame's origin, gear = -[f; m] in the axes of the wrench frame
+            # (the site's own) or of a reference site (the axes frame, or the world for "base").
+            w = self.wrench
+            frame = spec.body(w.frame)
+            if frame is None:
+                raise PlantError(f"mujoco: wrench frame '{w.frame}' is not a body of {robot.file}")
+            frame.add_site(name="brace_wrench_at", pos=np.zeros(3))
+            refsite = ""
+            if w.axes == "base":
+                spec.worldbody.add_site(name="brace_wrench_axes", pos=np.zeros(3))
+                refsite = "brace_wrench_axes"
+            elif w.axes != w.frame:
+                spec.body(w.axes).add_site(name="brace_wrench_axes", pos=np.zeros(3))
+                refsite = "brace_wrench_axes"
+            spec.add_actuator(
+                name="brace_wrench",
+                target="brace_wrench_at",
+                trntype=mujoco.mjtTrn.mjTRN_SITE,
+                refsite=refsite,
+                gear=-np.concatenate([w.force, w.moment]),
+                ctrllimited=mujoco.mjtLimited.mjLIMITED_FALSE,
+                forcelimited=mujoco.mjtLimited.mjLIMITED_FALSE,
+            )
         if self.payload is not None:
             p = self.payload
             parent = spec.body(p.frame)
@@ -143,19 +173,12 @@ class MujocoPlant(Plant):
         mujoco.mj_jac(m, d, jacp, jacr, d.xpos[body], body)
         return FramePose(pose, np.vstack([jacp[:, self.dofs], jacr[:, self.dofs]]))
 
-    def _apply_wrench(self) -> None:
-        d = self.data
-        b = self.wrench_body
-        rot = np.eye(3) if self.axes_body is None else d.xmat[self.axes_body].reshape(3, 3)
-        force = -(rot @ self.wrench.force)
-        moment = -(rot @ self.wrench.moment)
-        d.xfrc_applied[b, :3] = force
-        d.xfrc_applied[b, 3:] = moment + np.cross(d.xpos[b] - d.xipos[b], force)
-
     def run(self, q0: Mat, qd0: Mat, steps: int, controller: Controller) -> tuple[Mat, Mat]:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         self._set(np.asarray(q0, float), np.asarray(qd0, float))
+        if self.wrench_actuator is not None:
+            d.ctrl[self.wrench_actuator] = 1.0
         d.time = 0.0
         self.joint_excess[:] = -np.inf
         self.record_limits(d.qpos[self.qpos])
@@ -171,13 +194,20 @@ class MujocoPlant(Plant):
             started = time.perf_counter()
             d.qfrc_applied[self.dofs] = tau
             for _ in range(self.substeps):
-                mujoco.mj_step1(m, d)
-                if self.apply_wrench:
-                    self._apply_wrench()
-                mujoco.mj_step2(m, d)
+                mujoco.mj_step(m, d)
                 self.record_limits(d.qpos[self.qpos])
             self.plant_seconds += time.perf_counter() - started
         q = d.qpos[self.qpos].copy()
         qd = d.qvel[self.dofs].copy()
         self.check_state(steps, q, qd)
         return q, qd
+
+    def wrench_generalized_force(self, q: Mat) -> Mat:
+        """The generalized force of the environment's push at `q` (what the site actuator applies),
+        for tests: `-J^T [R f; R m]` with the wrench frame's Jacobian."""
+        m, d = self.model, self.data
+        self._set(q, np.zeros(self.robot.nv))
+        if self.wrench_actuator is not None:
+            d.ctrl[self.wrench_actuator] = 1.0
+        mujoco.mj_forward(m, d)
+        return d.qfrc_actuator[self.dofs].copy()
