@@ -8,10 +8,9 @@
 #![warn(missing_docs)]
 
 pub mod codec;
+pub mod docs;
 pub mod engine;
 pub mod keys;
-#[doc(hidden)]
-pub mod runtime_shim;
 pub mod service;
 pub mod settings;
 pub mod status;

@@ -72,6 +72,8 @@ impl ControllerService {
         options.overrides = settings.overrides.clone();
         options.external_reference = settings.external_reference;
         options.external_wrench = settings.external_wrench;
+        options.safety.saturate_effort = settings.saturate_effort;
+        options.safety.torque_rate_limit = settings.torque_rate_limit;
         let engine = Engine::new(&scenario, options).map_err(|e| format!("robot {}: {e}", settings.robot_id))?;
         let keys = Keys::new(&settings.key_prefix);
         let zerr = |what: &str, e: zenoh::Error| format!("robot {}: cannot declare {what}: {e}", settings.robot_id);
@@ -386,7 +388,7 @@ impl Worker {
 
     fn config_json(&self) -> Value {
         let rt = self.engine.runtime();
-        let variables: Vec<Value> = rt.variables().iter().map(|v| variable_json(v)).collect();
+        let variables: Vec<Value> = rt.variables().iter().map(variable_json).collect();
         let tunables: serde_json::Map<String, Value> = self.engine.tunables().into_iter().map(|(k, v)| (k, json!(v))).collect();
         json!({
             "robot_id": self.settings.robot_id,
@@ -399,6 +401,7 @@ impl Worker {
             "control_rate_hz": self.scenario.control_rate,
             "use_external_reference": self.settings.external_reference,
             "use_measured_wrench": self.settings.external_wrench,
+            "safety": { "saturate_effort": self.settings.saturate_effort, "torque_rate_limit": self.settings.torque_rate_limit },
             "watchdog": { "timeout_ms": self.settings.watchdog.timeout_ms, "status_period_ms": self.settings.watchdog.status_period_ms },
             "tunables": tunables,
             "variables": variables,
@@ -431,7 +434,8 @@ impl Worker {
                     tracing::info!(robot = %self.settings.robot_id, "tunables changed");
                 }
                 let body = self.config_json().to_string();
-                if let Err(e) = query.reply(self.keys.config.clone(), body).encoding(Encoding::APPLICATION_JSON).wait() {
+                let att = attachment(self.status.last_seq.unwrap_or(0), now_ns());
+                if let Err(e) = query.reply(self.keys.config.clone(), body).encoding(Encoding::APPLICATION_JSON).attachment(att).wait() {
                     tracing::warn!("cannot reply to config: {e}");
                 }
             }
@@ -454,7 +458,7 @@ impl Worker {
         self.pubsub_armed = false;
         self.status_dirty = true;
         let body = json!({ "reset": true, "robot_id": self.settings.robot_id, "time_ns": now_ns() }).to_string();
-        if let Err(e) = query.reply(self.keys.reset.clone(), body).encoding(Encoding::APPLICATION_JSON).wait() {
+        if let Err(e) = query.reply(self.keys.reset.clone(), body).encoding(Encoding::APPLICATION_JSON).attachment(attachment(0, now_ns())).wait() {
             tracing::warn!("cannot reply to reset: {e}");
         }
         tracing::info!(robot = %self.settings.robot_id, "reset");
