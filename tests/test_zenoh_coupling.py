@@ -63,7 +63,7 @@ def test_fmu_and_service_give_equal_torques(repo: Path, release_bin: Path, tmp_p
     every output equal to 1e-12."""
     from brace_harness.shells.fmu import FmuShell
 
-    path = shortened(repo, tmp_path, "blasting-b", 1.0)
+    path = shortened(repo, tmp_path, "blasting-b", 2.0)  # 1 s hold, then the first side
     scenario = Scenario.load(path)
     robot = PhysicalRobot.from_urdf(scenario.robot, scenario.base, scenario.task_frame)
     fmu = tmp_path / "b.fmu"
@@ -85,9 +85,9 @@ def test_fmu_and_service_give_equal_torques(repo: Path, release_bin: Path, tmp_p
                 states.append((q, qd))
                 return a.tau
 
-            plant.run(f.start()[0], np.zeros(robot.nv), 1000, both)
-        assert len(states) == 1000
-        assert np.max(np.abs(states[-1][0] - states[0][0])) > 1e-3  # the states did change along the run
+            plant.run(f.start()[0], np.zeros(robot.nv), 2000, both)
+        assert len(states) == 2000
+        assert np.max(np.abs(states[-1][0] - states[0][0])) > 1e-2  # the arm moved along the run
 
 
 def test_free_running_reports_latency_and_missed_periods(repo: Path, release_bin: Path, tmp_path: Path) -> None:

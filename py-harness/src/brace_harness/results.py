@@ -19,7 +19,7 @@ import csv
 import json
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -48,80 +48,39 @@ class ShellOutput:
     virtual_limit_excursion: Mat
 
 
-@dataclass
 class Recorder:
-    """Accumulates the figures of `summary.json` at every control step and keeps rows at the
-    scenario's record rate."""
+    """Keeps every control step's state and shell outputs in preallocated arrays (cheap in the
+    loop) and computes the figures of `summary.json` and the rows of `timeseries.csv` (at the
+    scenario's record rate) from them."""
 
-    robot: PhysicalRobot
-    method: str
-    control_rate: float
-    record_every: int
-    steps: int
-    chain: list[str] = field(default_factory=list)
-    rows: list[list[float]] = field(default_factory=list)
-    sum_abs: float = 0.0
-    initial: float = 0.0
-    final: float = 0.0
-    max_pos: float = 0.0
-    max_ori: float = 0.0
-    max_null: float = 0.0
-    taken: int = 0
-
-    def __post_init__(self) -> None:
-        self.chain = self.robot.chain()
-        n = len(self.chain)
-        self.phys = [self.chain.index(j) for j in self.robot.joint_names]
-        self.virt = [self.chain.index(j) for j in self.robot.virtual_joints]
-        self.peak = np.zeros(n)
-        self.effort = np.array([j.effort if (math.isfinite(j.effort) and j.effort > 0) else np.inf for j in self.robot.joints])
-        self.torque_excess = np.full(self.robot.nv, -np.inf)
-        self.virtual_excess = np.zeros(len(self.virt))
-        self.previous_qv: Mat | None = None
-        # Torque rate |tau_k - tau_k-1| / dt (libfranka's check), from the second step on.
-        self.previous_tau: Mat | None = None
-        self.peak_rate = np.zeros(n)
-        self.max_rate = 0.0
-        self.max_rate_joint: str | None = None
-        self.max_rate_time: float | None = None
-        self.rate_steps_over = 0
+    def __init__(self, robot: PhysicalRobot, method: str, control_rate: float, record_every: int, steps: int) -> None:
+        self.robot = robot
+        self.method = method
+        self.control_rate = control_rate
+        self.record_every = record_every
+        self.steps = steps
+        self.chain = robot.chain()
+        self.phys = [self.chain.index(j) for j in robot.joint_names]
+        self.virt = [self.chain.index(j) for j in robot.virtual_joints]
+        n, nv = robot.nv, len(robot.virtual_joints)
+        self.q = np.zeros((steps, n))
+        self.qd = np.zeros((steps, n))
+        self.tau = np.zeros((steps, n))
+        self.tau_r = np.zeros((steps, n))
+        self.scalars = np.zeros((steps, 6))  # h, sum|tau|, position error, orientation error, |N qd|, sigma_min
+        self.qv = np.zeros((steps, nv))
+        self.vex = np.zeros((steps, nv))
+        self.taken = 0
 
     def add(self, k: int, t: float, q: Mat, qd: Mat, out: ShellOutput) -> None:
-        dt = 1.0 / self.control_rate
-        qv = np.asarray(out.q_virtual, float)
-        qdv = np.zeros_like(qv) if self.previous_qv is None else (qv - self.previous_qv) / dt
-        self.previous_qv = qv
-        s = float(out.sum_abs_tau)
-        if k == 0:
-            self.initial = s
-        self.final = s
-        self.sum_abs += s
-        self.taken += 1
-        tau = np.asarray(out.tau, float)
-        if self.previous_tau is not None:
-            rate = np.abs(tau - self.previous_tau) / dt
-            self.peak_rate[self.phys] = np.maximum(self.peak_rate[self.phys], rate)
-            i = int(np.argmax(rate))
-            if self.max_rate_joint is None or rate[i] > self.max_rate:
-                self.max_rate, self.max_rate_joint, self.max_rate_time = float(rate[i]), self.robot.joint_names[i], t
-            if rate[i] > TORQUE_RATE_LIMIT:
-                self.rate_steps_over += 1
-        self.previous_tau = tau
-        self.peak[self.phys] = np.maximum(self.peak[self.phys], np.abs(tau))
-        np.maximum(self.torque_excess, np.abs(tau) - self.effort, out=self.torque_excess)
-        if len(self.virt):
-            np.maximum(self.virtual_excess, np.asarray(out.virtual_limit_excursion, float), out=self.virtual_excess)
-        self.max_pos = max(self.max_pos, out.position_error)
-        self.max_ori = max(self.max_ori, out.orientation_error)
-        self.max_null = max(self.max_null, out.null_space_velocity)
-        if k % self.record_every == 0 or k + 1 == self.steps:
-            n = len(self.chain)
-            full_q, full_qd, full_tau, full_tr = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
-            full_q[self.phys], full_qd[self.phys] = q, qd
-            full_q[self.virt], full_qd[self.virt] = qv, qdv
-            full_tau[self.phys] = tau
-            full_tr[self.phys] = out.tau_R
-            self.rows.append([t, *full_q, *full_qd, *full_tau, *full_tr, out.h, s, out.position_error, out.orientation_error, out.null_space_velocity, out.min_singular_value])
+        self.q[k] = q
+        self.qd[k] = qd
+        self.tau[k] = out.tau
+        self.tau_r[k] = out.tau_R
+        self.scalars[k] = (out.h, out.sum_abs_tau, out.position_error, out.orientation_error, out.null_space_velocity, out.min_singular_value)
+        self.qv[k] = out.q_virtual
+        self.vex[k] = out.virtual_limit_excursion
+        self.taken = k + 1
 
     def header(self) -> list[str]:
         h = ["t"]
@@ -129,32 +88,73 @@ class Recorder:
             h += [f"{prefix}_{n}" for n in self.chain]
         return h + ["h", "sum_abs_tau", "position_error_m", "orientation_error_rad", "null_space_velocity", "sigma_min_lower_bound"]
 
+    @property
+    def rows(self) -> np.ndarray:
+        """The timeseries rows: every record_every-th step and the last one."""
+        k = self.taken
+        if k == 0:
+            return np.zeros((0, len(self.header())))
+        dt = 1.0 / self.control_rate
+        idx = np.unique(np.concatenate([np.arange(0, k, self.record_every), [k - 1]]))
+        n = len(self.chain)
+        qdv = np.zeros_like(self.qv[:k])
+        if k > 1:
+            qdv[1:] = (self.qv[1:k] - self.qv[: k - 1]) / dt
+        out = np.zeros((len(idx), 1 + 4 * n + 6))
+        out[:, 0] = idx * dt
+        for block, (phys, virt) in enumerate(((self.q, self.qv), (self.qd, qdv), (self.tau, None), (self.tau_r, None))):
+            base = 1 + block * n
+            out[:, [base + c for c in self.phys]] = phys[idx]
+            if virt is not None and self.virt:
+                out[:, [base + c for c in self.virt]] = virt[idx]
+        out[:, 1 + 4 * n :] = self.scalars[idx]
+        return out
+
     def summary(self, joint_excess: Mat, wall_time: float) -> dict[str, Any]:
         """The keys of brace's summary.json, in its order."""
+        k = self.taken
         dt = 1.0 / self.control_rate
-        torque = [{"joint": self.robot.joint_names[i], "amount": float(a)} for i, a in enumerate(self.torque_excess) if a > 0.0]
+        tau = self.tau[:k]
+        sums = self.scalars[:k, 1]
+        effort = np.array([j.effort if (math.isfinite(j.effort) and j.effort > 0) else np.inf for j in self.robot.joints])
+        torque_excess = (np.abs(tau) - effort).max(axis=0) if k else np.full(self.robot.nv, -np.inf)
+        torque = [{"joint": self.robot.joint_names[i], "amount": float(a)} for i, a in enumerate(torque_excess) if a > 0.0]
         excess = np.zeros(len(self.chain))
         excess[self.phys] = joint_excess
-        excess[self.virt] = self.virtual_excess
+        if self.virt and k:
+            excess[self.virt] = self.vex[:k].max(axis=0)
         joints = [{"joint": self.chain[i], "amount": float(a)} for i, a in enumerate(excess) if a > 0.0]
+        peak = np.zeros(len(self.chain))
+        peak_rate = np.zeros(len(self.chain))
+        max_rate, rate_joint, rate_time, over = 0.0, None, None, 0
+        if k:
+            peak[self.phys] = np.abs(tau).max(axis=0)
+        if k > 1:
+            # Torque rate |tau_k - tau_k-1| / dt (libfranka's check), from the second step on.
+            rate = np.abs(np.diff(tau, axis=0)) / dt
+            peak_rate[self.phys] = rate.max(axis=0)
+            step_peak = rate.max(axis=1)
+            s = int(np.argmax(step_peak))
+            max_rate, rate_joint, rate_time = float(step_peak[s]), self.robot.joint_names[int(np.argmax(rate[s]))], (s + 1) * dt
+            over = int(np.count_nonzero(step_peak > TORQUE_RATE_LIMIT))
         return {
             "method": self.method,
-            "mean_sum_abs_tau": self.sum_abs / max(self.taken, 1),
-            "integral_sum_abs_tau": self.sum_abs * dt,
-            "initial_sum_abs_tau": self.initial,
-            "final_sum_abs_tau": self.final,
-            "peak_abs_tau": self.peak.tolist(),
+            "mean_sum_abs_tau": float(sums.mean()) if k else 0.0,
+            "integral_sum_abs_tau": float(sums.sum() * dt),
+            "initial_sum_abs_tau": float(sums[0]) if k else 0.0,
+            "final_sum_abs_tau": float(sums[-1]) if k else 0.0,
+            "peak_abs_tau": peak.tolist(),
             "torque_limit_violations": torque,
             "joint_limit_violations": joints,
-            "max_position_error_m": self.max_pos,
-            "max_orientation_error_rad": self.max_ori,
-            "max_null_space_velocity": self.max_null,
-            "max_torque_rate": self.max_rate,
-            "max_torque_rate_joint": self.max_rate_joint,
-            "max_torque_rate_time": self.max_rate_time,
-            "peak_torque_rate": self.peak_rate.tolist(),
-            "torque_rate_steps_over_limit": self.rate_steps_over,
-            "steps": self.taken,
+            "max_position_error_m": float(self.scalars[:k, 2].max()) if k else 0.0,
+            "max_orientation_error_rad": float(self.scalars[:k, 3].max()) if k else 0.0,
+            "max_null_space_velocity": float(self.scalars[:k, 4].max()) if k else 0.0,
+            "max_torque_rate": max_rate,
+            "max_torque_rate_joint": rate_joint,
+            "max_torque_rate_time": rate_time,
+            "peak_torque_rate": peak_rate.tolist(),
+            "torque_rate_steps_over_limit": over,
+            "steps": k,
             "wall_time_s": wall_time,
         }
 

@@ -90,6 +90,21 @@ class FmuShell(Shell):
             raise ShellError(f"{self.fmu_path}: FMI call failed while instantiating and initialising: {e}") from None
         base = 2 * self.n + len(SCALARS)
         self._start_virtual = np.array(outputs[base : base + self.nv_])
+        # Preallocated ctypes buffers (and numpy views of them) for the per-step calls: fmpy's
+        # setReal/getReal build new ctypes arrays from Python lists at every call.
+        import ctypes
+
+        from fmpy.fmi2 import fmi2Integer, fmi2Real, fmi2ValueReference
+
+        self._in_vr = (fmi2ValueReference * len(self.vr_inputs))(*self.vr_inputs)
+        self._in = (fmi2Real * len(self.vr_inputs))()
+        self._in_np = np.ctypeslib.as_array(self._in)
+        self._out_vr = (fmi2ValueReference * len(self.vr_outputs))(*self.vr_outputs)
+        self._out = (fmi2Real * len(self.vr_outputs))()
+        self._out_np = np.ctypeslib.as_array(self._out)
+        self._status_vr = (fmi2ValueReference * 1)(self.vr_status)
+        self._status = (fmi2Integer * 1)()
+        self._ctypes = ctypes
 
     def start(self) -> tuple[Mat, Mat]:
         return self._start.copy(), self._start_virtual.copy()
@@ -97,12 +112,18 @@ class FmuShell(Shell):
     def step(self, k: int, t: float, q: Mat, qd: Mat) -> ShellOutput:
         assert self.fmu is not None
         started = time.perf_counter()
+        fmu = self.fmu
         try:
             if k > 0:
-                self.fmu.doStep(currentCommunicationPoint=(k - 1) * self.dt, communicationStepSize=self.dt)
-            self.fmu.setReal(self.vr_inputs, [*map(float, q), *map(float, qd)])
-            values = self.fmu.getReal(self.vr_outputs)
-            status = self.fmu.getInteger([self.vr_status])[0]
+                fmu.fmi2DoStep(fmu.component, (k - 1) * self.dt, self.dt, 1)
+            n = self.n
+            self._in_np[:n] = q
+            self._in_np[n:] = qd
+            fmu.fmi2SetReal(fmu.component, self._in_vr, len(self._in_vr), self._in)
+            fmu.fmi2GetReal(fmu.component, self._out_vr, len(self._out_vr), self._out)
+            fmu.fmi2GetInteger(fmu.component, self._status_vr, 1, self._status)
+            status = self._status[0]
+            values = self._out_np.copy()
         except Exception as e:
             raise ShellError(f"FMU at t = {t:.4f} s (step {k}): {e}") from None
         finally:
@@ -111,9 +132,9 @@ class FmuShell(Shell):
             raise ShellError(f"FMU at t = {t:.4f} s (step {k}): status 'failed' (the controller refused the step; see the FMU's log)")
         return self.unpack(values)
 
-    def unpack(self, values: list[float]) -> ShellOutput:
+    def unpack(self, values: np.ndarray) -> ShellOutput:
         n, nv = self.n, self.nv_
-        v = np.array(values, dtype=float)
+        v = np.asarray(values, dtype=float)
         s = v[2 * n : 2 * n + len(SCALARS)]
         rest = v[2 * n + len(SCALARS) :]
         return ShellOutput(v[:n], v[n : 2 * n], *map(float, s), rest[:nv], rest[nv : 2 * nv])

@@ -188,7 +188,7 @@ class ZenohShell(Shell):
 
         return z_serialize((Int64(STAMP0_NS + k * round(self.dt * 1e9)), UInt64(k), list(self.robot.joint_names), [float(v) for v in q], [float(v) for v in qd], []))
 
-    def _command(self, payload: bytes, k: int, t: float) -> ShellOutput:
+    def _command(self, payload: Any, k: int, t: float) -> ShellOutput:
         from zenoh.ext import Int64, UInt64, z_deserialize
 
         layout = tuple[Int64, UInt64, list[str], list[float], list[float], float, float, float, float, float, float, float, list[float]]
@@ -216,7 +216,7 @@ class ZenohShell(Shell):
             for reply in replies:
                 if reply.ok is None:
                     raise ShellError(f"step at t = {t:.4f} s (state {k}): the service refused it: {reply.err.payload.to_bytes().decode(errors='replace')}")
-                return self._command(reply.ok.payload.to_bytes(), k, t)
+                return self._command(reply.ok.payload, k, t)
         finally:
             self.shell_seconds += time.perf_counter() - started
         alive = "" if self.process is None or self.process.poll() is None else f" (brace-service exited with status {self.process.returncode}{self._service_log()})"
@@ -232,7 +232,7 @@ class ZenohShell(Shell):
 
         def on_command(sample: Any) -> None:
             arrived = time.perf_counter_ns()
-            payload = sample.payload.to_bytes()
+            payload = sample.payload
             with self.lock:
                 self.latest[-1] = (payload, arrived)
                 self.lock.notify_all()
@@ -242,9 +242,9 @@ class ZenohShell(Shell):
         self.clock0: float | None = None
         self.held: ShellOutput | None = None
 
-    def _seq_of(self, payload: bytes) -> int:
+    def _seq_of(self, payload: Any) -> int:
         # The command starts with (Int64 stamp_ns, UInt64 seq): 8 + 8 little-endian bytes.
-        return int.from_bytes(payload[8:16], "little")
+        return int.from_bytes(payload.to_bytes()[8:16], "little")
 
     def _free_step(self, k: int, t: float, q: Mat, qd: Mat) -> ShellOutput:
         if self.clock0 is None:
@@ -324,7 +324,7 @@ class ZenohShell(Shell):
             self.session = None
         if self.process is not None:
             if self.process.poll() is None:
-                self.process.send_signal(signal.SIGINT)
+                self.process.send_signal(signal.SIGTERM)
                 try:
                     self.process.wait(timeout=5)
                 except subprocess.TimeoutExpired:
