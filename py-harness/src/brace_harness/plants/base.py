@@ -84,7 +84,7 @@ class Plant(ABC):
         self.joint_excess = np.full(robot.nv, -np.inf)
 
     def record_limits(self, q: Mat) -> None:
-        np.maximum(self.joint_excess, np.maximum(self._lower - q, q - self._upper), out=self.joint_excess)
+        np.maximum(self.joint_excess, np.maximum(np.subtract(self._lower, q), np.subtract(q, self._upper)), out=self.joint_excess)
 
     @property
     def joint_names(self) -> list[str]:
@@ -103,7 +103,8 @@ class Plant(ABC):
         """Runs `steps` control periods from `(q0, qd0)`; returns the final `(q, qd)`."""
 
     def check_state(self, k: int, q: Mat, qd: Mat) -> None:
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+        # One sum is finite iff every entry is (a NaN or an infinity propagates); cheap per step.
+        if not math.isfinite(float(q.sum()) + float(qd.sum())):
             bad = [n for n, a, b in zip(self.joint_names, q, qd) if not (math.isfinite(a) and math.isfinite(b))]
             raise PlantDiverged(
                 f"{self.kind} plant diverged at t = {k * self.control_period:.4f} s (control step {k}): "
@@ -111,9 +112,10 @@ class Plant(ABC):
             )
 
     def check_torque(self, k: int, tau: Mat) -> Mat:
-        tau = np.asarray(tau, dtype=float)
+        if not isinstance(tau, np.ndarray) or tau.dtype != np.float64:
+            tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.robot.nv,):
             raise PlantError(f"controller returned {tau.shape} torques at step {k}, expected {self.robot.nv} ({', '.join(self.joint_names)})")
-        if not np.all(np.isfinite(tau)):
+        if not math.isfinite(float(tau.sum())):
             raise PlantError(f"controller returned a non-finite torque at t = {k * self.control_period:.4f} s: {tau.tolist()}")
         return tau

@@ -69,6 +69,11 @@ class MujocoPlant(Plant):
         self.wrench_body = m.body(self.wrench.frame).id
         self.axes_body = None if self.wrench.axes == "base" else m.body(self.wrench.axes).id
         self.wrench_actuator = m.actuator("brace_wrench").id if self.apply_wrench else None
+        # Our joints are usually MuJoCo's first n, in order: then slices (views) replace fancy indexing.
+        n = robot.nv
+        contiguous = list(self.qpos) == list(range(n)) and list(self.dofs) == list(range(n))
+        self.qpos_index: slice | np.ndarray = slice(0, n) if contiguous else self.qpos
+        self.dof_index: slice | np.ndarray = slice(0, n) if contiguous else self.dofs
         self._mass = np.zeros((m.nv, m.nv))
 
     def _spec(self) -> mujoco.MjSpec:
@@ -183,22 +188,24 @@ class MujocoPlant(Plant):
         self.joint_excess[:] = -np.inf
         self.record_limits(d.qpos[self.qpos])
         WARNINGS.clear()
+        qi, di = self.qpos_index, self.dof_index
+        substeps = self.substeps
         for k in range(steps):
-            q = d.qpos[self.qpos].copy()
-            qd = d.qvel[self.dofs].copy()
+            q = d.qpos[qi].copy()
+            qd = d.qvel[di].copy()
             try:
                 self.check_state(k, q, qd)
             except PlantDiverged as e:
                 raise PlantDiverged(f"{e}; MuJoCo: {WARNINGS[0] if WARNINGS else 'no warning'}") from None
             tau = self.check_torque(k, controller(k, k * self.control_period, q, qd))
             started = time.perf_counter()
-            d.qfrc_applied[self.dofs] = tau
-            for _ in range(self.substeps):
+            d.qfrc_applied[di] = tau
+            for _ in range(substeps):
                 mujoco.mj_step(m, d)
-                self.record_limits(d.qpos[self.qpos])
+                self.record_limits(d.qpos[qi])
             self.plant_seconds += time.perf_counter() - started
-        q = d.qpos[self.qpos].copy()
-        qd = d.qvel[self.dofs].copy()
+        q = d.qpos[qi].copy()
+        qd = d.qvel[di].copy()
         self.check_state(steps, q, qd)
         return q, qd
 

@@ -135,9 +135,9 @@ class FmuShell(Shell):
     def unpack(self, values: np.ndarray) -> ShellOutput:
         n, nv = self.n, self.nv_
         v = np.asarray(values, dtype=float)
-        s = v[2 * n : 2 * n + len(SCALARS)]
-        rest = v[2 * n + len(SCALARS) :]
-        return ShellOutput(v[:n], v[n : 2 * n], *map(float, s), rest[:nv], rest[nv : 2 * nv])
+        b = 2 * n + len(SCALARS)
+        h, s, pos, ori, null, sigma = v[2 * n : b].tolist()
+        return ShellOutput(v[:n], v[n : 2 * n], h, s, pos, ori, null, sigma, v[b : b + nv], v[b + nv : b + 2 * nv])
 
     def finish(self, steps: int) -> None:
         if self.fmu is not None and steps > 0:
