@@ -12,8 +12,8 @@ one command out), `state` (states in) and `command` (commands out).
   against the wall clock and applies the latest command it has received, as a real robot does. It
   waits for the answer to the state it just sent at most until 80 % of the period has passed; a
   period whose answer did not arrive by then is a *missed period* (the previous command is held).
-  The run reports the latency (state published -> its command received) percentiles and the
-  missed periods.
+  The run reports the latency (state published -> its command received, every answer, late ones
+  included) percentiles, the missed periods and the late answers.
 
 The session is a client of the service's endpoint on 127.0.0.1, with multicast scouting and gossip
 off. `--start-service` starts `brace-service` on a free loopback port and stops it (by its PID)
@@ -227,15 +227,23 @@ class ZenohShell(Shell):
         import zenoh
 
         self.lock = threading.Condition()
-        self.latest: dict[int, tuple[bytes, int]] = {}
-        self.sent_ns: dict[int, int] = {}
+        self.answers: dict[int, Any] = {}  # seq -> command payload (only the awaited one is kept)
+        self.sent_ns: dict[int, int] = {}  # seq -> perf_counter_ns when its state was published
+        self.awaited = -1
 
         def on_command(sample: Any) -> None:
             arrived = time.perf_counter_ns()
             payload = sample.payload
+            seq = self._seq_of(payload)
             with self.lock:
-                self.latest[-1] = (payload, arrived)
-                self.lock.notify_all()
+                sent = self.sent_ns.pop(seq, None)
+                if sent is not None:  # every answer counts, late ones too
+                    self.latencies_ns.append(arrived - sent)
+                    if seq != self.awaited:
+                        self.late_commands += 1
+                if seq == self.awaited:
+                    self.answers[seq] = payload
+                    self.lock.notify_all()
 
         self.subscriber = self.session.declare_subscriber(f"{self.prefix}/command", on_command)
         self.publisher = self.session.declare_publisher(f"{self.prefix}/state", encoding=zenoh.Encoding.ZENOH_SERIALIZED, congestion_control=zenoh.CongestionControl.DROP, express=True)
@@ -246,6 +254,15 @@ class ZenohShell(Shell):
         # The command starts with (Int64 stamp_ns, UInt64 seq): 8 + 8 little-endian bytes.
         return int.from_bytes(payload.to_bytes()[8:16], "little")
 
+    def _wait_answer(self, k: int, deadline: float) -> Any | None:
+        with self.lock:
+            while k not in self.answers:
+                remaining = deadline - time.perf_counter()
+                if remaining <= 0:
+                    return None
+                self.lock.wait(remaining)
+            return self.answers.pop(k)
+
     def _free_step(self, k: int, t: float, q: Mat, qd: Mat) -> ShellOutput:
         if self.clock0 is None:
             self.clock0 = time.perf_counter()
@@ -254,42 +271,35 @@ class ZenohShell(Shell):
             now = time.perf_counter()
             if now >= tick:
                 break
-            time.sleep(min(tick - now, 0.0005) if tick - now > 0.0006 else 0)
+            if tick - now > 0.0006:
+                time.sleep(min(tick - now - 0.0005, 0.0005))
         started = time.perf_counter()
-        sent = time.perf_counter_ns()
-        self.publisher.put(self._state(k, q, qd))
-        deadline = tick + 0.8 * self.dt
-        answer: ShellOutput | None = None
+        payload = self._state(k, q, qd)
         with self.lock:
-            while True:
-                got = self.latest.get(-1)
-                if got is not None and self._seq_of(got[0]) == k:
-                    self.latencies_ns.append(got[1] - sent)
-                    answer = self._command(got[0], k, t)
-                    break
-                remaining = deadline - time.perf_counter()
-                if remaining <= 0:
-                    break
-                self.lock.wait(remaining)
+            self.awaited = k
+            self.answers.clear()
+            self.sent_ns[k] = time.perf_counter_ns()
+            # Forget states whose answers never came (bounded memory over long runs).
+            if len(self.sent_ns) > 1000:
+                for old in sorted(self.sent_ns)[:-100]:
+                    del self.sent_ns[old]
+        self.publisher.put(payload)
+        got = self._wait_answer(k, tick + 0.8 * self.dt)
         self.periods += 1
-        self.shell_seconds += time.perf_counter() - started
-        if answer is None:
+        answer: ShellOutput | None = None
+        if got is not None:
+            answer = self._command(got, k, t)
+        else:
             self.missed += 1
             if self.held is None:
                 # Nothing to hold yet: wait for the first answer (bounded by the timeout).
-                deadline = time.perf_counter() + self.timeout
-                with self.lock:
-                    while answer is None:
-                        got = self.latest.get(-1)
-                        if got is not None and self._seq_of(got[0]) == k:
-                            answer = self._command(got[0], k, t)
-                            break
-                        remaining = deadline - time.perf_counter()
-                        if remaining <= 0:
-                            raise ShellError(f"no command on {self.prefix}/command within {self.timeout:.0f} s of the first state")
-                        self.lock.wait(remaining)
+                got = self._wait_answer(k, time.perf_counter() + self.timeout)
+                if got is None:
+                    raise ShellError(f"no command on {self.prefix}/command within {self.timeout:.0f} s of the first state")
+                answer = self._command(got, k, t)
             else:
                 answer = self.held
+        self.shell_seconds += time.perf_counter() - started
         self.held = answer
         return answer
 
@@ -303,6 +313,7 @@ class ZenohShell(Shell):
             "periods": self.periods,
             "missed_periods": self.missed,
             "missed_fraction": self.missed / self.periods if self.periods else math.nan,
+            "late_commands": self.late_commands,
             "latency_ms": {**pct, "max": float(lat.max()) if len(lat) else math.nan, "answered": int(len(lat))},
         }
 
