@@ -38,7 +38,7 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
         work = Path(tmp)
         fmu = pack_fmu(args.brace_bin, scenario.file, work / "bench.fmu")
         plants = {kind: make_plant(kind, scenario, brace, work, states=5)[0] for kind in ("mujoco", "exudyn")}
-        combos = [("fmu", "mujoco"), ("fmu", "exudyn"), ("zenoh", "mujoco"), ("zenoh", "exudyn")]
+        combos = [] if args.only_free else [("fmu", "mujoco"), ("fmu", "exudyn"), ("zenoh", "mujoco"), ("zenoh", "exudyn")]
         for via, kind in combos:
             with ExitStack() as stack:
                 if via == "fmu":
@@ -63,9 +63,9 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
             with ZenohShell.open(scenario, robot, args.method, None, True, args.brace_bin, "free", 10.0, work) as shell:
                 r = run_coupled(scenario, plants["mujoco"], shell, args.method, duration=args.free_seconds, extend=True)
             i = r.info
-            results["free_running"] = {k: i[k] for k in ("simulated_s", "wall_time_s", "periods", "missed_periods", "missed_fraction", "latency_ms")}
+            results["free_running"] = {k: i[k] for k in ("simulated_s", "wall_time_s", "periods", "missed_periods", "missed_fraction", "late_commands", "latency_ms")}
             lat = i["latency_ms"]
-            print(f"zenoh free-running x mujoco over {i['simulated_s']:.0f} s: {i['missed_periods']} of {i['periods']} periods missed "
+            print(f"zenoh free-running x mujoco over {i['simulated_s']:.0f} s: {i['missed_periods']} of {i['periods']} periods missed, {i['late_commands']} answers late "
                   f"({100 * i['missed_fraction']:.3f} %); latency ms p50 {lat.get('p50', float('nan')):.3f}, p90 {lat.get('p90', float('nan')):.3f}, "
                   f"p99 {lat.get('p99', float('nan')):.3f}, p99.9 {lat.get('p99.9', float('nan')):.3f}, max {lat['max']:.3f}", flush=True)
     return results
@@ -78,6 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--method", default="proposed")
     p.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per lock-step run (default 5)")
     p.add_argument("--free-seconds", type=float, default=60.0, help="wall-clock seconds of the free-running run (default 60; 0 skips)")
+    p.add_argument("--only-free", action="store_true", help="only the free-running run")
     p.add_argument("--json", type=Path, help="also write the figures as JSON")
     args = p.parse_args(argv)
     try:

@@ -267,12 +267,13 @@ class ZenohShell(Shell):
         if self.clock0 is None:
             self.clock0 = time.perf_counter()
         tick = self.clock0 + k * self.dt
-        while True:  # pace: the state of t_k leaves at wall time clock0 + k dt
-            now = time.perf_counter()
-            if now >= tick:
-                break
-            if tick - now > 0.0006:
-                time.sleep(min(tick - now - 0.0005, 0.0005))
+        # Pace: the state of t_k leaves at wall time clock0 + k dt: sleep until 0.3 ms before the
+        # tick (sleep overshoots by tens of microseconds), then spin the rest.
+        remaining = tick - time.perf_counter()
+        if remaining > 0.0003:
+            time.sleep(remaining - 0.0003)
+        while time.perf_counter() < tick:
+            pass
         started = time.perf_counter()
         payload = self._state(k, q, qd)
         with self.lock:
