@@ -102,3 +102,26 @@ def test_fmu_on_plant_matches_builtin(cases: dict[str, Any], release_bin: Path, 
         start = np.array([series[f"q_{j}"][first][0] for j in plant.joint_names])
         assert np.allclose(q0, start, atol=1e-12), "the FMU's start values are the built-in run's start"
         assert_matches_builtin(result, ref, series, f"{name} {method} fmu x {plant_kind}")
+        if plant_kind == "mujoco":  # MuJoCo's Euler is the built-in plant's scheme: the same run
+            assert abs(result.summary["mean_sum_abs_tau"] - ref["mean_sum_abs_tau"]) < 1e-9 * ref["mean_sum_abs_tau"]
+
+
+@pytest.mark.parametrize("plant_kind", ["mujoco", "exudyn"])
+def test_payload_body_through_the_fmu_matches_builtin(repo: Path, release_bin: Path, tmp_path: Path, plant_kind: str) -> None:
+    """heavy-lift-payload: the plant carries the 6.1 kg body (weight and inertia, no wrench) as the
+    built-in plant does; the controller keeps F_R. Same figures within the same bounds."""
+    from brace_harness.shells.fmu import FmuShell
+
+    path = shortened(repo, tmp_path, "heavy-lift-payload", 13.0)
+    scenario = Scenario.load(path)
+    assert scenario.payload is not None and scenario.payload.mass == 6.1
+    fmu = tmp_path / "p.fmu"
+    subprocess.run([str(release_bin / "brace"), "fmu", str(path), "--output", str(fmu)], check=True, capture_output=True, timeout=300)
+    ref, series = builtin(release_bin, path, "proposed", tmp_path / "ref")
+    plant, _ = make_plant(plant_kind, scenario, release_bin / "brace", tmp_path, states=5)
+    assert plant.payload is not None and not plant.apply_wrench
+    with FmuShell(fmu, plant.robot, "proposed", scenario.timing.control_rate, scenario.timing.duration) as shell:
+        result = run_coupled(scenario, plant, shell, "proposed")
+    assert_matches_builtin(result, ref, series, f"heavy-lift-payload proposed fmu x {plant_kind}")
+    if plant_kind == "mujoco":  # same scheme as the built-in plant: the same run
+        assert abs(result.summary["mean_sum_abs_tau"] - ref["mean_sum_abs_tau"]) < 1e-9 * ref["mean_sum_abs_tau"]

@@ -56,6 +56,7 @@ def test_lockstep_on_mujoco_matches_builtin(scenarios: dict[str, Any], release_b
         start = np.array([series[f"q_{j}"][0] for j in plant.joint_names])
         assert np.allclose(q0, start, atol=1e-12), "the service's config start values are the built-in run's start"
         assert_matches_builtin(result, ref, series, f"{name} {method} zenoh lock-step x mujoco")
+        assert abs(result.summary["mean_sum_abs_tau"] - ref["mean_sum_abs_tau"]) < 1e-9 * ref["mean_sum_abs_tau"]
 
 
 def test_fmu_and_service_give_equal_torques(repo: Path, release_bin: Path, tmp_path: Path) -> None:
