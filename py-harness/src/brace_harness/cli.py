@@ -63,6 +63,7 @@ def open_shell(args: argparse.Namespace, via: str, scenario: Scenario, robot: Ph
             mode=args.mode,
             timeout=args.timeout,
             work=out,
+            key_prefix=args.key_prefix,
         )
     )
 
@@ -186,6 +187,7 @@ def parser() -> argparse.ArgumentParser:
         q.add_argument("--fmu", help="FMU file (default: pack one with `brace fmu` into the output folder)")
         q.add_argument("--connect", help="endpoint of a running brace-service, e.g. tcp/127.0.0.1:7447")
         q.add_argument("--start-service", action="store_true", help="start brace-service for the run and stop it afterwards")
+        q.add_argument("--key-prefix", help="the service's key prefix (default brace/<scenario name>, what --start-service uses)")
         q.add_argument("--brace-bin", type=Path, help="folder with brace and brace-service (default: PATH)")
         q.add_argument("--mode", choices=("lockstep", "free"), default="lockstep", help="Zenoh coupling: lock-step `step` queries, or free-running against the wall clock")
         q.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the service (default 10)")
