@@ -59,9 +59,9 @@ def test_zenoh_needs_an_endpoint_on_loopback(repo: Path, release_bin: Path, tmp_
 
 
 def test_a_run_that_blows_up_is_a_clear_error_and_stops_the_service(repo: Path, release_bin: Path, tmp_path: Path) -> None:
-    """Gains far beyond what a 100 Hz loop can hold: the state grows without bound until the
-    controller refuses a step; the harness says when and why, exits 1, writes no summary and
-    stops the service it started."""
+    """Gains far beyond what a 100 Hz loop can hold: the service refuses the scenario when it loads
+    it (the sampled task loop would diverge), the harness passes that on, exits 1, writes no summary
+    and leaves no service running."""
     text = (repo / HEAVY).read_text()
     for old, new in (('robot = "../sawyer.urdf"', f'robot = "{repo / "robots" / "sawyer.urdf"}"'),
                      ("control_rate = 1000.0", "control_rate = 100.0"), ("plant_rate = 2000.0", "plant_rate = 100.0"),
@@ -74,7 +74,8 @@ def test_a_run_that_blows_up_is_a_clear_error_and_stops_the_service(repo: Path, 
     scenario.write_text(text)
     done = harness(repo, release_bin, "run", str(scenario), "--via", "zenoh", "--start-service", "--plant", "mujoco", "--method", "proposed", "--out", str(tmp_path / "o"))
     assert done.returncode == 1
-    assert "error: step at t = 0.1000 s (state 10): the service refused it" in done.stderr and "not finite" in done.stderr
+    assert "brace-service exited with status 2 before answering" in done.stderr, done.stderr
+    assert "control_rate above 5000" in done.stderr, done.stderr
     assert not (tmp_path / "o" / "summary.json").exists()
     left = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
     assert str(scenario) not in left, "the brace-service the harness started is stopped"
