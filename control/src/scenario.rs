@@ -163,6 +163,13 @@ pub struct ControllerSpec {
     /// Time constant of the smooth blend (s).
     #[serde(default = "default_limit_blend_time")]
     pub limit_blend_time: f64,
+    /// Joint-limit guard (proposed methods, beyond the paper): width of the band next to each
+    /// limit (rad or m). Given together with `limit_guard_speed`; off when both are absent.
+    #[serde(default)]
+    pub limit_guard_band: Option<f64>,
+    /// Joint-limit guard: push-back speed at a limit as a fraction of the joint's velocity limit.
+    #[serde(default)]
+    pub limit_guard_speed: Option<f64>,
     /// The controller's model of a `[payload]`: `"wrench"` (default, the paper: only `F_R`) or
     /// `"inertia"` (also the body's inertia in `M` and `c`; its weight stays in `F_R`).
     #[serde(default = "default_payload_model")]
@@ -441,6 +448,16 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
     params.null_velocity_limit = match c.null_velocity_limit {
         Some(f) => Some(at_least(path, "controller.null_velocity_limit", f, 0.0, true)?),
         None => None,
+    };
+    params.limit_guard = match (c.limit_guard_band, c.limit_guard_speed) {
+        (None, None) => None,
+        (Some(band), Some(speed)) => {
+            let band = at_least(path, "controller.limit_guard_band", band, 0.0, true)?;
+            let speed = at_least(path, "controller.limit_guard_speed", speed, 0.0, true)?;
+            Some(crate::controllers::LimitGuard { band, speed })
+        }
+        (Some(_), None) => return Err(field("controller.limit_guard_speed", "missing: limit_guard_band is given, so the guard needs its speed too".into())),
+        (None, Some(_)) => return Err(field("controller.limit_guard_band", "missing: limit_guard_speed is given, so the guard needs its band too".into())),
     };
     let blend_time = at_least(path, "controller.limit_blend_time", c.limit_blend_time, 0.0, true)?;
     params.limit_switch = match c.limit_switch.as_str() {

@@ -130,6 +130,25 @@ pub struct ControllerParams {
     /// ([`crate::payload::PayloadBody::weight`]), cancelled in the torque so it is not counted
     /// twice. `None` (the default, the paper's model): the model has no payload body.
     pub carried_weight: Option<ExternalWrench>,
+    /// A joint-limit guard on the joints' actual positions (proposed methods; beyond the paper,
+    /// docs/method.md): within `band` of a limit, a null-space velocity pushes the joint back.
+    /// `None` (the default) leaves eq. (24) as the paper has it.
+    pub limit_guard: Option<LimitGuard>,
+}
+
+/// The joint-limit guard of [`ControllerParams::limit_guard`]: the null-space velocity
+/// `N_W g` is added to eq. (24), with `g_i = -speed qd_max_i (S(x_up) - S(x_low))`, where
+/// `x = 1 - distance / band` clamped to `[0, 1]` measures how deep joint `i` is
+/// in the band next to each limit and `S(x) = 6 x^5 - 15 x^4 + 10 x^3` is a C2 ramp (0 outside
+/// the band, `speed` times the velocity limit at and past the limit). It acts on `q`, so it
+/// holds the joints off their limits even when a model error makes `qd` drift from `qd_d`
+/// (the eq. (32)-(34) weighting only shapes `qd_d`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LimitGuard {
+    /// Width of the band next to each limit (rad or m, > 0; at most half the joint's range is used).
+    pub band: f64,
+    /// Push-back speed at the limit, as a fraction of the joint's velocity limit (> 0).
+    pub speed: f64,
 }
 
 impl ControllerParams {
@@ -155,6 +174,7 @@ impl ControllerParams {
             virtual_inertia: 1e-4,
             limit_switch: LimitSwitch::default(),
             carried_weight: None,
+            limit_guard: None,
         }
     }
 
@@ -216,6 +236,14 @@ impl ControllerParams {
         if let Some(f) = self.null_velocity_limit {
             if !(f.is_finite() && f > 0.0) {
                 return bad("null_velocity_limit", format!("must be a positive fraction of the velocity limits, got {f}"));
+            }
+        }
+        if let Some(g) = self.limit_guard {
+            if !(g.band.is_finite() && g.band > 0.0) {
+                return bad("limit_guard.band", format!("must be a width > 0 (rad or m), got {}", g.band));
+            }
+            if !(g.speed.is_finite() && g.speed > 0.0) {
+                return bad("limit_guard.speed", format!("must be a positive fraction of the velocity limits, got {}", g.speed));
             }
         }
         if !(self.control_period.is_finite() && self.control_period > 0.0) {

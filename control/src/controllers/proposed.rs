@@ -129,6 +129,17 @@ impl NullSpaceCore {
         // it (critically damped, exact over dt) so W_ii = M_ii + s_i |d_i| never jumps.
         let dt = input.time - self.previous_time;
         approach_pattern(model, input.q, input.qd, &mut self.limit_pattern);
+        if let Some(guard) = c.params.limit_guard {
+            // Inside a guard band the limit term stays on whichever way the joint moves: there the
+            // guard makes the velocity change sign, and |d| is large, so the (34) test would
+            // switch large terms of W on and off (docs/method.md).
+            for (on, (joint, &q)) in self.limit_pattern.iter_mut().zip(model.joints.iter().zip(input.q.iter())) {
+                let width = guard.band.min(0.5 * (joint.limits.upper - joint.limits.lower));
+                if width.is_finite() && (joint.limits.upper - q < width || q - joint.limits.lower < width) {
+                    *on = true;
+                }
+            }
+        }
         for i in 0..self.limit_pattern.len() {
             let target = if self.limit_pattern[i] { 1.0 } else { 0.0 };
             (self.limit_blend[i], self.limit_blend_rate[i]) = match c.params.limit_switch {
@@ -165,6 +176,14 @@ impl NullSpaceCore {
             // of (25) turns into torque steps.
             let scale = smooth_velocity_scale(model, &self.null_velocity, fraction);
             self.null_velocity *= scale;
+        }
+        if let Some(guard) = c.params.limit_guard {
+            // The joint-limit guard (beyond the paper): N_W g, from the actual positions q, added
+            // after the saturation so that it is never scaled away by a large N_W ydot.
+            if limit_guard_velocity(model, input.q, guard, &mut self.vector_a) {
+                self.weighted_pinv.project_null(&c.jacobian, &self.vector_a, &mut self.vector_b);
+                self.null_velocity += &self.vector_b;
+            }
         }
 
         // qd_d = J_W^+ xd + N_W ydot   (24)
@@ -294,6 +313,31 @@ impl NullSpaceCore {
         self.previous_limit_blend_rate.copy_from_slice(&m.previous_limit_blend_rate);
         Ok(())
     }
+}
+
+/// The guard velocity `g` of [`super::LimitGuard`] into `out`; false when every joint is outside
+/// its bands (then `g = 0`). Joints without a finite range are left alone.
+fn limit_guard_velocity(model: &Model, q: &[f64], guard: super::LimitGuard, out: &mut DVector<f64>) -> bool {
+    let ramp = |x: f64| {
+        let x = x.clamp(0.0, 1.0);
+        x * x * x * (10.0 + x * (6.0 * x - 15.0))
+    };
+    let mut any = false;
+    for (i, joint) in model.joints.iter().enumerate() {
+        let (low, high) = (joint.limits.lower, joint.limits.upper);
+        let width = guard.band.min(0.5 * (high - low));
+        let speed = guard.speed * joint.limits.velocity;
+        out[i] = 0.0;
+        if !(width.is_finite() && width > 0.0 && speed.is_finite()) {
+            continue;
+        }
+        let push = ramp(1.0 - (high - q[i]) / width) - ramp(1.0 - (q[i] - low) / width);
+        if push != 0.0 {
+            any = true;
+            out[i] = -speed * push;
+        }
+    }
+    any
 }
 
 /// Exponent of the smooth saturation in [`smooth_velocity_scale`].
