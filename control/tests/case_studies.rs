@@ -217,6 +217,41 @@ fn variants_keep_torque_rates_limits_and_tracking() {
     }
 }
 
+/// heavy-lift-payload (6.1 kg body in the plant) with the controller's weight estimate `F_R`
+/// wrong, and with other body masses (`F_R = m g`): every method within the torque-rate bounds,
+/// no joint-limit violation by the proposed methods. The shipped joint-limit guard is what holds
+/// 50 N (without it both proposed methods pass right_j4's limit and run away, docs/method.md);
+/// 55 N and 70 N still fail (`proposed` at 55 N, `proposed-descent` at 70 N) and are not listed.
+#[test]
+#[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
+fn payload_weight_errors_and_masses_keep_rates_and_limits() {
+    let force_60 = "force = [0.0, 0.0, 60.0]";
+    let mut cases: Vec<(String, Scenario)> = Vec::new();
+    for f in [50, 65] {
+        cases.push((format!("heavy-lift-payload F_R {f} N"), variant("heavy-lift-payload", &[(force_60, format!("force = [0.0, 0.0, {f}.0]").as_str())])));
+    }
+    for (mass, weight) in [("3.0", "29.43"), ("8.0", "78.48"), ("10.0", "98.1")] {
+        let m = format!("mass = {mass}");
+        let f = format!("force = [0.0, 0.0, {weight}]");
+        cases.push((format!("heavy-lift-payload {mass} kg"), variant("heavy-lift-payload", &[("mass = 6.1", m.as_str()), (force_60, f.as_str())])));
+    }
+    // Without the guard, 50 N loses the arm (the defect this test guards against).
+    let unguarded = variant("heavy-lift-payload", &[(force_60, "force = [0.0, 0.0, 50.0]"), ("limit_guard_band = 0.25\nlimit_guard_speed = 1.0\n", "")]);
+    let s = simulate(&unguarded, Method::ProposedDescent, |_| {}).unwrap().summary;
+    assert!(!s.joint_limit_violations.is_empty() && s.max_torque_rate > TORQUE_RATE_LIMIT, "unguarded 50 N: {:?}, {} N m/s", s.joint_limit_violations, s.max_torque_rate);
+    for (name, s) in &cases {
+        let r = run_all(s);
+        check_torque_rates(name, &r);
+        for m in [Method::Proposed, Method::ProposedDescent] {
+            let p = &r[&m];
+            assert!(p.joint_limit_violations.is_empty(), "{name} {m}: {:?}", p.joint_limit_violations);
+            // No runaway: the tracking stays at the level the weight error itself causes (mke-damped's).
+            let base = &r[&Method::MkeDamped];
+            assert!(p.max_position_error_m < 1.5 * base.max_position_error_m + 2e-3, "{name} {m}: {} m vs {} m", p.max_position_error_m, base.max_position_error_m);
+        }
+    }
+}
+
 /// The 500 mm lift misses the 0.9 torque ratio, yet proposed-descent reduces the paper's cost
 /// `h = 1/2 |tau_R|^2` (eq. 28) as much as on the shipped 650 mm lift: the shortfall is in the part
 /// of `sum |tau|` that `h` does not see (the arm's own gravity), not in the method's descent.
@@ -299,10 +334,11 @@ fn heavy_lift_with_a_payload_body() {
 
 /// Table 2's null-space gain K_N = 4, kept otherwise as shipped, loses the arm on the payload
 /// body under the paper's model: the joints do not follow the limit-weighted `qd_d` of eq. (24).
+/// Run without the joint-limit guard, as diagnosed (the guard acts on that very drift).
 #[test]
 #[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
 fn table_2_null_space_gain_loses_the_arm_under_a_payload_model_error() {
-    let slow = variant("heavy-lift-payload", &[("null_space_gain = 10.0", "null_space_gain = 4.0")]);
+    let slow = variant("heavy-lift-payload", &[("null_space_gain = 10.0", "null_space_gain = 4.0"), ("limit_guard_band = 0.25\nlimit_guard_speed = 1.0\n", "")]);
     let s = simulate(&slow, Method::ProposedDescent, |_| {}).unwrap().summary;
     assert!(!s.joint_limit_violations.is_empty() && s.max_torque_rate > TORQUE_RATE_LIMIT, "{:?}, {} N m/s", s.joint_limit_violations, s.max_torque_rate);
 }

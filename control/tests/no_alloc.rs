@@ -126,6 +126,8 @@ fn control_steps_allocate_nothing() {
                 params.limit_switch = brace_control::controllers::LimitSwitch::Literal;
             }
             params.null_velocity_limit = Some(0.3);
+            // A band wider than half of every range puts every joint in it: the guard always runs.
+            params.limit_guard = Some(brace_control::controllers::LimitGuard { band: 10.0, speed: 0.5 });
             params.adaptive_alphas = method == Method::ProposedDescent;
             params.torque_weight = capacity.clone();
             // A huge threshold forces the eigenvalue path of the damping decision.

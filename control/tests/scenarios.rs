@@ -66,6 +66,10 @@ fn bad_scenarios_name_the_field_and_the_expected_form() {
         (Box::new(|s| s.replace("joint_limit_gamma = 1.0", "joint_limit_gamma = 0.0")), "joint_limit_gamma"),
         (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_switch = \"soft\"")), "field `controller.limit_switch`: expected \"smooth\" or \"literal\""),
         (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_blend_time = 0.0")), "field `controller.limit_blend_time`: expected a finite number > 0, got 0"),
+        (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_guard_band = 0.2")), "field `controller.limit_guard_speed`: missing"),
+        (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_guard_speed = 1.0")), "field `controller.limit_guard_band`: missing"),
+        (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_guard_band = -0.1\nlimit_guard_speed = 1.0")), "field `controller.limit_guard_band`: expected a finite number > 0, got -0.1"),
+        (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_guard_band = 0.2\nlimit_guard_speed = 0.0")), "field `controller.limit_guard_speed`: expected a finite number > 0, got 0"),
         (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\npayload_model = \"mass\"")), "field `controller.payload_model`"),
         (Box::new(|s| s.replace("[start]", "[payload]\nframe = \"frame6\"\nmass = 1.0\ninertia = [0.01, 0.01]\n\n[start]")), "field `payload.inertia`: expected 6 numbers"),
         (Box::new(|s| s.replace("[start]", "[payload]\nframe = \"virtual_ee\"\nmass = 1.0\ninertia = [0.01, 0.01, 0.01, 0.0, 0.0, 0.0]\n\n[start]")), "field `payload.frame`: 'virtual_ee' is moved by virtual joint"),
@@ -108,6 +112,9 @@ fn options_beyond_the_paper_load_and_take_effect() {
     let literal = load_variant(|s| short(s).replace("beta = 2.0", "beta = 2.0\nlimit_switch = \"literal\"")).unwrap();
     assert_eq!(literal.params.limit_switch, brace_control::controllers::LimitSwitch::Literal);
     assert_eq!(plain.params.limit_switch, brace_control::controllers::LimitSwitch::Smooth { time: 0.05 });
+    assert_eq!(plain.params.limit_guard, None);
+    let guarded = load_variant(|s| short(s).replace("beta = 2.0", "beta = 2.0\nlimit_guard_band = 0.25\nlimit_guard_speed = 1.0")).unwrap();
+    assert_eq!(guarded.params.limit_guard, Some(brace_control::controllers::LimitGuard { band: 0.25, speed: 1.0 }));
     let slow = load_variant(|s| short(s).replace("beta = 2.0", "beta = 2.0\nlimit_blend_time = 0.2")).unwrap();
     assert_eq!(slow.params.limit_switch, brace_control::controllers::LimitSwitch::Smooth { time: 0.2 });
     let (lit, sl) = (run(&literal), run(&slow));

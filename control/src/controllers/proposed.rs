@@ -421,6 +421,39 @@ mod tests {
     use super::*;
 
     #[test]
+    fn limit_guard_is_zero_outside_its_band_and_pushes_back_inside() {
+        let model = Model::from_urdf_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/sawyer.urdf"), "right_arm_base_link", "right_hand").unwrap();
+        let guard = super::super::LimitGuard { band: 0.25, speed: 1.0 };
+        let j = 4; // right_j4: [-2.9761, 2.9761] rad, 3.485 rad/s
+        let (high, vmax) = (model.joints[j].limits.upper, model.joints[j].limits.velocity);
+        let mut out = DVector::zeros(7);
+        let g_at = |qj: f64, out: &mut DVector<f64>| {
+            let mut q = [0.0; 7];
+            q[j] = qj;
+            let any = limit_guard_velocity(&model, &q, guard, out);
+            (any, out[j])
+        };
+        // The neutral pose is outside every band: nothing.
+        assert_eq!(g_at(0.0, &mut out), (false, 0.0));
+        assert_eq!(g_at(high - 0.2501, &mut out), (false, 0.0));
+        // Inside: away from the upper limit (negative), the C2 ramp 6x^5 - 15x^4 + 10x^3 at x = 1/2 is 1/2.
+        let (any, g) = g_at(high - 0.125, &mut out);
+        assert!(any);
+        approx::assert_relative_eq!(g, -0.5 * vmax, epsilon = 1e-12);
+        // At and past the limit: the full speed; mirrored at the lower limit.
+        approx::assert_relative_eq!(g_at(high, &mut out).1, -vmax, epsilon = 1e-12);
+        approx::assert_relative_eq!(g_at(high + 0.3, &mut out).1, -vmax, epsilon = 1e-12);
+        approx::assert_relative_eq!(g_at(-high + 0.125, &mut out).1, 0.5 * vmax, epsilon = 1e-12);
+        // C1 at the band edge: the slope by finite differences vanishes there.
+        let h = 1e-4;
+        let edge = high - 0.25;
+        let slope = (g_at(edge + h, &mut out).1 - g_at(edge, &mut out).1) / h;
+        assert!(slope.abs() < 1e-5, "{slope}");
+        // Other joints stay untouched.
+        assert!((0..7).filter(|&i| i != j).all(|i| out[i] == 0.0));
+    }
+
+    #[test]
     fn smooth_velocity_scale_bounds_every_joint_and_is_smooth() {
         let model = Model::from_urdf_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/sawyer.urdf"), "right_arm_base_link", "right_hand").unwrap();
         let limits: Vec<f64> = model.joints.iter().map(|j| j.limits.velocity).collect();
