@@ -448,7 +448,10 @@ mod tests {
         let h = 1e-4;
         let edge = high - 0.25;
         let slope = (g_at(edge + h, &mut out).1 - g_at(edge, &mut out).1) / h;
-        assert!(slope.abs() < 1e-5, "{slope}");
+        // S'(x) = 30 x^2 (1 - x)^2: 30 h^2 / band^3 at the edge, 1.875 / band mid-band.
+        let mid = (g_at(high - 0.125 + h, &mut out).1 - g_at(high - 0.125 - h, &mut out).1) / (2.0 * h);
+        approx::assert_relative_eq!(mid, -vmax * 1.875 / 0.25, max_relative = 1e-6);
+        assert!(slope.abs() < 1e-4 && slope.abs() < 1e-5 * mid.abs(), "{slope} vs {mid}");
         // Other joints stay untouched.
         assert!((0..7).filter(|&i| i != j).all(|i| out[i] == 0.0));
     }
