@@ -129,6 +129,17 @@ impl NullSpaceCore {
         // it (critically damped, exact over dt) so W_ii = M_ii + s_i |d_i| never jumps.
         let dt = input.time - self.previous_time;
         approach_pattern(model, input.q, input.qd, &mut self.limit_pattern);
+        if let Some(guard) = c.params.limit_guard {
+            // Inside a guard band the limit term stays on whichever way the joint moves: there the
+            // guard makes the velocity change sign, and |d| is large, so the (34) test would
+            // switch large terms of W on and off (docs/method.md).
+            for (on, (joint, &q)) in self.limit_pattern.iter_mut().zip(model.joints.iter().zip(input.q.iter())) {
+                let width = guard.band.min(0.5 * (joint.limits.upper - joint.limits.lower));
+                if width.is_finite() && (joint.limits.upper - q < width || q - joint.limits.lower < width) {
+                    *on = true;
+                }
+            }
+        }
         for i in 0..self.limit_pattern.len() {
             let target = if self.limit_pattern[i] { 1.0 } else { 0.0 };
             (self.limit_blend[i], self.limit_blend_rate[i]) = match c.params.limit_switch {
@@ -165,6 +176,14 @@ impl NullSpaceCore {
             // of (25) turns into torque steps.
             let scale = smooth_velocity_scale(model, &self.null_velocity, fraction);
             self.null_velocity *= scale;
+        }
+        if let Some(guard) = c.params.limit_guard {
+            // The joint-limit guard (beyond the paper): N_W g, from the actual positions q, added
+            // after the saturation so that it is never scaled away by a large N_W ydot.
+            if limit_guard_velocity(model, input.q, guard, &mut self.vector_a) {
+                self.weighted_pinv.project_null(&c.jacobian, &self.vector_a, &mut self.vector_b);
+                self.null_velocity += &self.vector_b;
+            }
         }
 
         // qd_d = J_W^+ xd + N_W ydot   (24)
@@ -296,6 +315,31 @@ impl NullSpaceCore {
     }
 }
 
+/// The guard velocity `g` of [`super::LimitGuard`] into `out`; false when every joint is outside
+/// its bands (then `g = 0`). Joints without a finite range are left alone.
+fn limit_guard_velocity(model: &Model, q: &[f64], guard: super::LimitGuard, out: &mut DVector<f64>) -> bool {
+    let ramp = |x: f64| {
+        let x = x.clamp(0.0, 1.0);
+        x * x * x * (10.0 + x * (6.0 * x - 15.0))
+    };
+    let mut any = false;
+    for (i, joint) in model.joints.iter().enumerate() {
+        let (low, high) = (joint.limits.lower, joint.limits.upper);
+        let width = guard.band.min(0.5 * (high - low));
+        let speed = guard.speed * joint.limits.velocity;
+        out[i] = 0.0;
+        if !(width.is_finite() && width > 0.0 && speed.is_finite()) {
+            continue;
+        }
+        let push = ramp(1.0 - (high - q[i]) / width) - ramp(1.0 - (q[i] - low) / width);
+        if push != 0.0 {
+            any = true;
+            out[i] = -speed * push;
+        }
+    }
+    any
+}
+
 /// Exponent of the smooth saturation in [`smooth_velocity_scale`].
 const SATURATION_EXPONENT: i32 = 8;
 
@@ -386,6 +430,42 @@ null_space_controller!(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn limit_guard_is_zero_outside_its_band_and_pushes_back_inside() {
+        let model = Model::from_urdf_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/sawyer.urdf"), "right_arm_base_link", "right_hand").unwrap();
+        let guard = super::super::LimitGuard { band: 0.25, speed: 1.0 };
+        let j = 4; // right_j4: [-2.9761, 2.9761] rad, 3.485 rad/s
+        let (high, vmax) = (model.joints[j].limits.upper, model.joints[j].limits.velocity);
+        let mut out = DVector::zeros(7);
+        let g_at = |qj: f64, out: &mut DVector<f64>| {
+            let mut q = [0.0; 7];
+            q[j] = qj;
+            let any = limit_guard_velocity(&model, &q, guard, out);
+            (any, out[j])
+        };
+        // The neutral pose is outside every band: nothing.
+        assert_eq!(g_at(0.0, &mut out), (false, 0.0));
+        assert_eq!(g_at(high - 0.2501, &mut out), (false, 0.0));
+        // Inside: away from the upper limit (negative), the C2 ramp 6x^5 - 15x^4 + 10x^3 at x = 1/2 is 1/2.
+        let (any, g) = g_at(high - 0.125, &mut out);
+        assert!(any);
+        approx::assert_relative_eq!(g, -0.5 * vmax, epsilon = 1e-12);
+        // At and past the limit: the full speed; mirrored at the lower limit.
+        approx::assert_relative_eq!(g_at(high, &mut out).1, -vmax, epsilon = 1e-12);
+        approx::assert_relative_eq!(g_at(high + 0.3, &mut out).1, -vmax, epsilon = 1e-12);
+        approx::assert_relative_eq!(g_at(-high + 0.125, &mut out).1, 0.5 * vmax, epsilon = 1e-12);
+        // C1 at the band edge: the slope by finite differences vanishes there.
+        let h = 1e-4;
+        let edge = high - 0.25;
+        let slope = (g_at(edge + h, &mut out).1 - g_at(edge, &mut out).1) / h;
+        // S'(x) = 30 x^2 (1 - x)^2: 30 h^2 / band^3 at the edge, 1.875 / band mid-band.
+        let mid = (g_at(high - 0.125 + h, &mut out).1 - g_at(high - 0.125 - h, &mut out).1) / (2.0 * h);
+        approx::assert_relative_eq!(mid, -vmax * 1.875 / 0.25, max_relative = 1e-6);
+        assert!(slope.abs() < 1e-4 && slope.abs() < 1e-5 * mid.abs(), "{slope} vs {mid}");
+        // Other joints stay untouched.
+        assert!((0..7).filter(|&i| i != j).all(|i| out[i] == 0.0));
+    }
 
     #[test]
     fn smooth_velocity_scale_bounds_every_joint_and_is_smooth() {
