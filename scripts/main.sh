@@ -10,9 +10,10 @@ if ! fc-list 2>/dev/null | grep -qi dejavu || ! pkg-config --exists fontconfig 2
         apt-get update -qq && apt-get install -y -qq libfontconfig1-dev fonts-dejavu-core pkg-config >/dev/null
     fi
 fi
+target=${CARGO_TARGET_DIR:-target}
 cargo build --release --locked -p brace-cli
 for scenario in blasting-b blasting-a heavy-lift heavy-lift-payload; do
-    ./target/release/brace compare "robots/scenarios/$scenario.toml" --out "out/$scenario"
+    "$target/release/brace" compare "robots/scenarios/$scenario.toml" --out "out/$scenario"
     echo
 done
 
@@ -20,6 +21,5 @@ done
 # (lock-step) on MuJoCo, against the built-in run, one table (py-harness, docs in README).
 cargo build --release --locked --workspace
 python=$(./scripts/venv.sh)
-target=${CARGO_TARGET_DIR:-target}
 "$python" -m brace_harness compare robots/scenarios/blasting-b.toml --out out/harness/blasting-b \
     --methods mke-damped,proposed --runs fmu:mujoco,fmu:exudyn,zenoh:mujoco --start-service --brace-bin "$target/release"
