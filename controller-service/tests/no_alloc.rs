@@ -9,28 +9,9 @@ use brace_control::runtime::RuntimeOptions;
 use brace_control::scenario::Scenario;
 use brace_service::codec::{Format, JointState};
 use brace_service::engine::Engine;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: brace_testkit::Counting = brace_testkit::Counting;
 
 #[test]
 fn decode_accept_encode_allocates_nothing() {
@@ -61,12 +42,12 @@ fn decode_accept_encode_allocates_nothing() {
             state.decode_into(Format::ZenohExt, bytes).unwrap();
             engine.accept(&state, false).unwrap().encode_into(Format::ZenohExt, &mut out);
         }
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let before = brace_testkit::allocations();
         for bytes in &wire[5..] {
             state.decode_into(Format::ZenohExt, bytes).unwrap();
             engine.accept(&state, false).unwrap().encode_into(Format::ZenohExt, &mut out);
         }
-        let after = ALLOCATIONS.load(Ordering::Relaxed);
+        let after = brace_testkit::allocations();
         assert_eq!(after - before, 0, "{name} {method}: {} allocations in 45 steps", after - before);
         assert!(out.len() > 100);
     }

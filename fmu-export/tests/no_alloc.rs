@@ -4,32 +4,10 @@
 mod common;
 
 use brace_control::controllers::Method;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::ffi::CString;
 
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|a| a.set(a.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.with(|a| a.set(a.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: brace_testkit::Counting = brace_testkit::Counting;
 
 #[test]
 fn fmu_step_allocates_nothing() {
@@ -61,11 +39,11 @@ fn fmu_step_allocates_nothing() {
                 assert_eq!(brace_fmu::fmi2DoStep(c, k as f64 * dt, dt, 0), 0);
             };
             step(0, &mut x, &mut out);
-            let before = ALLOCATIONS.with(|a| a.get());
+            let before = brace_testkit::allocations();
             for k in 1..20 {
                 step(k, &mut x, &mut out);
             }
-            let count = ALLOCATIONS.with(|a| a.get()) - before;
+            let count = brace_testkit::allocations() - before;
             assert_eq!(count, 0, "{scenario} {method}: the FMU step allocated {count} times");
             assert!(out.iter().all(|v| v.is_finite()));
             brace_fmu::fmi2FreeInstance(c);
