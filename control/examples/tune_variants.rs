@@ -1,5 +1,7 @@
 //! Exploration: run a shipped scenario with text edits under some methods and print the summary
-//! figures (ratio to mke-damped, torque rate, limits, tracking). Optionally dump every record.
+//! figures (ratio to mke-damped, torque rate, limits, tracking). Optionally dump every control step
+//! (`--csv DIR`: one DIR/METHOD.csv per method, columns time, q, qd, tau, position error,
+//! orientation error, |N qd|, smallest singular value, sum |tau|, h, tau_R).
 //!
 //! cargo run --release -p brace-control --example tune_variants -- heavy-lift "old=>new" ... [--methods a,b] [--csv DIR]
 use brace_control::controllers::Method;
@@ -63,7 +65,7 @@ fn main() {
             let mut f = std::io::BufWriter::new(std::fs::File::create(format!("{dir}/{m}.csv")).unwrap());
             for rec in &r.records {
                 let row: Vec<String> = std::iter::once(rec.time).chain(rec.q.iter().copied()).chain(rec.qd.iter().copied()).chain(rec.tau.iter().copied())
-                    .chain([rec.position_error, rec.orientation_error, rec.null_space_velocity, rec.min_singular_value, rec.sum_abs_tau, rec.torque_cost]).map(|v| format!("{v:.6e}")).collect();
+                    .chain([rec.position_error, rec.orientation_error, rec.null_space_velocity, rec.min_singular_value, rec.sum_abs_tau, rec.torque_cost]).chain(rec.tau_external.iter().copied()).map(|v| format!("{v:.6e}")).collect();
                 writeln!(f, "{}", row.join(",")).unwrap();
             }
         }

@@ -141,9 +141,10 @@ pub struct ControllerSpec {
     pub dls_threshold: f64,
     /// DLS damping at a singularity (eq. 7).
     pub dls_max: f64,
-    /// `"identity"` (Tables 2, 4) or `"capacity"` (A = diag(1 / tau_max^2)).
+    /// `A` of eq. (28): `"identity"` (Tables 2, 4), `"capacity"` (A = diag(1 / tau_max^2)) or a
+    /// list of one positive weight per joint (A = diag(list)).
     #[serde(default = "default_weight")]
-    pub torque_weight: String,
+    pub torque_weight: TorqueWeightSpec,
     /// Sec. 7.1 adaptive alphas.
     #[serde(default)]
     pub adaptive_alphas: bool,
@@ -176,8 +177,18 @@ pub struct ControllerSpec {
     pub payload_model: String,
 }
 
-fn default_weight() -> String {
-    "identity".into()
+/// `controller.torque_weight`: a name or one weight per joint.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(untagged)]
+pub enum TorqueWeightSpec {
+    /// `"identity"` or `"capacity"`.
+    Name(String),
+    /// `A = diag(list)`.
+    Diagonal(Vec<f64>),
+}
+
+fn default_weight() -> TorqueWeightSpec {
+    TorqueWeightSpec::Name("identity".into())
 }
 fn default_true() -> bool {
     true
@@ -423,7 +434,17 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
         threshold: at_least(path, "controller.dls_threshold", c.dls_threshold, 0.0, false)?,
         max: at_least(path, "controller.dls_max", c.dls_max, 0.0, false)?,
     };
-    params.torque_weight = match c.torque_weight.as_str() {
+    params.torque_weight = match &c.torque_weight {
+        TorqueWeightSpec::Diagonal(a) => {
+            if a.len() != n {
+                return Err(field("controller.torque_weight", format!("expected {n} weights (one per joint), got {}", a.len())));
+            }
+            if let Some((i, w)) = a.iter().enumerate().find(|(_, w)| !(w.is_finite() && **w > 0.0)) {
+                return Err(field("controller.torque_weight", format!("weight of joint '{}' must be finite and > 0, got {w}", model.joints[i].name)));
+            }
+            TorqueWeight::diagonal(DVector::from_column_slice(a)).map_err(|e| field("controller.torque_weight", e.to_string()))?
+        }
+        TorqueWeightSpec::Name(name) => match name.as_str() {
         "identity" => TorqueWeight::Identity,
         "capacity" => {
             // A = diag(1 / tau_max^2); virtual joints carry no torque, weight 1.
@@ -439,7 +460,8 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
             ))
             .map_err(|e| field("controller.torque_weight", e.to_string()))?
         }
-        other => return Err(field("controller.torque_weight", format!("expected \"identity\" or \"capacity\", got \"{}\"", short(other)))),
+        other => return Err(field("controller.torque_weight", format!("expected \"identity\", \"capacity\" or a list of per-joint weights, got \"{}\"", short(other)))),
+        },
     };
     params.adaptive_alphas = c.adaptive_alphas;
     params.compensate_damping = c.compensate_damping;

@@ -206,11 +206,6 @@ fn variants_keep_torque_rates_limits_and_tracking() {
             assert!(best <= 0.75, "{name}: best proposed / mke-damped = {best}");
         } else if name.starts_with("blasting-a") {
             assert!(best <= 1.0, "{name}: best proposed / mke-damped = {best}");
-        } else if name == "heavy-lift 0.50 m lift" {
-            // The one variant that misses 0.9 (0.919, docs/method.md "Heavy-lift variants"): the
-            // method cuts its cost, the load's torque h of eq. (28), as much as on the shipped lift,
-            // but the arm's own gravity, which h leaves out, takes a larger share of sum |tau| here.
-            assert!(best <= 0.93, "{name}: best proposed / mke-damped = {best}");
         } else {
             assert!(best <= 0.9, "{name}: best proposed / mke-damped = {best}");
         }
@@ -252,33 +247,38 @@ fn payload_weight_errors_and_masses_keep_rates_and_limits() {
     }
 }
 
-/// The 500 mm lift misses the 0.9 torque ratio, yet proposed-descent reduces the paper's cost
-/// `h = 1/2 |tau_R|^2` (eq. 28) as much as on the shipped 650 mm lift: the shortfall is in the part
-/// of `sum |tau|` that `h` does not see (the arm's own gravity), not in the method's descent.
+/// Why heavy-lift.toml weights the torque cost (eq. 28, A = diag(1, 1, 4, 4, 1, 1, 1)): with
+/// Table 2's A = I the 500 mm lift misses the 0.9 torque ratio (0.92) although proposed-descent
+/// cuts `h` there as much as on the shipped 650 mm lift; the L2 cost lets the descent shift torque
+/// from right_j1 onto right_j2 and right_j3, which does not lower `sum |tau|`. Weighting the
+/// 40 N m joints by (80 / 40)^2 reaches <= 0.9 (docs/method.md, "Heavy-lift variants").
 #[test]
 #[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
-fn the_short_lift_reduces_the_torque_cost_as_the_shipped_one() {
-    let mean_cost = |s: &Scenario, m: Method| {
-        let records = simulate(s, m, |_| {}).unwrap().records;
-        records.iter().map(|r| r.torque_cost).sum::<f64>() / records.len() as f64
+fn the_short_lift_needs_the_capacity_weighted_torque_cost() {
+    let lower = [("offset = [0.0, 0.0, 0.65]", "offset = [0.0, 0.0, 0.50]"), ("offset = [0.0, 0.70, 0.65]", "offset = [0.0, 0.70, 0.50]")];
+    let identity = ("torque_weight = [1.0, 1.0, 4.0, 4.0, 1.0, 1.0, 1.0]", "torque_weight = \"identity\"");
+    let ratios = |s: &Scenario| {
+        let (base, best) = (simulate(s, Method::MkeDamped, |_| {}).unwrap(), simulate(s, Method::ProposedDescent, |_| {}).unwrap());
+        let mean_cost = |records: &[brace_control::simulation::Record]| records.iter().map(|r| r.torque_cost).sum::<f64>() / records.len() as f64;
+        (best.summary.mean_sum_abs_tau / base.summary.mean_sum_abs_tau, mean_cost(&best.records) / mean_cost(&base.records))
     };
-    let short = variant("heavy-lift", &[("offset = [0.0, 0.0, 0.65]", "offset = [0.0, 0.0, 0.50]"), ("offset = [0.0, 0.70, 0.65]", "offset = [0.0, 0.70, 0.50]")]);
-    let shipped = scenario("heavy-lift");
-    let short_ratio = mean_cost(&short, Method::ProposedDescent) / mean_cost(&short, Method::MkeDamped);
-    let shipped_ratio = mean_cost(&shipped, Method::ProposedDescent) / mean_cost(&shipped, Method::MkeDamped);
-    assert!(short_ratio < 0.75 && shipped_ratio < 0.75, "h ratios: 500 mm {short_ratio}, 650 mm {shipped_ratio}");
-    assert!((short_ratio - shipped_ratio).abs() < 0.02, "h ratios: 500 mm {short_ratio}, 650 mm {shipped_ratio}");
+    let (short_identity_tau, short_identity_h) = ratios(&variant("heavy-lift", &[lower[0], lower[1], identity]));
+    let (_, shipped_identity_h) = ratios(&variant("heavy-lift", &[identity]));
+    let (short_weighted_tau, _) = ratios(&variant("heavy-lift", &lower));
+    assert!(short_identity_tau > 0.91, "A = I, 500 mm: {short_identity_tau}");
+    assert!(short_identity_h < 0.75 && (short_identity_h - shipped_identity_h).abs() < 0.03, "A = I, h ratios: 500 mm {short_identity_h}, 650 mm {shipped_identity_h}");
+    assert!(short_weighted_tau <= 0.9, "weighted A, 500 mm: {short_weighted_tau}");
 }
 
 /// The diagnosis of docs/method.md, pinned: with the paper's on/off eq. (34) switch the proposed
 /// methods chatter on the heavy lift (torque rates far above what an arm accepts), with the
-/// smooth blend (the default) they do not. The diagnosis was made with Table 2's K_N = 4 and
-/// alpha_1 = -10 / F_R^2 (1929 N m/s, 337 steps over); the shipped gains chatter too.
+/// smooth blend (the default) they do not. The diagnosis was made with Table 2's K_N = 4,
+/// alpha_1 = -10 / F_R^2 and A = I (1929 N m/s, 337 steps over); the shipped gains chatter too.
 #[test]
 #[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
 fn the_literal_limit_switch_chatters_on_the_heavy_lift() {
     let literal = ("null_velocity_limit = 0.3", "null_velocity_limit = 0.3\nlimit_switch = \"literal\"");
-    let table_2 = [("null_space_gain = 10.0", "null_space_gain = 4.0"), ("alpha1_fr2 = -15.0", "alpha1_fr2 = -10.0")];
+    let table_2 = [("null_space_gain = 10.0", "null_space_gain = 4.0"), ("torque_weight = [1.0, 1.0, 4.0, 4.0, 1.0, 1.0, 1.0]", "torque_weight = \"identity\"")];
     let diagnosed = variant("heavy-lift", &[literal, table_2[0], table_2[1]]);
     let s = simulate(&diagnosed, Method::ProposedDescent, |_| {}).unwrap().summary;
     assert!(s.max_torque_rate > 1000.0 && s.torque_rate_steps_over_limit > 100, "{} N m/s, {} steps over", s.max_torque_rate, s.torque_rate_steps_over_limit);

@@ -23,8 +23,13 @@ fn shipped_scenarios_load() {
         let travel = (w.last().unwrap().position - w[0].position).norm();
         if name == "heavy-lift" {
             assert!((travel - 0.70).abs() < 1e-9, "{travel}");
-            // alpha1_fr2 = -15 divided by F_R^2 = 60^2 (Table 2 has -10; heavy-lift.toml says why).
-            assert!((s.params.alpha1 - (-15.0 / 3600.0)).abs() < 1e-15);
+            // Table 2's alpha1_fr2 = -10 divided by F_R^2 = 60^2.
+            assert!((s.params.alpha1 - (-10.0 / 3600.0)).abs() < 1e-15);
+            // A of eq. (28): (80 / tau_max)^2 on right_j0-j3, 1 on the wrist (heavy-lift.toml says why).
+            match &s.params.torque_weight {
+                brace_control::TorqueWeight::Diagonal(a) => assert_eq!(a.as_slice(), &[1.0, 1.0, 4.0, 4.0, 1.0, 1.0, 1.0]),
+                other => panic!("expected a diagonal A, got {other:?}"),
+            }
         } else {
             assert!(travel < 1e-12);
             assert!((s.params.alpha1 - (-4.0 / 900.0)).abs() < 1e-15);
@@ -57,7 +62,10 @@ fn bad_scenarios_name_the_field_and_the_expected_form() {
         (Box::new(|s| s.replace("force = [0.0, 0.0, 30.0]", "force = [0.0, 30.0]")), "field `wrench.force`: expected 3 numbers [fx, fy, fz] (N), got 2"),
         (Box::new(|s| s.replace("kp = [", "kp = [1.0, ")), "field `controller.kp`: expected 6 numbers [x, y, z, rx, ry, rz] (1/s^2), got 7"),
         (Box::new(|s| s.replace("offset = [0.0, 0.30, 0.0]", "offset = [0.0, 0.30]")), "field `waypoints[1].offset`: expected 3 numbers"),
-        (Box::new(|s| s.replace("torque_weight = \"identity\"", "torque_weight = \"heavy\"")), "expected \"identity\" or \"capacity\""),
+        (Box::new(|s| s.replace("torque_weight = \"identity\"", "torque_weight = \"heavy\"")), "expected \"identity\", \"capacity\" or a list"),
+        (Box::new(|s| s.replace("torque_weight = \"identity\"", "torque_weight = 3.0")), "torque_weight"),
+        (Box::new(|s| s.replace("torque_weight = \"identity\"", "torque_weight = [1.0, 2.0]")), "field `controller.torque_weight`: expected 9 weights (one per joint), got 2"),
+        (Box::new(|s| s.replace("torque_weight = \"identity\"", "torque_weight = [1.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0]")), "field `controller.torque_weight`: weight of joint 'joint4' must be finite and > 0, got 0"),
         (Box::new(|s| s.replace("null_space_gain = 5.0", "null_space_gain = 5.0\nnull_space_gian = 1.0")), "unknown field `null_space_gian`"),
         (Box::new(|s| s.replace("time = 4.0", "time = 2.5")), "waypoint 2: time 2.5 s must be later"),
         (Box::new(|s| s.replace("seed = [-0.4706, -0.4891, -0.3188, 2.5281, -0.9926, -0.3794, -2.7639, -0.0854, 0.4109]", "seed = [0.0, 0.0]")), "field `start.seed`: has 2 values, expected 9"),
@@ -96,6 +104,12 @@ fn options_beyond_the_paper_load_and_take_effect() {
                 assert!((got - want).abs() < 1e-15);
             }
         }
+        other => panic!("expected a diagonal A, got {other:?}"),
+    }
+    // A per-joint list is A = diag(list).
+    let listed = load_variant(|s| short(s).replace("torque_weight = \"identity\"", "torque_weight = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]")).unwrap();
+    match &listed.params.torque_weight {
+        TorqueWeight::Diagonal(a) => assert_eq!(a.as_slice(), &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]),
         other => panic!("expected a diagonal A, got {other:?}"),
     }
     let adaptive = load_variant(|s| short(s).replace("alpha2 = 0.0", "alpha2 = 0.5\nadaptive_alphas = true")).unwrap();
