@@ -129,6 +129,9 @@ pub struct ControllerSpec {
     pub kd: Vec<f64>,
     /// K_N of eq. (17) (1/s).
     pub null_space_gain: f64,
+    /// Null-space integral gain K_I (1/s^2), beyond the paper; 0 (the default) is off.
+    #[serde(default)]
+    pub null_space_integral_gain: f64,
     /// alpha_1 times F_R^2: alpha_1 = alpha1_fr2 / |F_R|^2 (Tables 2 and 4 give it so).
     pub alpha1_fr2: f64,
     /// alpha_2 of eq. (31).
@@ -429,6 +432,7 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
     }
     params.alpha2 = at_least(path, "controller.alpha2", c.alpha2, f64::MIN, false)?;
     params.beta = at_least(path, "controller.beta", c.beta, 0.0, false)?;
+    params.null_space_integral_gain = at_least(path, "controller.null_space_integral_gain", c.null_space_integral_gain, 0.0, false)?;
     params.joint_limit_gamma = at_least(path, "controller.joint_limit_gamma", c.joint_limit_gamma, 0.0, true)?;
     params.singularity_damping = Damping {
         threshold: at_least(path, "controller.dls_threshold", c.dls_threshold, 0.0, false)?,

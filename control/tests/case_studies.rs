@@ -212,17 +212,21 @@ fn variants_keep_torque_rates_limits_and_tracking() {
     }
 }
 
-/// heavy-lift-payload (6.1 kg body in the plant) with the controller's weight estimate `F_R`
-/// wrong, and with other body masses (`F_R = m g`): every method within the torque-rate bounds,
-/// no joint-limit violation by the proposed methods. The shipped joint-limit guard is what holds
-/// 50 N (without it both proposed methods pass right_j4's limit and run away, docs/method.md);
-/// 55 N and 70 N still fail (`proposed` at 55 N, `proposed-descent` at 70 N) and are not listed.
+/// heavy-lift-payload (6.1 kg body in the plant, 59.8 N) with the controller's weight estimate
+/// `F_R` wrong, 40 to 80 N, and with other body masses (`F_R = m g`): every method within the
+/// torque-rate bounds, finite torques, no joint-limit violation by the proposed methods. The
+/// shipped null-space integral (`null_space_integral_gain`) is what holds 55 N and 70 N: without
+/// it (the guard alone) `proposed` runs away at 55 N and `proposed-descent` drives right_j1 past
+/// its limit at 70 N; without the integral and the guard 50 N already loses the arm
+/// (docs/method.md, "A wrong weight estimate").
 #[test]
 #[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
 fn payload_weight_errors_and_masses_keep_rates_and_limits() {
     let force_60 = "force = [0.0, 0.0, 60.0]";
+    let integral = "null_space_integral_gain = 100.0\n";
+    let guard = "limit_guard_band = 0.25\nlimit_guard_speed = 1.0\n";
     let mut cases: Vec<(String, Scenario)> = Vec::new();
-    for f in [50, 65] {
+    for f in [40, 50, 55, 65, 70, 80] {
         cases.push((format!("heavy-lift-payload F_R {f} N"), variant("heavy-lift-payload", &[(force_60, format!("force = [0.0, 0.0, {f}.0]").as_str())])));
     }
     for (mass, weight) in [("3.0", "29.43"), ("8.0", "78.48"), ("10.0", "98.1")] {
@@ -230,20 +234,32 @@ fn payload_weight_errors_and_masses_keep_rates_and_limits() {
         let f = format!("force = [0.0, 0.0, {weight}]");
         cases.push((format!("heavy-lift-payload {mass} kg"), variant("heavy-lift-payload", &[("mass = 6.1", m.as_str()), (force_60, f.as_str())])));
     }
-    // Without the guard, 50 N loses the arm (the defect this test guards against).
-    let unguarded = variant("heavy-lift-payload", &[(force_60, "force = [0.0, 0.0, 50.0]"), ("limit_guard_band = 0.25\nlimit_guard_speed = 1.0\n", "")]);
-    let s = simulate(&unguarded, Method::ProposedDescent, |_| {}).unwrap().summary;
-    assert!(!s.joint_limit_violations.is_empty() && s.max_torque_rate > TORQUE_RATE_LIMIT, "unguarded 50 N: {:?}, {} N m/s", s.joint_limit_violations, s.max_torque_rate);
+    // The defects this test guards against, each run as it was diagnosed.
+    let lost = |f: &str, edits: &[(&str, &str)], m: Method| {
+        let force = format!("force = [0.0, 0.0, {f}]");
+        let mut all = vec![(force_60, force.as_str())];
+        all.extend_from_slice(edits);
+        simulate(&variant("heavy-lift-payload", &all), m, |_| {}).unwrap().summary
+    };
+    let s = lost("50.0", &[(integral, ""), (guard, "")], Method::ProposedDescent);
+    assert!(!s.joint_limit_violations.is_empty() && s.max_torque_rate > TORQUE_RATE_LIMIT, "50 N, neither: {:?}, {} N m/s", s.joint_limit_violations, s.max_torque_rate);
+    let s = lost("55.0", &[(integral, "")], Method::Proposed);
+    assert!(s.max_torque_rate > TORQUE_RATE_LIMIT, "55 N, guard only: proposed {} N m/s", s.max_torque_rate);
+    let s = lost("70.0", &[(integral, "")], Method::ProposedDescent);
+    assert!(s.joint_limit_violations.iter().any(|v| v.joint == "right_j1"), "70 N, guard only: proposed-descent {:?}", s.joint_limit_violations);
     for (name, s) in &cases {
         let r = run_all(s);
         check_torque_rates(name, &r);
         for m in [Method::Proposed, Method::ProposedDescent] {
             let p = &r[&m];
+            assert!(p.mean_sum_abs_tau.is_finite() && p.peak_abs_tau.iter().all(|t| t.is_finite()), "{name} {m}: not finite");
             assert!(p.joint_limit_violations.is_empty(), "{name} {m}: {:?}", p.joint_limit_violations);
             // No runaway: the tracking stays at the level the weight error itself causes (mke-damped's).
             let base = &r[&Method::MkeDamped];
             assert!(p.max_position_error_m < 1.5 * base.max_position_error_m + 2e-3, "{name} {m}: {} m vs {} m", p.max_position_error_m, base.max_position_error_m);
         }
+        // proposed-descent still beats mke-damped under the wrong estimate.
+        assert!(ratio(&r, Method::ProposedDescent) < 0.95, "{name}: proposed-descent / mke-damped = {}", ratio(&r, Method::ProposedDescent));
     }
 }
 
@@ -332,13 +348,22 @@ fn heavy_lift_with_a_payload_body() {
     }
 }
 
-/// Table 2's null-space gain K_N = 4, kept otherwise as shipped, loses the arm on the payload
-/// body under the paper's model: the joints do not follow the limit-weighted `qd_d` of eq. (24).
-/// Run without the joint-limit guard, as diagnosed (the guard acts on that very drift).
+/// Table 2's null-space gain K_N = 4 (with Table 2's A = I and alpha_1) loses the arm on the
+/// payload body under the paper's model: the joints do not follow the limit-weighted `qd_d` of
+/// eq. (24). Run without the joint-limit guard and the null-space integral, as diagnosed (both
+/// act on that very drift).
 #[test]
 #[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
 fn table_2_null_space_gain_loses_the_arm_under_a_payload_model_error() {
-    let slow = variant("heavy-lift-payload", &[("null_space_gain = 10.0", "null_space_gain = 4.0"), ("limit_guard_band = 0.25\nlimit_guard_speed = 1.0\n", "")]);
+    let slow = variant(
+        "heavy-lift-payload",
+        &[
+            ("null_space_gain = 10.0", "null_space_gain = 4.0"),
+            ("limit_guard_band = 0.25\nlimit_guard_speed = 1.0\n", ""),
+            ("null_space_integral_gain = 100.0\n", ""),
+            ("torque_weight = [1.0, 1.0, 4.0, 4.0, 1.0, 1.0, 1.0]", "torque_weight = \"identity\""),
+        ],
+    );
     let s = simulate(&slow, Method::ProposedDescent, |_| {}).unwrap().summary;
     assert!(!s.joint_limit_violations.is_empty() && s.max_torque_rate > TORQUE_RATE_LIMIT, "{:?}, {} N m/s", s.joint_limit_violations, s.max_torque_rate);
 }

@@ -149,38 +149,54 @@ fn every_method_holds_a_pose_with_zero_acceleration_torque_balance() {
 #[test]
 fn memory_round_trips_and_restores_identical_steps() {
     let model = common::arm6_ball();
-    let params = blasting_params(&model);
     let q0: Vec<f64> = vec![-0.47, -0.49, -0.32, 2.53, -0.99, -0.38, -2.76, -0.09, 0.41];
     let reference = reference_at(&model, &q0);
-    for method in Method::ALL {
-        let mut a = make_controller(method, &model, params.clone()).unwrap();
-        let mut out_a = ControlOutput::new(9);
-        let mut qd = vec![0.0; 9];
-        for k in 0..5 {
-            qd[0] = 0.01 * k as f64;
-            let input = ControlInput { time: k as f64 * 1e-3, q: &q0, qd: &qd, reference: &reference };
+    // Without and with the null-space integral (its state z_N is part of the memory).
+    for integral_gain in [0.0, 50.0] {
+        let mut params = blasting_params(&model);
+        params.null_space_integral_gain = integral_gain;
+        for method in Method::ALL {
+            let mut a = make_controller(method, &model, params.clone()).unwrap();
+            let mut out_a = ControlOutput::new(9);
+            let mut qd = vec![0.0; 9];
+            for k in 0..5 {
+                qd[0] = 0.01 * k as f64;
+                let input = ControlInput { time: k as f64 * 1e-3, q: &q0, qd: &qd, reference: &reference };
+                a.step(&model, &input, &mut out_a).unwrap();
+            }
+            let saved = serde_json::to_string(&a.memory()).unwrap();
+            let restored_memory: ControllerMemory = serde_json::from_str(&saved).unwrap();
+            let z = &restored_memory.previous_null_integral;
+            match method {
+                Method::Mke | Method::MkeDamped => assert!(z.is_empty()),
+                _ if integral_gain > 0.0 => assert!(z.len() == 9 && z.iter().any(|v| v.abs() > 1e-9), "{method}: z_N {z:?}"),
+                _ => assert!(z.iter().all(|&v| v == 0.0), "{method}: z_N {z:?} with the integral off"),
+            }
+            let mut b = make_controller(method, &model, params.clone()).unwrap();
+            b.restore(&restored_memory).unwrap();
+            let input = ControlInput { time: 5e-3, q: &q0, qd: &qd, reference: &reference };
+            let mut out_b = ControlOutput::new(9);
             a.step(&model, &input, &mut out_a).unwrap();
+            b.step(&model, &input, &mut out_b).unwrap();
+            assert_eq!(out_a, out_b, "{method}: restored controller differs");
+            // Reset forgets: the next step equals a fresh controller's.
+            a.reset();
+            let mut fresh = make_controller(method, &model, params.clone()).unwrap();
+            let mut out_f = ControlOutput::new(9);
+            a.step(&model, &input, &mut out_a).unwrap();
+            fresh.step(&model, &input, &mut out_f).unwrap();
+            assert_eq!(out_a, out_f, "{method}: reset controller differs from a fresh one");
+            // Memory of another method or size is refused.
+            let other = if method == Method::Mke { Method::Proposed } else { Method::Mke };
+            let foreign = make_controller(other, &model, params.clone()).unwrap().memory();
+            assert!(matches!(b.restore(&foreign), Err(ControlError::BadMemory(_))));
+            // A non-finite integral is refused.
+            if !matches!(method, Method::Mke | Method::MkeDamped) {
+                let mut broken = restored_memory.clone();
+                broken.previous_null_integral[2] = f64::NAN;
+                assert!(matches!(b.restore(&broken), Err(ControlError::BadMemory(_))));
+            }
         }
-        let saved = serde_json::to_string(&a.memory()).unwrap();
-        let restored_memory: ControllerMemory = serde_json::from_str(&saved).unwrap();
-        let mut b = make_controller(method, &model, params.clone()).unwrap();
-        b.restore(&restored_memory).unwrap();
-        let input = ControlInput { time: 5e-3, q: &q0, qd: &qd, reference: &reference };
-        let mut out_b = ControlOutput::new(9);
-        a.step(&model, &input, &mut out_a).unwrap();
-        b.step(&model, &input, &mut out_b).unwrap();
-        assert_eq!(out_a, out_b, "{method}: restored controller differs");
-        // Reset forgets: the next step equals a fresh controller's.
-        a.reset();
-        let mut fresh = make_controller(method, &model, params.clone()).unwrap();
-        let mut out_f = ControlOutput::new(9);
-        a.step(&model, &input, &mut out_a).unwrap();
-        fresh.step(&model, &input, &mut out_f).unwrap();
-        assert_eq!(out_a, out_f, "{method}: reset controller differs from a fresh one");
-        // Memory of another method or size is refused.
-        let other = if method == Method::Mke { Method::Proposed } else { Method::Mke };
-        let foreign = make_controller(other, &model, params.clone()).unwrap().memory();
-        assert!(matches!(b.restore(&foreign), Err(ControlError::BadMemory(_))));
     }
 }
 
@@ -357,37 +373,40 @@ fn closed_form_of_eq_17_matches_a_finite_difference_of_the_pseudoinverse() {
 #[test]
 fn compute_is_idempotent_and_only_commit_advances_the_memory() {
     let model = common::arm6_ball();
-    let params = blasting_params(&model);
     let q0: Vec<f64> = vec![-0.47, -0.49, -0.32, 2.53, -0.99, -0.38, -2.76, -0.09, 0.41];
     let reference = reference_at(&model, &q0);
-    for method in Method::ALL {
-        let mut a = make_controller(method, &model, params.clone()).unwrap();
-        let mut b = make_controller(method, &model, params.clone()).unwrap();
-        let (mut out_a, mut out_b, mut again) = (ControlOutput::new(9), ControlOutput::new(9), ControlOutput::new(9));
-        let mut qd = vec![0.0; 9];
-        for k in 0..6 {
-            qd[0] = 0.02 * k as f64;
-            qd[3] = -0.01 * k as f64;
-            let input = ControlInput { time: k as f64 * 1e-3, q: &q0, qd: &qd, reference: &reference };
-            let before = a.memory();
-            a.compute(&model, &input, &mut out_a).unwrap();
-            // A second compute at the same input: same answer, memory untouched until commit.
-            a.compute(&model, &input, &mut again).unwrap();
-            assert_eq!(out_a, again, "{method} step {k}: compute is not idempotent");
-            assert_eq!(a.memory(), before, "{method} step {k}: compute changed the memory");
+    for integral_gain in [0.0, 50.0] {
+        let mut params = blasting_params(&model);
+        params.null_space_integral_gain = integral_gain;
+        for method in Method::ALL {
+            let mut a = make_controller(method, &model, params.clone()).unwrap();
+            let mut b = make_controller(method, &model, params.clone()).unwrap();
+            let (mut out_a, mut out_b, mut again) = (ControlOutput::new(9), ControlOutput::new(9), ControlOutput::new(9));
+            let mut qd = vec![0.0; 9];
+            for k in 0..6 {
+                qd[0] = 0.02 * k as f64;
+                qd[3] = -0.01 * k as f64;
+                let input = ControlInput { time: k as f64 * 1e-3, q: &q0, qd: &qd, reference: &reference };
+                let before = a.memory();
+                a.compute(&model, &input, &mut out_a).unwrap();
+                // A second compute at the same input: same answer, memory untouched until commit.
+                a.compute(&model, &input, &mut again).unwrap();
+                assert_eq!(out_a, again, "{method} step {k}: compute is not idempotent");
+                assert_eq!(a.memory(), before, "{method} step {k}: compute changed the memory");
+                a.commit();
+                a.commit(); // a second commit without a compute does nothing
+                b.step(&model, &input, &mut out_b).unwrap();
+                assert_eq!(out_a, out_b, "{method} step {k}: compute + commit differs from step");
+                assert_eq!(a.memory(), b.memory(), "{method} step {k}");
+            }
+            // A failed compute leaves nothing to commit.
+            let memory = a.memory();
+            let bad = vec![f64::NAN; 9];
+            let input = ControlInput { time: 7e-3, q: &bad, qd: &qd, reference: &reference };
+            assert!(a.compute(&model, &input, &mut out_a).is_err());
             a.commit();
-            a.commit(); // a second commit without a compute does nothing
-            b.step(&model, &input, &mut out_b).unwrap();
-            assert_eq!(out_a, out_b, "{method} step {k}: compute + commit differs from step");
-            assert_eq!(a.memory(), b.memory(), "{method} step {k}");
+            assert_eq!(a.memory(), memory, "{method}: a failed compute was committed");
         }
-        // A failed compute leaves nothing to commit.
-        let memory = a.memory();
-        let bad = vec![f64::NAN; 9];
-        let input = ControlInput { time: 7e-3, q: &bad, qd: &qd, reference: &reference };
-        assert!(a.compute(&model, &input, &mut out_a).is_err());
-        a.commit();
-        assert_eq!(a.memory(), memory, "{method}: a failed compute was committed");
     }
 }
 

@@ -129,6 +129,8 @@ fn control_steps_allocate_nothing() {
             // A band wider than half of every range puts every joint in it: the guard always runs.
             params.limit_guard = Some(brace_control::controllers::LimitGuard { band: 10.0, speed: 0.5 });
             params.adaptive_alphas = method == Method::ProposedDescent;
+            // The null-space integral (and its anti-windup clamp) runs on every proposed step.
+            params.null_space_integral_gain = 50.0;
             params.torque_weight = capacity.clone();
             // A huge threshold forces the eigenvalue path of the damping decision.
             params.singularity_damping = brace_control::linalg::Damping { threshold: 10.0, max: 0.01 };

@@ -74,6 +74,7 @@ fn bad_scenarios_name_the_field_and_the_expected_form() {
         (Box::new(|s| s.replace("joint_limit_gamma = 1.0", "joint_limit_gamma = 0.0")), "joint_limit_gamma"),
         (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_switch = \"soft\"")), "field `controller.limit_switch`: expected \"smooth\" or \"literal\""),
         (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_blend_time = 0.0")), "field `controller.limit_blend_time`: expected a finite number > 0, got 0"),
+        (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nnull_space_integral_gain = -1.0")), "field `controller.null_space_integral_gain`: expected a finite number >= 0, got -1"),
         (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_guard_band = 0.2")), "field `controller.limit_guard_speed`: missing"),
         (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_guard_speed = 1.0")), "field `controller.limit_guard_band`: missing"),
         (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_guard_band = -0.1\nlimit_guard_speed = 1.0")), "field `controller.limit_guard_band`: expected a finite number > 0, got -0.1"),
@@ -129,6 +130,10 @@ fn options_beyond_the_paper_load_and_take_effect() {
     assert_eq!(plain.params.limit_guard, None);
     let guarded = load_variant(|s| short(s).replace("beta = 2.0", "beta = 2.0\nlimit_guard_band = 0.25\nlimit_guard_speed = 1.0")).unwrap();
     assert_eq!(guarded.params.limit_guard, Some(brace_control::controllers::LimitGuard { band: 0.25, speed: 1.0 }));
+    assert_eq!(plain.params.null_space_integral_gain, 0.0);
+    let integral = load_variant(|s| short(s).replace("beta = 2.0", "beta = 2.0\nnull_space_integral_gain = 25.0")).unwrap();
+    assert_eq!(integral.params.null_space_integral_gain, 25.0);
+    assert_ne!(base.mean_sum_abs_tau, run(&integral).mean_sum_abs_tau, "the null-space integral changed nothing");
     let slow = load_variant(|s| short(s).replace("beta = 2.0", "beta = 2.0\nlimit_blend_time = 0.2")).unwrap();
     assert_eq!(slow.params.limit_switch, brace_control::controllers::LimitSwitch::Smooth { time: 0.2 });
     let (lit, sl) = (run(&literal), run(&slow));

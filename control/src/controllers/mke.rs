@@ -55,6 +55,7 @@ fn stateless_memory(method: Method) -> ControllerMemory {
         previous_limit_pattern: Vec::new(),
         previous_limit_blend: Vec::new(),
         previous_limit_blend_rate: Vec::new(),
+        previous_null_integral: Vec::new(),
     }
 }
 

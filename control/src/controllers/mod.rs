@@ -95,6 +95,12 @@ pub struct ControllerParams {
     pub kd: Vector6<f64>,
     /// Null-space velocity gain `K_N` (1/s), eq. (17).
     pub null_space_gain: f64,
+    /// Null-space integral gain `K_I` (1/s^2), beyond the paper (0 = off, the default): eq. (17)
+    /// becomes `zdd_N = N (qdd_d + K_N e_N + K_I z_N)` with `z_N = N (z_N + e_N dt)` the integral of
+    /// the null-space velocity error (18), so that a constant torque error (a wrong `F_R`) leaves
+    /// no steady velocity error `a_N / K_N` and the joints do not drift from `qd_d`. Each
+    /// `K_I |z_N,i|` is bounded by `K_N qd_max,i` (anti-windup). Proposed methods only.
+    pub null_space_integral_gain: f64,
     /// `alpha_1` of eqs. (26) and (31) (negative to minimise `h`).
     pub alpha1: f64,
     /// `alpha_2` of eq. (31).
@@ -161,6 +167,7 @@ impl ControllerParams {
             kp: Vector6::repeat(400.0),
             kd: Vector6::repeat(40.0),
             null_space_gain: 4.0,
+            null_space_integral_gain: 0.0,
             alpha1: -10.0 / wrench.force.norm_squared().max(1.0),
             alpha2: 0.05,
             beta: 1.0,
@@ -220,7 +227,12 @@ impl ControllerParams {
         if self.kp.iter().chain(self.kd.iter()).any(|v| !(v.is_finite() && *v >= 0.0)) {
             return bad("kp/kd", "gains must be finite and >= 0".into());
         }
-        for (field, v) in [("null_space_gain", self.null_space_gain), ("beta", self.beta), ("joint_limit_gamma", self.joint_limit_gamma)] {
+        for (field, v) in [
+            ("null_space_gain", self.null_space_gain),
+            ("null_space_integral_gain", self.null_space_integral_gain),
+            ("beta", self.beta),
+            ("joint_limit_gamma", self.joint_limit_gamma),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(field, format!("must be finite and >= 0, got {v}"));
             }
@@ -357,7 +369,7 @@ pub enum ControlError {
 }
 
 /// Version of [`ControllerMemory`]'s layout.
-pub const MEMORY_VERSION: u32 = 2;
+pub const MEMORY_VERSION: u32 = 3;
 
 /// A controller's own state between steps, for save and restore (FMU state, service snapshots).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -379,6 +391,9 @@ pub struct ControllerMemory {
     pub previous_limit_blend: Vec<f64>,
     /// Previous rate `ds_i/dt` of the blend (1/s); empty for MKE.
     pub previous_limit_blend_rate: Vec<f64>,
+    /// Previous integral `z_N` of the null-space velocity error (rad), the state of
+    /// [`ControllerParams::null_space_integral_gain`] (zero while it is off); empty for MKE.
+    pub previous_null_integral: Vec<f64>,
 }
 
 /// One control law: state and target in, joint torques and diagnostics out.

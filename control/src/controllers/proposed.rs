@@ -48,6 +48,7 @@ struct NullSpaceCore {
     previous_limit_pattern: Vec<bool>,
     previous_limit_blend: Vec<f64>,
     previous_limit_blend_rate: Vec<f64>,
+    previous_null_integral: DVector<f64>,
     // A successful compute not yet committed: its time; its qd_d, pattern and blend are in the scratch below.
     pending: bool,
     pending_time: f64,
@@ -55,6 +56,7 @@ struct NullSpaceCore {
     limit_pattern: Vec<bool>,
     limit_blend: Vec<f64>,
     limit_blend_rate: Vec<f64>,
+    null_integral: DVector<f64>,
     y_velocity: DVector<f64>,
     null_velocity: DVector<f64>,
     desired_velocity: DVector<f64>,
@@ -81,11 +83,13 @@ impl NullSpaceCore {
             previous_limit_pattern: vec![false; n],
             previous_limit_blend: vec![0.0; n],
             previous_limit_blend_rate: vec![0.0; n],
+            previous_null_integral: DVector::zeros(n),
             pending: false,
             pending_time: 0.0,
             limit_pattern: vec![false; n],
             limit_blend: vec![0.0; n],
             limit_blend_rate: vec![0.0; n],
+            null_integral: DVector::zeros(n),
             y_velocity: DVector::zeros(n),
             null_velocity: DVector::zeros(n),
             desired_velocity: DVector::zeros(n),
@@ -222,12 +226,34 @@ impl NullSpaceCore {
         self.velocity_error.copy_from(&self.desired_velocity);
         self.velocity_error -= &c.joint_velocity;
         c.pinv.project_null(&c.jacobian, &self.velocity_error, &mut self.null_error);
+        // Beyond the paper: the integral of e_N, z_N = N (z_N + e_N dt), over the time since the
+        // previous step (a repeated or early step adds nothing), kept in the current null space and
+        // bounded by K_I |z_i| <= K_N qd_max,i. Stored on commit.
+        let integral_gain = c.params.null_space_integral_gain;
+        if integral_gain > 0.0 {
+            self.vector_a.copy_from(&self.previous_null_integral);
+            if self.has_previous && dt >= 0.5 * c.params.control_period {
+                self.vector_a.axpy(dt, &self.null_error, 1.0);
+            }
+            c.pinv.project_null(&c.jacobian, &self.vector_a, &mut self.null_integral);
+            for (z, joint) in self.null_integral.iter_mut().zip(model.joints.iter()) {
+                let bound = c.params.null_space_gain * joint.limits.velocity / integral_gain;
+                if bound.is_finite() {
+                    *z = z.clamp(-bound, bound);
+                }
+            }
+        } else {
+            self.null_integral.fill(0.0);
+        }
         // (17) into (16). With W = I, J^+ = J^T G^-1, and G = J J^T + lambda I held over the step,
         //   (Jdot^+ + J^+ Jdot J^+) s = Jdot^T w - J^+ (J Jdot^T w),   w = G^-1 s,  s = J (qd_d - qd),
         // so qdd = N (qdd_d + K_N e_N) - Jdot^T w + J^+ (J Jdot^T w + xdd - Jdot qd),
         // four products with G^-1 in all.
         self.vector_a.copy_from(&self.desired_acceleration);
         self.vector_a.axpy(c.params.null_space_gain, &self.null_error, 1.0);
+        if integral_gain > 0.0 {
+            self.vector_a.axpy(integral_gain, &self.null_integral, 1.0);
+        }
         c.pinv.project_null(&c.jacobian, &self.vector_a, &mut out.qdd);
         let mut task_velocity_error = Vector6::zeros();
         task_velocity_error.gemv(1.0, &c.jacobian, &self.velocity_error, 0.0);
@@ -255,6 +281,7 @@ impl NullSpaceCore {
         self.previous_limit_pattern.copy_from_slice(&self.limit_pattern);
         self.previous_limit_blend.copy_from_slice(&self.limit_blend);
         self.previous_limit_blend_rate.copy_from_slice(&self.limit_blend_rate);
+        self.previous_null_integral.copy_from(&self.null_integral);
     }
 
     fn reset(&mut self) {
@@ -265,6 +292,7 @@ impl NullSpaceCore {
         self.previous_limit_pattern.fill(false);
         self.previous_limit_blend.fill(0.0);
         self.previous_limit_blend_rate.fill(0.0);
+        self.previous_null_integral.fill(0.0);
     }
 
     fn memory(&self) -> ControllerMemory {
@@ -277,6 +305,7 @@ impl NullSpaceCore {
             previous_limit_pattern: self.previous_limit_pattern.clone(),
             previous_limit_blend: self.previous_limit_blend.clone(),
             previous_limit_blend_rate: self.previous_limit_blend_rate.clone(),
+            previous_null_integral: self.previous_null_integral.as_slice().to_vec(),
         }
     }
 
@@ -290,7 +319,13 @@ impl NullSpaceCore {
                 self.method()
             )));
         }
-        if [m.previous_desired_velocity.len(), m.previous_limit_pattern.len(), m.previous_limit_blend.len(), m.previous_limit_blend_rate.len()]
+        if [
+            m.previous_desired_velocity.len(),
+            m.previous_limit_pattern.len(),
+            m.previous_limit_blend.len(),
+            m.previous_limit_blend_rate.len(),
+            m.previous_null_integral.len(),
+        ]
             .iter()
             .any(|&len| len != n)
         {
@@ -300,7 +335,8 @@ impl NullSpaceCore {
         if !(m.previous_time.is_finite()
             && finite(&m.previous_desired_velocity)
             && finite(&m.previous_limit_blend)
-            && finite(&m.previous_limit_blend_rate))
+            && finite(&m.previous_limit_blend_rate)
+            && finite(&m.previous_null_integral))
         {
             return Err(ControlError::BadMemory("non-finite entries".into()));
         }
@@ -311,6 +347,7 @@ impl NullSpaceCore {
         self.previous_limit_pattern.copy_from_slice(&m.previous_limit_pattern);
         self.previous_limit_blend.copy_from_slice(&m.previous_limit_blend);
         self.previous_limit_blend_rate.copy_from_slice(&m.previous_limit_blend_rate);
+        self.previous_null_integral.copy_from_slice(&m.previous_null_integral);
         Ok(())
     }
 }
