@@ -9,8 +9,9 @@
 //!
 //! All produce `tau = M qdd + c + g + tau_R` (eq. 8), plus `D (qd + qdd T/2)` when the model's joint
 //! damping is compensated. A controller is built for one model and owns its workspace: a step allocates nothing.
-//! Its memory (the previous desired velocity, for the backward difference of eq. 25, and the blend
-//! of each joint's eq. 34 limit term, [`LimitSwitch`]) is explicit, resettable and serialisable
+//! Its memory (the previous desired velocity, for the backward difference of eq. 25, the blend
+//! of each joint's eq. 34 limit term, [`LimitSwitch`], and the optional null-space integral,
+//! [`ControllerParams::null_space_integral_gain`]) is explicit, resettable and serialisable
 //! ([`ControllerMemory`]).
 
 mod core;

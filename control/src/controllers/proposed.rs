@@ -25,6 +25,11 @@
 //! The eq. (34) switch is blended in time by default ([`crate::weighting::LimitSwitch::Smooth`]):
 //! `W_ii = M_ii + s_i |d(q_i)|`, `s_i` following the test through a critically damped filter, so
 //! `W` and the torque never jump when a joint's velocity changes sign (docs/method.md, issue 7).
+//!
+//! Beyond the paper and off by default, `null_space_integral_gain = K_I` adds `K_I z_N` inside the
+//! projection of (17), `z_N = N (z_N + e_N dt)` the integral of the null-space velocity error (18)
+//! (clamped to `K_I |z_i| <= K_N qd_max,i`): a constant torque error, such as a wrong weight
+//! estimate in `F_R`, then leaves no steady velocity error, so the joints do not drift from `qd_d`.
 
 use super::core::Core;
 use super::{ControlError, ControlInput, ControlOutput, Controller, ControllerMemory, ControllerParams, Method, MEMORY_VERSION};
