@@ -263,6 +263,33 @@ fn payload_weight_errors_and_masses_keep_rates_and_limits() {
     }
 }
 
+/// The null-space integral (`null_space_integral_gain`, beyond the paper) against a wrong load
+/// estimate: the controller's `F_R` 20% below the force the plant applies. Without the integral
+/// the self-motion drifts from the path it takes with the exact estimate (the velocity loop of
+/// eq. 18 settles at a steady error); with it the joints stay several times closer to that path.
+#[test]
+#[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
+fn the_null_space_integral_holds_the_self_motion_against_a_wrong_load_estimate() {
+    let short = ("duration = 10.0", "duration = 1.5");
+    let exact = variant("blasting-b", &[short]);
+    let final_q = |s: &Scenario| simulate(s, Method::ProposedDescent, |_| {}).unwrap().records.last().unwrap().q.clone();
+    let wrong = |gain: f64| {
+        let integral = format!("beta = 2.0\nnull_space_integral_gain = {gain}");
+        let mut s = variant("blasting-b", &[short, ("beta = 2.0", integral.as_str())]);
+        // The plant keeps the true force (scenario.plant_wrench). alpha_1 is rescaled as the
+        // scenario's alpha1_fr2 / |F_R|^2 would be, so the desired self-motion (26) is the exact
+        // estimate's (grad h grows with |F_R|^2): only the torque is wrong.
+        s.params.wrench.force *= 0.8;
+        s.params.alpha1 /= 0.64;
+        s
+    };
+    let reference = final_q(&exact);
+    let drift = |s: &Scenario| final_q(s).iter().zip(&reference).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+    // 2.1 rad without, 0.36 rad with K_I = 100 (0.64, 0.46 at K_I = 25, 50), after 1.5 s.
+    let (without, with) = (drift(&wrong(0.0)), drift(&wrong(100.0)));
+    assert!(without > 1.0 && with < 0.25 * without, "drift from the exact-estimate run: {without} rad without, {with} rad with the integral");
+}
+
 /// Why heavy-lift.toml weights the torque cost (eq. 28, A = diag(1, 1, 4, 4, 1, 1, 1)): with
 /// Table 2's A = I the 500 mm lift misses the 0.9 torque ratio (0.92) although proposed-descent
 /// cuts `h` there as much as on the shipped 650 mm lift; the L2 cost lets the descent shift torque
