@@ -206,28 +206,27 @@ fn variants_keep_torque_rates_limits_and_tracking() {
             assert!(best <= 0.75, "{name}: best proposed / mke-damped = {best}");
         } else if name.starts_with("blasting-a") {
             assert!(best <= 1.0, "{name}: best proposed / mke-damped = {best}");
-        } else if name == "heavy-lift 0.50 m lift" {
-            // The one variant that misses 0.9 (0.919, docs/method.md "Heavy-lift variants"): the
-            // method cuts its cost, the load's torque h of eq. (28), as much as on the shipped lift,
-            // but the arm's own gravity, which h leaves out, takes a larger share of sum |tau| here.
-            assert!(best <= 0.93, "{name}: best proposed / mke-damped = {best}");
         } else {
             assert!(best <= 0.9, "{name}: best proposed / mke-damped = {best}");
         }
     }
 }
 
-/// heavy-lift-payload (6.1 kg body in the plant) with the controller's weight estimate `F_R`
-/// wrong, and with other body masses (`F_R = m g`): every method within the torque-rate bounds,
-/// no joint-limit violation by the proposed methods. The shipped joint-limit guard is what holds
-/// 50 N (without it both proposed methods pass right_j4's limit and run away, docs/method.md);
-/// 55 N and 70 N still fail (`proposed` at 55 N, `proposed-descent` at 70 N) and are not listed.
+/// heavy-lift-payload (6.1 kg body in the plant, 59.8 N) with the controller's weight estimate
+/// `F_R` wrong, 40 to 80 N, and with other body masses (`F_R = m g`): every method within the
+/// torque-rate bounds, finite torques, no joint-limit violation by the proposed methods. The
+/// shipped null-space integral (`null_space_integral_gain`) is what holds 55 N and 70 N: without
+/// it (the guard alone) `proposed` runs away at 55 N and `proposed-descent` drives right_j1 past
+/// its limit at 70 N; without the integral and the guard 50 N already loses the arm
+/// (docs/method.md, "A wrong weight estimate").
 #[test]
 #[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
 fn payload_weight_errors_and_masses_keep_rates_and_limits() {
     let force_60 = "force = [0.0, 0.0, 60.0]";
+    let integral = "null_space_integral_gain = 100.0\n";
+    let guard = "limit_guard_band = 0.25\nlimit_guard_speed = 1.0\n";
     let mut cases: Vec<(String, Scenario)> = Vec::new();
-    for f in [50, 65] {
+    for f in [40, 50, 55, 65, 70, 80] {
         cases.push((format!("heavy-lift-payload F_R {f} N"), variant("heavy-lift-payload", &[(force_60, format!("force = [0.0, 0.0, {f}.0]").as_str())])));
     }
     for (mass, weight) in [("3.0", "29.43"), ("8.0", "78.48"), ("10.0", "98.1")] {
@@ -235,50 +234,94 @@ fn payload_weight_errors_and_masses_keep_rates_and_limits() {
         let f = format!("force = [0.0, 0.0, {weight}]");
         cases.push((format!("heavy-lift-payload {mass} kg"), variant("heavy-lift-payload", &[("mass = 6.1", m.as_str()), (force_60, f.as_str())])));
     }
-    // Without the guard, 50 N loses the arm (the defect this test guards against).
-    let unguarded = variant("heavy-lift-payload", &[(force_60, "force = [0.0, 0.0, 50.0]"), ("limit_guard_band = 0.25\nlimit_guard_speed = 1.0\n", "")]);
-    let s = simulate(&unguarded, Method::ProposedDescent, |_| {}).unwrap().summary;
-    assert!(!s.joint_limit_violations.is_empty() && s.max_torque_rate > TORQUE_RATE_LIMIT, "unguarded 50 N: {:?}, {} N m/s", s.joint_limit_violations, s.max_torque_rate);
+    // The defects this test guards against, each run as it was diagnosed.
+    let lost = |f: &str, edits: &[(&str, &str)], m: Method| {
+        let force = format!("force = [0.0, 0.0, {f}]");
+        let mut all = vec![(force_60, force.as_str())];
+        all.extend_from_slice(edits);
+        simulate(&variant("heavy-lift-payload", &all), m, |_| {}).unwrap().summary
+    };
+    let s = lost("50.0", &[(integral, ""), (guard, "")], Method::ProposedDescent);
+    assert!(!s.joint_limit_violations.is_empty() && s.max_torque_rate > TORQUE_RATE_LIMIT, "50 N, neither: {:?}, {} N m/s", s.joint_limit_violations, s.max_torque_rate);
+    let s = lost("55.0", &[(integral, "")], Method::Proposed);
+    assert!(s.max_torque_rate > TORQUE_RATE_LIMIT, "55 N, guard only: proposed {} N m/s", s.max_torque_rate);
+    let s = lost("70.0", &[(integral, "")], Method::ProposedDescent);
+    assert!(s.joint_limit_violations.iter().any(|v| v.joint == "right_j1"), "70 N, guard only: proposed-descent {:?}", s.joint_limit_violations);
     for (name, s) in &cases {
         let r = run_all(s);
         check_torque_rates(name, &r);
         for m in [Method::Proposed, Method::ProposedDescent] {
             let p = &r[&m];
+            assert!(p.mean_sum_abs_tau.is_finite() && p.peak_abs_tau.iter().all(|t| t.is_finite()), "{name} {m}: not finite");
             assert!(p.joint_limit_violations.is_empty(), "{name} {m}: {:?}", p.joint_limit_violations);
             // No runaway: the tracking stays at the level the weight error itself causes (mke-damped's).
             let base = &r[&Method::MkeDamped];
             assert!(p.max_position_error_m < 1.5 * base.max_position_error_m + 2e-3, "{name} {m}: {} m vs {} m", p.max_position_error_m, base.max_position_error_m);
         }
+        // proposed-descent still beats mke-damped under the wrong estimate.
+        assert!(ratio(&r, Method::ProposedDescent) < 0.95, "{name}: proposed-descent / mke-damped = {}", ratio(&r, Method::ProposedDescent));
     }
 }
 
-/// The 500 mm lift misses the 0.9 torque ratio, yet proposed-descent reduces the paper's cost
-/// `h = 1/2 |tau_R|^2` (eq. 28) as much as on the shipped 650 mm lift: the shortfall is in the part
-/// of `sum |tau|` that `h` does not see (the arm's own gravity), not in the method's descent.
+/// The null-space integral (`null_space_integral_gain`, beyond the paper) against a wrong load
+/// estimate: the controller's `F_R` 20% below the force the plant applies. Without the integral
+/// the self-motion drifts from the path it takes with the exact estimate (the velocity loop of
+/// eq. 18 settles at a steady error); with it the joints stay several times closer to that path.
 #[test]
 #[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
-fn the_short_lift_reduces_the_torque_cost_as_the_shipped_one() {
-    let mean_cost = |s: &Scenario, m: Method| {
-        let records = simulate(s, m, |_| {}).unwrap().records;
-        records.iter().map(|r| r.torque_cost).sum::<f64>() / records.len() as f64
+fn the_null_space_integral_holds_the_self_motion_against_a_wrong_load_estimate() {
+    let short = ("duration = 10.0", "duration = 1.5");
+    let exact = variant("blasting-b", &[short]);
+    let final_q = |s: &Scenario| simulate(s, Method::ProposedDescent, |_| {}).unwrap().records.last().unwrap().q.clone();
+    let wrong = |gain: f64| {
+        let integral = format!("beta = 2.0\nnull_space_integral_gain = {gain}");
+        let mut s = variant("blasting-b", &[short, ("beta = 2.0", integral.as_str())]);
+        // The plant keeps the true force (scenario.plant_wrench). alpha_1 is rescaled as the
+        // scenario's alpha1_fr2 / |F_R|^2 would be, so the desired self-motion (26) is the exact
+        // estimate's (grad h grows with |F_R|^2): only the torque is wrong.
+        s.params.wrench.force *= 0.8;
+        s.params.alpha1 /= 0.64;
+        s
     };
-    let short = variant("heavy-lift", &[("offset = [0.0, 0.0, 0.65]", "offset = [0.0, 0.0, 0.50]"), ("offset = [0.0, 0.70, 0.65]", "offset = [0.0, 0.70, 0.50]")]);
-    let shipped = scenario("heavy-lift");
-    let short_ratio = mean_cost(&short, Method::ProposedDescent) / mean_cost(&short, Method::MkeDamped);
-    let shipped_ratio = mean_cost(&shipped, Method::ProposedDescent) / mean_cost(&shipped, Method::MkeDamped);
-    assert!(short_ratio < 0.75 && shipped_ratio < 0.75, "h ratios: 500 mm {short_ratio}, 650 mm {shipped_ratio}");
-    assert!((short_ratio - shipped_ratio).abs() < 0.02, "h ratios: 500 mm {short_ratio}, 650 mm {shipped_ratio}");
+    let reference = final_q(&exact);
+    let drift = |s: &Scenario| final_q(s).iter().zip(&reference).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+    // 2.1 rad without, 0.36 rad with K_I = 100 (0.64, 0.46 at K_I = 25, 50), after 1.5 s.
+    let (without, with) = (drift(&wrong(0.0)), drift(&wrong(100.0)));
+    assert!(without > 1.0 && with < 0.25 * without, "drift from the exact-estimate run: {without} rad without, {with} rad with the integral");
+}
+
+/// Why heavy-lift.toml weights the torque cost (eq. 28, A = diag(1, 1, 4, 4, 1, 1, 1)): with
+/// Table 2's A = I the 500 mm lift misses the 0.9 torque ratio (0.92) although proposed-descent
+/// cuts `h` there as much as on the shipped 650 mm lift; the L2 cost lets the descent shift torque
+/// from right_j1 onto right_j2 and right_j3, which does not lower `sum |tau|`. Weighting the
+/// 40 N m joints by (80 / 40)^2 reaches <= 0.9 (docs/method.md, "Heavy-lift variants").
+#[test]
+#[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
+fn the_short_lift_needs_the_capacity_weighted_torque_cost() {
+    let lower = [("offset = [0.0, 0.0, 0.65]", "offset = [0.0, 0.0, 0.50]"), ("offset = [0.0, 0.70, 0.65]", "offset = [0.0, 0.70, 0.50]")];
+    let identity = ("torque_weight = [1.0, 1.0, 4.0, 4.0, 1.0, 1.0, 1.0]", "torque_weight = \"identity\"");
+    let ratios = |s: &Scenario| {
+        let (base, best) = (simulate(s, Method::MkeDamped, |_| {}).unwrap(), simulate(s, Method::ProposedDescent, |_| {}).unwrap());
+        let mean_cost = |records: &[brace_control::simulation::Record]| records.iter().map(|r| r.torque_cost).sum::<f64>() / records.len() as f64;
+        (best.summary.mean_sum_abs_tau / base.summary.mean_sum_abs_tau, mean_cost(&best.records) / mean_cost(&base.records))
+    };
+    let (short_identity_tau, short_identity_h) = ratios(&variant("heavy-lift", &[lower[0], lower[1], identity]));
+    let (_, shipped_identity_h) = ratios(&variant("heavy-lift", &[identity]));
+    let (short_weighted_tau, _) = ratios(&variant("heavy-lift", &lower));
+    assert!(short_identity_tau > 0.91, "A = I, 500 mm: {short_identity_tau}");
+    assert!(short_identity_h < 0.75 && (short_identity_h - shipped_identity_h).abs() < 0.03, "A = I, h ratios: 500 mm {short_identity_h}, 650 mm {shipped_identity_h}");
+    assert!(short_weighted_tau <= 0.9, "weighted A, 500 mm: {short_weighted_tau}");
 }
 
 /// The diagnosis of docs/method.md, pinned: with the paper's on/off eq. (34) switch the proposed
 /// methods chatter on the heavy lift (torque rates far above what an arm accepts), with the
-/// smooth blend (the default) they do not. The diagnosis was made with Table 2's K_N = 4 and
-/// alpha_1 = -10 / F_R^2 (1929 N m/s, 337 steps over); the shipped gains chatter too.
+/// smooth blend (the default) they do not. The diagnosis was made with Table 2's K_N = 4,
+/// alpha_1 = -10 / F_R^2 and A = I (1929 N m/s, 337 steps over); the shipped gains chatter too.
 #[test]
 #[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
 fn the_literal_limit_switch_chatters_on_the_heavy_lift() {
     let literal = ("null_velocity_limit = 0.3", "null_velocity_limit = 0.3\nlimit_switch = \"literal\"");
-    let table_2 = [("null_space_gain = 10.0", "null_space_gain = 4.0"), ("alpha1_fr2 = -15.0", "alpha1_fr2 = -10.0")];
+    let table_2 = [("null_space_gain = 10.0", "null_space_gain = 4.0"), ("torque_weight = [1.0, 1.0, 4.0, 4.0, 1.0, 1.0, 1.0]", "torque_weight = \"identity\"")];
     let diagnosed = variant("heavy-lift", &[literal, table_2[0], table_2[1]]);
     let s = simulate(&diagnosed, Method::ProposedDescent, |_| {}).unwrap().summary;
     assert!(s.max_torque_rate > 1000.0 && s.torque_rate_steps_over_limit > 100, "{} N m/s, {} steps over", s.max_torque_rate, s.torque_rate_steps_over_limit);
@@ -332,13 +375,22 @@ fn heavy_lift_with_a_payload_body() {
     }
 }
 
-/// Table 2's null-space gain K_N = 4, kept otherwise as shipped, loses the arm on the payload
-/// body under the paper's model: the joints do not follow the limit-weighted `qd_d` of eq. (24).
-/// Run without the joint-limit guard, as diagnosed (the guard acts on that very drift).
+/// Table 2's null-space gain K_N = 4 (with Table 2's A = I and alpha_1) loses the arm on the
+/// payload body under the paper's model: the joints do not follow the limit-weighted `qd_d` of
+/// eq. (24). Run without the joint-limit guard and the null-space integral, as diagnosed (both
+/// act on that very drift).
 #[test]
 #[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
 fn table_2_null_space_gain_loses_the_arm_under_a_payload_model_error() {
-    let slow = variant("heavy-lift-payload", &[("null_space_gain = 10.0", "null_space_gain = 4.0"), ("limit_guard_band = 0.25\nlimit_guard_speed = 1.0\n", "")]);
+    let slow = variant(
+        "heavy-lift-payload",
+        &[
+            ("null_space_gain = 10.0", "null_space_gain = 4.0"),
+            ("limit_guard_band = 0.25\nlimit_guard_speed = 1.0\n", ""),
+            ("null_space_integral_gain = 100.0\n", ""),
+            ("torque_weight = [1.0, 1.0, 4.0, 4.0, 1.0, 1.0, 1.0]", "torque_weight = \"identity\""),
+        ],
+    );
     let s = simulate(&slow, Method::ProposedDescent, |_| {}).unwrap().summary;
     assert!(!s.joint_limit_violations.is_empty() && s.max_torque_rate > TORQUE_RATE_LIMIT, "{:?}, {} N m/s", s.joint_limit_violations, s.max_torque_rate);
 }
