@@ -19,7 +19,6 @@ import csv
 import json
 import math
 import os
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -32,20 +31,78 @@ from .spatial import Mat
 TORQUE_RATE_LIMIT = 1000.0
 
 
-@dataclass
 class ShellOutput:
-    """One control step's answer of a controller shell (FMU or service), physical joints."""
+    """One control step's answer of a controller shell (FMU or service), physical joints, as one
+    flat vector (the order of the FMU's output table, what the recorder stores per step):
 
-    tau: Mat
-    tau_R: Mat
-    h: float
-    sum_abs_tau: float
-    position_error: float
-    orientation_error: float
-    null_space_velocity: float
-    min_singular_value: float
-    q_virtual: Mat
-    virtual_limit_excursion: Mat
+        values = [tau (n), tau_R (n), h, sum_abs_tau, position_error, orientation_error,
+                  null_space_velocity, min_singular_value, q_virtual (nv), virtual_limit_excursion (nv)]
+
+    The fields are views into it (arrays) or floats read from it."""
+
+    __slots__ = ("values", "n", "nv")
+
+    #: Number of scalar outputs between `tau_R` and `q_virtual`.
+    SCALARS = 6
+
+    def __init__(self, values: Mat, n: int, nv: int) -> None:
+        self.values = values
+        self.n = n
+        self.nv = nv
+
+    @classmethod
+    def from_parts(cls, tau: Mat, tau_R: Mat, h: float, sum_abs_tau: float, position_error: float, orientation_error: float,
+                   null_space_velocity: float, min_singular_value: float, q_virtual: Mat, virtual_limit_excursion: Mat) -> "ShellOutput":
+        tau = np.asarray(tau, dtype=float)
+        qv = np.asarray(q_virtual, dtype=float)
+        scalars = np.array([h, sum_abs_tau, position_error, orientation_error, null_space_velocity, min_singular_value], dtype=float)
+        values = np.concatenate([tau, np.asarray(tau_R, dtype=float), scalars, qv, np.asarray(virtual_limit_excursion, dtype=float)])
+        return cls(values, len(tau), len(qv))
+
+    @property
+    def tau(self) -> Mat:
+        return self.values[: self.n]
+
+    @property
+    def tau_R(self) -> Mat:
+        return self.values[self.n : 2 * self.n]
+
+    def _scalar(self, i: int) -> float:
+        return float(self.values[2 * self.n + i])
+
+    @property
+    def h(self) -> float:
+        return self._scalar(0)
+
+    @property
+    def sum_abs_tau(self) -> float:
+        return self._scalar(1)
+
+    @property
+    def position_error(self) -> float:
+        return self._scalar(2)
+
+    @property
+    def orientation_error(self) -> float:
+        return self._scalar(3)
+
+    @property
+    def null_space_velocity(self) -> float:
+        return self._scalar(4)
+
+    @property
+    def min_singular_value(self) -> float:
+        return self._scalar(5)
+
+    @property
+    def q_virtual(self) -> Mat:
+        b = 2 * self.n + self.SCALARS
+        return self.values[b : b + self.nv]
+
+    @property
+    def virtual_limit_excursion(self) -> Mat:
+        b = 2 * self.n + self.SCALARS + self.nv
+        return self.values[b : b + self.nv]
 
 
 class Recorder:
@@ -65,21 +122,20 @@ class Recorder:
         n, nv = robot.nv, len(robot.virtual_joints)
         self.q = np.zeros((steps, n))
         self.qd = np.zeros((steps, n))
-        self.tau = np.zeros((steps, n))
-        self.tau_r = np.zeros((steps, n))
-        self.scalars = np.zeros((steps, 6))  # h, sum|tau|, position error, orientation error, |N qd|, sigma_min
-        self.qv = np.zeros((steps, nv))
-        self.vex = np.zeros((steps, nv))
+        #: Each step's shell output vector (ShellOutput.values); the fields below are views of it.
+        self.out = np.zeros((steps, 2 * n + ShellOutput.SCALARS + 2 * nv))
+        b = 2 * n + ShellOutput.SCALARS
+        self.tau = self.out[:, :n]
+        self.tau_r = self.out[:, n : 2 * n]
+        self.scalars = self.out[:, 2 * n : b]  # h, sum|tau|, position error, orientation error, |N qd|, sigma_min
+        self.qv = self.out[:, b : b + nv]
+        self.vex = self.out[:, b + nv : b + 2 * nv]
         self.taken = 0
 
     def add(self, k: int, t: float, q: Mat, qd: Mat, out: ShellOutput) -> None:
         self.q[k] = q
         self.qd[k] = qd
-        self.tau[k] = out.tau
-        self.tau_r[k] = out.tau_R
-        self.scalars[k] = (out.h, out.sum_abs_tau, out.position_error, out.orientation_error, out.null_space_velocity, out.min_singular_value)
-        self.qv[k] = out.q_virtual
-        self.vex[k] = out.virtual_limit_excursion
+        self.out[k] = out.values
         self.taken = k + 1
 
     def header(self) -> list[str]:

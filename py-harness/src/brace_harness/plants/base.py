@@ -82,6 +82,13 @@ class Plant(ABC):
         #: Largest excursion past a position limit per joint over the last run (rad or m; <= 0 within),
         #: seen after every plant step, as the built-in plant records it.
         self.joint_excess = np.full(robot.nv, -np.inf)
+        self._tau_shape = (robot.nv,)
+
+    def limits_from_extremes(self, q_min: Mat, q_max: Mat) -> None:
+        """`record_limits` over a set of states given by their per-joint minimum and maximum
+        (identical: `lower - q` is monotone in `q` under rounding, so the largest excursion below
+        the limit is `lower - min q`, above it `max q - upper`)."""
+        np.maximum(self.joint_excess, np.maximum(np.subtract(self._lower, q_min), np.subtract(q_max, self._upper)), out=self.joint_excess)
 
     def record_limits(self, q: Mat) -> None:
         np.maximum(self.joint_excess, np.maximum(np.subtract(self._lower, q), np.subtract(q, self._upper)), out=self.joint_excess)
@@ -103,8 +110,9 @@ class Plant(ABC):
         """Runs `steps` control periods from `(q0, qd0)`; returns the final `(q, qd)`."""
 
     def check_state(self, k: int, q: Mat, qd: Mat) -> None:
-        # One sum is finite iff every entry is (a NaN or an infinity propagates); cheap per step.
-        if not math.isfinite(float(q.sum()) + float(qd.sum())):
+        # One sum is finite iff every entry is (a NaN or an infinity propagates); summed as Python
+        # floats, the cheapest for a few entries.
+        if not math.isfinite(sum(q.tolist()) + sum(qd.tolist())):
             bad = [n for n, a, b in zip(self.joint_names, q, qd) if not (math.isfinite(a) and math.isfinite(b))]
             raise PlantDiverged(
                 f"{self.kind} plant diverged at t = {k * self.control_period:.4f} s (control step {k}): "
@@ -114,8 +122,8 @@ class Plant(ABC):
     def check_torque(self, k: int, tau: Mat) -> Mat:
         if not isinstance(tau, np.ndarray) or tau.dtype != np.float64:
             tau = np.asarray(tau, dtype=float)
-        if tau.shape != (self.robot.nv,):
+        if tau.shape != self._tau_shape:
             raise PlantError(f"controller returned {tau.shape} torques at step {k}, expected {self.robot.nv} ({', '.join(self.joint_names)})")
-        if not math.isfinite(float(tau.sum())):
+        if not math.isfinite(sum(tau.tolist())):
             raise PlantError(f"controller returned a non-finite torque at t = {k * self.control_period:.4f} s: {tau.tolist()}")
         return tau

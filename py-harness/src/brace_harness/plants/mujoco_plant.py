@@ -35,6 +35,9 @@ from ..scenario import Payload, Scenario
 from ..spatial import Mat
 from .base import Controller, Dynamics, FramePose, Plant, PlantDiverged, PlantError
 
+#: Plant steps whose positions are buffered before their extremes are folded into the limit check.
+LIMIT_CHUNK = 4096
+
 #: MuJoCo's warnings (instead of its MUJOCO_LOG.TXT in the working folder), the latest few.
 WARNINGS: list[str] = []
 
@@ -186,28 +189,50 @@ class MujocoPlant(Plant):
             d.ctrl[self.wrench_actuator] = 1.0
         d.time = 0.0
         self.joint_excess[:] = -np.inf
-        self.record_limits(d.qpos[self.qpos])
         WARNINGS.clear()
         qi, di = self.qpos_index, self.dof_index
         substeps = self.substeps
-        for k in range(steps):
-            q = d.qpos[qi].copy()
-            qd = d.qvel[di].copy()
-            try:
-                self.check_state(k, q, qd)
-            except PlantDiverged as e:
-                raise PlantDiverged(f"{e}; MuJoCo: {WARNINGS[0] if WARNINGS else 'no warning'}") from None
-            tau = self.check_torque(k, controller(k, k * self.control_period, q, qd))
-            started = time.perf_counter()
-            d.qfrc_applied[di] = tau
-            for _ in range(substeps):
-                mujoco.mj_step(m, d)
-                self.record_limits(d.qpos[qi])
-            self.plant_seconds += time.perf_counter() - started
-        q = d.qpos[qi].copy()
-        qd = d.qvel[di].copy()
+        # Views of MuJoCo's state (valid while `d` lives; each attribute access builds a new one).
+        qpos, qvel, qfrc = d.qpos, d.qvel, d.qfrc_applied
+        contiguous = isinstance(qi, slice)
+        # The joint limits are checked after every plant step, as the built-in plant does: each
+        # step's qpos (all of MuJoCo's coordinates are our physical joints) goes into a buffer whose
+        # per-joint minimum and maximum are folded into the excursions when it fills and at the end
+        # (one row copy per plant step instead of four vector operations).
+        seen = np.empty((LIMIT_CHUNK, m.nq))
+        seen[0] = qpos
+        filled = 1
+        started = 0.0
+        try:
+            for k in range(steps):
+                q = qpos.copy() if contiguous else qpos[qi]
+                qd = qvel.copy() if contiguous else qvel[di]
+                try:
+                    self.check_state(k, q, qd)
+                except PlantDiverged as e:
+                    raise PlantDiverged(f"{e}; MuJoCo: {WARNINGS[0] if WARNINGS else 'no warning'}") from None
+                tau = self.check_torque(k, controller(k, k * self.control_period, q, qd))
+                started = time.perf_counter()
+                qfrc[di] = tau
+                for _ in range(substeps):
+                    mujoco.mj_step(m, d)
+                    if filled == LIMIT_CHUNK:
+                        self._fold_limits(seen, filled)
+                        filled = 0
+                    seen[filled] = qpos
+                    filled += 1
+                self.plant_seconds += time.perf_counter() - started
+        finally:
+            self._fold_limits(seen, filled)
+        q = qpos[qi].copy()
+        qd = qvel[di].copy()
         self.check_state(steps, q, qd)
         return q, qd
+
+    def _fold_limits(self, seen: Mat, filled: int) -> None:
+        if filled:
+            rows = seen[:filled]
+            self.limits_from_extremes(rows.min(axis=0)[self.qpos], rows.max(axis=0)[self.qpos])
 
     def wrench_generalized_force(self, q: Mat) -> Mat:
         """The generalized force of the environment's push at `q` (what the site actuator applies),

@@ -23,6 +23,7 @@ from ..robot import PhysicalRobot
 from ..spatial import Mat
 from .base import Shell, ShellError
 
+STATUS_NAMES = {0: "fmi2OK", 1: "fmi2Warning", 2: "fmi2Discard", 3: "fmi2Error", 4: "fmi2Fatal", 5: "fmi2Pending"}
 SCALARS = ("h", "sum_abs_tau", "position_error", "orientation_error", "null_space_velocity", "min_singular_value")
 
 
@@ -90,10 +91,10 @@ class FmuShell(Shell):
             raise ShellError(f"{self.fmu_path}: FMI call failed while instantiating and initialising: {e}") from None
         base = 2 * self.n + len(SCALARS)
         self._start_virtual = np.array(outputs[base : base + self.nv_])
-        # Preallocated ctypes buffers (and numpy views of them) for the per-step calls: fmpy's
-        # setReal/getReal build new ctypes arrays from Python lists at every call.
-        import ctypes
-
+        # The per-step path: preallocated ctypes buffers (and numpy views of them), and the FMU's
+        # own fmi2 functions (the ctypes function pointers fmpy loaded, argument types set) called
+        # directly: fmpy's setReal/getReal build ctypes arrays from Python lists at every call, and
+        # its fmi2* methods add a Python wrapper (call logging, status check) per call.
         from fmpy.fmi2 import fmi2Integer, fmi2Real, fmi2ValueReference
 
         self._in_vr = (fmi2ValueReference * len(self.vr_inputs))(*self.vr_inputs)
@@ -104,40 +105,47 @@ class FmuShell(Shell):
         self._out_np = np.ctypeslib.as_array(self._out)
         self._status_vr = (fmi2ValueReference * 1)(self.vr_status)
         self._status = (fmi2Integer * 1)()
-        self._ctypes = ctypes
+        functions = self.fmu._functions
+        self._do_step = functions["fmi2DoStep"]
+        self._set_real = functions["fmi2SetReal"]
+        self._get_real = functions["fmi2GetReal"]
+        self._get_integer = functions["fmi2GetInteger"]
 
     def start(self) -> tuple[Mat, Mat]:
         return self._start.copy(), self._start_virtual.copy()
 
+    def _failed(self, function: str, status: int, k: int, t: float) -> ShellError:
+        name = STATUS_NAMES.get(status, str(status))
+        return ShellError(f"FMU at t = {t:.4f} s (step {k}): {function} returned {name} (see the FMU's log)")
+
     def step(self, k: int, t: float, q: Mat, qd: Mat) -> ShellOutput:
         assert self.fmu is not None
         started = time.perf_counter()
-        fmu = self.fmu
+        c = self.fmu.component
         try:
             if k > 0:
-                fmu.fmi2DoStep(fmu.component, (k - 1) * self.dt, self.dt, 1)
+                s = self._do_step(c, (k - 1) * self.dt, self.dt, 1)
+                if s > 1:  # worse than fmi2Warning
+                    raise self._failed("fmi2DoStep", s, k, t)
             n = self.n
             self._in_np[:n] = q
             self._in_np[n:] = qd
-            fmu.fmi2SetReal(fmu.component, self._in_vr, len(self._in_vr), self._in)
-            fmu.fmi2GetReal(fmu.component, self._out_vr, len(self._out_vr), self._out)
-            fmu.fmi2GetInteger(fmu.component, self._status_vr, 1, self._status)
-            status = self._status[0]
+            s = self._set_real(c, self._in_vr, len(self._in_vr), self._in)
+            if s > 1:
+                raise self._failed("fmi2SetReal", s, k, t)
+            s = self._get_real(c, self._out_vr, len(self._out_vr), self._out)
+            if s:
+                if s > 1:
+                    raise self._failed("fmi2GetReal", s, k, t)
+                # fmi2Warning: our FMU's answer to "the last step failed" (docs/fmu.md: after a
+                # failure fmi2GetReal returns fmi2Warning with the last good outputs and
+                # status = failed); with fmi2OK the status is not failed, so it is read only here.
+                if self._get_integer(c, self._status_vr, 1, self._status) > 1 or self._status[0] == 3:
+                    raise ShellError(f"FMU at t = {t:.4f} s (step {k}): status 'failed' (the controller refused the step; see the FMU's log)")
             values = self._out_np.copy()
-        except Exception as e:
-            raise ShellError(f"FMU at t = {t:.4f} s (step {k}): {e}") from None
         finally:
             self.shell_seconds += time.perf_counter() - started
-        if status == 3:
-            raise ShellError(f"FMU at t = {t:.4f} s (step {k}): status 'failed' (the controller refused the step; see the FMU's log)")
-        return self.unpack(values)
-
-    def unpack(self, values: np.ndarray) -> ShellOutput:
-        n, nv = self.n, self.nv_
-        v = np.asarray(values, dtype=float)
-        b = 2 * n + len(SCALARS)
-        h, s, pos, ori, null, sigma = v[2 * n : b].tolist()
-        return ShellOutput(v[:n], v[n : 2 * n], h, s, pos, ori, null, sigma, v[b : b + nv], v[b + nv : b + 2 * nv])
+        return ShellOutput(values, n, self.nv_)
 
     def finish(self, steps: int) -> None:
         if self.fmu is not None and steps > 0:

@@ -202,7 +202,7 @@ class ZenohShell(Shell):
             raise ShellError(f"step at t = {t:.4f} s: the command names joints {names}")
         qv = np.array(qv, dtype=float)
         excursion = np.maximum(0.0, np.maximum(self.v_lower - qv, qv - self.v_upper)) if len(qv) else qv
-        return ShellOutput(np.array(effort), np.array(tau_r), h, s, pos, ori, null, sigma, qv, excursion)
+        return ShellOutput.from_parts(effort, tau_r, h, s, pos, ori, null, sigma, qv, excursion)
 
     # -- lock-step -------------------------------------------------------------------------
     def step(self, k: int, t: float, q: Mat, qd: Mat) -> ShellOutput:
