@@ -5,7 +5,11 @@ the loop, recording); and the free-running Zenoh coupling over a wall-clock span
 and latency percentiles. All figures of one invocation come from the same run on the same machine.
 
     python -m brace_harness.bench robots/scenarios/blasting-b.toml --brace-bin target/release \\
-        [--seconds 5] [--free-seconds 60] [--method proposed] [--json out.json]
+        [--seconds 5] [--free-seconds 60] [--method proposed] [--zenoh-config FILE|default] [--json out.json]
+
+The Zenoh runs use the low-latency session preset (zenoh-lowlatency.json5, both sides) unless
+--zenoh-config says otherwise; their shell time is split into the round trip (Zenoh both ways and
+the service's controller step) and the Python encoding and decoding of the payloads.
 """
 
 from __future__ import annotations
@@ -48,22 +52,29 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
                 else:
                     from .shells.zenoh_service import ZenohShell
 
-                    shell = stack.enter_context(ZenohShell.open(scenario, robot, args.method, None, True, args.brace_bin, "lockstep", 10.0, work))
+                    shell = stack.enter_context(ZenohShell.open(scenario, robot, args.method, None, True, args.brace_bin, "lockstep", 10.0, work, zenoh_config=args.zenoh_config))
                 r = run_coupled(scenario, plants[kind], shell, args.method, duration=args.seconds)
             i = r.info
             s = i["simulated_s"]
             row = {k: i[f"{k}_time_s"] / s for k in ("wall", "plant", "shell", "glue")}
             row["real_time_factor"] = 1.0 / row["wall"]
+            split = ""
+            if via == "zenoh":
+                # The shell's time: encoding and decoding in Python, the rest the round trip.
+                row["codec"] = i["codec_time_s"] / s
+                row["round_trip"] = row["shell"] - row["codec"]
+                row["zenoh_config"] = i["zenoh_config"]
+                split = f" (round trip {row['round_trip']:.3f}, encode+decode {row['codec']:.3f})"
             results["runs"][f"{via}-lockstep:{kind}" if via == "zenoh" else f"{via}:{kind}"] = row
             print(f"{via + (' lock-step' if via == 'zenoh' else ''):<16} x {kind:<7} wall {row['wall']:.3f} s per simulated s "
-                  f"({row['real_time_factor']:.1f}x real time): plant {row['plant']:.3f}, shell {row['shell']:.3f}, glue {row['glue']:.3f}", flush=True)
+                  f"({row['real_time_factor']:.1f}x real time): plant {row['plant']:.3f}, shell {row['shell']:.3f}{split}, glue {row['glue']:.3f}", flush=True)
         if args.free_seconds > 0:
             from .shells.zenoh_service import ZenohShell
 
-            with ZenohShell.open(scenario, robot, args.method, None, True, args.brace_bin, "free", 10.0, work) as shell:
+            with ZenohShell.open(scenario, robot, args.method, None, True, args.brace_bin, "free", 10.0, work, zenoh_config=args.zenoh_config) as shell:
                 r = run_coupled(scenario, plants["mujoco"], shell, args.method, duration=args.free_seconds, extend=True)
             i = r.info
-            results["free_running"] = {k: i[k] for k in ("simulated_s", "wall_time_s", "periods", "missed_periods", "missed_fraction", "late_commands", "latency_ms")}
+            results["free_running"] = {k: i[k] for k in ("simulated_s", "wall_time_s", "periods", "missed_periods", "missed_fraction", "late_commands", "latency_ms", "zenoh_config")}
             lat = i["latency_ms"]
             print(f"zenoh free-running x mujoco over {i['simulated_s']:.0f} s: {i['missed_periods']} of {i['periods']} periods missed, {i['late_commands']} answers late "
                   f"({100 * i['missed_fraction']:.3f} %); latency ms p50 {lat.get('p50', float('nan')):.3f}, p90 {lat.get('p90', float('nan')):.3f}, "
@@ -79,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per lock-step run (default 5)")
     p.add_argument("--free-seconds", type=float, default=60.0, help="wall-clock seconds of the free-running run (default 60; 0 skips)")
     p.add_argument("--only-free", action="store_true", help="only the free-running run")
+    p.add_argument("--zenoh-config", help="json5 Zenoh settings of both sessions, or 'default' for Zenoh's defaults (default: the harness's low-latency preset, zenoh-lowlatency.json5)")
     p.add_argument("--json", type=Path, help="also write the figures as JSON")
     args = p.parse_args(argv)
     try:

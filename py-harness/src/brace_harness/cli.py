@@ -64,6 +64,7 @@ def open_shell(args: argparse.Namespace, via: str, scenario: Scenario, robot: Ph
             timeout=args.timeout,
             work=out,
             key_prefix=args.key_prefix,
+            zenoh_config=args.zenoh_config,
         )
     )
 
@@ -189,6 +190,8 @@ def parser() -> argparse.ArgumentParser:
         q.add_argument("--start-service", action="store_true", help="start brace-service for the run and stop it afterwards")
         q.add_argument("--key-prefix", help="the service's key prefix (default brace/<scenario name>, what --start-service uses)")
         q.add_argument("--brace-bin", type=Path, help="folder with brace and brace-service (default: PATH)")
+        q.add_argument("--zenoh-config", help="json5 Zenoh settings for both sessions (with --start-service the service gets it too; with --connect start the service with the same file); "
+                       "'default' for Zenoh's defaults; default: the low-latency preset zenoh-lowlatency.json5 with --start-service, Zenoh's defaults with --connect")
         q.add_argument("--mode", choices=("lockstep", "free"), default="lockstep", help="Zenoh coupling: lock-step `step` queries, or free-running against the wall clock")
         q.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the service (default 10)")
         q.add_argument("--duration", type=float, help="simulate only the first S seconds")

@@ -41,6 +41,7 @@ from ..robot import PhysicalRobot
 from ..scenario import Scenario
 from ..spatial import Mat
 from .base import Shell, ShellError
+from .zenoh_codec import CommandLayoutError, LockstepCodec
 
 STAMP0_NS = 1_000_000_000
 
@@ -55,12 +56,40 @@ def robot_id(scenario: Scenario) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]", "-", scenario.name) or "robot"
 
 
-def client_config(endpoint: str):  # type: ignore[no-untyped-def]
+#: The session settings the harness uses on both sides when it starts the service itself
+#: (lowlatency transport, QoS off; see the file).
+LOWLATENCY_CONFIG = Path(__file__).resolve().parent.parent / "zenoh-lowlatency.json5"
+
+
+def session_config_file(zenoh_config: Path | str | None, start_service: bool) -> Path | None:
+    """The json5 file applied to both sessions: the given one; "default" for Zenoh's own defaults
+    (no file); none given: the low-latency preset when the harness starts the service (it then
+    sets both sides), Zenoh's defaults when it connects to a running one (whose settings it does
+    not know)."""
+    if zenoh_config is None:
+        return LOWLATENCY_CONFIG if start_service else None
+    if str(zenoh_config) == "default":
+        return None
+    path = Path(zenoh_config)
+    if not path.is_file():
+        raise ShellError(f"--zenoh-config {path}: no such file")
+    return path
+
+
+def client_config(endpoint: str, file: Path | None = None):  # type: ignore[no-untyped-def]
+    """A client session of the service at `endpoint` (loopback only): `file`'s settings, then
+    the endpoints and scouting forced to loopback-only, multicast scouting and gossip off."""
     import zenoh
 
     if not re.fullmatch(r"tcp/127\.0\.0\.1:\d{1,5}", endpoint) and not re.fullmatch(r"tcp/localhost:\d{1,5}", endpoint):
         raise ShellError(f"--connect {endpoint}: expected tcp/127.0.0.1:PORT (the harness talks to loopback services only)")
-    conf = zenoh.Config()
+    if file is not None:
+        try:
+            conf = zenoh.Config.from_file(str(file))
+        except Exception as e:
+            raise ShellError(f"--zenoh-config {file}: {e}") from None
+    else:
+        conf = zenoh.Config()
     conf.insert_json5("mode", '"client"')
     conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
     conf.insert_json5("listen/endpoints", "[]")
@@ -77,6 +106,10 @@ class ZenohShell(Shell):
         self.process: subprocess.Popen[bytes] | None = None
         self.session: Any = None
         self.log_path: Path | None = None
+        self.config_file: Path | None = None
+        #: Of shell_seconds in lock-step: encoding states and decoding commands (the rest is the
+        #: Zenoh round trip, the service's controller step included).
+        self.codec_seconds = 0.0
         self.latencies_ns: list[int] = []
         self.missed = 0
         self.periods = 0
@@ -85,7 +118,10 @@ class ZenohShell(Shell):
     # -- opening ---------------------------------------------------------------------------
     @classmethod
     def open(cls, scenario: Scenario, robot: PhysicalRobot, method: str, connect: str | None, start_service: bool,
-             brace_bin: Path | None, mode: str, timeout: float, work: Path, key_prefix: str | None = None) -> "ZenohShell":
+             brace_bin: Path | None, mode: str, timeout: float, work: Path, key_prefix: str | None = None,
+             zenoh_config: Path | str | None = None) -> "ZenohShell":
+        """`zenoh_config`: see `session_config_file` (the low-latency preset when the service is
+        started here)."""
         import zenoh
 
         shell = cls()
@@ -96,6 +132,7 @@ class ZenohShell(Shell):
             shell.timeout = timeout
             rid = robot_id(scenario)
             shell.prefix = key_prefix or f"brace/{rid}"
+            shell.config_file = session_config_file(zenoh_config, start_service)
             if start_service:
                 if connect:
                     raise ShellError("give either --connect ENDPOINT (a running service) or --start-service, not both")
@@ -105,8 +142,11 @@ class ZenohShell(Shell):
                 work.mkdir(parents=True, exist_ok=True)
                 shell.log_path = work / f"brace-service-{port}.log"
                 log = shell.log_path.open("wb")
+                command = [str(exe), "--scenario", str(scenario.file), "--method", method, "--robot-id", rid, "--listen", connect]
+                if shell.config_file is not None:
+                    command += ["--zenoh-config", str(shell.config_file)]
                 shell.process = subprocess.Popen(
-                    [str(exe), "--scenario", str(scenario.file), "--method", method, "--robot-id", rid, "--listen", connect],
+                    command,
                     stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
                 )
                 log.close()
@@ -128,7 +168,7 @@ class ZenohShell(Shell):
     def _connect(self, zenoh: Any, method: str, timeout: float) -> None:
         deadline = time.monotonic() + timeout
         last_error = ""
-        config = client_config(self.endpoint)
+        config = client_config(self.endpoint, self.config_file)
         while self.session is None:
             if self.process is not None and self.process.poll() is not None:
                 raise ShellError(f"brace-service exited with status {self.process.returncode} before answering{self._service_log()}")
@@ -163,7 +203,15 @@ class ZenohShell(Shell):
         urdf = {j.name: j for j in self.robot.urdf.joints} if self.robot.urdf else {}
         self.v_lower = np.array([urdf[j].lower for j in virtual]) if virtual else np.zeros(0)
         self.v_upper = np.array([urdf[j].upper for j in virtual]) if virtual else np.zeros(0)
-        self.querier = self.session.declare_querier(f"{self.prefix}/step", timeout=self.timeout)
+        self.codec = LockstepCodec(self.robot.joint_names, len(virtual))
+        self.n_, self.nv_ = len(joints), len(virtual)
+        self.v_bounds = list(zip(self.v_lower.tolist(), self.v_upper.tolist()))
+        self._serialized = zenoh.Encoding.ZENOH_SERIALIZED
+        self.period_ns = round(self.dt * 1e9)
+        # One queryable answers each step with one reply: no consolidation, so the reply is handed
+        # over when it arrives (the default, `Latest` for this selector, holds it until the
+        # query's final message).
+        self.querier = self.session.declare_querier(f"{self.prefix}/step", timeout=self.timeout, consolidation=zenoh.ConsolidationMode.NONE)
         if self.mode == "free":
             self._setup_free()
 
@@ -183,12 +231,23 @@ class ZenohShell(Shell):
         return self._start.copy(), self._start_virtual.copy()
 
     # -- payloads --------------------------------------------------------------------------
-    def _state(self, k: int, q: Mat, qd: Mat):  # type: ignore[no-untyped-def]
-        from zenoh.ext import Int64, UInt64, z_serialize
-
-        return z_serialize((Int64(STAMP0_NS + k * round(self.dt * 1e9)), UInt64(k), list(self.robot.joint_names), [float(v) for v in q], [float(v) for v in qd], []))
+    def _state(self, k: int, q: Mat, qd: Mat) -> bytes:
+        return self.codec.state(STAMP0_NS + k * self.period_ns, k, q, qd)
 
     def _command(self, payload: Any, k: int, t: float) -> ShellOutput:
+        try:
+            _, seq, head = self.codec.command(payload.to_bytes())
+        except CommandLayoutError:
+            seq, head = self._command_generic(payload, t)
+        if seq != k:
+            raise ShellError(f"step at t = {t:.4f} s: the command answers state {seq}, not {k}")
+        # The virtual joints' limit excursions (the FMU computes them; the service does not send them).
+        qv = head[len(head) - self.nv_ :]
+        excursion = tuple(max(0.0, lo - x, x - hi) for x, (lo, hi) in zip(qv, self.v_bounds))
+        return ShellOutput(np.array(head + excursion), self.n_, self.nv_)
+
+    def _command_generic(self, payload: Any, t: float) -> tuple[int, tuple[float, ...]]:
+        """zenoh.ext's decoder: for a command the fast codec does not recognise, to name what differs."""
         from zenoh.ext import Int64, UInt64, z_deserialize
 
         layout = tuple[Int64, UInt64, list[str], list[float], list[float], float, float, float, float, float, float, float, list[float]]
@@ -196,27 +255,28 @@ class ZenohShell(Shell):
             (_, seq, names, effort, tau_r, h, s, pos, ori, null, sigma, _damping, qv) = z_deserialize(layout, payload)
         except Exception as e:
             raise ShellError(f"step at t = {t:.4f} s: cannot decode the command: {e}") from None
-        if int(seq) != k:
-            raise ShellError(f"step at t = {t:.4f} s: the command answers state {int(seq)}, not {k}")
         if list(names) != self.robot.joint_names:
             raise ShellError(f"step at t = {t:.4f} s: the command names joints {names}")
-        qv = np.array(qv, dtype=float)
-        excursion = np.maximum(0.0, np.maximum(self.v_lower - qv, qv - self.v_upper)) if len(qv) else qv
-        return ShellOutput.from_parts(effort, tau_r, h, s, pos, ori, null, sigma, qv, excursion)
+        if len(effort) != len(names) or len(tau_r) != len(names) or len(qv) != len(self.v_lower):
+            raise ShellError(f"step at t = {t:.4f} s: the command carries {len(effort)} efforts, {len(tau_r)} tau_R and {len(qv)} q_virtual "
+                             f"for {len(names)} joints and {len(self.v_lower)} virtual joints")
+        return int(seq), tuple(float(v) for v in (*effort, *tau_r, h, s, pos, ori, null, sigma, *qv))
 
     # -- lock-step -------------------------------------------------------------------------
     def step(self, k: int, t: float, q: Mat, qd: Mat) -> ShellOutput:
         if self.mode == "free":
             return self._free_step(k, t, q, qd)
-        import zenoh
-
         started = time.perf_counter()
         try:
-            replies = self.querier.get(payload=self._state(k, q, qd), encoding=zenoh.Encoding.ZENOH_SERIALIZED)
-            for reply in replies:
+            payload = self._state(k, q, qd)
+            sent = time.perf_counter()
+            for reply in self.querier.get(payload=payload, encoding=self._serialized):
+                received = time.perf_counter()
                 if reply.ok is None:
                     raise ShellError(f"step at t = {t:.4f} s (state {k}): the service refused it: {reply.err.payload.to_bytes().decode(errors='replace')}")
-                return self._command(reply.ok.payload, k, t)
+                out = self._command(reply.ok.payload, k, t)
+                self.codec_seconds += (sent - started) + (time.perf_counter() - received)
+                return out
         finally:
             self.shell_seconds += time.perf_counter() - started
         alive = "" if self.process is None or self.process.poll() is None else f" (brace-service exited with status {self.process.returncode}{self._service_log()})"
@@ -304,13 +364,17 @@ class ZenohShell(Shell):
         self.held = answer
         return answer
 
+    def _config_label(self) -> str:
+        return str(self.config_file) if self.config_file is not None else "zenoh defaults"
+
     def report(self) -> dict[str, Any]:
         if self.mode != "free":
-            return {"zenoh_mode": "lockstep"}
+            return {"zenoh_mode": "lockstep", "zenoh_config": self._config_label(), "codec_time_s": self.codec_seconds}
         lat = np.array(self.latencies_ns, dtype=float) * 1e-6
         pct = {f"p{p}": float(np.percentile(lat, p)) for p in (50, 90, 99, 99.9)} if len(lat) else {}
         return {
             "zenoh_mode": "free",
+            "zenoh_config": self._config_label(),
             "periods": self.periods,
             "missed_periods": self.missed,
             "missed_fraction": self.missed / self.periods if self.periods else math.nan,
