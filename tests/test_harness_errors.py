@@ -51,6 +51,17 @@ def test_absent_service_is_an_error_within_the_timeout(repo: Path, release_bin: 
     assert elapsed < 30
 
 
+def test_zenoh_config_file_is_checked(repo: Path, release_bin: Path, tmp_path: Path) -> None:
+    missing = tmp_path / "none.json5"
+    done = harness(repo, release_bin, "run", HEAVY, "--via", "zenoh", "--plant", "mujoco", "--method", "proposed", "--out", str(tmp_path / "o"), "--start-service", "--zenoh-config", str(missing))
+    assert done.returncode == 1 and f"--zenoh-config {missing}: no such file" in done.stderr, done.stderr
+    bad = tmp_path / "bad.json5"
+    bad.write_text("{ transport: { unicast: { lowlatency: 3 } } }")
+    done = harness(repo, release_bin, "run", HEAVY, "--via", "zenoh", "--plant", "mujoco", "--method", "proposed", "--out", str(tmp_path / "o"), "--connect", f"tcp/127.0.0.1:{free_port()}", "--zenoh-config", str(bad), "--timeout", "2")
+    assert done.returncode == 1 and f"--zenoh-config {bad}:" in done.stderr, done.stderr
+    assert not (tmp_path / "o" / "summary.json").exists()
+
+
 def test_zenoh_needs_an_endpoint_on_loopback(repo: Path, release_bin: Path, tmp_path: Path) -> None:
     done = harness(repo, release_bin, "run", HEAVY, "--via", "zenoh", "--plant", "mujoco", "--method", "proposed", "--out", str(tmp_path / "o"))
     assert done.returncode == 1 and "needs --connect ENDPOINT" in done.stderr

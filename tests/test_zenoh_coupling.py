@@ -16,7 +16,7 @@ from brace_harness.coupling import run_coupled
 from brace_harness.plants.factory import make_plant
 from brace_harness.robot import PhysicalRobot
 from brace_harness.scenario import Scenario
-from brace_harness.shells.zenoh_service import ZenohShell
+from brace_harness.shells.zenoh_service import LOWLATENCY_CONFIG, ZenohShell
 from test_couplings import METHODS, RUN_SECONDS, assert_matches_builtin, builtin, shortened
 
 
@@ -56,6 +56,8 @@ def test_lockstep_on_mujoco_matches_builtin(scenarios: dict[str, Any], release_b
         start = np.array([series[f"q_{j}"][0] for j in plant.joint_names])
         assert np.allclose(q0, start, atol=1e-12), "the service's config start values are the built-in run's start"
         assert_matches_builtin(result, ref, series, f"{name} {method} zenoh lock-step x mujoco")
+        # Started by the harness: both sessions use the low-latency preset.
+        assert Path(result.info["zenoh_config"]) == LOWLATENCY_CONFIG
         assert abs(result.summary["mean_sum_abs_tau"] - ref["mean_sum_abs_tau"]) < 1e-9 * ref["mean_sum_abs_tau"]
 
 
@@ -89,6 +91,28 @@ def test_fmu_and_service_give_equal_torques(repo: Path, release_bin: Path, tmp_p
             plant.run(f.start()[0], np.zeros(robot.nv), 2000, both)
         assert len(states) == 2000
         assert np.max(np.abs(states[-1][0] - states[0][0])) > 1e-2  # the arm moved along the run
+
+
+def test_lowlatency_preset_and_zenoh_defaults_give_the_same_commands(repo: Path, release_bin: Path, tmp_path: Path) -> None:
+    """The session settings change the transport only: two services, one with the harness's
+    low-latency preset on both sides and one with Zenoh's defaults, fed the same states, answer
+    bit for bit the same."""
+    path = shortened(repo, tmp_path, "blasting-b", 2.0)
+    scenario = Scenario.load(path)
+    plant, _ = make_plant("mujoco", scenario, release_bin / "brace", tmp_path, states=3)
+    with ZenohShell.open(scenario, plant.robot, "proposed", None, True, release_bin, "lockstep", 20.0, tmp_path) as fast, \
+            ZenohShell.open(scenario, plant.robot, "proposed", None, True, release_bin, "lockstep", 20.0, tmp_path, zenoh_config="default") as plain:
+        assert fast.report()["zenoh_config"] == str(LOWLATENCY_CONFIG) and plain.report()["zenoh_config"] == "zenoh defaults"
+        seen: list[float] = []
+
+        def both(k: int, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+            a, b = fast.step(k, t, q, qd), plain.step(k, t, q, qd)
+            assert np.array_equal(a.values, b.values), (k, a.values, b.values)
+            seen.append(a.sum_abs_tau)
+            return a.tau
+
+        plant.run(fast.start()[0], np.zeros(plant.robot.nv), 500, both)
+    assert len(seen) == 500 and min(seen) > 0.0
 
 
 def test_free_running_reports_latency_and_missed_periods(repo: Path, release_bin: Path, tmp_path: Path) -> None:
