@@ -115,6 +115,56 @@ def test_lowlatency_preset_and_zenoh_defaults_give_the_same_commands(repo: Path,
     assert len(seen) == 500 and min(seen) > 0.0
 
 
+def test_lockstep_over_pubsub_equals_lockstep_queries(repo: Path, release_bin: Path, tmp_path: Path) -> None:
+    """`lockstep-pubsub` (state published, its command awaited) answers bit for bit as the `step`
+    queries do, and leaves no service or thread behind."""
+    import threading
+
+    path = shortened(repo, tmp_path, "blasting-b", 2.0)
+    scenario = Scenario.load(path)
+    plant, _ = make_plant("mujoco", scenario, release_bin / "brace", tmp_path, states=3)
+    for method in METHODS:
+        with ZenohShell.open(scenario, plant.robot, method, None, True, release_bin, "lockstep", 20.0, tmp_path) as queries, \
+                ZenohShell.open(scenario, plant.robot, method, None, True, release_bin, "lockstep-pubsub", 20.0, tmp_path) as pubsub:
+            pids = [queries.process.pid, pubsub.process.pid]
+            assert np.array_equal(queries.start()[0], pubsub.start()[0])
+
+            def both(k: int, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+                a, b = queries.step(k, t, q, qd), pubsub.step(k, t, q, qd)
+                assert np.array_equal(a.values, b.values), (method, k, a.values, b.values)
+                return a.tau
+
+            plant.run(queries.start()[0], np.zeros(plant.robot.nv), 1000, both)
+            assert pubsub.report()["zenoh_mode"] == "lockstep-pubsub"
+        assert all(service_gone(pid) for pid in pids)
+        assert not any(t.name == "brace-harness-timeout" for t in threading.enumerate())
+
+
+def test_lockstep_over_pubsub_times_out_on_a_silent_service(repo: Path, release_bin: Path, tmp_path: Path) -> None:
+    """A service that stops answering (stopped with SIGSTOP) ends the pub/sub wait with a clear
+    error after the timeout, not a hang."""
+    import signal
+    import time
+
+    from brace_harness.shells.base import ShellError
+
+    path = shortened(repo, tmp_path, "blasting-b", 2.0)
+    scenario = Scenario.load(path)
+    robot = PhysicalRobot.from_urdf(scenario.robot, scenario.base, scenario.task_frame)
+    with ZenohShell.open(scenario, robot, "proposed", None, True, release_bin, "lockstep-pubsub", 1.0, tmp_path) as shell:
+        q0, _ = shell.start()
+        out = shell.step(0, 0.0, q0, np.zeros(robot.nv))
+        assert np.all(np.isfinite(out.tau))
+        shell.process.send_signal(signal.SIGSTOP)
+        try:
+            started = time.monotonic()
+            with pytest.raises(ShellError, match=r"state 1\): no command on brace/.*/command within 1 s"):
+                shell.step(1, 0.001, q0, np.zeros(robot.nv))
+            assert time.monotonic() - started < 5.0
+        finally:
+            shell.process.send_signal(signal.SIGCONT)
+
+
 def test_free_running_reports_latency_and_missed_periods(repo: Path, release_bin: Path, tmp_path: Path) -> None:
     path = shortened(repo, tmp_path, "heavy-lift", 2.0)
     scenario = Scenario.load(path)

@@ -7,7 +7,8 @@ and latency percentiles. All figures of one invocation come from the same run on
     python -m brace_harness.bench robots/scenarios/blasting-b.toml --brace-bin target/release \\
         [--seconds 5] [--free-seconds 60] [--method proposed] [--zenoh-config FILE|default] [--json out.json]
 
-The Zenoh runs use the low-latency session preset (zenoh-lowlatency.json5, both sides) unless
+Zenoh lock-step runs twice: through `step` queries (the default coupling) and over the
+`state`/`command` pub/sub (`--mode lockstep-pubsub`). The Zenoh runs use the low-latency session preset (zenoh-lowlatency.json5, both sides) unless
 --zenoh-config says otherwise; their shell time is split into the round trip (Zenoh both ways and
 the service's controller step) and the Python encoding and decoding of the payloads.
 """
@@ -42,7 +43,8 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
         work = Path(tmp)
         fmu = pack_fmu(args.brace_bin, scenario.file, work / "bench.fmu")
         plants = {kind: make_plant(kind, scenario, brace, work, states=5)[0] for kind in ("mujoco", "exudyn")}
-        combos = [] if args.only_free else [("fmu", "mujoco"), ("fmu", "exudyn"), ("zenoh", "mujoco"), ("zenoh", "exudyn")]
+        combos = [] if args.only_free else [("fmu", "mujoco"), ("fmu", "exudyn"), ("lockstep", "mujoco"), ("lockstep", "exudyn"),
+                                             ("lockstep-pubsub", "mujoco"), ("lockstep-pubsub", "exudyn")]
         for via, kind in combos:
             with ExitStack() as stack:
                 if via == "fmu":
@@ -52,21 +54,22 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
                 else:
                     from .shells.zenoh_service import ZenohShell
 
-                    shell = stack.enter_context(ZenohShell.open(scenario, robot, args.method, None, True, args.brace_bin, "lockstep", 10.0, work, zenoh_config=args.zenoh_config))
+                    shell = stack.enter_context(ZenohShell.open(scenario, robot, args.method, None, True, args.brace_bin, via, 10.0, work, zenoh_config=args.zenoh_config))
                 r = run_coupled(scenario, plants[kind], shell, args.method, duration=args.seconds)
             i = r.info
             s = i["simulated_s"]
             row = {k: i[f"{k}_time_s"] / s for k in ("wall", "plant", "shell", "glue")}
             row["real_time_factor"] = 1.0 / row["wall"]
             split = ""
-            if via == "zenoh":
+            if via != "fmu":
                 # The shell's time: encoding and decoding in Python, the rest the round trip.
                 row["codec"] = i["codec_time_s"] / s
                 row["round_trip"] = row["shell"] - row["codec"]
                 row["zenoh_config"] = i["zenoh_config"]
                 split = f" (round trip {row['round_trip']:.3f}, encode+decode {row['codec']:.3f})"
-            results["runs"][f"{via}-lockstep:{kind}" if via == "zenoh" else f"{via}:{kind}"] = row
-            print(f"{via + (' lock-step' if via == 'zenoh' else ''):<16} x {kind:<7} wall {row['wall']:.3f} s per simulated s "
+            results["runs"][f"zenoh-{via}:{kind}" if via != "fmu" else f"{via}:{kind}"] = row
+            label = {"fmu": "fmu", "lockstep": "zenoh lock-step", "lockstep-pubsub": "zenoh lock-step pub/sub"}[via]
+            print(f"{label:<23} x {kind:<7} wall {row['wall']:.3f} s per simulated s "
                   f"({row['real_time_factor']:.1f}x real time): plant {row['plant']:.3f}, shell {row['shell']:.3f}{split}, glue {row['glue']:.3f}", flush=True)
         if args.free_seconds > 0:
             from .shells.zenoh_service import ZenohShell

@@ -192,7 +192,8 @@ def parser() -> argparse.ArgumentParser:
         q.add_argument("--brace-bin", type=Path, help="folder with brace and brace-service (default: PATH)")
         q.add_argument("--zenoh-config", help="json5 Zenoh settings for both sessions (with --start-service the service gets it too; with --connect start the service with the same file); "
                        "'default' for Zenoh's defaults; default: the low-latency preset zenoh-lowlatency.json5 with --start-service, Zenoh's defaults with --connect")
-        q.add_argument("--mode", choices=("lockstep", "free"), default="lockstep", help="Zenoh coupling: lock-step `step` queries, or free-running against the wall clock")
+        q.add_argument("--mode", choices=("lockstep", "lockstep-pubsub", "free"), default="lockstep",
+                       help="Zenoh coupling: lock-step `step` queries, lock-step over state/command pub/sub, or free-running against the wall clock")
         q.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the service (default 10)")
         q.add_argument("--duration", type=float, help="simulate only the first S seconds")
         q.add_argument("--check-states", type=int, default=20, help="random states of the plant check against brace inspect (default 20)")

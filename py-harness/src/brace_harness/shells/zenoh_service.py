@@ -8,6 +8,14 @@ one command out), `state` (states in) and `command` (commands out).
   stamped `k * dt` in integer nanoseconds (the service's trajectory clock is the stamp); the
   answer's torque is held over `[t_k, t_k + dt]`. Deterministic: the zero-delay loop of `brace
   simulate`.
+- Lock-step over pub/sub (`mode="lockstep-pubsub"`): the state of `t_k` published on `state`, then
+  the plant waits (at most the timeout) for the command answering it on `command`; the same
+  deterministic loop as `lockstep`, through the service's pub/sub path (about 0.1 ms less per
+  period than a Zenoh get/reply from Python). The service's watchdog watches pub/sub states, and
+  its resume rule would shift the trajectory clock after a pause: the service the harness starts
+  gets `--watchdog-ms 60000`, and a watchdog event seen in the service's status (an external
+  service's own timeout) stops the run with an error. A refused state (an `error` status naming
+  its seq) stops it at once.
 - Free-running (`mode="free"`): the plant publishes its state on `state` at the control rate
   against the wall clock and applies the latest command it has received, as a real robot does. It
   waits for the answer to the state it just sent at most until 80 % of the period has passed; a
@@ -44,6 +52,12 @@ from .base import Shell, ShellError
 from .zenoh_codec import CommandLayoutError, LockstepCodec
 
 STAMP0_NS = 1_000_000_000
+MODES = ("lockstep", "lockstep-pubsub", "free")
+#: The watchdog of a service started for pub/sub lock-step (the service's largest; the harness's
+#: own timeout on an answer is shorter).
+PUBSUB_WATCHDOG_MS = 60000
+#: Length of the harness's own wake-up sample on `command` (session-local; commands are longer).
+WAKE_LEN = 15
 
 
 def free_port() -> int:
@@ -126,6 +140,8 @@ class ZenohShell(Shell):
 
         shell = cls()
         try:
+            if mode not in MODES:
+                raise ShellError(f"Zenoh mode '{mode}': expected one of {', '.join(MODES)}")
             shell.mode = mode
             shell.robot = robot
             shell.dt = 1.0 / scenario.timing.control_rate
@@ -143,6 +159,8 @@ class ZenohShell(Shell):
                 shell.log_path = work / f"brace-service-{port}.log"
                 log = shell.log_path.open("wb")
                 command = [str(exe), "--scenario", str(scenario.file), "--method", method, "--robot-id", rid, "--listen", connect]
+                if mode == "lockstep-pubsub":
+                    command += ["--watchdog-ms", str(PUBSUB_WATCHDOG_MS)]
                 if shell.config_file is not None:
                     command += ["--zenoh-config", str(shell.config_file)]
                 shell.process = subprocess.Popen(
@@ -214,6 +232,8 @@ class ZenohShell(Shell):
         self.querier = self.session.declare_querier(f"{self.prefix}/step", timeout=self.timeout, consolidation=zenoh.ConsolidationMode.NONE)
         if self.mode == "free":
             self._setup_free()
+        elif self.mode == "lockstep-pubsub":
+            self._setup_pubsub()
 
     def _get_json(self, key: str, timeout: float) -> dict[str, Any] | None:
         import zenoh
@@ -234,9 +254,9 @@ class ZenohShell(Shell):
     def _state(self, k: int, q: Mat, qd: Mat) -> bytes:
         return self.codec.state(STAMP0_NS + k * self.period_ns, k, q, qd)
 
-    def _command(self, payload: Any, k: int, t: float) -> ShellOutput:
+    def _command(self, payload: Any, k: int, t: float, raw: bytes | None = None) -> ShellOutput:
         try:
-            _, seq, head = self.codec.command(payload.to_bytes())
+            _, seq, head = self.codec.command(payload.to_bytes() if raw is None else raw)
         except CommandLayoutError:
             seq, head = self._command_generic(payload, t)
         if seq != k:
@@ -266,6 +286,8 @@ class ZenohShell(Shell):
     def step(self, k: int, t: float, q: Mat, qd: Mat) -> ShellOutput:
         if self.mode == "free":
             return self._free_step(k, t, q, qd)
+        if self.mode == "lockstep-pubsub":
+            return self._pubsub_step(k, t, q, qd)
         started = time.perf_counter()
         try:
             payload = self._state(k, q, qd)
@@ -281,6 +303,95 @@ class ZenohShell(Shell):
             self.shell_seconds += time.perf_counter() - started
         alive = "" if self.process is None or self.process.poll() is None else f" (brace-service exited with status {self.process.returncode}{self._service_log()})"
         raise ShellError(f"step at t = {t:.4f} s (state {k}): no answer from {self.prefix}/step within {self.timeout:.0f} s{alive}")
+
+    # -- lock-step over pub/sub -------------------------------------------------------------
+    def _setup_pubsub(self) -> None:
+        import zenoh
+
+        self.command_key = f"{self.prefix}/command"
+        self.awaited = -1
+        self.waiting_since = 0.0
+        self.stale: dict[str, Any] | None = None
+        self.refused: dict[str, Any] | None = None
+        self.stale_baseline: int | None = None
+        self.commands = self.session.declare_subscriber(self.command_key, zenoh.handlers.FifoChannel(64))
+
+        def on_status(sample: Any) -> None:
+            try:
+                st = json.loads(sample.payload.to_bytes())
+                events = int((st.get("counters") or {}).get("stale_events", 0))
+            except (ValueError, TypeError, AttributeError):
+                return
+            if self.stale_baseline is None:
+                self.stale_baseline = events
+            if st.get("state") == "stale" or events > self.stale_baseline:
+                self.stale = st
+                self._wake(self.awaited)
+            error = st.get("last_error") or {}
+            if st.get("state") == "error" and isinstance(error, dict) and error.get("seq") == self.awaited and self.awaited >= 0:
+                self.refused = error
+                self._wake(self.awaited)
+
+        self.status_subscriber = self.session.declare_subscriber(f"{self.prefix}/status", on_status)
+        self.publisher = self.session.declare_publisher(f"{self.prefix}/state", encoding=zenoh.Encoding.ZENOH_SERIALIZED,
+                                                        congestion_control=zenoh.CongestionControl.BLOCK, express=True)
+        # A query after the declarations: once it is answered the service has seen them (one link,
+        # declarations ahead of data), so the command of the first state finds our subscriber.
+        if self._get_json(f"{self.prefix}/config", self.timeout) is None:
+            raise ShellError(f"the service at {self.endpoint} did not answer {self.prefix}/config within {self.timeout:.0f} s")
+        self.watch_stop = threading.Event()
+        self.watcher = threading.Thread(target=self._watch, name="brace-harness-timeout", daemon=True)
+        self.watcher.start()
+
+    def _wake(self, k: int) -> None:
+        """Ends a blocked wait for the command of state k: a session-local sample on `command`."""
+        import zenoh
+
+        try:
+            self.session.put(self.command_key, b"wake" + k.to_bytes(11, "little", signed=True), allowed_destination=zenoh.Locality.SESSION_LOCAL)
+        except Exception:
+            pass
+
+    def _watch(self) -> None:
+        while not self.watch_stop.wait(0.05):
+            since = self.waiting_since
+            if since and time.perf_counter() - since > self.timeout:
+                self.waiting_since = 0.0
+                self._wake(self.awaited)
+
+    def _pubsub_step(self, k: int, t: float, q: Mat, qd: Mat) -> ShellOutput:
+        started = time.perf_counter()
+        try:
+            payload = self._state(k, q, qd)
+            self.awaited = k
+            sent = time.perf_counter()
+            self.waiting_since = sent
+            self.publisher.put(payload)
+            while True:
+                raw = self.commands.recv().payload.to_bytes()
+                if len(raw) == WAKE_LEN:
+                    if int.from_bytes(raw[4:], "little", signed=True) != k:
+                        continue  # a late wake-up for an earlier state
+                    self.waiting_since = 0.0
+                    if self.refused is not None:
+                        e = self.refused
+                        raise ShellError(f"step at t = {t:.4f} s (state {k}): the service refused it: field {e.get('field')}: {e.get('message')}")
+                    if self.stale is not None:
+                        raise ShellError(f"step at t = {t:.4f} s (state {k}): the service's watchdog fired (no state for {self.stale.get('watchdog_timeout_ms')} ms): "
+                                         "its resume rule shifts the trajectory clock, so the run is no longer lock-step")
+                    alive = "" if self.process is None or self.process.poll() is None else f" (brace-service exited with status {self.process.returncode}{self._service_log()})"
+                    raise ShellError(f"step at t = {t:.4f} s (state {k}): no command on {self.command_key} within {self.timeout:.0f} s{alive}")
+                if len(raw) >= 16 and int.from_bytes(raw[8:16], "little") == k:
+                    break
+            self.waiting_since = 0.0
+            received = time.perf_counter()
+            if self.stale is not None:
+                raise ShellError(f"step at t = {t:.4f} s (state {k}): the service's watchdog fired: its resume rule shifts the trajectory clock, so the run is no longer lock-step")
+            out = self._command(None, k, t, raw)
+            self.codec_seconds += (sent - started) + (time.perf_counter() - received)
+            return out
+        finally:
+            self.shell_seconds += time.perf_counter() - started
 
     # -- free-running ----------------------------------------------------------------------
     def _setup_free(self) -> None:
@@ -369,7 +480,7 @@ class ZenohShell(Shell):
 
     def report(self) -> dict[str, Any]:
         if self.mode != "free":
-            return {"zenoh_mode": "lockstep", "zenoh_config": self._config_label(), "codec_time_s": self.codec_seconds}
+            return {"zenoh_mode": self.mode, "zenoh_config": self._config_label(), "codec_time_s": self.codec_seconds}
         lat = np.array(self.latencies_ns, dtype=float) * 1e-6
         pct = {f"p{p}": float(np.percentile(lat, p)) for p in (50, 90, 99, 99.9)} if len(lat) else {}
         return {
@@ -384,7 +495,12 @@ class ZenohShell(Shell):
 
     # -- closing ---------------------------------------------------------------------------
     def close(self) -> None:
-        for name in ("subscriber", "publisher", "querier"):
+        watcher = getattr(self, "watcher", None)
+        if watcher is not None:
+            self.watch_stop.set()
+            watcher.join(timeout=5)
+            self.watcher = None
+        for name in ("subscriber", "status_subscriber", "commands", "publisher", "querier"):
             obj = getattr(self, name, None)
             if obj is not None:
                 try:
