@@ -202,7 +202,6 @@ class MujocoPlant(Plant):
         seen = np.empty((LIMIT_CHUNK, m.nq))
         seen[0] = qpos
         filled = 1
-        started = 0.0
         try:
             for k in range(steps):
                 q = qpos.copy() if contiguous else qpos[qi]
