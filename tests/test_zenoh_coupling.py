@@ -16,7 +16,7 @@ from brace_harness.coupling import run_coupled
 from brace_harness.plants.factory import make_plant
 from brace_harness.robot import PhysicalRobot
 from brace_harness.scenario import Scenario
-from brace_harness.shells.zenoh_service import ZenohShell
+from brace_harness.shells.zenoh_service import LOWLATENCY_CONFIG, ZenohShell
 from test_couplings import METHODS, RUN_SECONDS, assert_matches_builtin, builtin, shortened
 
 
@@ -56,6 +56,8 @@ def test_lockstep_on_mujoco_matches_builtin(scenarios: dict[str, Any], release_b
         start = np.array([series[f"q_{j}"][0] for j in plant.joint_names])
         assert np.allclose(q0, start, atol=1e-12), "the service's config start values are the built-in run's start"
         assert_matches_builtin(result, ref, series, f"{name} {method} zenoh lock-step x mujoco")
+        # Started by the harness: both sessions use the low-latency preset.
+        assert Path(result.info["zenoh_config"]) == LOWLATENCY_CONFIG
         assert abs(result.summary["mean_sum_abs_tau"] - ref["mean_sum_abs_tau"]) < 1e-9 * ref["mean_sum_abs_tau"]
 
 
@@ -89,6 +91,78 @@ def test_fmu_and_service_give_equal_torques(repo: Path, release_bin: Path, tmp_p
             plant.run(f.start()[0], np.zeros(robot.nv), 2000, both)
         assert len(states) == 2000
         assert np.max(np.abs(states[-1][0] - states[0][0])) > 1e-2  # the arm moved along the run
+
+
+def test_lowlatency_preset_and_zenoh_defaults_give_the_same_commands(repo: Path, release_bin: Path, tmp_path: Path) -> None:
+    """The session settings change the transport only: two services, one with the harness's
+    low-latency preset on both sides and one with Zenoh's defaults, fed the same states, answer
+    bit for bit the same."""
+    path = shortened(repo, tmp_path, "blasting-b", 2.0)
+    scenario = Scenario.load(path)
+    plant, _ = make_plant("mujoco", scenario, release_bin / "brace", tmp_path, states=3)
+    with ZenohShell.open(scenario, plant.robot, "proposed", None, True, release_bin, "lockstep", 20.0, tmp_path) as fast, \
+            ZenohShell.open(scenario, plant.robot, "proposed", None, True, release_bin, "lockstep", 20.0, tmp_path, zenoh_config="default") as plain:
+        assert fast.report()["zenoh_config"] == str(LOWLATENCY_CONFIG) and plain.report()["zenoh_config"] == "zenoh defaults"
+        seen: list[float] = []
+
+        def both(k: int, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+            a, b = fast.step(k, t, q, qd), plain.step(k, t, q, qd)
+            assert np.array_equal(a.values, b.values), (k, a.values, b.values)
+            seen.append(a.sum_abs_tau)
+            return a.tau
+
+        plant.run(fast.start()[0], np.zeros(plant.robot.nv), 500, both)
+    assert len(seen) == 500 and min(seen) > 0.0
+
+
+def test_lockstep_over_pubsub_equals_lockstep_queries(repo: Path, release_bin: Path, tmp_path: Path) -> None:
+    """`lockstep-pubsub` (state published, its command awaited) answers bit for bit as the `step`
+    queries do, and leaves no service or thread behind."""
+    import threading
+
+    path = shortened(repo, tmp_path, "blasting-b", 2.0)
+    scenario = Scenario.load(path)
+    plant, _ = make_plant("mujoco", scenario, release_bin / "brace", tmp_path, states=3)
+    for method in METHODS:
+        with ZenohShell.open(scenario, plant.robot, method, None, True, release_bin, "lockstep", 20.0, tmp_path) as queries, \
+                ZenohShell.open(scenario, plant.robot, method, None, True, release_bin, "lockstep-pubsub", 20.0, tmp_path) as pubsub:
+            pids = [queries.process.pid, pubsub.process.pid]
+            assert np.array_equal(queries.start()[0], pubsub.start()[0])
+
+            def both(k: int, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+                a, b = queries.step(k, t, q, qd), pubsub.step(k, t, q, qd)
+                assert np.array_equal(a.values, b.values), (method, k, a.values, b.values)
+                return a.tau
+
+            plant.run(queries.start()[0], np.zeros(plant.robot.nv), 1000, both)
+            assert pubsub.report()["zenoh_mode"] == "lockstep-pubsub"
+        assert all(service_gone(pid) for pid in pids)
+        assert not any(t.name == "brace-harness-timeout" for t in threading.enumerate())
+
+
+def test_lockstep_over_pubsub_times_out_on_a_silent_service(repo: Path, release_bin: Path, tmp_path: Path) -> None:
+    """A service that stops answering (stopped with SIGSTOP) ends the pub/sub wait with a clear
+    error after the timeout, not a hang."""
+    import signal
+    import time
+
+    from brace_harness.shells.base import ShellError
+
+    path = shortened(repo, tmp_path, "blasting-b", 2.0)
+    scenario = Scenario.load(path)
+    robot = PhysicalRobot.from_urdf(scenario.robot, scenario.base, scenario.task_frame)
+    with ZenohShell.open(scenario, robot, "proposed", None, True, release_bin, "lockstep-pubsub", 1.0, tmp_path) as shell:
+        q0, _ = shell.start()
+        out = shell.step(0, 0.0, q0, np.zeros(robot.nv))
+        assert np.all(np.isfinite(out.tau))
+        shell.process.send_signal(signal.SIGSTOP)
+        try:
+            started = time.monotonic()
+            with pytest.raises(ShellError, match=r"state 1\): no command on brace/.*/command within 1 s"):
+                shell.step(1, 0.001, q0, np.zeros(robot.nv))
+            assert time.monotonic() - started < 5.0
+        finally:
+            shell.process.send_signal(signal.SIGCONT)
 
 
 def test_free_running_reports_latency_and_missed_periods(repo: Path, release_bin: Path, tmp_path: Path) -> None:
