@@ -3,10 +3,12 @@
 //!
 //! Time: the trajectory clock is `t = (stamp - first_stamp - paused) / 1e9` s, where `first_stamp`
 //! is the stamp of the first state accepted after start or reset and `paused` the time spent stale
-//! (see [`Engine::resume_after_stale`]). A state whose stamp is not greater than the last accepted one
+//! (see [`Engine::paused_after_stale`]). A state whose stamp is not greater than the last accepted one
 //! is refused. Before computing the answer to a new state, the runtime is advanced over
 //! `[t_prev, t]`: the previous answer becomes the controller's memory and the virtual joints are
-//! integrated over the real elapsed time.
+//! integrated over the real elapsed time. The step is a transaction (`Runtime::step`): a state the
+//! controller fails on (a non-finite torque, say) leaves the engine and the runtime as they were,
+//! and the next valid state gets the answer it would have got had the failed one never come.
 
 use crate::codec::{Command, FieldError, JointState};
 pub use brace_control::runtime;
@@ -138,7 +140,7 @@ impl Engine {
     /// runtime over the time since the last accepted state, computes the command into
     /// `self.command`.
     ///
-    /// `resume` applies the watchdog's resume rule ([`Engine::resume_after_stale`]) once the state
+    /// `resume` applies the watchdog's resume rule ([`Engine::paused_after_stale`]) once the state
     /// has passed every check.
     pub fn accept(&mut self, state: &JointState, resume: bool) -> Result<&Command, EngineError> {
         state.check_shape()?;
@@ -159,24 +161,21 @@ impl Engine {
             self.q[k] = state.position[i];
             self.qd[k] = state.velocity[i];
         }
-        if resume {
-            self.resume_after_stale(state.stamp_ns);
-        }
+        // The clock moves only when the step succeeds: on any error the engine and the runtime are
+        // exactly as before (`Runtime::step` rolls back), so the next valid state is answered as
+        // if this one never came.
+        let paused_ns = if resume { self.paused_after_stale(state.stamp_ns) } else { self.clock.paused_ns };
         let first = self.clock.first.unwrap_or(state.stamp_ns);
-        let time = (state.stamp_ns - first - self.clock.paused_ns) as f64 * 1e-9;
-        if self.clock.last.is_some() {
-            let h = time - self.clock.last_time;
-            self.runtime.advance(self.clock.last_time, h).map_err(|e| EngineError::Controller(e.to_string()))?;
-        }
-        // From here on the runtime has moved to this state's time: the stamp is accepted.
+        let time = (state.stamp_ns - first - paused_ns) as f64 * 1e-9;
+        let from = self.clock.last.map(|_| self.clock.last_time);
+        let out = self
+            .runtime
+            .step(from, time, &self.q, &self.qd, wrench.as_ref())
+            .map_err(|e| EngineError::Controller(e.to_string()))?;
         self.clock.first = Some(first);
         self.clock.last = Some(state.stamp_ns);
         self.clock.last_time = time;
-        if let Some(w) = wrench {
-            self.runtime.set_wrench(&w).map_err(|e| EngineError::Controller(e.to_string()))?;
-        }
-        self.runtime.set_state(&self.q, &self.qd).map_err(|e| EngineError::Controller(e.to_string()))?;
-        let out = self.runtime.outputs(time).map_err(|e| EngineError::Controller(e.to_string()))?;
+        self.clock.paused_ns = paused_ns;
         let c = &mut self.command;
         c.stamp_ns = state.stamp_ns;
         c.seq = state.seq;
@@ -208,12 +207,10 @@ impl Engine {
     /// The next state is taken as one control period after the last accepted one (the trajectory
     /// continues where it stopped, the virtual joints move over one period), so a robot that held
     /// still during its fallback is not pulled towards where the trajectory would be by now.
-    fn resume_after_stale(&mut self, next_stamp: i64) {
-        if let Some(last) = self.clock.last {
-            let gap = next_stamp - last;
-            if gap > self.period_ns {
-                self.clock.paused_ns += gap - self.period_ns;
-            }
+    fn paused_after_stale(&self, next_stamp: i64) -> i64 {
+        match self.clock.last {
+            Some(last) if next_stamp - last > self.period_ns => self.clock.paused_ns + (next_stamp - last - self.period_ns),
+            _ => self.clock.paused_ns,
         }
     }
 

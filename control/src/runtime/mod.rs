@@ -397,6 +397,45 @@ impl RuntimeSnapshot {
     }
 }
 
+/// The part of a runtime that [`Runtime::step`] changes before it knows whether the step succeeds,
+/// saved into buffers allocated once.
+#[derive(Clone, Debug)]
+struct StepUndo {
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    wrench: [f64; 6],
+    qdd: Vec<f64>,
+    virtual_state: VirtualJointState,
+    previous_tau: Vec<f64>,
+    previous_tau_time: Option<f64>,
+    time: f64,
+    steps: u64,
+    status: Status,
+    outputs_valid: bool,
+    pending: bool,
+    outputs_time: f64,
+}
+
+impl StepUndo {
+    fn new(n: usize, np: usize, q_virtual: &[f64]) -> Self {
+        StepUndo {
+            q: vec![0.0; n],
+            qd: vec![0.0; n],
+            wrench: [0.0; 6],
+            qdd: vec![0.0; n],
+            virtual_state: VirtualJointState::at_rest(q_virtual),
+            previous_tau: vec![0.0; np],
+            previous_tau_time: None,
+            time: 0.0,
+            steps: 0,
+            status: Status::Ok,
+            outputs_valid: false,
+            pending: false,
+            outputs_time: 0.0,
+        }
+    }
+}
+
 /// A scenario-configured controller stepped from outside. See the module docs.
 pub struct Runtime {
     scenario_name: String,
@@ -434,6 +473,12 @@ pub struct Runtime {
     // Safety memory.
     previous_tau: Vec<f64>,
     previous_tau_time: Option<f64>,
+    /// What [`Runtime::step`] puts back when its step fails after advancing.
+    undo: StepUndo,
+    /// Set when a failed [`Runtime::step`] was rolled back after its advance had committed the
+    /// answer at this time: the next [`Runtime::advance`] from this time integrates with that
+    /// answer's accelerations without computing or committing it again.
+    committed_at: Option<f64>,
     // Time bookkeeping.
     time: f64,
     steps: u64,
@@ -530,6 +575,8 @@ impl Runtime {
             outputs_time: 0.0,
             previous_tau: vec![0.0; np],
             previous_tau_time: None,
+            undo: StepUndo::new(n, np, &start_q_virtual),
+            committed_at: None,
             time: 0.0,
             steps: 0,
             start_q,
@@ -881,7 +928,9 @@ impl Runtime {
         if h / self.plant_step > MAX_SUB_STEPS {
             return Err(RuntimeError::BadTime { what: "step", value: h, problem: "needs more than 1e7 virtual-joint sub-steps" });
         }
-        if !(self.outputs_current(time) && self.pending) {
+        // After a rolled-back [`Runtime::step`] the answer at `time` is committed already.
+        let committed = self.committed_at.is_some_and(|t| t.to_bits() == time.to_bits());
+        if !committed && !(self.outputs_current(time) && self.pending) {
             self.compute(time)?;
         }
         self.virtual_scratch.copy_from(&self.virtual_state);
@@ -890,7 +939,10 @@ impl Runtime {
             let joint = self.virtual_names[v % self.virtual_names.len().max(1)].clone();
             return Err(RuntimeError::NonFiniteState { joint, time });
         }
-        self.controller.commit();
+        if !committed {
+            self.controller.commit();
+        }
+        self.committed_at = None;
         self.pending = false;
         self.virtual_state.copy_from(&self.virtual_scratch);
         self.previous_tau.copy_from_slice(&self.outputs.tau);
@@ -901,9 +953,96 @@ impl Runtime {
         Ok(())
     }
 
+    /// One closed-loop step as a transaction: when `from` is given, [`Runtime::advance`] over
+    /// `[from, time]`; then the measured wrench (if given) and state; then the answer at `time`.
+    /// Allocation-free.
+    ///
+    /// On any error the runtime answers as if the call never happened: inputs, virtual joints,
+    /// torque memory, time and the last outputs are put back. The one thing that cannot be taken
+    /// back without allocating is the controller's commit of the answer at `from` (done by the
+    /// advance); it is kept and marked, and the next advance from `from` integrates with that
+    /// answer's saved accelerations instead of computing and committing it again, which is what
+    /// it would have done. (So a tunable change between a failed step and the next one does not
+    /// change the answer at `from`, which was published with the old values anyway.)
+    pub fn step(&mut self, from: Option<f64>, time: f64, q: &[f64], qd: &[f64], wrench: Option<&[f64; 6]>) -> Result<&RuntimeOutputs, RuntimeError> {
+        self.save_undo();
+        let advanced = match from {
+            Some(t0) => {
+                // On error advance changes nothing.
+                self.advance(t0, time - t0)?;
+                Some(t0)
+            }
+            None => None,
+        };
+        let result = match wrench {
+            Some(w) => self.set_wrench(w),
+            None => Ok(()),
+        }
+        .and_then(|_| self.set_state(q, qd))
+        .and_then(|_| self.compute(time));
+        match result {
+            Ok(()) => Ok(&self.outputs),
+            Err(e) => {
+                self.undo_step(advanced);
+                Err(e)
+            }
+        }
+    }
+
+    fn save_undo(&mut self) {
+        let u = &mut self.undo;
+        u.q.copy_from_slice(&self.q);
+        u.qd.copy_from_slice(&self.qd);
+        u.wrench = self.wrench;
+        u.qdd.copy_from_slice(self.control_out.qdd.as_slice());
+        u.virtual_state.copy_from(&self.virtual_state);
+        u.previous_tau.copy_from_slice(&self.previous_tau);
+        u.previous_tau_time = self.previous_tau_time;
+        u.time = self.time;
+        u.steps = self.steps;
+        u.status = self.outputs.status;
+        u.outputs_valid = self.outputs_valid;
+        u.pending = self.pending;
+        u.outputs_time = self.outputs_time;
+    }
+
+    /// Puts back what [`Runtime::save_undo`] saved. `advanced`: the advance from this time
+    /// succeeded (and committed its answer). The outputs themselves were not written by the failed
+    /// compute (every error comes before they are).
+    fn undo_step(&mut self, advanced: Option<f64>) {
+        let u = &self.undo;
+        self.q.copy_from_slice(&u.q);
+        self.qd.copy_from_slice(&u.qd);
+        self.wrench = u.wrench;
+        self.control_out.qdd.as_mut_slice().copy_from_slice(&u.qdd);
+        self.virtual_state.copy_from(&u.virtual_state);
+        self.previous_tau.copy_from_slice(&u.previous_tau);
+        self.previous_tau_time = u.previous_tau_time;
+        self.time = u.time;
+        self.steps = u.steps;
+        self.outputs.status = u.status;
+        match advanced {
+            Some(t0) => {
+                // The outputs hold the answer at t0 (computed before or by the advance), current
+                // again, and committed.
+                self.outputs_time = t0;
+                self.outputs_valid = true;
+                self.pending = true;
+                self.committed_at = Some(t0);
+            }
+            None => {
+                self.outputs_time = u.outputs_time;
+                // The failed compute dropped whatever the controller had pending.
+                self.outputs_valid = u.outputs_valid && !u.pending;
+                self.pending = false;
+            }
+        }
+    }
+
     /// Back to the start: controller memory, virtual joints, safety memory, time; inputs back to
     /// the start state. Tunables and options are kept.
     pub fn reset(&mut self) {
+        self.committed_at = None;
         self.controller.reset();
         self.virtual_state = VirtualJointState::at_rest(&self.start_q_virtual);
         self.virtual_scratch = VirtualJointState::at_rest(&self.start_q_virtual);
@@ -1039,6 +1178,7 @@ impl Runtime {
         self.outputs.copy_from(o);
         self.outputs_valid = s.outputs_valid;
         self.outputs_time = s.outputs_time;
+        self.committed_at = None;
         // The controller's uncommitted compute is not part of the memory: the next advance recomputes.
         self.pending = false;
         Ok(())

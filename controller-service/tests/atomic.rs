@@ -1,0 +1,92 @@
+//! A state the controller fails on leaves the controller unchanged: the next valid state gets
+//! the torques it would have got had the failed one never come (issue 9, section 3), for the
+//! three scenarios. The failing state is finite (so it passes the input checks) but makes the
+//! controller's torque overflow, which the controller refuses after the runtime has advanced.
+
+mod common;
+
+use brace_control::controllers::Method;
+use brace_control::runtime::RuntimeOptions;
+use brace_control::scenario::Scenario;
+use brace_service::codec::JointState;
+use brace_service::engine::{Engine, EngineError};
+
+struct Case {
+    scenario: Scenario,
+    names: Vec<String>,
+    physical: Vec<usize>,
+}
+
+impl Case {
+    fn new(name: &str) -> Case {
+        let scenario = Scenario::load(common::scenario(name)).unwrap();
+        let m = &scenario.model;
+        let physical: Vec<usize> = (0..m.nv()).filter(|&i| !m.joints[i].is_virtual).collect();
+        let names = physical.iter().map(|&i| m.joints[i].name.clone()).collect();
+        Case { scenario, names, physical }
+    }
+
+    /// A smooth, plausible state at step `k` (1 ms apart).
+    fn state(&self, k: i64) -> JointState {
+        let t = k as f64 * 1e-3;
+        JointState {
+            stamp_ns: 5_000_000_000 + k * 1_000_000,
+            seq: k as u64,
+            name: self.names.clone(),
+            position: self.physical.iter().enumerate().map(|(j, &i)| self.scenario.q0[i] + 0.02 * (t * (1.0 + j as f64)).sin()).collect(),
+            velocity: self.physical.iter().enumerate().map(|(j, _)| 0.02 * (1.0 + j as f64) * (t * (1.0 + j as f64)).cos()).collect(),
+            wrench: None,
+        }
+    }
+}
+
+fn max_diff(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+}
+
+#[test]
+fn a_failed_step_changes_nothing() {
+    for (name, method) in [("heavy-lift", Method::ProposedDescent), ("blasting-b", Method::Proposed), ("blasting-a", Method::MkeDamped)] {
+        let case = Case::new(name);
+        let mut reference = Engine::new(&case.scenario, RuntimeOptions::new(method)).unwrap();
+        let mut tested = Engine::new(&case.scenario, RuntimeOptions::new(method)).unwrap();
+        for k in 0..20 {
+            reference.accept(&case.state(k), false).unwrap();
+            tested.accept(&case.state(k), false).unwrap();
+        }
+        // Finite but absurd velocities: the dynamics overflow, the controller refuses the step after
+        // the runtime has advanced over [t19, t20]. Three in a row.
+        for value in [1e200, -1e300, 1e160] {
+            let mut bad = case.state(20);
+            bad.velocity.iter_mut().for_each(|v| *v = value);
+            let e = tested.accept(&bad, false).unwrap_err();
+            assert!(matches!(e, EngineError::Controller(_)), "{name} {method} velocity {value}: {e}");
+            assert_eq!(tested.last_stamp(), reference.last_stamp(), "{name}: the failed stamp was not accepted");
+            assert_eq!(tested.last_time().to_bits(), reference.last_time().to_bits());
+        }
+        // The next valid states: the same torques as the engine that never saw the failures.
+        for k in 21..40 {
+            let a = reference.accept(&case.state(k), false).unwrap().clone();
+            let b = tested.accept(&case.state(k), false).unwrap().clone();
+            let d = max_diff(&a.effort, &b.effort);
+            assert!(d <= 1e-12, "{name} {method} step {k}: torques differ by {d:e} after a failed step");
+            assert!(max_diff(&a.q_virtual, &b.q_virtual) <= 1e-12, "{name} step {k}: virtual joints differ");
+            assert!((a.h - b.h).abs() <= 1e-12 * a.h.abs().max(1.0));
+            assert!(b.effort.iter().all(|t| t.is_finite()));
+        }
+        // A failure right after a reset (no advance) changes nothing either.
+        reference.reset();
+        tested.reset();
+        let mut bad = case.state(50);
+        bad.velocity.iter_mut().for_each(|v| *v = 1e200);
+        assert!(matches!(tested.accept(&bad, false), Err(EngineError::Controller(_))));
+        assert_eq!(tested.last_stamp(), None);
+        for k in 51..55 {
+            let a = reference.accept(&case.state(k), false).unwrap().clone();
+            let b = tested.accept(&case.state(k), false).unwrap().clone();
+            assert!(max_diff(&a.effort, &b.effort) <= 1e-12, "{name} after reset, step {k}");
+        }
+    }
+}
+
