@@ -32,7 +32,7 @@ use std::path::PathBuf;
 use std::process::{Child, Command as Process, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
-use zenoh::bytes::Encoding;
+use zenoh::bytes::{Encoding, ZBytes};
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::{Session, Wait};
 
@@ -63,6 +63,10 @@ pub struct BenchArgs {
     /// Also write the figures as JSON here.
     #[arg(long)]
     json: Option<PathBuf>,
+    /// A json5 Zenoh config applied on top of the defaults of all three sessions (service, echo,
+    /// client), e.g. controller-service/config/lowlatency.json5; the comparison stays fair.
+    #[arg(long)]
+    zenoh_config: Option<PathBuf>,
 }
 
 /// Arguments of `echo`.
@@ -71,6 +75,13 @@ pub struct EchoArgs {
     /// Listen endpoint(s).
     #[arg(long)]
     listen: Vec<String>,
+    /// A json5 Zenoh config on top of the service's default (as `brace-service --zenoh-config`).
+    #[arg(long)]
+    zenoh_config: Option<PathBuf>,
+    /// Size of each pong payload (bytes); 0: the ping's payload itself. The benchmark sets it to the
+    /// size of a command, so that the echo carries what the service carries both ways.
+    #[arg(long, default_value_t = 0)]
+    reply_bytes: usize,
 }
 
 /// Latency figures of one phase.
@@ -108,6 +119,42 @@ fn figures(path: &str, rate: f64, sent: &[Option<Instant>], got: &[Option<Instan
     let at = |q: f64| if n == 0 { f64::NAN } else { lat[((q * (n - 1) as f64).round() as usize).min(n - 1)] };
     let sent_n = sent.iter().filter(|s| s.is_some()).count();
     Figures { path: path.into(), rate_hz: rate, sent: sent_n, received: n, lost: sent_n - n, median_us: at(0.5), p99_us: at(0.99), max_us: at(1.0) }
+}
+
+/// What the service reports about itself during the closed loop (its status, once a second):
+/// medians over the status windows of their medians and p99s.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ServiceSide {
+    /// Status windows used.
+    pub windows: usize,
+    /// State arrival in the service's callback to command handed to Zenoh (us).
+    pub callback_median_us: f64,
+    /// Its p99 (us).
+    pub callback_p99_us: f64,
+    /// The controller step inside that, paced by the loop (us).
+    pub step_median_us: f64,
+    /// Its p99 (us).
+    pub step_p99_us: f64,
+}
+
+impl ServiceSide {
+    fn from_statuses(statuses: impl Iterator<Item = serde_json::Value>) -> ServiceSide {
+        let mut cols: [Vec<f64>; 4] = Default::default();
+        let mut windows = 0;
+        for v in statuses.filter(|v| v["state"] == "running" && v["latency"]["window"].as_u64().unwrap_or(0) > 0) {
+            let get = |a: &str, b: &str| v[a][b].as_f64().unwrap_or(f64::NAN);
+            for (col, x) in cols.iter_mut().zip([get("latency", "median_us"), get("latency", "p99_us"), get("step", "median_us"), get("step", "p99_us")]) {
+                col.push(x);
+            }
+            windows += 1;
+        }
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+        };
+        let [a, b, c, d] = &mut cols;
+        ServiceSide { windows, callback_median_us: median(a), callback_p99_us: median(b), step_median_us: median(c), step_p99_us: median(d) }
+    }
 }
 
 /// A child process of this binary, killed (SIGTERM by PID, then SIGKILL) when dropped.
@@ -379,16 +426,40 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
     let names = physical.iter().map(|&i| model.joints[i].name.clone()).collect();
     let setup = Setup { scenario, physical, names, format };
 
+    // The size of a command, for the echo's pongs.
+    let command_bytes = {
+        let mut engine = Engine::new(&setup.scenario, RuntimeOptions::new(args.method))?;
+        let q0 = DVector::from_column_slice(&setup.scenario.q0);
+        let first = setup.state(&q0, &DVector::zeros(q0.len()), 0, 0);
+        let mut out = Vec::new();
+        engine.accept(&first, false).map_err(|e| e.to_string())?.encode_into(format, &mut out);
+        out.len()
+    };
     let (p_service, p_echo) = (free_port()?, free_port()?);
     let scenario_arg = args.scenario.display().to_string();
-    let _service = ChildProcess::start(
-        &["--scenario", &scenario_arg, "--method", args.method.name(), "--robot-id", "bench", "--watchdog-ms", "1000", "--listen", &format!("tcp/127.0.0.1:{p_service}")]
-            .map(String::from),
-        "the service",
-    )?;
-    let _echo = ChildProcess::start(&["echo".to_string(), "--listen".to_string(), format!("tcp/127.0.0.1:{p_echo}")], "the echo")?;
+    let config_arg: Vec<String> = match &args.zenoh_config {
+        Some(path) => vec!["--zenoh-config".into(), path.display().to_string()],
+        None => Vec::new(),
+    };
+    let service_args: Vec<String> =
+        ["--scenario", &scenario_arg, "--method", args.method.name(), "--robot-id", "bench", "--watchdog-ms", "1000", "--listen", &format!("tcp/127.0.0.1:{p_service}")]
+            .map(String::from)
+            .into_iter()
+            .chain(config_arg.iter().cloned())
+            .collect();
+    let _service = ChildProcess::start(&service_args, "the service")?;
+    let echo_args: Vec<String> = ["echo".to_string(), "--listen".into(), format!("tcp/127.0.0.1:{p_echo}"), "--reply-bytes".into(), command_bytes.to_string()]
+        .into_iter()
+        .chain(config_arg.iter().cloned())
+        .collect();
+    let _echo = ChildProcess::start(&echo_args, "the echo")?;
     let extra = format!("{{ connect: {{ endpoints: [\"tcp/127.0.0.1:{p_service}\", \"tcp/127.0.0.1:{p_echo}\"] }} }}");
-    let session = zenoh::open(zconf::client(p_service, Some(&extra)).map_err(|e| e.to_string())?).wait().map_err(|e| format!("client session: {e}"))?;
+    let mut client = zconf::client(p_service, Some(&extra)).map_err(|e| e.to_string())?;
+    if let Some(path) = &args.zenoh_config {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        zconf::overlay(&mut client, &text, &path.display().to_string()).map_err(|e| e.to_string())?;
+    }
+    let session = zenoh::open(client).wait().map_err(|e| format!("client session: {e}"))?;
     // Wait until the service answers.
     let deadline = Instant::now() + Duration::from_secs(20);
     loop {
@@ -406,8 +477,21 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         "brace-service bench: {} {}, {} Hz for {} s, {} payloads; one client session, loopback TCP, child processes",
         setup.scenario.name, args.method, args.rate, args.duration, args.encoding
     );
+    // The service's own figures (status, once a second): time in its callback, paced step.
+    let (status_tx, status_rx) = mpsc::channel::<serde_json::Value>();
+    let status_sub = session
+        .declare_subscriber("brace/bench/status")
+        .callback(move |sample| {
+            if let Ok(v) = serde_json::from_slice::<serde_json::Value>(&sample.payload().to_bytes()) {
+                let _ = status_tx.send(v);
+            }
+        })
+        .wait()
+        .map_err(|e| format!("status subscriber: {e}"))?;
     // Phase 2 first produces the states; the echo then sends the same bytes.
     let (service, echo, states) = closed_loop(&session, &setup, args.rate, count)?;
+    drop(status_sub);
+    let inside = ServiceSide::from_statuses(status_rx.try_iter());
     let state_bytes = states.first().map_or(0, Vec::len);
     let (step_median, step_p99) = step_time(&setup, args.method, &states)?;
     let mut search = Vec::new();
@@ -431,17 +515,23 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         }
     }
 
-    println!("state payload {state_bytes} bytes; latency = answer received - state sent, in the client process");
+    println!("latency = answer received - state (or ping) sent, in the client process, same clock, same callback code path");
     println!("{:<28} {:>8} {:>8} {:>6} {:>10} {:>10} {:>10}", "path", "sent", "received", "lost", "median_us", "p99_us", "max_us");
     for f in [&echo, &service].into_iter().chain(search.iter()) {
         let label = if f.path == "service open loop" { format!("{} {} Hz", f.path, f.rate_hz) } else { f.path.clone() };
         println!("{:<28} {:>8} {:>8} {:>6} {:>10.1} {:>10.1} {:>10.1}", label, f.sent, f.received, f.lost, f.median_us, f.p99_us, f.max_us);
     }
-    println!("controller step in-process (Engine::accept: advance + outputs): median {step_median:.1} us, p99 {step_p99:.1} us");
+    println!("state payload {state_bytes} bytes, command {command_bytes} bytes; the echo answers each ping with {command_bytes} bytes");
+    println!("controller step in-process, back to back (Engine::accept): median {step_median:.1} us, p99 {step_p99:.1} us");
     println!(
-        "overhead above the echo: median {:.1} us (target <= step + 20 us = {:.1} us); p99 {:.1} us (target <= 1000 us)",
+        "inside the service, paced (status, {} windows of 1024): callback median {:.1} us (p99 {:.1}), controller step median {:.1} us (p99 {:.1})",
+        inside.windows, inside.callback_median_us, inside.callback_p99_us, inside.step_median_us, inside.step_p99_us
+    );
+    println!(
+        "overhead above the echo: median {:.1} us (target <= step + 20 us = {:.1} us back to back, {:.1} us with the paced step); p99 {:.1} us (target <= 1000 us)",
         service.median_us - echo.median_us,
         step_median + 20.0,
+        inside.step_median_us + 20.0,
         service.p99_us
     );
     let best = search.iter().filter(|f| f.lost == 0).map(|f| f.rate_hz).reduce(f64::max);
@@ -460,11 +550,25 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             state_bytes: usize,
             echo: &'a Figures,
             service: &'a Figures,
+            command_bytes: usize,
             step_median_us: f64,
             step_p99_us: f64,
+            inside: &'a ServiceSide,
             search: &'a [Figures],
         }
-        let out = Out { scenario: &setup.scenario.name, method: args.method.name(), encoding: &args.encoding, state_bytes, echo: &echo, service: &service, step_median_us: step_median, step_p99_us: step_p99, search: &search };
+        let out = Out {
+            scenario: &setup.scenario.name,
+            method: args.method.name(),
+            encoding: &args.encoding,
+            state_bytes,
+            echo: &echo,
+            service: &service,
+            command_bytes,
+            step_median_us: step_median,
+            step_p99_us: step_p99,
+            inside: &inside,
+            search: &search,
+        };
         std::fs::write(path, serde_json::to_string_pretty(&out).expect("figures serialise")).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     if let Err(e) = session.close().wait() {
@@ -473,9 +577,17 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
     Ok(())
 }
 
-/// Runs the echo: `bench/echo/ping` back on `bench/echo/pong`, payload, encoding and attachment unchanged.
+fn crate_max_payload() -> usize {
+    brace_service::codec::MAX_PAYLOAD
+}
+
+/// Runs the echo: `bench/echo/ping` back on `bench/echo/pong`, encoding and attachment unchanged,
+/// the payload itself or `--reply-bytes` bytes.
 pub fn echo(args: &EchoArgs) -> Result<(), String> {
-    let config = zconf::service(None, &args.listen).map_err(|e| e.to_string())?;
+    if args.reply_bytes > crate_max_payload() {
+        return Err(format!("--reply-bytes {}: at most {}", args.reply_bytes, crate_max_payload()));
+    }
+    let config = zconf::service(args.zenoh_config.as_deref(), &args.listen).map_err(|e| e.to_string())?;
     let session = zenoh::open(config).wait().map_err(|e| format!("cannot open the Zenoh session: {e}"))?;
     let pong = session
         .declare_publisher("bench/echo/pong")
@@ -484,10 +596,13 @@ pub fn echo(args: &EchoArgs) -> Result<(), String> {
         .express(true)
         .wait()
         .map_err(|e| e.to_string())?;
+    let reply_bytes = args.reply_bytes;
     let _sub = session
         .declare_subscriber("bench/echo/ping")
         .callback(move |sample| {
-            let mut put = pong.put(sample.payload().clone()).encoding(sample.encoding().clone());
+            // A fresh buffer per pong, as the service hands Zenoh a fresh buffer per command.
+            let payload = if reply_bytes == 0 { sample.payload().clone() } else { ZBytes::from(vec![0u8; reply_bytes]) };
+            let mut put = pong.put(payload).encoding(sample.encoding().clone());
             if let Some(a) = sample.attachment() {
                 put = put.attachment(a.clone());
             }

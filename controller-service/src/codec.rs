@@ -2,7 +2,7 @@
 //!
 //! * JSON (`application/json`, also `text/json` and the default `zenoh/bytes`): readable, for tools.
 //! * zenoh-ext serialization (`zenoh/serialized`): compact, the hot path; the tuple layouts are
-//!   [`STATE_TUPLE`] and [`COMMAND_TUPLE`].
+//!   [`STATE_TUPLE`], [`COMMAND_TUPLE`], [`REFERENCE_TUPLE`] and [`WRENCH_TUPLE`].
 //!
 //! Every decoding error names the payload field. Sizes are bounded before anything is allocated:
 //! a payload of at most [`MAX_PAYLOAD`] bytes, at most [`MAX_JOINTS`] joints, names of at most
@@ -26,6 +26,15 @@ pub const STATE_TUPLE: &str =
 pub const COMMAND_TUPLE: &str = "(Int64 stamp_ns, UInt64 seq, list[str] name, list[float] effort, list[float] tau_R, float h, \
 float sum_abs_tau, float position_error, float orientation_error, float null_space_velocity, float min_singular_value, \
 float singularity_damping, list[float] q_virtual, list[str] saturated, list[str] rate_limited)";
+
+/// The zenoh-ext layout of a target pose on `.../reference` (`twist`, `acceleration` empty when
+/// absent), as a Python type for `zenoh.ext.z_serialize`.
+pub const REFERENCE_TUPLE: &str = "(Int64 stamp_ns, list[float] position, list[float] quaternion, list[float] twist, list[float] acceleration)";
+/// The zenoh-ext layout of a measured wrench on `.../wrench` (`moment` empty when absent).
+pub const WRENCH_TUPLE: &str = "(Int64 stamp_ns, list[float] force, list[float] moment)";
+
+/// Longest number list of a reference or wrench message (the checks then name the exact size).
+const MAX_SMALL_LIST: usize = 16;
 
 /// Which of the two encodings a payload uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -319,11 +328,12 @@ impl Command {
 /// The attachment on every command, reply and status: `(UInt64 seq, Int64 stamp_ns)` in zenoh-ext
 /// serialization (the state's sequence number and stamp; for a status the last accepted ones, and
 /// the wall-clock time of the status for `stamp_ns`).
-pub fn attachment(seq: u64, stamp_ns: i64) -> Vec<u8> {
-    let mut w = Writer::new();
-    w.u64(seq);
-    w.i64(stamp_ns);
-    w.bytes
+/// Fixed-size: 16 bytes on the stack, no `Vec`.
+pub fn attachment(seq: u64, stamp_ns: i64) -> [u8; 16] {
+    let mut out = [0u8; 16];
+    out[..8].copy_from_slice(&seq.to_le_bytes());
+    out[8..].copy_from_slice(&stamp_ns.to_le_bytes());
+    out
 }
 
 /// Reads an attachment written by [`attachment`].
@@ -401,7 +411,80 @@ impl ReferenceMsg {
     }
 }
 
+/// An optional list in zenoh-ext form: empty means absent.
+fn optional(values: Vec<f64>) -> Option<Vec<f64>> {
+    (!values.is_empty()).then_some(values)
+}
+
+impl ReferenceMsg {
+    /// Decodes (JSON or [`REFERENCE_TUPLE`]); fields are checked by [`ReferenceMsg::checked`].
+    pub fn decode(format: Format, bytes: &[u8]) -> Result<ReferenceMsg, FieldError> {
+        match format {
+            Format::Json => from_json(bytes),
+            Format::ZenohExt => {
+                check_size(bytes)?;
+                let mut r = Reader::new(bytes);
+                let stamp_ns = r.i64("stamp_ns")?;
+                let mut lists: [Vec<f64>; 4] = Default::default();
+                for (field, list) in ["position", "quaternion", "twist", "acceleration"].into_iter().zip(lists.iter_mut()) {
+                    r.f64s_into(field, MAX_SMALL_LIST, list)?;
+                }
+                r.finish()?;
+                let [position, quaternion, twist, acceleration] = lists;
+                Ok(ReferenceMsg { stamp_ns, position, quaternion, twist: optional(twist), acceleration: optional(acceleration) })
+            }
+        }
+    }
+
+    /// Encodes (for clients and tests).
+    pub fn encode(&self, format: Format) -> Vec<u8> {
+        match format {
+            Format::Json => serde_json::to_vec(self).expect("a reference serialises"),
+            Format::ZenohExt => {
+                let mut w = Writer::new();
+                w.i64(self.stamp_ns);
+                w.f64s(&self.position);
+                w.f64s(&self.quaternion);
+                w.f64s(self.twist.as_deref().unwrap_or(&[]));
+                w.f64s(self.acceleration.as_deref().unwrap_or(&[]));
+                w.bytes
+            }
+        }
+    }
+}
+
 impl WrenchMsg {
+    /// Decodes (JSON or [`WRENCH_TUPLE`]); fields are checked by [`WrenchMsg::checked`].
+    pub fn decode(format: Format, bytes: &[u8]) -> Result<WrenchMsg, FieldError> {
+        match format {
+            Format::Json => from_json(bytes),
+            Format::ZenohExt => {
+                check_size(bytes)?;
+                let mut r = Reader::new(bytes);
+                let stamp_ns = r.i64("stamp_ns")?;
+                let (mut force, mut moment) = (Vec::new(), Vec::new());
+                r.f64s_into("force", MAX_SMALL_LIST, &mut force)?;
+                r.f64s_into("moment", MAX_SMALL_LIST, &mut moment)?;
+                r.finish()?;
+                Ok(WrenchMsg { stamp_ns, force, moment: optional(moment) })
+            }
+        }
+    }
+
+    /// Encodes (for clients and tests).
+    pub fn encode(&self, format: Format) -> Vec<u8> {
+        match format {
+            Format::Json => serde_json::to_vec(self).expect("a wrench serialises"),
+            Format::ZenohExt => {
+                let mut w = Writer::new();
+                w.i64(self.stamp_ns);
+                w.f64s(&self.force);
+                w.f64s(self.moment.as_deref().unwrap_or(&[]));
+                w.bytes
+            }
+        }
+    }
+
     /// Checked `[f; m]`.
     pub fn checked(&self) -> Result<[f64; 6], FieldError> {
         let f = fixed::<3>("force", &self.force, "[fx, fy, fz] (N)")?;
@@ -417,6 +500,13 @@ impl WrenchMsg {
 mod tests {
     use super::*;
     use zenoh_ext::z_serialize;
+
+    #[test]
+    fn attachment_is_z_serialize_of_seq_and_stamp() {
+        let a = attachment(7, -3);
+        assert_eq!(z_serialize(&(7u64, -3i64)).to_bytes().as_ref(), a.as_slice());
+        assert_eq!(read_attachment(&a).unwrap(), (7, -3));
+    }
 
     fn state() -> JointState {
         JointState {
@@ -498,6 +588,39 @@ mod tests {
         assert_eq!(decode(Format::ZenohExt, &s.encode(Format::ZenohExt)).field, "name[0]");
         assert_eq!(Format::of(Some(&Encoding::IMAGE_PNG)).unwrap_err().field, "encoding");
         assert_eq!(Format::of(Some(&Encoding::ZENOH_SERIALIZED)).unwrap(), Format::ZenohExt);
+    }
+
+    #[test]
+    fn reference_and_wrench_in_both_encodings_match_z_serialize() {
+        let r = ReferenceMsg { stamp_ns: 4, position: vec![0.5, -0.2, 0.1], quaternion: vec![0.5, 0.5, 0.5, 0.5], twist: Some(vec![0.1; 6]), acceleration: None };
+        let z = z_serialize(&(4i64, r.position.clone(), r.quaternion.clone(), vec![0.1f64; 6], Vec::<f64>::new()));
+        assert_eq!(r.encode(Format::ZenohExt), z.to_bytes().as_ref());
+        for format in [Format::Json, Format::ZenohExt] {
+            assert_eq!(ReferenceMsg::decode(format, &r.encode(format)).unwrap(), r);
+        }
+        let w = WrenchMsg { stamp_ns: -2, force: vec![0.0, 0.0, 55.0], moment: None };
+        let z = z_serialize(&(-2i64, vec![0.0f64, 0.0, 55.0], Vec::<f64>::new()));
+        assert_eq!(w.encode(Format::ZenohExt), z.to_bytes().as_ref());
+        let with_moment = WrenchMsg { moment: Some(vec![1.0, 2.0, 3.0]), ..w.clone() };
+        for m in [&w, &with_moment] {
+            for format in [Format::Json, Format::ZenohExt] {
+                assert_eq!(&WrenchMsg::decode(format, &m.encode(format)).unwrap(), m);
+            }
+        }
+        // Errors name the field: a truncated force, a trailing byte, a huge claimed length, sizes.
+        let bytes = w.encode(Format::ZenohExt);
+        assert_eq!(WrenchMsg::decode(Format::ZenohExt, &bytes[..bytes.len() - 5]).unwrap_err().field, "force");
+        let mut long = bytes.clone();
+        long.push(0);
+        assert_eq!(WrenchMsg::decode(Format::ZenohExt, &long).unwrap_err().field, "payload");
+        let mut huge = Writer::new();
+        huge.i64(1);
+        huge.len(1 << 30);
+        assert_eq!(ReferenceMsg::decode(Format::ZenohExt, &huge.bytes).unwrap_err().field, "position");
+        let short = WrenchMsg { force: vec![1.0, 2.0], ..w };
+        let back = WrenchMsg::decode(Format::ZenohExt, &short.encode(Format::ZenohExt)).unwrap();
+        assert_eq!(back.checked().unwrap_err().field, "force");
+        assert_eq!(ReferenceMsg::decode(Format::ZenohExt, b"").unwrap_err().field, "payload");
     }
 
     #[test]

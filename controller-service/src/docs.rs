@@ -1,4 +1,5 @@
-//! The generated part of docs/protocol.md: per scenario, the joints of `.../state` and
+//! The generated part of docs/protocol.md: the zenoh-ext tuple layouts of every payload (from
+//! the constants the codec is written against), then per scenario, the joints of `.../state` and
 //! `.../command`, the virtual joints of `q_virtual`, and the parameters that `.../config` can change,
 //! all read from the runtime's variable table. `tests/protocol_doc.rs` fails when the page is stale
 //! (`BRACE_WRITE_DOCS=1 cargo test -p brace-service --test protocol_doc` rewrites it).
@@ -21,6 +22,19 @@ fn number(v: Option<f64>) -> String {
 pub fn generated(scenarios: &[(&str, &Scenario)]) -> Result<String, String> {
     let mut s = String::new();
     let _ = writeln!(s, "{BEGIN}");
+    let _ = writeln!(s, "\n### zenoh-ext layouts (`zenoh/serialized`)\n");
+    let _ = writeln!(s, "Each payload is the tuple below, fields one after another (Python: `zenoh.ext.z_serialize` of a tuple of these types):\n");
+    let _ = writeln!(s, "| key | tuple |");
+    let _ = writeln!(s, "|---|---|");
+    for (key, tuple) in [
+        ("`.../state`, `.../step` query", crate::codec::STATE_TUPLE),
+        ("`.../command`, `.../step` reply", crate::codec::COMMAND_TUPLE),
+        ("`.../reference`", crate::codec::REFERENCE_TUPLE),
+        ("`.../wrench`", crate::codec::WRENCH_TUPLE),
+        ("attachment of every command, reply and status", "(UInt64 seq, Int64 stamp_ns)"),
+    ] {
+        let _ = writeln!(s, "| {key} | `{tuple}` |");
+    }
     for (file, scenario) in scenarios {
         let rt = Runtime::new(scenario, RuntimeOptions::new(Method::Proposed)).map_err(|e| e.to_string())?;
         let _ = writeln!(s, "\n### `{}` ({file})\n", scenario.name);

@@ -117,6 +117,7 @@ impl ControllerService {
                 watchdog_timeout_ms: settings.watchdog.timeout_ms,
                 counters: Counters::default(),
                 latency: Default::default(),
+                step: Default::default(),
             },
             settings: settings.clone(),
             scenario,
@@ -128,6 +129,7 @@ impl ControllerService {
             token: Some(token),
             buf: Vec::with_capacity(1024),
             latencies: LatencyRing::new(),
+            steps: LatencyRing::new(),
             stopped: false,
             last_state_at: None,
             last_status_at: None,
@@ -241,6 +243,8 @@ struct Worker {
     status: Status,
     buf: Vec<u8>,
     latencies: LatencyRing,
+    /// Controller step times of the same answers.
+    steps: LatencyRing,
     /// Set once `stopped` is published: later callbacks do nothing.
     stopped: bool,
     /// Wakes the timer thread when its deadline moves earlier.
@@ -344,9 +348,18 @@ impl Worker {
         Ok(format)
     }
 
+    /// The encoded answer, handed to Zenoh without a copy (a `ZBytes` owns its `Vec`); the next
+    /// answer is encoded into a fresh buffer of the same capacity (one allocation either way).
+    fn take_buf(&mut self) -> ZBytes {
+        let capacity = self.buf.capacity();
+        ZBytes::from(std::mem::replace(&mut self.buf, Vec::with_capacity(capacity)))
+    }
+
     /// The answer to `self.state`, encoded into `self.buf`.
     fn answer(&mut self, format: Format, resume: bool) -> Result<(), EngineError> {
+        let started = Instant::now();
         let command = self.engine.accept(&self.state, resume)?;
+        self.steps.push(started.elapsed().as_nanos() as u64);
         command.encode_into(format, &mut self.buf);
         self.status.last_seq = Some(self.state.seq);
         self.status.last_stamp_ns = Some(self.state.stamp_ns);
@@ -367,9 +380,10 @@ impl Worker {
         let result = result.and_then(|format| self.answer(format, resume).map(|_| format));
         match result {
             Ok(format) => {
+                let payload = self.take_buf();
                 let put = self
                     .command
-                    .put(self.buf.clone())
+                    .put(payload)
                     .encoding(format.encoding())
                     .attachment(attachment(self.state.seq, self.state.stamp_ns))
                     .wait();
@@ -395,8 +409,9 @@ impl Worker {
         let result = result.and_then(|format| self.answer(format, false).map(|_| format));
         match result {
             Ok(format) => {
+                let payload = self.take_buf();
                 let reply = query
-                    .reply(self.keys.step.clone(), self.buf.clone())
+                    .reply(self.keys.step.clone(), payload)
                     .encoding(format.encoding())
                     .attachment(attachment(self.state.seq, self.state.stamp_ns))
                     .wait();
@@ -501,8 +516,7 @@ impl Worker {
 
     fn on_reference(&mut self, sample: &Sample) {
         let r = Format::of(Some(sample.encoding()))
-            .and_then(|f| if f == Format::Json { Ok(()) } else { Err(FieldError::new("encoding", "reference takes JSON only")) })
-            .and_then(|_| from_json::<ReferenceMsg>(&sample.payload().to_bytes()))
+            .and_then(|f| ReferenceMsg::decode(f, &sample.payload().to_bytes()))
             .map_err(EngineError::from)
             .and_then(|msg| self.engine.set_reference(&msg));
         if let Err(e) = r {
@@ -512,8 +526,7 @@ impl Worker {
 
     fn on_wrench(&mut self, sample: &Sample) {
         let r = Format::of(Some(sample.encoding()))
-            .and_then(|f| if f == Format::Json { Ok(()) } else { Err(FieldError::new("encoding", "wrench takes JSON only")) })
-            .and_then(|_| from_json::<WrenchMsg>(&sample.payload().to_bytes()))
+            .and_then(|f| WrenchMsg::decode(f, &sample.payload().to_bytes()))
             .map_err(EngineError::from)
             .and_then(|msg| {
                 if self.settings.external_wrench {
@@ -530,6 +543,7 @@ impl Worker {
     fn publish_status(&mut self) {
         self.status.time_ns = now_ns();
         self.status.latency = self.latencies.stats();
+        self.status.step = self.steps.stats();
         let body = serde_json::to_string(&self.status).expect("a status serialises");
         let seq = self.status.last_seq.unwrap_or(0);
         if let Err(e) = self.status_pub.put(body).encoding(Encoding::APPLICATION_JSON).attachment(attachment(seq, self.status.time_ns)).wait() {

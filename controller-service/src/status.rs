@@ -140,8 +140,13 @@ pub struct Status {
     pub watchdog_timeout_ms: u64,
     /// Counters.
     pub counters: Counters,
-    /// Service-side latency.
+    /// Service-side latency: from a state's (or step query's) arrival in the service's Zenoh
+    /// callback to its command handed to Zenoh, over the last 1024 answers.
     pub latency: LatencyStats,
+    /// Time of the controller step alone (`Engine::accept`: checks, reorder, advance, outputs)
+    /// inside those answers, over the same window: the step as paced by the real loop (caches
+    /// and CPU clock as the loop leaves them), often slower than a back-to-back benchmark.
+    pub step: LatencyStats,
 }
 
 /// Nanoseconds since the Unix epoch.

@@ -5,7 +5,7 @@ mod common;
 
 use brace_control::controllers::Method;
 use brace_control::scenario::Scenario;
-use brace_service::codec::{read_attachment, Command, Format, JointState};
+use brace_service::codec::{read_attachment, Command, Format, JointState, ReferenceMsg, WrenchMsg};
 use common::{client, get_json, scenario, step, step_raw, wait_ready, Service};
 use serde_json::Value;
 use std::time::{Duration, Instant};
@@ -493,6 +493,27 @@ fn external_reference_and_measured_wrench_when_switched_on_refused_when_off() {
     let same = step(&session, "brace/on", &state(3), Format::Json).unwrap();
     assert!((same.position_error - half.position_error).abs() < 0.01, "the refused reference changed nothing");
     assert_eq!(same.tau_r, half.tau_r, "the refused wrench changed nothing (still the state's 30 N)");
+
+    // The same two inputs in zenoh-ext (chosen by the sample's encoding): a target 0.05 m beside
+    // the start, a measured 15 N (a quarter of the scenario's 60 N) with an explicit zero moment.
+    let put_zext = |key: &str, bytes: Vec<u8>| session.put(key, bytes).encoding(Encoding::ZENOH_SERIALIZED).wait().unwrap();
+    let r = ReferenceMsg { stamp_ns: 3, position: vec![start.position.x, start.position.y + 0.05, start.position.z], quaternion: quaternion.to_vec(), twist: Some(vec![0.0; 6]), acceleration: None };
+    put_zext("brace/on/reference", r.encode(Format::ZenohExt));
+    let w = WrenchMsg { stamp_ns: 2, force: vec![0.0, 0.0, 15.0], moment: Some(vec![0.0; 3]) };
+    put_zext("brace/on/wrench", w.encode(Format::ZenohExt));
+    let c = step(&session, "brace/on", &state(4), Format::ZenohExt).unwrap();
+    assert!((c.position_error - 0.05).abs() < 1e-9, "zenoh-ext reference: position error {}", c.position_error);
+    for (q, f) in c.tau_r.iter().zip(&full.tau_r) {
+        assert!((q - 0.25 * f).abs() < 1e-9, "zenoh-ext wrench: tau_R {q} vs {f} / 4");
+    }
+    // Refused in zenoh-ext, naming the field: a force of 2 values, a cut-short reference.
+    put_zext("brace/on/wrench", WrenchMsg { stamp_ns: 3, force: vec![1.0, 2.0], moment: None }.encode(Format::ZenohExt));
+    wait_status(&status, Duration::from_secs(3), |v| v["last_error"]["source"] == "wrench" && v["last_error"]["field"] == "force");
+    let cut = ReferenceMsg { stamp_ns: 4, ..r.clone() }.encode(Format::ZenohExt);
+    put_zext("brace/on/reference", cut[..cut.len() - 1].to_vec());
+    wait_status(&status, Duration::from_secs(3), |v| v["last_error"]["source"] == "reference" && v["last_error"]["field"] == "acceleration");
+    let after = step(&session, "brace/on", &state(5), Format::ZenohExt).unwrap();
+    assert!((after.position_error - 0.05).abs() < 1e-9 && after.tau_r == c.tau_r, "the refused zenoh-ext inputs changed nothing");
 
     // Switched off: refused, naming the input.
     let off = declare_and_sync(&session, "brace/off/status");
