@@ -67,6 +67,10 @@ pub struct BenchArgs {
     /// client), e.g. controller-service/config/lowlatency.json5; the comparison stays fair.
     #[arg(long)]
     zenoh_config: Option<PathBuf>,
+    /// The service program to measure (default: this one), for A/B runs of two builds under the
+    /// same client and echo.
+    #[arg(long)]
+    service_exe: Option<PathBuf>,
 }
 
 /// Arguments of `echo`.
@@ -161,8 +165,11 @@ impl ServiceSide {
 struct ChildProcess(Child);
 
 impl ChildProcess {
-    fn start(args: &[String], what: &str) -> Result<ChildProcess, String> {
-        let exe = std::env::current_exe().map_err(|e| format!("current_exe: {e}"))?;
+    fn start(exe: Option<&std::path::Path>, args: &[String], what: &str) -> Result<ChildProcess, String> {
+        let exe = match exe {
+            Some(path) => path.to_path_buf(),
+            None => std::env::current_exe().map_err(|e| format!("current_exe: {e}"))?,
+        };
         let mut child = Process::new(exe).args(args).stdout(Stdio::piped()).stderr(Stdio::inherit()).spawn().map_err(|e| format!("cannot start {what}: {e}"))?;
         let out = child.stdout.take().expect("piped");
         let (tx, rx) = mpsc::channel();
@@ -447,12 +454,12 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             .into_iter()
             .chain(config_arg.iter().cloned())
             .collect();
-    let _service = ChildProcess::start(&service_args, "the service")?;
+    let _service = ChildProcess::start(args.service_exe.as_deref(), &service_args, "the service")?;
     let echo_args: Vec<String> = ["echo".to_string(), "--listen".into(), format!("tcp/127.0.0.1:{p_echo}"), "--reply-bytes".into(), command_bytes.to_string()]
         .into_iter()
         .chain(config_arg.iter().cloned())
         .collect();
-    let _echo = ChildProcess::start(&echo_args, "the echo")?;
+    let _echo = ChildProcess::start(None, &echo_args, "the echo")?;
     let extra = format!("{{ connect: {{ endpoints: [\"tcp/127.0.0.1:{p_service}\", \"tcp/127.0.0.1:{p_echo}\"] }} }}");
     let mut client = zconf::client(p_service, Some(&extra)).map_err(|e| e.to_string())?;
     if let Some(path) = &args.zenoh_config {

@@ -51,6 +51,9 @@ pub struct Engine {
     runtime: Runtime,
     joints: Vec<String>,
     order: Vec<usize>,
+    /// The name list `order` was computed for (a plant sends the same list every time: it is
+    /// matched once per layout, then compared).
+    layout: Vec<String>,
     q: Vec<f64>,
     qd: Vec<f64>,
     clock: Clock,
@@ -71,6 +74,7 @@ impl Engine {
         Ok(Engine {
             runtime,
             order: (0..n).collect(),
+            layout: joints.clone(),
             q: vec![0.0; n],
             qd: vec![0.0; n],
             joints,
@@ -111,10 +115,7 @@ impl Engine {
     /// of joint k), or names the problem.
     fn match_names(&mut self, state: &JointState) -> Result<(), FieldError> {
         let n = self.joints.len();
-        if state.name.iter().eq(self.joints.iter()) {
-            for (k, o) in self.order.iter_mut().enumerate() {
-                *o = k;
-            }
+        if state.name == self.layout {
             return Ok(());
         }
         let list = || self.joints.join(", ");
@@ -132,6 +133,11 @@ impl Engine {
         }
         for (k, joint) in self.joints.iter().enumerate() {
             self.order[k] = state.name.iter().position(|s| s == joint).expect("checked above");
+        }
+        // Reuses the strings' buffers: allocates only when a longer layout comes.
+        self.layout.resize_with(n, String::new);
+        for (slot, name) in self.layout.iter_mut().zip(&state.name) {
+            slot.clone_from(name);
         }
         Ok(())
     }

@@ -16,7 +16,7 @@ use crate::engine::runtime::{Causality, RuntimeOptions, Variability, VariableTyp
 use crate::engine::{Engine, EngineError};
 use crate::keys::Keys;
 use crate::settings::ControllerSettings;
-use crate::status::{now_ns, Counters, LastError, LatencyRing, State, Status};
+use crate::status::{now_ns, Counters, LastError, LatencyRing, LatencyStats, State, Status};
 use brace_control::scenario::Scenario;
 use serde::Deserialize;
 use serde_json::{json, Value};
@@ -125,7 +125,6 @@ impl ControllerService {
             engine,
             state: JointState::default(),
             command,
-            status_pub: status,
             token: Some(token),
             buf: Vec::with_capacity(1024),
             latencies: LatencyRing::new(),
@@ -134,6 +133,7 @@ impl ControllerService {
             last_state_at: None,
             last_status_at: None,
             status_dirty: true,
+            status_urgent: false,
             pubsub_armed: false,
         }));
 
@@ -180,7 +180,7 @@ impl ControllerService {
         let timer = worker.clone();
         let thread = std::thread::Builder::new()
             .name(format!("brace-{}", settings.robot_id))
-            .spawn(move || run_timer(&timer, rx))
+            .spawn(move || run_timer(&timer, &status, rx))
             .map_err(|e| format!("cannot start the worker thread: {e}"))?;
         Ok(ControllerService { settings, keys, tx, thread: Some(thread), _subscribers: subscribers, _queryables: queryables })
     }
@@ -211,9 +211,13 @@ fn lock(worker: &Mutex<Worker>) -> std::sync::MutexGuard<'_, Worker> {
     worker.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
-/// The controller's timer thread: watchdog and periodic status until told to stop.
-fn run_timer(worker: &Mutex<Worker>, stop: std::sync::mpsc::Receiver<TimerMsg>) {
-    lock(worker).publish_status();
+/// The controller's timer thread: watchdog and status until told to stop. It is the only
+/// publisher of the status: a status is taken under the lock (a copy) and serialised and put
+/// after the lock is released, so the state callbacks never format or publish a status and wait
+/// for the timer only as long as the copy takes.
+fn run_timer(worker: &Mutex<Worker>, status_pub: &Publisher<'static>, stop: std::sync::mpsc::Receiver<TimerMsg>) {
+    let first = lock(worker).take_status();
+    first.publish(status_pub);
     loop {
         let now = Instant::now();
         let deadline = {
@@ -225,10 +229,41 @@ fn run_timer(worker: &Mutex<Worker>, stop: std::sync::mpsc::Receiver<TimerMsg>) 
         match stop.recv_timeout(deadline.saturating_duration_since(now)) {
             Ok(TimerMsg::Stop) | Err(RecvTimeoutError::Disconnected) => break,
             Ok(TimerMsg::Wake) => {}
-            Err(RecvTimeoutError::Timeout) => lock(worker).tick(),
+            Err(RecvTimeoutError::Timeout) => {
+                let due = lock(worker).tick();
+                if let Some(out) = due {
+                    out.publish(status_pub);
+                }
+            }
         }
     }
-    lock(worker).finish();
+    let (last, token) = lock(worker).finish();
+    last.publish(status_pub);
+    if let Some(token) = token {
+        if let Err(e) = token.undeclare().wait() {
+            tracing::warn!("cannot undeclare the liveliness token: {e}");
+        }
+    }
+}
+
+/// A status taken under the lock, with copies of the latency windows.
+struct StatusOut {
+    status: Status,
+    latencies: Vec<u64>,
+    steps: Vec<u64>,
+}
+
+impl StatusOut {
+    /// Statistics, JSON, put (outside the lock).
+    fn publish(mut self, publisher: &Publisher<'static>) {
+        self.status.latency = LatencyStats::of(&mut self.latencies);
+        self.status.step = LatencyStats::of(&mut self.steps);
+        let body = serde_json::to_string(&self.status).expect("a status serialises");
+        let seq = self.status.last_seq.unwrap_or(0);
+        if let Err(e) = publisher.put(body).encoding(Encoding::APPLICATION_JSON).attachment(attachment(seq, self.status.time_ns)).wait() {
+            tracing::warn!("cannot publish status: {e}");
+        }
+    }
 }
 
 struct Worker {
@@ -238,7 +273,6 @@ struct Worker {
     engine: Engine,
     state: JointState,
     command: Publisher<'static>,
-    status_pub: Publisher<'static>,
     token: Option<LivelinessToken>,
     status: Status,
     buf: Vec<u8>,
@@ -255,6 +289,8 @@ struct Worker {
     last_state_at: Option<Instant>,
     last_status_at: Option<Instant>,
     status_dirty: bool,
+    /// Publish the status at once, without the 20 ms spacing (stale, reset).
+    status_urgent: bool,
     /// The watchdog watches the pub/sub path only (lock-step `step` queries run on simulated time).
     pubsub_armed: bool,
 }
@@ -273,14 +309,17 @@ impl Worker {
         if self.status_dirty {
             deadline = deadline.min(self.last_status_at.map_or(now, |t| t + STATUS_MIN_INTERVAL));
         }
+        if self.status_urgent {
+            deadline = now;
+        }
         if let (true, Some(at)) = (self.pubsub_armed && self.status.state != State::Stale, self.last_state_at) {
             deadline = deadline.min(at + self.settings.watchdog.timeout());
         }
         deadline
     }
 
-    /// The watchdog and the statuses that are due.
-    fn tick(&mut self) {
+    /// The watchdog, and the status if one is due (timer thread).
+    fn tick(&mut self) -> Option<StatusOut> {
         let now = Instant::now();
         let timeout = self.settings.watchdog.timeout();
         if self.pubsub_armed && self.status.state != State::Stale && self.last_state_at.is_some_and(|t| now >= t + timeout) {
@@ -288,37 +327,39 @@ impl Worker {
             self.status.state = State::Stale;
             self.status.counters.stale_events += 1;
             self.status_dirty = true;
-            self.publish_status();
+            self.status_urgent = true;
         }
-        self.after_event();
+        let due = self.status_urgent
+            || self.last_status_at.is_none_or(|t| now >= t + self.settings.watchdog.status_period())
+            || (self.status_dirty && self.last_status_at.is_none_or(|t| now >= t + STATUS_MIN_INTERVAL));
+        due.then(|| self.take_status())
     }
 
-    /// Publishes the status when it is due: periodic, or changed and not published for 20 ms.
+    /// The status as it is now, marked published.
+    fn take_status(&mut self) -> StatusOut {
+        self.status.time_ns = now_ns();
+        self.last_status_at = Some(Instant::now());
+        self.status_dirty = false;
+        self.status_urgent = false;
+        StatusOut { status: self.status.clone(), latencies: self.latencies.values().to_vec(), steps: self.steps.values().to_vec() }
+    }
+
+    /// After each input (in the Zenoh callback): wakes the timer when it must look earlier than
+    /// planned (the watchdog was just armed, or a status is pending). No status work here.
     fn after_event(&mut self) {
         let now = Instant::now();
-        let due = self.last_status_at.is_none_or(|t| now >= t + self.settings.watchdog.status_period())
-            || (self.status_dirty && self.last_status_at.is_none_or(|t| now >= t + STATUS_MIN_INTERVAL));
-        if due {
-            self.publish_status();
-        }
-        // The watchdog was just armed, or a status is pending: the timer must look earlier.
         if self.next_deadline(now) < self.timer_deadline {
             self.timer_deadline = now;
             let _ = self.timer.send(TimerMsg::Wake);
         }
     }
 
-    /// Status `stopped`, token dropped; later callbacks do nothing.
-    fn finish(&mut self) {
+    /// Status `stopped` (to publish) and the token (to drop); later callbacks do nothing.
+    fn finish(&mut self) -> (StatusOut, Option<LivelinessToken>) {
         self.status.state = State::Stopped;
-        self.publish_status();
         self.stopped = true;
-        if let Some(token) = self.token.take() {
-            if let Err(e) = token.undeclare().wait() {
-                tracing::warn!("cannot undeclare the liveliness token: {e}");
-            }
-        }
         tracing::info!(robot = %self.settings.robot_id, "stopped");
+        (self.take_status(), self.token.take())
     }
 
     fn handle(&mut self, event: Event) {
@@ -511,7 +552,8 @@ impl Worker {
             tracing::warn!("cannot reply to reset: {e}");
         }
         tracing::info!(robot = %self.settings.robot_id, "reset");
-        self.publish_status();
+        // Published by the timer at once (woken by `after_event`).
+        self.status_urgent = true;
     }
 
     fn on_reference(&mut self, sample: &Sample) {
@@ -538,19 +580,6 @@ impl Worker {
         if let Err(e) = r {
             self.refuse("wrench", e.field(), &e.to_string(), None);
         }
-    }
-
-    fn publish_status(&mut self) {
-        self.status.time_ns = now_ns();
-        self.status.latency = self.latencies.stats();
-        self.status.step = self.steps.stats();
-        let body = serde_json::to_string(&self.status).expect("a status serialises");
-        let seq = self.status.last_seq.unwrap_or(0);
-        if let Err(e) = self.status_pub.put(body).encoding(Encoding::APPLICATION_JSON).attachment(attachment(seq, self.status.time_ns)).wait() {
-            tracing::warn!("cannot publish status: {e}");
-        }
-        self.last_status_at = Some(Instant::now());
-        self.status_dirty = false;
     }
 }
 

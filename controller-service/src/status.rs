@@ -95,15 +95,27 @@ impl LatencyRing {
 
     /// Median, p99 and max of the window.
     pub fn stats(&mut self) -> LatencyStats {
-        if self.values.is_empty() {
-            return LatencyStats::default();
-        }
         self.scratch.clear();
         self.scratch.extend_from_slice(&self.values);
-        self.scratch.sort_unstable();
-        let n = self.scratch.len();
-        let at = |q: f64| self.scratch[((q * (n - 1) as f64).round() as usize).min(n - 1)] as f64 * 1e-3;
-        LatencyStats { window: n, median_us: at(0.5), p99_us: at(0.99), max_us: self.scratch[n - 1] as f64 * 1e-3 }
+        LatencyStats::of(&mut self.scratch)
+    }
+
+    /// The window's values (ns), in no particular order.
+    pub fn values(&self) -> &[u64] {
+        &self.values
+    }
+}
+
+impl LatencyStats {
+    /// Median, p99 and max of `values` (ns; sorted in place).
+    pub fn of(values: &mut [u64]) -> LatencyStats {
+        if values.is_empty() {
+            return LatencyStats::default();
+        }
+        values.sort_unstable();
+        let n = values.len();
+        let at = |q: f64| values[((q * (n - 1) as f64).round() as usize).min(n - 1)] as f64 * 1e-3;
+        LatencyStats { window: n, median_us: at(0.5), p99_us: at(0.99), max_us: values[n - 1] as f64 * 1e-3 }
     }
 }
 

@@ -40,7 +40,7 @@ fn decode_accept_encode_allocates_nothing() {
         let m = &scenario.model;
         let physical: Vec<usize> = (0..m.nv()).filter(|&i| !m.joints[i].is_virtual).collect();
         let mut names: Vec<String> = physical.iter().map(|&i| m.joints[i].name.clone()).collect();
-        names.reverse(); // reordered by name on every step
+        names.reverse(); // reordered by name (matched once per name layout, then compared)
         let wire: Vec<Vec<u8>> = (0..50)
             .map(|k| {
                 JointState {
