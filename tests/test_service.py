@@ -194,3 +194,47 @@ def test_bad_state_gets_an_error_reply_naming_the_field(recorded: list[Run], ses
     assert len(replies) == 1 and replies[0].err is not None
     body = json.loads(replies[0].err.payload.to_bytes())
     assert body["field"] == "position" and body["error"] == "step", body
+
+
+def test_reference_and_wrench_in_zenoh_ext_match_json(recorded: list[Run], release_bin: Path, repo: Path, tmp_path: Path) -> None:
+    """A target pose and a measured wrench serialised by Python's zenoh.ext act exactly as the same
+    values in JSON (the layouts of docs/protocol.md), and differ from not sending them."""
+    scenario = (repo / "robots" / "scenarios" / f"{SCENARIO}.toml").as_posix()
+    config = tmp_path / "service.toml"
+    config.write_text(f'[[controller]]\nrobot_id = "{ROBOT}"\nscenario = "{scenario}"\nmethod = "{METHOD}"\n'
+                      "use_external_reference = true\nuse_measured_wrench = true\n")
+    position, quaternion, force = [0.45, 0.05, 0.35], [0.0, 1.0, 0.0, 0.0], [0.0, 5.0, -20.0]
+    messages = {
+        "json": ((json.dumps({"stamp_ns": 1, "position": position, "quaternion": quaternion}),
+                  json.dumps({"stamp_ns": 1, "force": force})), zenoh.Encoding.APPLICATION_JSON),
+        "zext": ((zext.z_serialize((zext.Int64(1), position, quaternion, [], [])),
+                  zext.z_serialize((zext.Int64(1), force, []))), zenoh.Encoding.ZENOH_SERIALIZED),
+        "zext, no force": ((zext.z_serialize((zext.Int64(1), position, quaternion, [0.0] * 6, [])),
+                            zext.z_serialize((zext.Int64(1), [0.0] * 3, [0.0] * 3))), zenoh.Encoding.ZENOH_SERIALIZED),
+    }
+    run = recorded[0]
+    results = {}
+    with running_service(release_bin, ["--config", str(config)]) as port:
+        s = zenoh.open(session_config(port))
+        try:
+            deadline = time.monotonic() + 20
+            while not any(r.ok is not None for r in s.get(f"{PREFIX}/config", timeout=2.0)):
+                assert time.monotonic() < deadline, "the service did not answer"
+            for name, ((reference, wrench), encoding) in messages.items():
+                assert all(r.ok is not None for r in s.get(f"{PREFIX}/reset", timeout=5.0))
+                s.put(f"{PREFIX}/reference", reference, encoding=encoding)
+                s.put(f"{PREFIX}/wrench", wrench, encoding=encoding)
+                replies = list(s.get(f"{PREFIX}/step", payload=state_json(run, 1), encoding=zenoh.Encoding.APPLICATION_JSON, timeout=5.0))
+                assert len(replies) == 1 and replies[0].ok is not None, replies[0].err.payload.to_bytes()
+                results[name] = json.loads(replies[0].ok.payload.to_bytes())
+        finally:
+            s.close()
+    a, b = results["json"], results["zext"]
+    assert max(abs(x - y) for x, y in zip(a["effort"], b["effort"])) <= 1e-12
+    assert max(abs(x - y) for x, y in zip(a["tau_R"], b["tau_R"])) <= 1e-12
+    assert abs(a["position_error"] - b["position_error"]) <= 1e-12
+    # The inputs were used: a zero measured wrench gives tau_R = 0, the 20.6 N one does not; the
+    # target pose is away from where the arm is.
+    assert all(abs(t) <= 1e-12 for t in results["zext, no force"]["tau_R"])
+    assert any(abs(t) > 1.0 for t in b["tau_R"]) and b["position_error"] > 1e-3
+    assert abs(results["zext, no force"]["position_error"] - b["position_error"]) <= 1e-12
