@@ -8,14 +8,20 @@
 //!    service answers, the plant holds the latest command for one period (zero-order hold; a
 //!    command not there at the next tick is waited for, at most 50 ms);
 //!    latency = command received - state sent (same process, same monotonic clock). Half a period
-//!    after each state the same bytes go to the echo (`bench/echo/ping` -> `bench/echo/pong`), so
-//!    the floor is measured at the same rate under the same conditions, interleaved;
+//!    after each state the same bytes go to the echo (`bench/echo/ping` -> `bench/echo/pong`), which
+//!    answers each with a payload of a command's size, so the floor is measured at the same rate,
+//!    with the same payload sizes both ways, QoS (priority `RealTime`, express, `Drop`), encoding
+//!    and session config (`--zenoh-config` applies to all three sessions), interleaved;
 //! 2. rate search: the states of phase 1 replayed open loop at increasing rates for
 //!    `--search-duration` s each; the highest rate at which every state got its command.
 //!
 //! A state counts as lost when no command (or pong) with its sequence number arrived by the end of
-//! a 500 ms drain after the last send. In-process, the controller step (`Engine::accept`: advance
-//! and outputs) is timed on the same states for the comparison "overhead above the echo".
+//! a 500 ms drain after the last send. The controller step (`Engine::accept`: checks, advance and
+//! outputs) is timed three ways for the comparison "overhead above the echo": in this process back
+//! to back on the same states, in this process one per period with the thread asleep in between,
+//! and inside the service during phase 1 (its status, once a second: the callback time and the
+//! step within it). A paced step is slower than a back-to-back one (caches and branch predictors
+//! cold after a millisecond of other work, the CPU clock): the paced figure is the honest one.
 
 use brace_control::controllers::Method;
 use brace_control::plant::Plant;
@@ -398,13 +404,20 @@ fn replay(session: &Session, setup: &Setup, states: &[Vec<u8>], rate: f64, count
     Ok(figures("service open loop", rate, &sent, &got))
 }
 
-/// In-process controller step (`Engine::accept`) on the same states: median and p99 (us).
-fn step_time(setup: &Setup, method: Method, states: &[Vec<u8>]) -> Result<(f64, f64), String> {
+/// In-process controller step (`Engine::accept`) on the same states: median and p99 (us). Back
+/// to back when `period` is `None`; else one step per period, the thread asleep in between (as the
+/// service's thread waits for the next state), at most `limit` steps.
+fn step_time(setup: &Setup, method: Method, states: &[Vec<u8>], period: Option<Duration>, limit: usize) -> Result<(f64, f64), String> {
     let mut engine = Engine::new(&setup.scenario, RuntimeOptions::new(method))?;
     let mut state = JointState::default();
     let mut times = Vec::with_capacity(states.len());
-    for bytes in states {
+    let start = Instant::now();
+    for (k, bytes) in states.iter().take(limit).enumerate() {
         state.decode_into(setup.format, bytes).map_err(|e| e.to_string())?;
+        if let Some(p) = period {
+            let at = start + p * k as u32;
+            std::thread::sleep(at.saturating_duration_since(Instant::now()));
+        }
         let t = Instant::now();
         engine.accept(&state, false).map_err(|e| e.to_string())?;
         times.push(t.elapsed().as_secs_f64() * 1e6);
@@ -500,7 +513,8 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
     drop(status_sub);
     let inside = ServiceSide::from_statuses(status_rx.try_iter());
     let state_bytes = states.first().map_or(0, Vec::len);
-    let (step_median, step_p99) = step_time(&setup, args.method, &states)?;
+    let (step_median, step_p99) = step_time(&setup, args.method, &states, None, usize::MAX)?;
+    let (slept_median, slept_p99) = step_time(&setup, args.method, &states, Some(Duration::from_secs_f64(1.0 / args.rate)), 2000)?;
     let mut search = Vec::new();
     let mut stamp0 = (count as i64 + 10) * (1e9 / args.rate).round() as i64;
     let mut seq0 = count as u64 + 10;
@@ -530,6 +544,7 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
     }
     println!("state payload {state_bytes} bytes, command {command_bytes} bytes; the echo answers each ping with {command_bytes} bytes");
     println!("controller step in-process, back to back (Engine::accept): median {step_median:.1} us, p99 {step_p99:.1} us");
+    println!("controller step in-process, one per period, asleep in between (2000 steps): median {slept_median:.1} us, p99 {slept_p99:.1} us");
     println!(
         "inside the service, paced (status, {} windows of 1024): callback median {:.1} us (p99 {:.1}), controller step median {:.1} us (p99 {:.1})",
         inside.windows, inside.callback_median_us, inside.callback_p99_us, inside.step_median_us, inside.step_p99_us
@@ -560,6 +575,8 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             command_bytes: usize,
             step_median_us: f64,
             step_p99_us: f64,
+            paced_step_median_us: f64,
+            paced_step_p99_us: f64,
             inside: &'a ServiceSide,
             search: &'a [Figures],
         }
@@ -573,6 +590,8 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             command_bytes,
             step_median_us: step_median,
             step_p99_us: step_p99,
+            paced_step_median_us: slept_median,
+            paced_step_p99_us: slept_p99,
             inside: &inside,
             search: &search,
         };
