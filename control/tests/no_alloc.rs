@@ -191,6 +191,16 @@ fn runtime_steps_allocate_nothing() {
                     }
                 });
                 assert_eq!(count, 0, "{file} {method} external={external}: the runtime step allocated {count} times");
+                // The transactional step (what the service calls) allocates nothing either.
+                rt.step(None, 6e-3, &q, &qd, Some(&wrench)).unwrap();
+                let count = allocations_during(|| {
+                    for k in 7..12 {
+                        let time = k as f64 * 1e-3;
+                        q[0] += 1e-4;
+                        assert!(rt.step(Some(time - 1e-3), time, &q, &qd, Some(&wrench)).unwrap().tau[0].is_finite());
+                    }
+                });
+                assert_eq!(count, 0, "{file} {method} external={external}: Runtime::step allocated {count} times");
             }
         }
     }

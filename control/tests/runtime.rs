@@ -404,3 +404,44 @@ fn interface_page() {
         "docs/interface.md is stale: run `BRACE_WRITE_DOCS=1 cargo test -p brace-control --test runtime interface_page`"
     );
 }
+
+#[test]
+fn a_failed_transactional_step_is_rolled_back() {
+    // `Runtime::step` on a state the controller fails on (finite velocities whose dynamics
+    // overflow) leaves the runtime answering as if the call never happened: same time, steps,
+    // last outputs, and the same torques afterwards, bit for bit, as a runtime that never saw it.
+    for name in SCENARIOS {
+        let s = scenario(name);
+        for method in [Method::Proposed, Method::MkeDamped] {
+            let (mut a, mut b) = (Runtime::new(&s, RuntimeOptions::new(method)).unwrap(), Runtime::new(&s, RuntimeOptions::new(method)).unwrap());
+            let q0 = a.start_q().to_vec();
+            let t = |k: usize| k as f64 * 1e-3;
+            let state = |k: usize| -> (Vec<f64>, Vec<f64>) {
+                let t = t(k);
+                (q0.iter().enumerate().map(|(j, q)| q + 0.01 * (t * (1.0 + j as f64)).sin()).collect(), vec![0.01; q0.len()])
+            };
+            for k in 0..10 {
+                let (q, qd) = state(k);
+                let from = (k > 0).then(|| t(k - 1));
+                a.step(from, t(k), &q, &qd, None).unwrap();
+                b.step(from, t(k), &q, &qd, None).unwrap();
+            }
+            let tau_before = b.last_outputs().tau.clone();
+            for bad in [1e200, -1e300] {
+                let (q, _) = state(10);
+                let e = b.step(Some(t(9)), t(10), &q, &vec![bad; q.len()], None).unwrap_err();
+                assert!(matches!(e, RuntimeError::Control { .. }), "{name} {method}: {e}");
+                assert_eq!((b.time(), b.steps()), (a.time(), a.steps()), "{name} {method}: time and steps put back");
+                assert_eq!(b.last_outputs().tau, tau_before, "{name} {method}: last outputs put back");
+                assert_eq!(b.virtual_state(), a.virtual_state(), "{name} {method}: virtual joints put back");
+            }
+            for k in 11..25 {
+                let (q, qd) = state(k);
+                let from = Some(t(if k == 11 { 9 } else { k - 1 }));
+                let ta = a.step(from, t(k), &q, &qd, None).unwrap().tau.clone();
+                let tb = b.step(from, t(k), &q, &qd, None).unwrap().tau.clone();
+                assert_eq!(ta, tb, "{name} {method} step {k}: torques differ after a rolled-back step");
+            }
+        }
+    }
+}

@@ -536,7 +536,7 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         }
     }
 
-    println!("latency = answer received - state (or ping) sent, in the client process, same clock, same callback code path");
+    println!("latency = answer received (first thing in the receiving callback) - state (or ping) sent (just before the put), one process, one clock");
     println!("{:<28} {:>8} {:>8} {:>6} {:>10} {:>10} {:>10}", "path", "sent", "received", "lost", "median_us", "p99_us", "max_us");
     for f in [&echo, &service].into_iter().chain(search.iter()) {
         let label = if f.path == "service open loop" { format!("{} {} Hz", f.path, f.rate_hz) } else { f.path.clone() };
