@@ -930,7 +930,8 @@ impl Runtime {
         }
         // After a rolled-back [`Runtime::step`] the answer at `time` is committed already.
         let committed = self.committed_at.is_some_and(|t| t.to_bits() == time.to_bits());
-        if !committed && !(self.outputs_current(time) && self.pending) {
+        let pending_current = self.outputs_current(time) && self.pending;
+        if !(committed || pending_current) {
             self.compute(time)?;
         }
         self.virtual_scratch.copy_from(&self.virtual_state);
