@@ -27,7 +27,7 @@ use brace_control::controllers::Method;
 use brace_control::plant::Plant;
 use brace_control::runtime::RuntimeOptions;
 use brace_control::scenario::Scenario;
-use brace_service::codec::{attachment, read_attachment, Command, Format, JointState};
+use brace_service::codec::{attachment, read_attachment, Command, Format, JointState, MAX_PAYLOAD};
 use brace_service::engine::Engine;
 use brace_service::zconf;
 use clap::Args;
@@ -603,15 +603,11 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn crate_max_payload() -> usize {
-    brace_service::codec::MAX_PAYLOAD
-}
-
 /// Runs the echo: `bench/echo/ping` back on `bench/echo/pong`, encoding and attachment unchanged,
 /// the payload itself or `--reply-bytes` bytes.
 pub fn echo(args: &EchoArgs) -> Result<(), String> {
-    if args.reply_bytes > crate_max_payload() {
-        return Err(format!("--reply-bytes {}: at most {}", args.reply_bytes, crate_max_payload()));
+    if args.reply_bytes > MAX_PAYLOAD {
+        return Err(format!("--reply-bytes {}: at most {MAX_PAYLOAD}", args.reply_bytes));
     }
     let config = zconf::service(args.zenoh_config.as_deref(), &args.listen).map_err(|e| e.to_string())?;
     let session = zenoh::open(config).wait().map_err(|e| format!("cannot open the Zenoh session: {e}"))?;
