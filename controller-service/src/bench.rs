@@ -461,8 +461,10 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         Some(path) => vec!["--zenoh-config".into(), path.display().to_string()],
         None => Vec::new(),
     };
+    // Watchdog 5 s: longer than the in-process step timing between the phases (the service would
+    // otherwise go stale there, harmless but noisy).
     let service_args: Vec<String> =
-        ["--scenario", &scenario_arg, "--method", args.method.name(), "--robot-id", "bench", "--watchdog-ms", "1000", "--listen", &format!("tcp/127.0.0.1:{p_service}")]
+        ["--scenario", &scenario_arg, "--method", args.method.name(), "--robot-id", "bench", "--watchdog-ms", "5000", "--listen", &format!("tcp/127.0.0.1:{p_service}")]
             .map(String::from)
             .into_iter()
             .chain(config_arg.iter().cloned())
