@@ -8,20 +8,26 @@
 //!    service answers, the plant holds the latest command for one period (zero-order hold; a
 //!    command not there at the next tick is waited for, at most 50 ms);
 //!    latency = command received - state sent (same process, same monotonic clock). Half a period
-//!    after each state the same bytes go to the echo (`bench/echo/ping` -> `bench/echo/pong`), so
-//!    the floor is measured at the same rate under the same conditions, interleaved;
+//!    after each state the same bytes go to the echo (`bench/echo/ping` -> `bench/echo/pong`), which
+//!    answers each with a payload of a command's size, so the floor is measured at the same rate,
+//!    with the same payload sizes both ways, QoS (priority `RealTime`, express, `Drop`), encoding
+//!    and session config (`--zenoh-config` applies to all three sessions), interleaved;
 //! 2. rate search: the states of phase 1 replayed open loop at increasing rates for
 //!    `--search-duration` s each; the highest rate at which every state got its command.
 //!
 //! A state counts as lost when no command (or pong) with its sequence number arrived by the end of
-//! a 500 ms drain after the last send. In-process, the controller step (`Engine::accept`: advance
-//! and outputs) is timed on the same states for the comparison "overhead above the echo".
+//! a 500 ms drain after the last send. The controller step (`Engine::accept`: checks, advance and
+//! outputs) is timed three ways for the comparison "overhead above the echo": in this process back
+//! to back on the same states, in this process one per period with the thread asleep in between,
+//! and inside the service during phase 1 (its status, once a second: the callback time and the
+//! step within it). A paced step is slower than a back-to-back one (caches and branch predictors
+//! cold after a millisecond of other work, the CPU clock): the paced figure is the honest one.
 
 use brace_control::controllers::Method;
 use brace_control::plant::Plant;
 use brace_control::runtime::RuntimeOptions;
 use brace_control::scenario::Scenario;
-use brace_service::codec::{attachment, read_attachment, Command, Format, JointState};
+use brace_service::codec::{attachment, read_attachment, Command, Format, JointState, MAX_PAYLOAD};
 use brace_service::engine::Engine;
 use brace_service::zconf;
 use clap::Args;
@@ -32,7 +38,7 @@ use std::path::PathBuf;
 use std::process::{Child, Command as Process, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
-use zenoh::bytes::Encoding;
+use zenoh::bytes::{Encoding, ZBytes};
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::{Session, Wait};
 
@@ -63,6 +69,14 @@ pub struct BenchArgs {
     /// Also write the figures as JSON here.
     #[arg(long)]
     json: Option<PathBuf>,
+    /// A json5 Zenoh config applied on top of the defaults of all three sessions (service, echo,
+    /// client), e.g. controller-service/config/lowlatency.json5; the comparison stays fair.
+    #[arg(long)]
+    zenoh_config: Option<PathBuf>,
+    /// The service program to measure (default: this one), for A/B runs of two builds under the
+    /// same client and echo.
+    #[arg(long)]
+    service_exe: Option<PathBuf>,
 }
 
 /// Arguments of `echo`.
@@ -71,6 +85,13 @@ pub struct EchoArgs {
     /// Listen endpoint(s).
     #[arg(long)]
     listen: Vec<String>,
+    /// A json5 Zenoh config on top of the service's default (as `brace-service --zenoh-config`).
+    #[arg(long)]
+    zenoh_config: Option<PathBuf>,
+    /// Size of each pong payload (bytes); 0: the ping's payload itself. The benchmark sets it to the
+    /// size of a command, so that the echo carries what the service carries both ways.
+    #[arg(long, default_value_t = 0)]
+    reply_bytes: usize,
 }
 
 /// Latency figures of one phase.
@@ -110,12 +131,51 @@ fn figures(path: &str, rate: f64, sent: &[Option<Instant>], got: &[Option<Instan
     Figures { path: path.into(), rate_hz: rate, sent: sent_n, received: n, lost: sent_n - n, median_us: at(0.5), p99_us: at(0.99), max_us: at(1.0) }
 }
 
+/// What the service reports about itself during the closed loop (its status, once a second):
+/// medians over the status windows of their medians and p99s.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ServiceSide {
+    /// Status windows used.
+    pub windows: usize,
+    /// State arrival in the service's callback to command handed to Zenoh (us).
+    pub callback_median_us: f64,
+    /// Its p99 (us).
+    pub callback_p99_us: f64,
+    /// The controller step inside that, paced by the loop (us).
+    pub step_median_us: f64,
+    /// Its p99 (us).
+    pub step_p99_us: f64,
+}
+
+impl ServiceSide {
+    fn from_statuses(statuses: impl Iterator<Item = serde_json::Value>) -> ServiceSide {
+        let mut cols: [Vec<f64>; 4] = Default::default();
+        let mut windows = 0;
+        for v in statuses.filter(|v| v["state"] == "running" && v["latency"]["window"].as_u64().unwrap_or(0) > 0) {
+            let get = |a: &str, b: &str| v[a][b].as_f64().unwrap_or(f64::NAN);
+            for (col, x) in cols.iter_mut().zip([get("latency", "median_us"), get("latency", "p99_us"), get("step", "median_us"), get("step", "p99_us")]) {
+                col.push(x);
+            }
+            windows += 1;
+        }
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+        };
+        let [a, b, c, d] = &mut cols;
+        ServiceSide { windows, callback_median_us: median(a), callback_p99_us: median(b), step_median_us: median(c), step_p99_us: median(d) }
+    }
+}
+
 /// A child process of this binary, killed (SIGTERM by PID, then SIGKILL) when dropped.
 struct ChildProcess(Child);
 
 impl ChildProcess {
-    fn start(args: &[String], what: &str) -> Result<ChildProcess, String> {
-        let exe = std::env::current_exe().map_err(|e| format!("current_exe: {e}"))?;
+    fn start(exe: Option<&std::path::Path>, args: &[String], what: &str) -> Result<ChildProcess, String> {
+        let exe = match exe {
+            Some(path) => path.to_path_buf(),
+            None => std::env::current_exe().map_err(|e| format!("current_exe: {e}"))?,
+        };
         let mut child = Process::new(exe).args(args).stdout(Stdio::piped()).stderr(Stdio::inherit()).spawn().map_err(|e| format!("cannot start {what}: {e}"))?;
         let out = child.stdout.take().expect("piped");
         let (tx, rx) = mpsc::channel();
@@ -344,13 +404,20 @@ fn replay(session: &Session, setup: &Setup, states: &[Vec<u8>], rate: f64, count
     Ok(figures("service open loop", rate, &sent, &got))
 }
 
-/// In-process controller step (`Engine::accept`) on the same states: median and p99 (us).
-fn step_time(setup: &Setup, method: Method, states: &[Vec<u8>]) -> Result<(f64, f64), String> {
+/// In-process controller step (`Engine::accept`) on the same states: median and p99 (us). Back
+/// to back when `period` is `None`; else one step per period, the thread asleep in between (as the
+/// service's thread waits for the next state), at most `limit` steps.
+fn step_time(setup: &Setup, method: Method, states: &[Vec<u8>], period: Option<Duration>, limit: usize) -> Result<(f64, f64), String> {
     let mut engine = Engine::new(&setup.scenario, RuntimeOptions::new(method))?;
     let mut state = JointState::default();
     let mut times = Vec::with_capacity(states.len());
-    for bytes in states {
+    let start = Instant::now();
+    for (k, bytes) in states.iter().take(limit).enumerate() {
         state.decode_into(setup.format, bytes).map_err(|e| e.to_string())?;
+        if let Some(p) = period {
+            let at = start + p * k as u32;
+            std::thread::sleep(at.saturating_duration_since(Instant::now()));
+        }
         let t = Instant::now();
         engine.accept(&state, false).map_err(|e| e.to_string())?;
         times.push(t.elapsed().as_secs_f64() * 1e6);
@@ -379,16 +446,42 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
     let names = physical.iter().map(|&i| model.joints[i].name.clone()).collect();
     let setup = Setup { scenario, physical, names, format };
 
+    // The size of a command, for the echo's pongs.
+    let command_bytes = {
+        let mut engine = Engine::new(&setup.scenario, RuntimeOptions::new(args.method))?;
+        let q0 = DVector::from_column_slice(&setup.scenario.q0);
+        let first = setup.state(&q0, &DVector::zeros(q0.len()), 0, 0);
+        let mut out = Vec::new();
+        engine.accept(&first, false).map_err(|e| e.to_string())?.encode_into(format, &mut out);
+        out.len()
+    };
     let (p_service, p_echo) = (free_port()?, free_port()?);
     let scenario_arg = args.scenario.display().to_string();
-    let _service = ChildProcess::start(
-        &["--scenario", &scenario_arg, "--method", args.method.name(), "--robot-id", "bench", "--watchdog-ms", "1000", "--listen", &format!("tcp/127.0.0.1:{p_service}")]
-            .map(String::from),
-        "the service",
-    )?;
-    let _echo = ChildProcess::start(&["echo".to_string(), "--listen".to_string(), format!("tcp/127.0.0.1:{p_echo}")], "the echo")?;
+    let config_arg: Vec<String> = match &args.zenoh_config {
+        Some(path) => vec!["--zenoh-config".into(), path.display().to_string()],
+        None => Vec::new(),
+    };
+    // Watchdog 5 s: longer than the in-process step timing between the phases (the service would
+    // otherwise go stale there, harmless but noisy).
+    let service_args: Vec<String> =
+        ["--scenario", &scenario_arg, "--method", args.method.name(), "--robot-id", "bench", "--watchdog-ms", "5000", "--listen", &format!("tcp/127.0.0.1:{p_service}")]
+            .map(String::from)
+            .into_iter()
+            .chain(config_arg.iter().cloned())
+            .collect();
+    let _service = ChildProcess::start(args.service_exe.as_deref(), &service_args, "the service")?;
+    let echo_args: Vec<String> = ["echo".to_string(), "--listen".into(), format!("tcp/127.0.0.1:{p_echo}"), "--reply-bytes".into(), command_bytes.to_string()]
+        .into_iter()
+        .chain(config_arg.iter().cloned())
+        .collect();
+    let _echo = ChildProcess::start(None, &echo_args, "the echo")?;
     let extra = format!("{{ connect: {{ endpoints: [\"tcp/127.0.0.1:{p_service}\", \"tcp/127.0.0.1:{p_echo}\"] }} }}");
-    let session = zenoh::open(zconf::client(p_service, Some(&extra)).map_err(|e| e.to_string())?).wait().map_err(|e| format!("client session: {e}"))?;
+    let mut client = zconf::client(p_service, Some(&extra)).map_err(|e| e.to_string())?;
+    if let Some(path) = &args.zenoh_config {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        zconf::overlay(&mut client, &text, &path.display().to_string()).map_err(|e| e.to_string())?;
+    }
+    let session = zenoh::open(client).wait().map_err(|e| format!("client session: {e}"))?;
     // Wait until the service answers.
     let deadline = Instant::now() + Duration::from_secs(20);
     loop {
@@ -406,10 +499,24 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         "brace-service bench: {} {}, {} Hz for {} s, {} payloads; one client session, loopback TCP, child processes",
         setup.scenario.name, args.method, args.rate, args.duration, args.encoding
     );
+    // The service's own figures (status, once a second): time in its callback, paced step.
+    let (status_tx, status_rx) = mpsc::channel::<serde_json::Value>();
+    let status_sub = session
+        .declare_subscriber("brace/bench/status")
+        .callback(move |sample| {
+            if let Ok(v) = serde_json::from_slice::<serde_json::Value>(&sample.payload().to_bytes()) {
+                let _ = status_tx.send(v);
+            }
+        })
+        .wait()
+        .map_err(|e| format!("status subscriber: {e}"))?;
     // Phase 2 first produces the states; the echo then sends the same bytes.
     let (service, echo, states) = closed_loop(&session, &setup, args.rate, count)?;
+    drop(status_sub);
+    let inside = ServiceSide::from_statuses(status_rx.try_iter());
     let state_bytes = states.first().map_or(0, Vec::len);
-    let (step_median, step_p99) = step_time(&setup, args.method, &states)?;
+    let (step_median, step_p99) = step_time(&setup, args.method, &states, None, usize::MAX)?;
+    let (slept_median, slept_p99) = step_time(&setup, args.method, &states, Some(Duration::from_secs_f64(1.0 / args.rate)), 2000)?;
     let mut search = Vec::new();
     let mut stamp0 = (count as i64 + 10) * (1e9 / args.rate).round() as i64;
     let mut seq0 = count as u64 + 10;
@@ -431,17 +538,24 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         }
     }
 
-    println!("state payload {state_bytes} bytes; latency = answer received - state sent, in the client process");
+    println!("latency = answer received (first thing in the receiving callback) - state (or ping) sent (just before the put), one process, one clock");
     println!("{:<28} {:>8} {:>8} {:>6} {:>10} {:>10} {:>10}", "path", "sent", "received", "lost", "median_us", "p99_us", "max_us");
     for f in [&echo, &service].into_iter().chain(search.iter()) {
         let label = if f.path == "service open loop" { format!("{} {} Hz", f.path, f.rate_hz) } else { f.path.clone() };
         println!("{:<28} {:>8} {:>8} {:>6} {:>10.1} {:>10.1} {:>10.1}", label, f.sent, f.received, f.lost, f.median_us, f.p99_us, f.max_us);
     }
-    println!("controller step in-process (Engine::accept: advance + outputs): median {step_median:.1} us, p99 {step_p99:.1} us");
+    println!("state payload {state_bytes} bytes, command {command_bytes} bytes; the echo answers each ping with {command_bytes} bytes");
+    println!("controller step in-process, back to back (Engine::accept): median {step_median:.1} us, p99 {step_p99:.1} us");
+    println!("controller step in-process, one per period, asleep in between (2000 steps): median {slept_median:.1} us, p99 {slept_p99:.1} us");
     println!(
-        "overhead above the echo: median {:.1} us (target <= step + 20 us = {:.1} us); p99 {:.1} us (target <= 1000 us)",
+        "inside the service, paced (status, {} windows of 1024): callback median {:.1} us (p99 {:.1}), controller step median {:.1} us (p99 {:.1})",
+        inside.windows, inside.callback_median_us, inside.callback_p99_us, inside.step_median_us, inside.step_p99_us
+    );
+    println!(
+        "overhead above the echo: median {:.1} us (target <= step + 20 us = {:.1} us back to back, {:.1} us with the paced step); p99 {:.1} us (target <= 1000 us)",
         service.median_us - echo.median_us,
         step_median + 20.0,
+        inside.step_median_us + 20.0,
         service.p99_us
     );
     let best = search.iter().filter(|f| f.lost == 0).map(|f| f.rate_hz).reduce(f64::max);
@@ -460,11 +574,29 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             state_bytes: usize,
             echo: &'a Figures,
             service: &'a Figures,
+            command_bytes: usize,
             step_median_us: f64,
             step_p99_us: f64,
+            paced_step_median_us: f64,
+            paced_step_p99_us: f64,
+            inside: &'a ServiceSide,
             search: &'a [Figures],
         }
-        let out = Out { scenario: &setup.scenario.name, method: args.method.name(), encoding: &args.encoding, state_bytes, echo: &echo, service: &service, step_median_us: step_median, step_p99_us: step_p99, search: &search };
+        let out = Out {
+            scenario: &setup.scenario.name,
+            method: args.method.name(),
+            encoding: &args.encoding,
+            state_bytes,
+            echo: &echo,
+            service: &service,
+            command_bytes,
+            step_median_us: step_median,
+            step_p99_us: step_p99,
+            paced_step_median_us: slept_median,
+            paced_step_p99_us: slept_p99,
+            inside: &inside,
+            search: &search,
+        };
         std::fs::write(path, serde_json::to_string_pretty(&out).expect("figures serialise")).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     if let Err(e) = session.close().wait() {
@@ -473,9 +605,13 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
     Ok(())
 }
 
-/// Runs the echo: `bench/echo/ping` back on `bench/echo/pong`, payload, encoding and attachment unchanged.
+/// Runs the echo: `bench/echo/ping` back on `bench/echo/pong`, encoding and attachment unchanged,
+/// the payload itself or `--reply-bytes` bytes.
 pub fn echo(args: &EchoArgs) -> Result<(), String> {
-    let config = zconf::service(None, &args.listen).map_err(|e| e.to_string())?;
+    if args.reply_bytes > MAX_PAYLOAD {
+        return Err(format!("--reply-bytes {}: at most {MAX_PAYLOAD}", args.reply_bytes));
+    }
+    let config = zconf::service(args.zenoh_config.as_deref(), &args.listen).map_err(|e| e.to_string())?;
     let session = zenoh::open(config).wait().map_err(|e| format!("cannot open the Zenoh session: {e}"))?;
     let pong = session
         .declare_publisher("bench/echo/pong")
@@ -484,10 +620,13 @@ pub fn echo(args: &EchoArgs) -> Result<(), String> {
         .express(true)
         .wait()
         .map_err(|e| e.to_string())?;
+    let reply_bytes = args.reply_bytes;
     let _sub = session
         .declare_subscriber("bench/echo/ping")
         .callback(move |sample| {
-            let mut put = pong.put(sample.payload().clone()).encoding(sample.encoding().clone());
+            // A fresh buffer per pong, as the service hands Zenoh a fresh buffer per command.
+            let payload = if reply_bytes == 0 { sample.payload().clone() } else { ZBytes::from(vec![0u8; reply_bytes]) };
+            let mut put = pong.put(payload).encoding(sample.encoding().clone());
             if let Some(a) = sample.attachment() {
                 put = put.attachment(a.clone());
             }

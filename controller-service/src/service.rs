@@ -16,7 +16,7 @@ use crate::engine::runtime::{Causality, RuntimeOptions, Variability, VariableTyp
 use crate::engine::{Engine, EngineError};
 use crate::keys::Keys;
 use crate::settings::ControllerSettings;
-use crate::status::{now_ns, Counters, LastError, LatencyRing, State, Status};
+use crate::status::{now_ns, Counters, LastError, LatencyRing, LatencyStats, State, Status};
 use brace_control::scenario::Scenario;
 use serde::Deserialize;
 use serde_json::{json, Value};
@@ -117,6 +117,7 @@ impl ControllerService {
                 watchdog_timeout_ms: settings.watchdog.timeout_ms,
                 counters: Counters::default(),
                 latency: Default::default(),
+                step: Default::default(),
             },
             settings: settings.clone(),
             scenario,
@@ -124,14 +125,15 @@ impl ControllerService {
             engine,
             state: JointState::default(),
             command,
-            status_pub: status,
             token: Some(token),
             buf: Vec::with_capacity(1024),
             latencies: LatencyRing::new(),
+            steps: LatencyRing::new(),
             stopped: false,
             last_state_at: None,
             last_status_at: None,
             status_dirty: true,
+            status_urgent: false,
             pubsub_armed: false,
         }));
 
@@ -178,7 +180,7 @@ impl ControllerService {
         let timer = worker.clone();
         let thread = std::thread::Builder::new()
             .name(format!("brace-{}", settings.robot_id))
-            .spawn(move || run_timer(&timer, rx))
+            .spawn(move || run_timer(&timer, &status, rx))
             .map_err(|e| format!("cannot start the worker thread: {e}"))?;
         Ok(ControllerService { settings, keys, tx, thread: Some(thread), _subscribers: subscribers, _queryables: queryables })
     }
@@ -209,9 +211,13 @@ fn lock(worker: &Mutex<Worker>) -> std::sync::MutexGuard<'_, Worker> {
     worker.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
-/// The controller's timer thread: watchdog and periodic status until told to stop.
-fn run_timer(worker: &Mutex<Worker>, stop: std::sync::mpsc::Receiver<TimerMsg>) {
-    lock(worker).publish_status();
+/// The controller's timer thread: watchdog and status until told to stop. It is the only
+/// publisher of the status: a status is taken under the lock (a copy) and serialised and put
+/// after the lock is released, so the state callbacks never format or publish a status and wait
+/// for the timer only as long as the copy takes.
+fn run_timer(worker: &Mutex<Worker>, status_pub: &Publisher<'static>, stop: std::sync::mpsc::Receiver<TimerMsg>) {
+    let first = lock(worker).take_status();
+    first.publish(status_pub);
     loop {
         let now = Instant::now();
         let deadline = {
@@ -223,10 +229,41 @@ fn run_timer(worker: &Mutex<Worker>, stop: std::sync::mpsc::Receiver<TimerMsg>) 
         match stop.recv_timeout(deadline.saturating_duration_since(now)) {
             Ok(TimerMsg::Stop) | Err(RecvTimeoutError::Disconnected) => break,
             Ok(TimerMsg::Wake) => {}
-            Err(RecvTimeoutError::Timeout) => lock(worker).tick(),
+            Err(RecvTimeoutError::Timeout) => {
+                let due = lock(worker).tick();
+                if let Some(out) = due {
+                    out.publish(status_pub);
+                }
+            }
         }
     }
-    lock(worker).finish();
+    let (last, token) = lock(worker).finish();
+    last.publish(status_pub);
+    if let Some(token) = token {
+        if let Err(e) = token.undeclare().wait() {
+            tracing::warn!("cannot undeclare the liveliness token: {e}");
+        }
+    }
+}
+
+/// A status taken under the lock, with copies of the latency windows.
+struct StatusOut {
+    status: Status,
+    latencies: Vec<u64>,
+    steps: Vec<u64>,
+}
+
+impl StatusOut {
+    /// Statistics, JSON, put (outside the lock).
+    fn publish(mut self, publisher: &Publisher<'static>) {
+        self.status.latency = LatencyStats::of(&mut self.latencies);
+        self.status.step = LatencyStats::of(&mut self.steps);
+        let body = serde_json::to_string(&self.status).expect("a status serialises");
+        let seq = self.status.last_seq.unwrap_or(0);
+        if let Err(e) = publisher.put(body).encoding(Encoding::APPLICATION_JSON).attachment(attachment(seq, self.status.time_ns)).wait() {
+            tracing::warn!("cannot publish status: {e}");
+        }
+    }
 }
 
 struct Worker {
@@ -236,11 +273,12 @@ struct Worker {
     engine: Engine,
     state: JointState,
     command: Publisher<'static>,
-    status_pub: Publisher<'static>,
     token: Option<LivelinessToken>,
     status: Status,
     buf: Vec<u8>,
     latencies: LatencyRing,
+    /// Controller step times of the same answers.
+    steps: LatencyRing,
     /// Set once `stopped` is published: later callbacks do nothing.
     stopped: bool,
     /// Wakes the timer thread when its deadline moves earlier.
@@ -251,6 +289,8 @@ struct Worker {
     last_state_at: Option<Instant>,
     last_status_at: Option<Instant>,
     status_dirty: bool,
+    /// Publish the status at once, without the 20 ms spacing (stale, reset).
+    status_urgent: bool,
     /// The watchdog watches the pub/sub path only (lock-step `step` queries run on simulated time).
     pubsub_armed: bool,
 }
@@ -269,14 +309,17 @@ impl Worker {
         if self.status_dirty {
             deadline = deadline.min(self.last_status_at.map_or(now, |t| t + STATUS_MIN_INTERVAL));
         }
+        if self.status_urgent {
+            deadline = now;
+        }
         if let (true, Some(at)) = (self.pubsub_armed && self.status.state != State::Stale, self.last_state_at) {
             deadline = deadline.min(at + self.settings.watchdog.timeout());
         }
         deadline
     }
 
-    /// The watchdog and the statuses that are due.
-    fn tick(&mut self) {
+    /// The watchdog, and the status if one is due (timer thread).
+    fn tick(&mut self) -> Option<StatusOut> {
         let now = Instant::now();
         let timeout = self.settings.watchdog.timeout();
         if self.pubsub_armed && self.status.state != State::Stale && self.last_state_at.is_some_and(|t| now >= t + timeout) {
@@ -284,37 +327,39 @@ impl Worker {
             self.status.state = State::Stale;
             self.status.counters.stale_events += 1;
             self.status_dirty = true;
-            self.publish_status();
+            self.status_urgent = true;
         }
-        self.after_event();
+        let due = self.status_urgent
+            || self.last_status_at.is_none_or(|t| now >= t + self.settings.watchdog.status_period())
+            || (self.status_dirty && self.last_status_at.is_none_or(|t| now >= t + STATUS_MIN_INTERVAL));
+        due.then(|| self.take_status())
     }
 
-    /// Publishes the status when it is due: periodic, or changed and not published for 20 ms.
+    /// The status as it is now, marked published.
+    fn take_status(&mut self) -> StatusOut {
+        self.status.time_ns = now_ns();
+        self.last_status_at = Some(Instant::now());
+        self.status_dirty = false;
+        self.status_urgent = false;
+        StatusOut { status: self.status.clone(), latencies: self.latencies.values().to_vec(), steps: self.steps.values().to_vec() }
+    }
+
+    /// After each input (in the Zenoh callback): wakes the timer when it must look earlier than
+    /// planned (the watchdog was just armed, or a status is pending). No status work here.
     fn after_event(&mut self) {
         let now = Instant::now();
-        let due = self.last_status_at.is_none_or(|t| now >= t + self.settings.watchdog.status_period())
-            || (self.status_dirty && self.last_status_at.is_none_or(|t| now >= t + STATUS_MIN_INTERVAL));
-        if due {
-            self.publish_status();
-        }
-        // The watchdog was just armed, or a status is pending: the timer must look earlier.
         if self.next_deadline(now) < self.timer_deadline {
             self.timer_deadline = now;
             let _ = self.timer.send(TimerMsg::Wake);
         }
     }
 
-    /// Status `stopped`, token dropped; later callbacks do nothing.
-    fn finish(&mut self) {
+    /// Status `stopped` (to publish) and the token (to drop); later callbacks do nothing.
+    fn finish(&mut self) -> (StatusOut, Option<LivelinessToken>) {
         self.status.state = State::Stopped;
-        self.publish_status();
         self.stopped = true;
-        if let Some(token) = self.token.take() {
-            if let Err(e) = token.undeclare().wait() {
-                tracing::warn!("cannot undeclare the liveliness token: {e}");
-            }
-        }
         tracing::info!(robot = %self.settings.robot_id, "stopped");
+        (self.take_status(), self.token.take())
     }
 
     fn handle(&mut self, event: Event) {
@@ -344,9 +389,18 @@ impl Worker {
         Ok(format)
     }
 
+    /// The encoded answer, handed to Zenoh without a copy (a `ZBytes` owns its `Vec`); the next
+    /// answer is encoded into a fresh buffer of the same capacity (one allocation either way).
+    fn take_buf(&mut self) -> ZBytes {
+        let capacity = self.buf.capacity();
+        ZBytes::from(std::mem::replace(&mut self.buf, Vec::with_capacity(capacity)))
+    }
+
     /// The answer to `self.state`, encoded into `self.buf`.
     fn answer(&mut self, format: Format, resume: bool) -> Result<(), EngineError> {
+        let started = Instant::now();
         let command = self.engine.accept(&self.state, resume)?;
+        self.steps.push(started.elapsed().as_nanos() as u64);
         command.encode_into(format, &mut self.buf);
         self.status.last_seq = Some(self.state.seq);
         self.status.last_stamp_ns = Some(self.state.stamp_ns);
@@ -367,9 +421,10 @@ impl Worker {
         let result = result.and_then(|format| self.answer(format, resume).map(|_| format));
         match result {
             Ok(format) => {
+                let payload = self.take_buf();
                 let put = self
                     .command
-                    .put(self.buf.clone())
+                    .put(payload)
                     .encoding(format.encoding())
                     .attachment(attachment(self.state.seq, self.state.stamp_ns))
                     .wait();
@@ -395,8 +450,9 @@ impl Worker {
         let result = result.and_then(|format| self.answer(format, false).map(|_| format));
         match result {
             Ok(format) => {
+                let payload = self.take_buf();
                 let reply = query
-                    .reply(self.keys.step.clone(), self.buf.clone())
+                    .reply(self.keys.step.clone(), payload)
                     .encoding(format.encoding())
                     .attachment(attachment(self.state.seq, self.state.stamp_ns))
                     .wait();
@@ -496,13 +552,13 @@ impl Worker {
             tracing::warn!("cannot reply to reset: {e}");
         }
         tracing::info!(robot = %self.settings.robot_id, "reset");
-        self.publish_status();
+        // Published by the timer at once (woken by `after_event`).
+        self.status_urgent = true;
     }
 
     fn on_reference(&mut self, sample: &Sample) {
         let r = Format::of(Some(sample.encoding()))
-            .and_then(|f| if f == Format::Json { Ok(()) } else { Err(FieldError::new("encoding", "reference takes JSON only")) })
-            .and_then(|_| from_json::<ReferenceMsg>(&sample.payload().to_bytes()))
+            .and_then(|f| ReferenceMsg::decode(f, &sample.payload().to_bytes()))
             .map_err(EngineError::from)
             .and_then(|msg| self.engine.set_reference(&msg));
         if let Err(e) = r {
@@ -512,8 +568,7 @@ impl Worker {
 
     fn on_wrench(&mut self, sample: &Sample) {
         let r = Format::of(Some(sample.encoding()))
-            .and_then(|f| if f == Format::Json { Ok(()) } else { Err(FieldError::new("encoding", "wrench takes JSON only")) })
-            .and_then(|_| from_json::<WrenchMsg>(&sample.payload().to_bytes()))
+            .and_then(|f| WrenchMsg::decode(f, &sample.payload().to_bytes()))
             .map_err(EngineError::from)
             .and_then(|msg| {
                 if self.settings.external_wrench {
@@ -525,18 +580,6 @@ impl Worker {
         if let Err(e) = r {
             self.refuse("wrench", e.field(), &e.to_string(), None);
         }
-    }
-
-    fn publish_status(&mut self) {
-        self.status.time_ns = now_ns();
-        self.status.latency = self.latencies.stats();
-        let body = serde_json::to_string(&self.status).expect("a status serialises");
-        let seq = self.status.last_seq.unwrap_or(0);
-        if let Err(e) = self.status_pub.put(body).encoding(Encoding::APPLICATION_JSON).attachment(attachment(seq, self.status.time_ns)).wait() {
-            tracing::warn!("cannot publish status: {e}");
-        }
-        self.last_status_at = Some(Instant::now());
-        self.status_dirty = false;
     }
 }
 

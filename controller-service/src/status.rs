@@ -95,15 +95,27 @@ impl LatencyRing {
 
     /// Median, p99 and max of the window.
     pub fn stats(&mut self) -> LatencyStats {
-        if self.values.is_empty() {
-            return LatencyStats::default();
-        }
         self.scratch.clear();
         self.scratch.extend_from_slice(&self.values);
-        self.scratch.sort_unstable();
-        let n = self.scratch.len();
-        let at = |q: f64| self.scratch[((q * (n - 1) as f64).round() as usize).min(n - 1)] as f64 * 1e-3;
-        LatencyStats { window: n, median_us: at(0.5), p99_us: at(0.99), max_us: self.scratch[n - 1] as f64 * 1e-3 }
+        LatencyStats::of(&mut self.scratch)
+    }
+
+    /// The window's values (ns), in no particular order.
+    pub fn values(&self) -> &[u64] {
+        &self.values
+    }
+}
+
+impl LatencyStats {
+    /// Median, p99 and max of `values` (ns; sorted in place).
+    pub fn of(values: &mut [u64]) -> LatencyStats {
+        if values.is_empty() {
+            return LatencyStats::default();
+        }
+        values.sort_unstable();
+        let n = values.len();
+        let at = |q: f64| values[((q * (n - 1) as f64).round() as usize).min(n - 1)] as f64 * 1e-3;
+        LatencyStats { window: n, median_us: at(0.5), p99_us: at(0.99), max_us: values[n - 1] as f64 * 1e-3 }
     }
 }
 
@@ -140,8 +152,13 @@ pub struct Status {
     pub watchdog_timeout_ms: u64,
     /// Counters.
     pub counters: Counters,
-    /// Service-side latency.
+    /// Service-side latency: from a state's (or step query's) arrival in the service's Zenoh
+    /// callback to its command handed to Zenoh, over the last 1024 answers.
     pub latency: LatencyStats,
+    /// Time of the controller step alone (`Engine::accept`: checks, reorder, advance, outputs)
+    /// inside those answers, over the same window: the step as paced by the real loop (caches
+    /// and CPU clock as the loop leaves them), often slower than a back-to-back benchmark.
+    pub step: LatencyStats,
 }
 
 /// Nanoseconds since the Unix epoch.
