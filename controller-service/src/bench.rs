@@ -57,9 +57,9 @@ pub struct BenchArgs {
     /// Length of the echo and closed-loop phases (s); 60 for the figures, a few for CI.
     #[arg(long, default_value_t = 60.0)]
     duration: f64,
-    /// Rates (Hz) tried by the loss-free search, in order (empty: no search).
-    #[arg(long, value_delimiter = ',', default_value = "1000,2000,5000,10000,20000")]
-    search_rates: Vec<f64>,
+    /// Rates (Hz) tried by the loss-free search, comma-separated, in order ("" or "none": no search).
+    #[arg(long, value_parser = parse_rates, default_value = "1000,2000,5000,10000,20000")]
+    search_rates: Rates,
     /// Length of each rate in the search (s).
     #[arg(long, default_value_t = 3.0)]
     search_duration: f64,
@@ -427,6 +427,18 @@ fn step_time(setup: &Setup, method: Method, states: &[Vec<u8>], period: Option<D
     Ok((times[n / 2], times[((0.99 * (n - 1) as f64).round() as usize).min(times.len() - 1)]))
 }
 
+/// The rates of `--search-rates`.
+#[derive(Clone, Debug)]
+struct Rates(Vec<f64>);
+
+fn parse_rates(text: &str) -> Result<Rates, String> {
+    let text = text.trim();
+    if text.is_empty() || text == "none" {
+        return Ok(Rates(Vec::new()));
+    }
+    text.split(',').map(|r| r.trim().parse::<f64>().map_err(|e| format!("{r:?} is not a rate in Hz ({e})"))).collect::<Result<_, _>>().map(Rates)
+}
+
 /// Runs the benchmark.
 pub fn run(args: &BenchArgs) -> Result<(), String> {
     if !(args.rate.is_finite() && args.rate > 0.0 && args.rate <= 100_000.0) {
@@ -520,7 +532,7 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
     let mut search = Vec::new();
     let mut stamp0 = (count as i64 + 10) * (1e9 / args.rate).round() as i64;
     let mut seq0 = count as u64 + 10;
-    for &rate in &args.search_rates {
+    for &rate in &args.search_rates.0 {
         if !(rate > 0.0 && rate <= 100_000.0) {
             return Err(format!("--search-rates: {rate} Hz is outside (0, 100000]"));
         }
@@ -647,4 +659,18 @@ pub fn echo(args: &EchoArgs) -> Result<(), String> {
     })?;
     let _ = Encoding::ZENOH_BYTES;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_rates;
+
+    #[test]
+    fn search_rates_parse_lists_none_and_refuse_junk() {
+        assert_eq!(parse_rates("1000, 2000,5000").unwrap().0, vec![1000.0, 2000.0, 5000.0]);
+        assert!(parse_rates("").unwrap().0.is_empty());
+        assert!(parse_rates("none").unwrap().0.is_empty());
+        let e = parse_rates("1000,fast").unwrap_err();
+        assert!(e.contains("\"fast\""), "{e}");
+    }
 }
