@@ -79,6 +79,65 @@ fn closed_loop_reproduces_simulate_bit_for_bit() {
     }
 }
 
+/// `qd_virtual` is the runtime's own virtual-joint velocity at the outputs' time: the value
+/// `simulate` records as `qd_<joint>`, bit for bit, and the table's `qd_virtual.<joint>`. It is
+/// not the backward difference of `q_virtual` (the integrator moves `q` with the new velocity
+/// and, for RK4, with the held acceleration): the two agree only to O(h qdd).
+#[test]
+fn qd_virtual_is_the_runtime_virtual_velocity_that_simulate_records() {
+    let mut moving = 0;
+    for name in ["blasting-a", "blasting-b"] {
+        let s = short(name, 0.25);
+        for method in Method::ALL {
+            let reference = simulate(&s, method, |_| {}).unwrap();
+            let mut rt = Runtime::new(&s, RuntimeOptions::new(method)).unwrap();
+            let virtual_index = rt.virtual_indices().to_vec();
+            assert!(!virtual_index.is_empty(), "{name} has virtual joints");
+            let physical = rt.physical_indices().to_vec();
+            let vr: Vec<u32> = rt.virtual_joints().iter().map(|j| rt.variables().get(&format!("qd_virtual.{j}")).unwrap().value_reference).collect();
+            let mut plant = Plant::new(&s.plant_model, &s.q0, &vec![0.0; s.model.nv()], s.plant_wrench, s.integrator, s.plant_rate).unwrap();
+            let dt = 1.0 / s.control_rate;
+            let mut tau = DVector::zeros(s.model.nv());
+            let mut previous_q: Option<Vec<f64>> = None;
+            let (mut largest_gap, mut largest_velocity) = (0.0f64, 0.0f64);
+            for (k, record) in reference.records.iter().enumerate() {
+                let time = k as f64 * dt;
+                let q: Vec<f64> = physical.iter().map(|&i| plant.q[i]).collect();
+                let qd: Vec<f64> = physical.iter().map(|&i| plant.qd[i]).collect();
+                rt.set_state(&q, &qd).unwrap();
+                let out = rt.outputs(time).unwrap().clone();
+                assert_eq!(out.qd_virtual, rt.virtual_state().qd, "{name} {method} step {k}: the runtime's own state");
+                for (v, &i) in virtual_index.iter().enumerate() {
+                    assert_eq!(out.qd_virtual[v].to_bits(), record.qd[i].to_bits(), "{name} {method} step {k} virtual joint {i}: simulate's qd");
+                    assert_eq!(out.q_virtual[v].to_bits(), record.q[i].to_bits(), "{name} {method} step {k} virtual joint {i}: simulate's q");
+                    assert_eq!(rt.value(vr[v]), Some(out.qd_virtual[v]), "{name} {method}: the table's qd_virtual");
+                    if let Some(p) = &previous_q {
+                        let backward = (out.q_virtual[v] - p[v]) / dt;
+                        largest_gap = largest_gap.max((out.qd_virtual[v] - backward).abs());
+                        largest_velocity = largest_velocity.max(out.qd_virtual[v].abs());
+                    }
+                }
+                previous_q = Some(out.q_virtual.clone());
+                for (j, &i) in physical.iter().enumerate() {
+                    tau[i] = out.tau[j];
+                }
+                plant.advance(&s.plant_model, &tau, dt).unwrap();
+                rt.advance(time, dt).unwrap();
+                plant.set_virtual_positions(&s.plant_model, &rt.virtual_state().q).unwrap();
+            }
+            // Where the virtual joints move, the difference tracks the velocity, and is not it.
+            eprintln!("{name} {method}: largest |qd_virtual| {largest_velocity:e} rad/s, largest gap to the backward difference {largest_gap:e}");
+            if largest_velocity < 1e-3 {
+                continue;
+            }
+            moving += 1;
+            assert!(largest_gap > 1e-9, "{name} {method}: qd_virtual is not the backward difference (gap {largest_gap:e})");
+            assert!(largest_gap < 0.05 * largest_velocity, "{name} {method}: the backward difference approximates it (gap {largest_gap:e}, |qd| {largest_velocity:e})");
+        }
+    }
+    assert!(moving >= 4, "the virtual joints move in {moving} of 8 runs");
+}
+
 #[test]
 fn outputs_are_idempotent_and_only_advance_commits() {
     let s = short("blasting-b", 0.05);
@@ -374,6 +433,8 @@ fn variable_table_is_complete_and_consistent() {
         }
         for j in rt.virtual_joints() {
             assert!(t.get(&format!("q_virtual.{j}")).is_some());
+            let qd = t.get(&format!("qd_virtual.{j}")).unwrap_or_else(|| panic!("qd_virtual.{j}"));
+            assert_eq!((qd.causality, qd.unit), (Causality::Output, Some("rad/s")), "qd_virtual.{j}");
             assert!(t.get(&format!("q.{j}")).is_none(), "virtual joint {j} is an input");
         }
         let alpha1 = t.get("alpha1").unwrap();

@@ -162,8 +162,11 @@ pub struct RuntimeOutputs {
     pub min_singular_value: f64,
     /// DLS damping of `J^+` (eq. 7).
     pub singularity_damping: f64,
-    /// Virtual joint positions (rad).
+    /// Virtual joint positions (rad), the runtime's virtual-joint state at the outputs' time.
     pub q_virtual: Vec<f64>,
+    /// Virtual joint velocities (rad/s), from the same state as `q_virtual` (what `brace
+    /// simulate` records as `qd_<joint>`; not a difference of positions).
+    pub qd_virtual: Vec<f64>,
     /// Amount each virtual joint is past its limit now (rad; 0 within).
     pub virtual_limit_excursion: Vec<f64>,
     /// What the safety layer changed this step.
@@ -185,6 +188,7 @@ impl RuntimeOutputs {
             min_singular_value: 0.0,
             singularity_damping: 0.0,
             q_virtual: vec![0.0; virtual_joints],
+            qd_virtual: vec![0.0; virtual_joints],
             virtual_limit_excursion: vec![0.0; virtual_joints],
             safety: SafetyReport::new(physical),
             status: Status::Ok,
@@ -202,6 +206,7 @@ impl RuntimeOutputs {
         self.min_singular_value = other.min_singular_value;
         self.singularity_damping = other.singularity_damping;
         self.q_virtual.copy_from_slice(&other.q_virtual);
+        self.qd_virtual.copy_from_slice(&other.qd_virtual);
         self.virtual_limit_excursion.copy_from_slice(&other.virtual_limit_excursion);
         self.safety.saturated.copy_from_slice(&other.safety.saturated);
         self.safety.rate_limited.copy_from_slice(&other.safety.rate_limited);
@@ -221,6 +226,7 @@ impl RuntimeOutputs {
             OutputKey::MinSingularValue => self.min_singular_value,
             OutputKey::SingularityDamping => self.singularity_damping,
             OutputKey::QVirtual(i) => self.q_virtual[i],
+            OutputKey::QdVirtual(i) => self.qd_virtual[i],
             OutputKey::VirtualLimitExcursion(i) => self.virtual_limit_excursion[i],
             OutputKey::Status => match self.status {
                 Status::Ok => 1.0,
@@ -322,7 +328,8 @@ pub enum RuntimeError {
 }
 
 /// Version of [`RuntimeSnapshot`]'s layout.
-pub const SNAPSHOT_VERSION: u32 = 1;
+/// 2: the outputs carry `qd_virtual`.
+pub const SNAPSHOT_VERSION: u32 = 2;
 const SNAPSHOT_MAGIC: &[u8; 8] = b"BRACERT\0";
 /// The largest snapshot `from_bytes` reads.
 pub const SNAPSHOT_MAX_BYTES: usize = 16 << 20;
@@ -914,6 +921,7 @@ impl Runtime {
             let q = self.virtual_state.q[v];
             let limits = &self.model.joints[i].limits;
             self.outputs.q_virtual[v] = q;
+            self.outputs.qd_virtual[v] = self.virtual_state.qd[v];
             self.outputs.virtual_limit_excursion[v] = virtual_joints::limit_excursion(limits.lower, limits.upper, q);
         }
     }
@@ -1127,7 +1135,7 @@ impl Runtime {
             return bad("sizes do not match this robot".into());
         }
         let o = &s.outputs;
-        if o.tau.len() != np || o.tau_external.len() != np || o.q_virtual.len() != nvj || o.virtual_limit_excursion.len() != nvj || o.safety.saturated.len() != np || o.safety.rate_limited.len() != np {
+        if o.tau.len() != np || o.tau_external.len() != np || o.q_virtual.len() != nvj || o.qd_virtual.len() != nvj || o.virtual_limit_excursion.len() != nvj || o.safety.saturated.len() != np || o.safety.rate_limited.len() != np {
             return bad("output sizes do not match this robot".into());
         }
         if let Some((tau, t)) = &s.previous_tau {
@@ -1298,7 +1306,8 @@ pub fn interface_markdown(scenarios: &[(&str, &Scenario)]) -> Result<String, Run
          `BRACE_WRITE_DOCS=1 cargo test -p brace-control --test runtime interface_page`; a test fails when this\n\
          page is stale. The FMU's `modelDescription.xml` and the service's configuration come from the same table.\n\n\
          - Inputs are the physical joints only; virtual joints (Sec. 6.2) are the controller's own state\n\
-           (`q_virtual.*` outputs).\n\
+           (`q_virtual.*` and `qd_virtual.*` outputs: position and velocity of that state at the step's time,\n\
+           the values `brace simulate` records for them).\n\
          - `reference.*` inputs count only when `use_external_reference` is on, `wrench.*` only when\n\
            `use_measured_wrench` is on; `alpha1` stays the scenario's.\n\
          - Tunable parameters may change between steps; each change is checked against its bounds and by the\n\

@@ -143,6 +143,8 @@ pub enum OutputKey {
     SingularityDamping,
     /// Position of virtual joint i.
     QVirtual(usize),
+    /// Velocity of virtual joint i.
+    QdVirtual(usize),
     /// Amount past the limit of virtual joint i (0 within).
     VirtualLimitExcursion(usize),
     /// The [`STATUS_ITEMS`] value.
@@ -386,6 +388,9 @@ impl VariableTable {
         b.output("singularity_damping".into(), None, "damped-least-squares damping applied to J^+ (eq. 7)".into(), ALL, OutputKey::SingularityDamping);
         for (i, j) in start.virtual_joints.iter().enumerate() {
             b.output(format!("q_virtual.{j}"), Some("rad"), format!("position of virtual joint {j}, integrated by the controller (Sec. 6.2)"), ALL, OutputKey::QVirtual(i));
+        }
+        for (i, j) in start.virtual_joints.iter().enumerate() {
+            b.output(format!("qd_virtual.{j}"), Some("rad/s"), format!("velocity of virtual joint {j}, integrated by the controller (Sec. 6.2), at the same instant as q_virtual.{j}"), ALL, OutputKey::QdVirtual(i));
         }
         for (i, j) in start.virtual_joints.iter().enumerate() {
             b.output(format!("virtual_limit_excursion.{j}"), Some("rad"), format!("amount virtual joint {j} is past its limit (0 within)"), ALL, OutputKey::VirtualLimitExcursion(i));
