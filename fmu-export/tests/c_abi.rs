@@ -100,6 +100,66 @@ fn closed_loop_reproduces_simulate_whole_runs() {
     reproduces_simulate(None);
 }
 
+/// `qd_virtual.*` is the runtime's virtual-joint velocity: in the closed loop the FMU gives, at
+/// every step, the `qd_<virtual>` (and `q_<virtual>`) that `brace simulate` records, and that is
+/// not the backward difference of `q_virtual` (the difference lags by O(h qdd)).
+#[test]
+fn qd_virtual_outputs_are_simulates_virtual_velocities() {
+    let fmi = Fmi::load();
+    let method = Method::Proposed;
+    let fmu = Unpacked::new("blasting-b", method);
+    let io = io(&fmu);
+    let mut s = fmu.contents.scenario.clone();
+    s.duration = 0.3;
+    s.record_rate = s.control_rate;
+    let mut records: Vec<Record> = Vec::new();
+    simulate_with(&s, method, |_| {}, |r: &Record| {
+        records.push(r.clone());
+        Ok::<(), std::convert::Infallible>(())
+    })
+    .unwrap();
+    let virtual_index: Vec<usize> = (0..s.model.nv()).filter(|&i| s.model.joints[i].is_virtual).collect();
+    assert!(!virtual_index.is_empty());
+    let q_vr: Vec<u32> = virtual_index.iter().map(|&i| fmu.vr(&format!("q_virtual.{}", s.model.joints[i].name))).collect();
+    let qd_vr: Vec<u32> = virtual_index.iter().map(|&i| fmu.vr(&format!("qd_virtual.{}", s.model.joints[i].name))).collect();
+    let inst = Instance::new(&fmi, &fmu, "qd_virtual");
+    inst.initialise(0.0);
+    let n = s.model.nv();
+    let mut plant = Plant::new(&s.plant_model, &s.q0, &vec![0.0; n], s.plant_wrench, s.integrator, s.plant_rate).unwrap();
+    let dt = 1.0 / s.control_rate;
+    let mut tau = DVector::zeros(n);
+    let (mut worst, mut largest_gap, mut largest_velocity) = (0.0f64, 0.0f64, 0.0f64);
+    let mut previous_q: Option<Vec<f64>> = None;
+    for (k, record) in records.iter().enumerate() {
+        let mut x: Vec<f64> = io.physical.iter().map(|&i| plant.q[i]).collect();
+        x.extend(io.physical.iter().map(|&i| plant.qd[i]));
+        assert_eq!(inst.set_real(&io.inputs, &x), OK);
+        let (status, out) = inst.get_real(&io.tau);
+        assert_eq!(status, OK, "{:?}", inst.take_log());
+        let (_, qv) = inst.get_real(&q_vr);
+        let (status, qdv) = inst.get_real(&qd_vr);
+        assert_eq!(status, OK);
+        for (v, &i) in virtual_index.iter().enumerate() {
+            let e = (qdv[v] - record.qd[i]).abs().max((qv[v] - record.q[i]).abs());
+            assert!(e <= 1e-12, "step {k} virtual joint {i}: FMU (q {}, qd {}) simulate (q {}, qd {})", qv[v], qdv[v], record.q[i], record.qd[i]);
+            worst = worst.max(e);
+            if let Some(p) = &previous_q {
+                largest_gap = largest_gap.max((qdv[v] - (qv[v] - p[v]) / dt).abs());
+            }
+            largest_velocity = largest_velocity.max(qdv[v].abs());
+        }
+        previous_q = Some(qv);
+        for (j, &i) in io.physical.iter().enumerate() {
+            tau[i] = out[j];
+        }
+        plant.advance(&s.plant_model, &tau, dt).unwrap();
+        assert_eq!(inst.do_step(k as f64 * dt, dt), OK, "{:?}", inst.take_log());
+    }
+    eprintln!("qd_virtual vs simulate: largest difference {worst:e}; |qd_virtual| up to {largest_velocity:e} rad/s, backward difference off by up to {largest_gap:e}");
+    assert!(largest_velocity > 1e-3, "the virtual joints move");
+    assert!(largest_gap > 1e-6, "qd_virtual is not the backward difference of q_virtual");
+}
+
 #[test]
 fn start_time_offsets_the_clock_only() {
     let fmi = Fmi::load();

@@ -42,7 +42,7 @@ fn depends_on(key: OutputKey, input: VariableKind) -> bool {
     use VariableKind::*;
     let (q, qd, wrench, reference) = (matches!(input, Q(_)), matches!(input, Qd(_)), matches!(input, Wrench(_)), matches!(input, Reference(_)));
     match key {
-        OutputKey::QVirtual(_) | OutputKey::VirtualLimitExcursion(_) => false,
+        OutputKey::QVirtual(_) | OutputKey::QdVirtual(_) | OutputKey::VirtualLimitExcursion(_) => false,
         OutputKey::TauExternal(_) | OutputKey::TorqueCost => q || wrench,
         OutputKey::PositionError | OutputKey::OrientationError => q || reference,
         OutputKey::NullSpaceVelocity => q || qd,

@@ -71,6 +71,7 @@ fn description_matches_the_variable_table() {
         assert!(tau_r.iter().all(|d| !rt.variables().by_reference(*d as u32 - 1).unwrap().name.starts_with("qd.")), "tau_R does not depend on qd");
         for j in rt.virtual_joints() {
             assert!(deps(&format!("q_virtual.{j}")).is_empty(), "virtual joints are state, not feedthrough");
+            assert!(deps(&format!("qd_virtual.{j}")).is_empty(), "virtual joint velocities are state, not feedthrough");
         }
         let initial = root.descendants().find(|n| n.has_tag_name("InitialUnknowns")).unwrap();
         assert_eq!(initial.children().filter(|n| n.has_tag_name("Unknown")).count(), listed.len());
