@@ -25,7 +25,7 @@ pub const STATE_TUPLE: &str =
 /// The zenoh-ext layout of a command, as a Python type for `zenoh.ext.z_deserialize`.
 pub const COMMAND_TUPLE: &str = "(Int64 stamp_ns, UInt64 seq, list[str] name, list[float] effort, list[float] tau_R, float h, \
 float sum_abs_tau, float position_error, float orientation_error, float null_space_velocity, float min_singular_value, \
-float singularity_damping, list[float] q_virtual, list[str] saturated, list[str] rate_limited)";
+float singularity_damping, list[float] q_virtual, list[str] saturated, list[str] rate_limited, list[float] qd_virtual)";
 
 /// The zenoh-ext layout of a target pose on `.../reference` (`twist`, `acceleration` empty when
 /// absent), as a Python type for `zenoh.ext.z_serialize`.
@@ -257,6 +257,10 @@ pub struct Command {
     pub saturated: Vec<String>,
     /// Joints whose torque change the safety layer limited this step (empty when off).
     pub rate_limited: Vec<String>,
+    /// Virtual joint velocities (rad/s), the controller's own state at the same instant as
+    /// `q_virtual`, same order. Last in the zenoh-ext tuple, so a reader of the earlier layout
+    /// finds every other field where it was.
+    pub qd_virtual: Vec<f64>,
 }
 
 impl Command {
@@ -286,6 +290,7 @@ impl Command {
                 w.f64s(&self.q_virtual);
                 w.strs(&self.saturated);
                 w.strs(&self.rate_limited);
+                w.f64s(&self.qd_virtual);
                 *out = w.bytes;
             }
         }
@@ -318,6 +323,7 @@ impl Command {
                         list.push(r.str_at(field, i, MAX_NAME)?.to_string());
                     }
                 }
+                r.f64s_into("qd_virtual", MAX_JOINTS, &mut c.qd_virtual)?;
                 r.finish()?;
                 Ok(c)
             }
@@ -549,14 +555,21 @@ mod tests {
             q_virtual: vec![0.5, 0.6],
             saturated: vec![],
             rate_limited: vec!["j".into()],
+            qd_virtual: vec![-0.7, 0.8],
         };
         let mut bytes = Vec::new();
         c.encode_into(Format::ZenohExt, &mut bytes);
-        let z = z_serialize(&(5i64, 9u64, vec!["j".to_string()], vec![1.0f64], vec![2.0f64], 3.0f64, 1.0f64, 0.1f64, 0.2f64, 0.3f64, 0.4f64, 0.0f64, vec![0.5f64, 0.6], Vec::<String>::new(), vec!["j".to_string()]));
+        let z = z_serialize(&(5i64, 9u64, vec!["j".to_string()], vec![1.0f64], vec![2.0f64], 3.0f64, 1.0f64, 0.1f64, 0.2f64, 0.3f64, 0.4f64, 0.0f64, vec![0.5f64, 0.6], Vec::<String>::new(), vec!["j".to_string()], vec![-0.7f64, 0.8]));
         assert_eq!(bytes, z.to_bytes().as_ref());
         assert_eq!(Command::decode(Format::ZenohExt, &bytes).unwrap(), c);
+        // qd_virtual is appended: the earlier layout is a prefix of the bytes.
+        let earlier = z_serialize(&(5i64, 9u64, vec!["j".to_string()], vec![1.0f64], vec![2.0f64], 3.0f64, 1.0f64, 0.1f64, 0.2f64, 0.3f64, 0.4f64, 0.0f64, vec![0.5f64, 0.6], Vec::<String>::new(), vec!["j".to_string()]));
+        assert!(bytes.starts_with(earlier.to_bytes().as_ref()));
+        // A command cut before qd_virtual names it.
+        assert_eq!(Command::decode(Format::ZenohExt, earlier.to_bytes().as_ref()).unwrap_err().field, "qd_virtual");
         c.encode_into(Format::Json, &mut bytes);
         assert!(std::str::from_utf8(&bytes).unwrap().contains("\"tau_R\":[2.0]"));
+        assert!(std::str::from_utf8(&bytes).unwrap().contains("\"qd_virtual\":[-0.7,0.8]"));
         assert_eq!(Command::decode(Format::Json, &bytes).unwrap(), c);
     }
 

@@ -1,6 +1,6 @@
 //! The generated part of docs/protocol.md: the zenoh-ext tuple layouts of every payload (from
 //! the constants the codec is written against), then per scenario, the joints of `.../state` and
-//! `.../command`, the virtual joints of `q_virtual`, and the parameters that `.../config` can change,
+//! `.../command`, the virtual joints of `q_virtual` and `qd_virtual`, and the parameters that `.../config` can change,
 //! all read from the runtime's variable table. `tests/protocol_doc.rs` fails when the page is stale
 //! (`BRACE_WRITE_DOCS=1 cargo test -p brace-service --test protocol_doc` rewrites it).
 
@@ -41,7 +41,7 @@ pub fn generated(scenarios: &[(&str, &Scenario)]) -> Result<String, String> {
         let _ = writeln!(s, "- `name` of `.../state` and `.../command`, chain order: {}", rt.physical_joints().iter().map(|j| format!("`{j}`")).collect::<Vec<_>>().join(", "));
         let _ = writeln!(
             s,
-            "- `q_virtual` of `.../command`: {}",
+            "- `q_virtual` and `qd_virtual` of `.../command`: {}",
             if rt.virtual_joints().is_empty() { "empty (no virtual joints)".to_string() } else { rt.virtual_joints().iter().map(|j| format!("`{j}`")).collect::<Vec<_>>().join(", ") }
         );
         let _ = writeln!(s, "- control rate {} Hz (the watchdog's resume rule uses this period)\n", scenario.control_rate);

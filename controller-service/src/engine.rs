@@ -70,7 +70,15 @@ impl Engine {
         let runtime = Runtime::new(scenario, options).map_err(|e| e.to_string())?;
         let joints = runtime.physical_joints().to_vec();
         let n = joints.len();
-        let command = Command { name: joints.clone(), effort: vec![0.0; n], tau_r: vec![0.0; n], ..Default::default() };
+        let nv = runtime.virtual_joints().len();
+        let command = Command {
+            name: joints.clone(),
+            effort: vec![0.0; n],
+            tau_r: vec![0.0; n],
+            q_virtual: Vec::with_capacity(nv),
+            qd_virtual: Vec::with_capacity(nv),
+            ..Default::default()
+        };
         Ok(Engine {
             runtime,
             order: (0..n).collect(),
@@ -196,6 +204,8 @@ impl Engine {
         c.singularity_damping = out.singularity_damping;
         c.q_virtual.clear();
         c.q_virtual.extend_from_slice(&out.q_virtual);
+        c.qd_virtual.clear();
+        c.qd_virtual.extend_from_slice(&out.qd_virtual);
         c.saturated.clear();
         c.rate_limited.clear();
         for (k, name) in self.joints.iter().enumerate() {

@@ -289,6 +289,56 @@ fn virtual_joints_go_back_to_their_start_on_reset() {
     assert_eq!(a[39].effort, b[39].effort);
 }
 
+/// `qd_virtual` of the command is the runtime's own virtual-joint velocity, in both encodings: a
+/// runtime stepped here with the same states gives the same values (1e-12), JSON and zenoh-ext
+/// carry the same numbers, and they are not the backward difference of `q_virtual`.
+#[test]
+fn command_carries_the_runtime_virtual_velocities_in_both_encodings() {
+    use brace_control::runtime::{Runtime, RuntimeOptions};
+    let path = scenario("blasting-b");
+    let service = Service::start(&["--scenario", path.to_str().unwrap(), "--method", "proposed", "--robot-id", "arm"]);
+    let session = client(service.port, None);
+    wait_ready(&session, "brace/arm");
+    let states: Vec<JointState> = (0..60)
+        .map(|k| {
+            let mut s = start_state("blasting-b", k * 1_000_000, k as u64);
+            s.velocity[0] = 0.02;
+            s.velocity[2] = -0.01 * (k as f64 * 0.1).sin();
+            s
+        })
+        .collect();
+    let run = |format: Format| -> Vec<Command> { states.iter().map(|s| step(&session, "brace/arm", s, format).unwrap()).collect() };
+    let json = run(Format::Json);
+    get_json(&session, "brace/arm/reset", None).unwrap().unwrap();
+    let zext = run(Format::ZenohExt);
+    let mut rt = Runtime::new(&Scenario::load(&path).unwrap(), RuntimeOptions::new(Method::Proposed)).unwrap();
+    let (mut largest_gap, mut largest_velocity) = (0.0f64, 0.0f64);
+    let mut previous: Option<f64> = None;
+    for (k, s) in states.iter().enumerate() {
+        let time = (s.stamp_ns - states[0].stamp_ns) as f64 * 1e-9;
+        let out = rt.step(previous, time, &s.position, &s.velocity, None).unwrap().clone();
+        assert_eq!(out.qd_virtual, rt.virtual_state().qd);
+        for (format, c) in [("JSON", &json[k]), ("zenoh-ext", &zext[k])] {
+            assert_eq!(c.qd_virtual.len(), 3, "{format} step {k}");
+            for v in 0..3 {
+                assert!((c.qd_virtual[v] - out.qd_virtual[v]).abs() <= 1e-12, "{format} step {k} joint {v}: {} vs the runtime's {}", c.qd_virtual[v], out.qd_virtual[v]);
+                assert!((c.q_virtual[v] - out.q_virtual[v]).abs() <= 1e-12, "{format} step {k} joint {v}: q_virtual");
+            }
+        }
+        assert_eq!(json[k].qd_virtual, zext[k].qd_virtual, "step {k}: the two encodings carry the same numbers");
+        if k > 0 {
+            let dt = time - previous.unwrap();
+            for v in 0..3 {
+                largest_gap = largest_gap.max((zext[k].qd_virtual[v] - (zext[k].q_virtual[v] - zext[k - 1].q_virtual[v]) / dt).abs());
+                largest_velocity = largest_velocity.max(zext[k].qd_virtual[v].abs());
+            }
+        }
+        previous = Some(time);
+    }
+    assert!(largest_velocity > 1e-3, "the virtual joints move ({largest_velocity:e} rad/s)");
+    assert!(largest_gap > 1e-7, "qd_virtual is not the backward difference of q_virtual ({largest_gap:e})");
+}
+
 #[test]
 fn watchdog_goes_stale_publishes_nothing_and_resumes() {
     let service = heavy_lift(&["--watchdog-ms", "50"]);
