@@ -125,3 +125,48 @@ def test_payload_body_through_the_fmu_matches_builtin(repo: Path, release_bin: P
     assert_matches_builtin(result, ref, series, f"heavy-lift-payload proposed fmu x {plant_kind}")
     if plant_kind == "mujoco":  # same scheme as the built-in plant: the same run
         assert abs(result.summary["mean_sum_abs_tau"] - ref["mean_sum_abs_tau"]) < 1e-9 * ref["mean_sum_abs_tau"]
+
+
+@pytest.mark.parametrize("coupling", ["fmu", "zenoh"])
+def test_virtual_joint_columns_are_the_shells_and_equal_builtin(repo: Path, release_bin: Path, tmp_path: Path, coupling: str) -> None:
+    """blasting-b (three virtual joints), `proposed`, 1.5 s on MuJoCo (the built-in plant's scheme):
+    the harness's `q_<virtual>` and `qd_<virtual>` columns (from the shell's `q_virtual` and
+    `qd_virtual` outputs, in the written timeseries.csv) equal `brace simulate`'s to 1e-12, and
+    `qd_<virtual>` is not the backward difference of `q_<virtual>` that the harness used to write."""
+    from brace_harness.coupling import write_run
+    from brace_harness.shells.fmu import FmuShell
+    from brace_harness.shells.zenoh_service import ZenohShell
+
+    path = shortened(repo, tmp_path, "blasting-b", 1.5)
+    scenario = Scenario.load(path)
+    ref, series = builtin(release_bin, path, "proposed", tmp_path / "ref")
+    plant, _ = make_plant("mujoco", scenario, release_bin / "brace", tmp_path, states=3)
+    virtual = plant.robot.virtual_joints
+    assert len(virtual) == 3
+    if coupling == "fmu":
+        fmu = tmp_path / "b.fmu"
+        subprocess.run([str(release_bin / "brace"), "fmu", str(path), "--output", str(fmu)], check=True, capture_output=True, timeout=300)
+        shell = FmuShell(fmu, plant.robot, "proposed", scenario.timing.control_rate, scenario.timing.duration)
+    else:
+        shell = ZenohShell.open(scenario, plant.robot, "proposed", None, True, release_bin, "lockstep", 20.0, tmp_path)
+    with shell:
+        result = run_coupled(scenario, plant, shell, "proposed")
+    out = tmp_path / "run"
+    out.mkdir()
+    write_run(out, scenario, result, plots=False)
+    ours = read_timeseries(out / "timeseries.csv")
+    assert list(ours) == list(series)
+    assert np.array_equal(ours["t"], series["t"])
+    rows = result.recorder.rows
+    dt = 1.0 / scenario.timing.control_rate
+    for j in virtual:
+        for column in (f"q_{j}", f"qd_{j}"):
+            worst = float(np.max(np.abs(ours[column] - series[column])))
+            assert worst <= 1e-12, f"{coupling}: {column} differs from brace simulate's by {worst:.3e}"
+        # Every control step (the CSV is decimated): the shell's velocity against the difference.
+        i = result.recorder.header().index(f"qd_{j}")
+        assert np.array_equal(rows[:, i], ours[f"qd_{j}"])
+    qv, qdv = result.recorder.qv[: result.recorder.taken], result.recorder.qdv[: result.recorder.taken]
+    assert np.max(np.abs(qdv)) > 1e-3, "the virtual joints move"
+    backward = (qv[1:] - qv[:-1]) / dt
+    assert np.max(np.abs(qdv[1:] - backward)) > 1e-6, "qd_<virtual> is not the backward difference of q_<virtual>"

@@ -127,7 +127,7 @@ def state_zext(run: Run, seq: int) -> zenoh.ZBytes:
 
 
 COMMAND_TYPE = tuple[zext.Int64, zext.UInt64, list[str], list[float], list[float], float, float, float, float, float,
-                     float, float, list[float], list[str], list[str]]
+                     float, float, list[float], list[str], list[str], list[float]]
 
 
 def effort_of(sample: zenoh.Sample) -> tuple[int, list[float]]:

@@ -1,6 +1,7 @@
 """The harness's precompiled zenoh-ext codec against eclipse-zenoh's own `zenoh.ext`
 serialization: the same bytes for states, the same values for commands (docs/protocol.md
-layouts), and a clear refusal of a command of other joints or other counts."""
+layouts, `qd_virtual` last, behind the safety name lists), and a clear refusal of a command of
+other joints, other counts or the earlier layout."""
 
 from __future__ import annotations
 
@@ -42,8 +43,9 @@ def test_state_bytes_equal_zenoh_ext() -> None:
 
 
 def command(names: list[str], effort: list[float], tau_r: list[float], scalars: list[float], qv: list[float], seq: int = 42,
-            saturated: list[str] | None = None) -> bytes:
-    return z_serialize((Int64(-5), UInt64(seq), names, effort, tau_r, *scalars, qv, saturated or [], ["joint2"])).to_bytes()
+            saturated: list[str] | None = None, rate_limited: list[str] | None = None, qdv: list[float] | None = None) -> bytes:
+    qdv = [0.25 * x for x in qv] if qdv is None else qdv
+    return z_serialize((Int64(-5), UInt64(seq), names, effort, tau_r, *scalars, qv, saturated or [], rate_limited or [], qdv)).to_bytes()
 
 
 def test_command_values_equal_zenoh_ext() -> None:
@@ -54,11 +56,14 @@ def test_command_values_equal_zenoh_ext() -> None:
         tau_r = [rng.uniform(-500, 500) for _ in NAMES]
         scalars = [rng.uniform(0, 10) for _ in range(7)]
         qv = [rng.uniform(-1, 1) for _ in range(nv)]
-        stamp, seq, values = codec.command(command(NAMES, effort, tau_r, scalars, qv, saturated=["joint1"]))
-        assert (stamp, seq) == (-5, 42)
-        # effort, tau_R, the six scalars of ShellOutput (not singularity_damping), q_virtual
-        assert list(values) == effort + tau_r + scalars[:6] + qv
-        assert all(isinstance(v, float) and math.isfinite(v) for v in values)
+        qdv = [rng.uniform(-2, 2) for _ in range(nv)]
+        # Safety lists empty (the usual case) and not (their strings are skipped to reach qd_virtual).
+        for saturated, rate_limited in (([], []), (["joint1"], ["joint2"]), ([], NAMES), (["joint_with_a_long_name" * 5], [])):
+            stamp, seq, values = codec.command(command(NAMES, effort, tau_r, scalars, qv, saturated=saturated, rate_limited=rate_limited, qdv=qdv))
+            assert (stamp, seq) == (-5, 42)
+            # effort, tau_R, the six scalars of ShellOutput (not singularity_damping), q_virtual, qd_virtual
+            assert list(values) == effort + tau_r + scalars[:6] + qv + qdv
+            assert all(isinstance(v, float) and math.isfinite(v) for v in values)
 
 
 def test_command_of_other_layout_is_refused() -> None:
@@ -72,6 +77,13 @@ def test_command_of_other_layout_is_refused() -> None:
         codec.command(command(NAMES, six[:5], six, [0.0] * 7, [0.0] * 3))  # five efforts
     with pytest.raises(CommandLayoutError):
         codec.command(command(NAMES, six, six, [0.0] * 7, [0.0] * 2))  # two virtual joints
+    with pytest.raises(CommandLayoutError):
+        codec.command(command(NAMES, six, six, [0.0] * 7, [0.0] * 3, qdv=[0.0] * 2))  # two virtual velocities
+    with pytest.raises(CommandLayoutError):
+        # the layout before qd_virtual was appended
+        codec.command(z_serialize((Int64(-5), UInt64(42), NAMES, six, six, *([0.0] * 7), [0.0] * 3, [], [])).to_bytes())
+    with pytest.raises(CommandLayoutError):
+        codec.command(good + b"\x00")  # trailing bytes
     with pytest.raises(CommandLayoutError):
         codec.command(good[:40])  # truncated
     with pytest.raises(ValueError):

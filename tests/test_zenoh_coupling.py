@@ -80,7 +80,7 @@ def test_fmu_and_service_give_equal_torques(repo: Path, release_bin: Path, tmp_p
 
             def both(k: int, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
                 a, b = f.step(k, t, q, qd), z.step(k, t, q, qd)
-                for field in ("tau", "tau_R", "q_virtual"):
+                for field in ("tau", "tau_R", "q_virtual", "qd_virtual"):
                     x, y = getattr(a, field), getattr(b, field)
                     assert np.max(np.abs(x - y), initial=0.0) <= 1e-12, (method, k, field, x, y)
                 for field in ("h", "sum_abs_tau", "position_error", "orientation_error", "null_space_velocity", "min_singular_value"):

@@ -3,10 +3,10 @@ columns), `summary.json` (same keys) and the three plots; plus `run.json` with w
 run has (coupling, plant, the plant check, time split, latency).
 
 Joints are the scenario's chain (physical and virtual, chain order), as in `brace simulate`:
-physical positions and velocities come from the plant, virtual positions from the shell's
-`q_virtual` outputs; the shells do not output virtual velocities, so `qd_<virtual>` is the
-backward difference of `q_virtual` over a control period (0 at the first step). Virtual joints
-carry no torque (0 in `tau_*`, `tau_R_*`).
+physical positions and velocities come from the plant, virtual positions and velocities from the
+shell's `q_virtual` and `qd_virtual` outputs (the controller runtime's own virtual-joint state at
+the step's time, the values `brace simulate` writes). Virtual joints carry no torque (0 in
+`tau_*`, `tau_R_*`).
 
 Verdicts: a torque-limit violation is `max_k |tau_i(t_k)| - effort_i > 0` on a physical joint with
 an effort limit; a joint-limit violation on a physical joint is the plant's largest excursion
@@ -36,7 +36,8 @@ class ShellOutput:
     flat vector (the order of the FMU's output table, what the recorder stores per step):
 
         values = [tau (n), tau_R (n), h, sum_abs_tau, position_error, orientation_error,
-                  null_space_velocity, min_singular_value, q_virtual (nv), virtual_limit_excursion (nv)]
+                  null_space_velocity, min_singular_value, q_virtual (nv), qd_virtual (nv),
+                  virtual_limit_excursion (nv)]
 
     The fields are views into it (arrays) or floats read from it."""
 
@@ -52,11 +53,13 @@ class ShellOutput:
 
     @classmethod
     def from_parts(cls, tau: Mat, tau_R: Mat, h: float, sum_abs_tau: float, position_error: float, orientation_error: float,
-                   null_space_velocity: float, min_singular_value: float, q_virtual: Mat, virtual_limit_excursion: Mat) -> "ShellOutput":
+                   null_space_velocity: float, min_singular_value: float, q_virtual: Mat, qd_virtual: Mat,
+                   virtual_limit_excursion: Mat) -> "ShellOutput":
         tau = np.asarray(tau, dtype=float)
         qv = np.asarray(q_virtual, dtype=float)
         scalars = np.array([h, sum_abs_tau, position_error, orientation_error, null_space_velocity, min_singular_value], dtype=float)
-        values = np.concatenate([tau, np.asarray(tau_R, dtype=float), scalars, qv, np.asarray(virtual_limit_excursion, dtype=float)])
+        values = np.concatenate([tau, np.asarray(tau_R, dtype=float), scalars, qv, np.asarray(qd_virtual, dtype=float),
+                                 np.asarray(virtual_limit_excursion, dtype=float)])
         return cls(values, len(tau), len(qv))
 
     @property
@@ -100,8 +103,13 @@ class ShellOutput:
         return self.values[b : b + self.nv]
 
     @property
-    def virtual_limit_excursion(self) -> Mat:
+    def qd_virtual(self) -> Mat:
         b = 2 * self.n + self.SCALARS + self.nv
+        return self.values[b : b + self.nv]
+
+    @property
+    def virtual_limit_excursion(self) -> Mat:
+        b = 2 * self.n + self.SCALARS + 2 * self.nv
         return self.values[b : b + self.nv]
 
 
@@ -123,13 +131,14 @@ class Recorder:
         self.q = np.zeros((steps, n))
         self.qd = np.zeros((steps, n))
         #: Each step's shell output vector (ShellOutput.values); the fields below are views of it.
-        self.out = np.zeros((steps, 2 * n + ShellOutput.SCALARS + 2 * nv))
+        self.out = np.zeros((steps, 2 * n + ShellOutput.SCALARS + 3 * nv))
         b = 2 * n + ShellOutput.SCALARS
         self.tau = self.out[:, :n]
         self.tau_r = self.out[:, n : 2 * n]
         self.scalars = self.out[:, 2 * n : b]  # h, sum|tau|, position error, orientation error, |N qd|, sigma_min
         self.qv = self.out[:, b : b + nv]
-        self.vex = self.out[:, b + nv : b + 2 * nv]
+        self.qdv = self.out[:, b + nv : b + 2 * nv]
+        self.vex = self.out[:, b + 2 * nv : b + 3 * nv]
         self.taken = 0
 
     def add(self, k: int, t: float, q: Mat, qd: Mat, out: ShellOutput) -> None:
@@ -153,12 +162,9 @@ class Recorder:
         dt = 1.0 / self.control_rate
         idx = np.unique(np.concatenate([np.arange(0, k, self.record_every), [k - 1]]))
         n = len(self.chain)
-        qdv = np.zeros_like(self.qv[:k])
-        if k > 1:
-            qdv[1:] = (self.qv[1:k] - self.qv[: k - 1]) / dt
         out = np.zeros((len(idx), 1 + 4 * n + 6))
         out[:, 0] = idx * dt
-        for block, (phys, virt) in enumerate(((self.q, self.qv), (self.qd, qdv), (self.tau, None), (self.tau_r, None))):
+        for block, (phys, virt) in enumerate(((self.q, self.qv), (self.qd, self.qdv), (self.tau, None), (self.tau_r, None))):
             base = 1 + block * n
             out[:, [base + c for c in self.phys]] = phys[idx]
             if virt is not None and self.virt:

@@ -58,7 +58,7 @@ class FmuShell(Shell):
         phys, virt = robot.joint_names, robot.virtual_joints
         self.vr_inputs = [vr(f"q.{j}") for j in phys] + [vr(f"qd.{j}") for j in phys]
         self.vr_tau = [vr(f"tau.{j}") for j in phys]
-        self.vr_outputs = self.vr_tau + [vr(f"tau_R.{j}") for j in phys] + [vr(s) for s in SCALARS] + [vr(f"q_virtual.{j}") for j in virt] + [vr(f"virtual_limit_excursion.{j}") for j in virt]
+        self.vr_outputs = self.vr_tau + [vr(f"tau_R.{j}") for j in phys] + [vr(s) for s in SCALARS] + [vr(f"q_virtual.{j}") for j in virt] + [vr(f"qd_virtual.{j}") for j in virt] + [vr(f"virtual_limit_excursion.{j}") for j in virt]
         self.vr_status = vr("status")
         self.n, self.nv_ = len(phys), len(virt)
         try:

@@ -258,29 +258,34 @@ class ZenohShell(Shell):
         try:
             _, seq, head = self.codec.command(payload.to_bytes() if raw is None else raw)
         except CommandLayoutError:
-            seq, head = self._command_generic(payload, t)
+            seq, head = self._command_generic(payload if raw is None else raw, t)
         if seq != k:
             raise ShellError(f"step at t = {t:.4f} s: the command answers state {seq}, not {k}")
         # The virtual joints' limit excursions (the FMU computes them; the service does not send them).
-        qv = head[len(head) - self.nv_ :]
+        nv = self.nv_
+        qv = head[len(head) - 2 * nv : len(head) - nv]
         excursion = tuple(max(0.0, lo - x, x - hi) for x, (lo, hi) in zip(qv, self.v_bounds))
-        return ShellOutput(np.array(head + excursion), self.n_, self.nv_)
+        return ShellOutput(np.array(head + excursion), self.n_, nv)
 
     def _command_generic(self, payload: Any, t: float) -> tuple[int, tuple[float, ...]]:
         """zenoh.ext's decoder: for a command the fast codec does not recognise, to name what differs."""
+        from zenoh import ZBytes
         from zenoh.ext import Int64, UInt64, z_deserialize
 
-        layout = tuple[Int64, UInt64, list[str], list[float], list[float], float, float, float, float, float, float, float, list[float]]
+        if isinstance(payload, (bytes, bytearray)):
+            payload = ZBytes(bytes(payload))
+        layout = tuple[Int64, UInt64, list[str], list[float], list[float], float, float, float, float, float, float, float, list[float],
+                       list[str], list[str], list[float]]
         try:
-            (_, seq, names, effort, tau_r, h, s, pos, ori, null, sigma, _damping, qv) = z_deserialize(layout, payload)
+            (_, seq, names, effort, tau_r, h, s, pos, ori, null, sigma, _damping, qv, _saturated, _rate_limited, qdv) = z_deserialize(layout, payload)
         except Exception as e:
-            raise ShellError(f"step at t = {t:.4f} s: cannot decode the command: {e}") from None
+            raise ShellError(f"step at t = {t:.4f} s: cannot decode the command (docs/protocol.md's layout, qd_virtual last): {e}") from None
         if list(names) != self.robot.joint_names:
             raise ShellError(f"step at t = {t:.4f} s: the command names joints {names}")
-        if len(effort) != len(names) or len(tau_r) != len(names) or len(qv) != len(self.v_lower):
-            raise ShellError(f"step at t = {t:.4f} s: the command carries {len(effort)} efforts, {len(tau_r)} tau_R and {len(qv)} q_virtual "
-                             f"for {len(names)} joints and {len(self.v_lower)} virtual joints")
-        return int(seq), tuple(float(v) for v in (*effort, *tau_r, h, s, pos, ori, null, sigma, *qv))
+        if len(effort) != len(names) or len(tau_r) != len(names) or len(qv) != len(self.v_lower) or len(qdv) != len(self.v_lower):
+            raise ShellError(f"step at t = {t:.4f} s: the command carries {len(effort)} efforts, {len(tau_r)} tau_R, {len(qv)} q_virtual "
+                             f"and {len(qdv)} qd_virtual for {len(names)} joints and {len(self.v_lower)} virtual joints")
+        return int(seq), tuple(float(v) for v in (*effort, *tau_r, h, s, pos, ori, null, sigma, *qv, *qdv))
 
     # -- lock-step -------------------------------------------------------------------------
     def step(self, k: int, t: float, q: Mat, qd: Mat) -> ShellOutput:
