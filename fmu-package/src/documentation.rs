@@ -19,7 +19,7 @@ pub fn documentation_html(runtime: &Runtime, scenario: &Scenario, model_identifi
          <h2>Call order</h2>\n<p>Each communication point t: set <code>q.*</code>, <code>qd.*</code> (and the wrench and reference inputs \
          when switched on), read <code>tau.*</code> (the answer to those inputs at t: direct feedthrough), then <code>fmi2DoStep(t, h)</code>. \
          After <code>fmi2DoStep</code> the outputs keep their values until an input is set, so a master that reads outputs right after \
-         <code>fmi2DoStep</code> sees each answer one communication step late. Virtual joints (<code>q_virtual.*</code>) are integrated \
+         <code>fmi2DoStep</code> sees each answer one communication step late. Virtual joints (positions <code>q_virtual.*</code>, velocities <code>qd_virtual.*</code>) are integrated \
          inside the FMU. The scenario and robot are under <code>resources/</code>.</p>\n\
          <h2>Variables</h2>\n<table>\n<tr><th>vr</th><th>name</th><th>causality</th><th>variability</th><th>type</th><th>unit</th><th>start</th><th>min</th><th>max</th><th>description</th></tr>\n",
         id = xml_escape(model_identifier),
