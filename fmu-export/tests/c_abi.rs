@@ -56,6 +56,17 @@ fn fmu_loop(inst: &Instance, io: &Io, s: &Scenario, start: f64, steps: usize) ->
     rows
 }
 
+/// `brace simulate`'s every recorded row (the returned records are decimated for plots).
+fn every_row(s: &Scenario, method: Method) -> Vec<Record> {
+    let mut records: Vec<Record> = Vec::new();
+    simulate_with(s, method, |_| {}, |r: &Record| {
+        records.push(r.clone());
+        Ok::<(), std::convert::Infallible>(())
+    })
+    .unwrap();
+    records
+}
+
 fn reproduces_simulate(duration: Option<f64>) {
     let fmi = Fmi::load();
     for name in SCENARIOS {
@@ -65,13 +76,7 @@ fn reproduces_simulate(duration: Option<f64>) {
             let mut s = fmu.contents.scenario.clone();
             s.duration = duration.unwrap_or(s.duration);
             s.record_rate = s.control_rate;
-            // Every recorded row (the returned records are decimated for plots).
-            let mut records: Vec<Record> = Vec::new();
-            simulate_with(&s, method, |_| {}, |r: &Record| {
-                records.push(r.clone());
-                Ok::<(), std::convert::Infallible>(())
-            })
-            .unwrap();
+            let records = every_row(&s, method);
             let inst = Instance::new(&fmi, &fmu, "loop");
             inst.initialise(0.0);
             let rows = fmu_loop(&inst, &io, &s, 0.0, records.len());
@@ -112,12 +117,7 @@ fn qd_virtual_outputs_are_simulates_virtual_velocities() {
     let mut s = fmu.contents.scenario.clone();
     s.duration = 0.3;
     s.record_rate = s.control_rate;
-    let mut records: Vec<Record> = Vec::new();
-    simulate_with(&s, method, |_| {}, |r: &Record| {
-        records.push(r.clone());
-        Ok::<(), std::convert::Infallible>(())
-    })
-    .unwrap();
+    let records = every_row(&s, method);
     let virtual_index: Vec<usize> = (0..s.model.nv()).filter(|&i| s.model.joints[i].is_virtual).collect();
     assert!(!virtual_index.is_empty());
     let q_vr: Vec<u32> = virtual_index.iter().map(|&i| fmu.vr(&format!("q_virtual.{}", s.model.joints[i].name))).collect();
