@@ -20,22 +20,23 @@ fi
 
 # Rust: library, CLI, doc tests, property tests, bad-URDF cases, reference vectors.
 cargo test --workspace --locked
-# The case studies end to end (slow in a debug build, so in release).
-cargo test --release --locked -p brace-control --test case_studies
-# The FMU through its C ABI over whole runs of every scenario and method (release only).
-cargo test --release --locked -p brace-fmu-export --test c_abi
 # The benchmarks must keep compiling (they are run by hand: cargo bench -p brace-control).
 cargo build --locked --benches -p brace-control
 
+# Release: the binaries the Python tests use, then the tests too slow in a debug build: the case
+# studies end to end, the FMU through its C ABI over whole runs of every scenario and method, the
+# service's lock-step test over the whole case studies (the debug run above covers 2 s of each).
+# All in one --workspace invocation, so that features unify as in the build and nothing (zenoh,
+# nalgebra) is compiled twice in release.
+cargo build --release --locked --workspace
+cargo test --release --locked --workspace --test case_studies --test c_abi --test lockstep
+# A short run of the service's latency benchmark (figures printed, nothing asserted; 60 s runs by
+# hand: brace-service bench).
+"${CARGO_TARGET_DIR:-target}/release/brace-service" bench --duration 3 --search-rates 1000,5000 --search-duration 1
+
 # Python: the cross-language tests under tests/ (FMU through fmpy, the service through
 # eclipse-zenoh, the MuJoCo and exudyn harness), in the venv that scripts/venv.sh pins.
-# They use the release binaries built above and below.
-cargo build --release --locked --workspace
-# The service's lock-step test over the whole case studies (the debug run above covers 2 s of each),
-# and a short run of its latency benchmark (figures printed, nothing asserted; 60 s runs by hand:
-# brace-service bench).
-cargo test --release --locked -p brace-service --test lockstep
-"${CARGO_TARGET_DIR:-target}/release/brace-service" bench --duration 3 --search-rates 1000,5000 --search-duration 1
+# They use the release binaries built above.
 python=$(./scripts/venv.sh)
 set +e
 "$python" -m pytest -q tests
