@@ -11,6 +11,14 @@
 //! and asserts `brace_testkit::allocations_during(|| hot_path()) == 0`. The counter is
 //! thread-local, so tests running in parallel threads of the same binary do not count each
 //! other's allocations; work a hot path hands to another thread is not counted.
+//!
+//! [`TempDir`] is a unique directory under the system temporary directory that is removed when
+//! the guard is dropped, also when the test panics; tests, examples and benches write their files
+//! there instead of fixed paths in `/tmp`.
+
+mod temp_dir;
+
+pub use temp_dir::{TempDir, KEEP_VAR};
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
