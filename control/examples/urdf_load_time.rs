@@ -26,7 +26,9 @@ fn main() {
         }
     };
     text.push_str("</robot>\n");
-    let path = std::env::temp_dir().join(format!("brace-urdf-load-time-{}.urdf", std::process::id()));
+    // Removed when `dir` drops, also if a step below panics.
+    let dir = brace_testkit::TempDir::new("urdf-load-time");
+    let path = dir.join("big.urdf");
     std::fs::write(&path, &text).expect("write the generated URDF");
     let started = Instant::now();
     let tree = urdf_root_and_leaves(&path).map(|(root, leaves)| (root, leaves.len()));
@@ -34,7 +36,6 @@ fn main() {
     let started = Instant::now();
     let model = Model::from_urdf_file(&path, "base", &tip);
     let load_s = started.elapsed().as_secs_f64();
-    std::fs::remove_file(&path).ok();
     println!("{kind} {n}: {} bytes; urdf_root_and_leaves {tree_s:.3} s ({:?}); Model::from_urdf_file {load_s:.3} s ({})",
         text.len(), tree.as_ref().map_err(|e| e.to_string()), match &model { Ok(m) => format!("{} joints, {} frames", m.nv(), m.frames.len()), Err(e) => { let s = e.to_string(); s.chars().take(200).collect() } });
 }

@@ -305,14 +305,11 @@ fn every_controller_field_is_named_with_its_value() {
 
 #[test]
 fn a_symlinked_scenario_finds_the_robot_beside_its_target() {
-    let dir = std::env::temp_dir().join(format!("brace-hardening-link-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = brace_testkit::TempDir::new("hardening-link");
     let link = dir.join("linked.toml");
-    let _ = std::fs::remove_file(&link);
     std::os::unix::fs::symlink(scenario_path("blasting-b"), &link).unwrap();
     let s = Scenario::load(&link).unwrap();
     assert_eq!(s.model.nv(), 9);
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]

@@ -765,9 +765,8 @@ fn unknown_joint_type_is_syntax_error() {
 
 #[test]
 fn missing_file_is_io_error() {
-    let path = std::env::temp_dir()
-        .join("brace-urdf-errors-test-does-not-exist")
-        .join("arm.urdf");
+    let dir = brace_testkit::TempDir::new("urdf-errors-missing");
+    let path = dir.join("does-not-exist").join("arm.urdf");
     let e = Model::from_urdf_file(&path, "base", "link2").unwrap_err();
     assert!(
         matches!(&e, UrdfError::Io { file, .. } if *file == path),
@@ -779,15 +778,13 @@ fn missing_file_is_io_error() {
 
 #[test]
 fn file_errors_name_the_path() {
-    let dir = std::env::temp_dir().join(format!("brace-urdf-errors-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = brace_testkit::TempDir::new("urdf-errors");
     let path = dir.join("no_inertial.urdf");
     let text = Arm::baseline()
         .set("link:link2", empty_link("link2"))
         .urdf();
     std::fs::write(&path, &text).unwrap();
     let result = Model::from_urdf_file(&path, "base", "link2");
-    std::fs::remove_dir_all(&dir).ok();
     let e = result.unwrap_err();
     assert!(matches!(e, UrdfError::MissingInertial { .. }), "{e:?}");
     let at = format!(
