@@ -65,7 +65,8 @@ fn inspect_states_file_echoes_each_state() {
         .map(|s| serde_json::json!({"q": s["q"], "qd": s["qd"], "qdd": s["qdd"]}))
         .collect();
     input.push(serde_json::json!({"q": states[2]["q"]}));
-    let path = std::env::temp_dir().join(format!("brace-states-{}.json", std::process::id()));
+    let dir = brace_testkit::TempDir::new("cli-states");
+    let path = dir.join("states.json");
     std::fs::write(&path, serde_json::to_string(&input).unwrap()).unwrap();
     let out = brace(&["inspect", "--robot", "robots/sawyer.urdf", "--states", path.to_str().unwrap(), "--json"]);
     let json = stdout_json(&out);
@@ -80,7 +81,6 @@ fn inspect_states_file_echoes_each_state() {
     let last = list.last().unwrap();
     assert!(last.get("rnea").is_none() && last.get("qdd").is_none());
     assert!(last["coriolis"].as_array().unwrap().iter().all(|c| c.as_f64().unwrap() == 0.0));
-    std::fs::remove_file(path).ok();
 }
 
 #[test]
@@ -131,19 +131,20 @@ fn bench_json_has_the_kernel_keys() {
     }
 }
 
-/// A 1.5 s version of the poor-start blasting scenario, written to a temporary directory.
-fn short_scenario(tag: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+/// A 1.5 s version of the poor-start blasting scenario, written to a temporary directory, and
+/// the output folder in it. The directory lives (and is removed) with the returned guard.
+fn short_scenario(tag: &str) -> (brace_testkit::TempDir, std::path::PathBuf, std::path::PathBuf) {
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
     let text = std::fs::read_to_string(format!("{root}/robots/scenarios/blasting-b.toml")).unwrap();
     let robot = format!("{root}/robots/arm6-ball.urdf");
     let text = text
         .replace("robot = \"../arm6-ball.urdf\"", &format!("robot = {robot:?}"))
         .replace("duration = 10.0", "duration = 1.5");
-    let dir = std::env::temp_dir().join(format!("brace-cli-{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = brace_testkit::TempDir::new(&format!("cli-{tag}"));
     let path = dir.join("short.toml");
     std::fs::write(&path, text).unwrap();
-    (path, dir.join("out"))
+    let out = dir.join("out");
+    (dir, path, out)
 }
 
 fn is_png(path: &std::path::Path) -> bool {
@@ -162,7 +163,7 @@ const SUMMARY_KEYS: [&str; 17] = [
 /// torques gives (record_rate = control rate), with its joint and time; the table prints it.
 #[test]
 fn summary_torque_rate_matches_the_recorded_torques() {
-    let (scenario, out) = short_scenario("rate");
+    let (_dir, scenario, out) = short_scenario("rate");
     let text = std::fs::read_to_string(&scenario).unwrap().replace("record_rate = 100.0", "record_rate = 1000.0");
     std::fs::write(&scenario, text).unwrap();
     let run = brace(&["simulate", scenario.to_str().unwrap(), "--method", "proposed-descent", "--out", out.to_str().unwrap(), "--no-plots"]);
@@ -195,7 +196,7 @@ fn summary_torque_rate_matches_the_recorded_torques() {
 
 #[test]
 fn simulate_writes_timeseries_summary_and_plots() {
-    let (scenario, out) = short_scenario("simulate");
+    let (_dir, scenario, out) = short_scenario("simulate");
     let run = brace(&["simulate", scenario.to_str().unwrap(), "--method", "proposed", "--out", out.to_str().unwrap()]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let summary: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
@@ -225,7 +226,7 @@ fn simulate_writes_timeseries_summary_and_plots() {
 
 #[test]
 fn compare_writes_one_summary_per_method() {
-    let (scenario, out) = short_scenario("compare");
+    let (_dir, scenario, out) = short_scenario("compare");
     let run = brace(&["compare", scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "--methods", "mke-damped,proposed"]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let comparison: Value = serde_json::from_str(&std::fs::read_to_string(out.join("comparison.json")).unwrap()).unwrap();
@@ -249,7 +250,7 @@ fn compare_writes_one_summary_per_method() {
 
 #[test]
 fn simulate_and_compare_reject_bad_input_clearly() {
-    let (scenario, out) = short_scenario("errors");
+    let (_dir, scenario, out) = short_scenario("errors");
     let run = brace(&["simulate", scenario.to_str().unwrap(), "--method", "fastest", "--out", out.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(!run.status.success() && err.contains("unknown method 'fastest'") && err.contains("proposed-descent"), "{err}");
@@ -270,7 +271,7 @@ fn simulate_and_compare_reject_bad_input_clearly() {
 
 #[test]
 fn fmu_packs_the_fmu_and_cross_check_files() {
-    let (scenario, out) = short_scenario("fmu");
+    let (_dir, scenario, out) = short_scenario("fmu");
     std::fs::create_dir_all(&out).unwrap();
     let fmu = out.join("short.fmu");
     let s = |p: &std::path::Path| p.to_str().unwrap().to_string();

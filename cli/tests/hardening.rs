@@ -1,5 +1,6 @@
 //! Issue 6 end to end: `brace` against closed pipes, full devices, bad files and bad values.
 
+use brace_testkit::TempDir;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
@@ -19,12 +20,9 @@ fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
-/// A fresh directory for one test.
-fn temp_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("brace-hardening-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh directory for one test, removed when the guard drops (also if the test fails).
+fn temp_dir(tag: &str) -> TempDir {
+    TempDir::new(&format!("hardening-{tag}"))
 }
 
 /// blasting-b shortened to `duration` and edited, written into `dir`, robot path absolute.
@@ -72,8 +70,9 @@ fn print_paths(dir: &Path) -> Vec<(&'static str, Vec<String>)> {
 
 #[test]
 fn a_closed_stdout_ends_every_subcommand_quietly() {
-    let dir = temp_dir("pipe");
-    for (name, args) in print_paths(&dir) {
+    let tmp = temp_dir("pipe");
+    let dir = tmp.path();
+    for (name, args) in print_paths(dir) {
         // The pipe's only read end is closed before brace starts, so every write gets EPIPE
         // (closing it after the spawn would race with a fast child that writes first).
         let (reader, writer) = std::io::pipe().unwrap();
@@ -83,25 +82,25 @@ fn a_closed_stdout_ends_every_subcommand_quietly() {
         assert_eq!(out.status.code(), Some(141), "{name}: exit {:?}, stderr {err}", out.status);
         assert!(!err.contains("panicked") && !err.contains("error"), "{name}: {err}");
     }
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn a_full_stdout_is_an_error_with_a_message() {
-    let dir = temp_dir("full");
-    for (name, args) in print_paths(&dir) {
+    let tmp = temp_dir("full");
+    let dir = tmp.path();
+    for (name, args) in print_paths(dir) {
         let full = std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
         let out = brace().args(&args).stdout(full).output().unwrap();
         let err = stderr(&out);
         assert_eq!(out.status.code(), Some(1), "{name}: exit {:?}, stderr {err}", out.status);
         assert!(err.contains("stdout: cannot write") && err.contains("No space left"), "{name}: {err}");
     }
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn a_zero_range_joint_is_refused_naming_it() {
-    let dir = temp_dir("zero-range");
+    let tmp = temp_dir("zero-range");
+    let dir = tmp.path();
     let text = std::fs::read_to_string(format!("{ROOT}/robots/arm6.urdf")).unwrap();
     let at = text.find("<joint name=\"joint3\"").unwrap();
     let limit = at + text[at..].find("<limit").unwrap();
@@ -110,12 +109,12 @@ fn a_zero_range_joint_is_refused_naming_it() {
     std::fs::write(&urdf, format!("{}<limit lower=\"0.2\" upper=\"0.2\" velocity=\"3.0\" effort=\"10.0\"/>{}", &text[..limit], &text[end..])).unwrap();
     let out = run(&["inspect", "--robot", urdf.to_str().unwrap(), "--tip", "frame6"]);
     assert_error(&out, &["joint 'joint3'", "type=\"fixed\"", "locked.urdf:"]);
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn unbounded_inputs_are_refused_with_the_limit() {
-    let dir = temp_dir("bounds");
+    let tmp = temp_dir("bounds");
+    let dir = tmp.path();
     let out = run(&["inspect", "--robot", "/dev/zero"]);
     assert_error(&out, &["/dev/zero", "larger than the limit"]);
     type Edit = Box<dyn Fn(String) -> String>;
@@ -129,18 +128,17 @@ fn unbounded_inputs_are_refused_with_the_limit() {
         ),
     ];
     for (edit, parts) in cases {
-        let path = scenario(&dir, "1.5", edit);
+        let path = scenario(dir, "1.5", edit);
         let out = run(&["simulate", path.to_str().unwrap(), "--method", "proposed", "--out", dir.join("o").to_str().unwrap()]);
         assert_error(&out, parts);
     }
-    let path = scenario(&dir, "1e5", |s| s);
+    let path = scenario(dir, "1e5", |s| s);
     assert_error(&run(&["compare", path.to_str().unwrap(), "--out", dir.join("o").to_str().unwrap()]), &["timing.duration", "MAX_CONTROL_STEPS"]);
     // One long junk line: the error quotes a short excerpt.
     let junk = dir.join("junk.toml");
     std::fs::write(&junk, format!("name = {}", "junk ".repeat(150_000))).unwrap();
     let err = assert_error(&run(&["simulate", junk.to_str().unwrap(), "--method", "mke", "--out", dir.join("o").to_str().unwrap()]), &["junk.toml", "line 1"]);
     assert!(err.len() < 800, "{} bytes of error", err.len());
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
@@ -157,10 +155,11 @@ fn inspect_refuses_computed_infinities() {
 
 #[test]
 fn compare_writes_nothing_when_every_method_fails_and_clears_stale_results() {
-    let dir = temp_dir("compare");
+    let tmp = temp_dir("compare");
+    let dir = tmp.path();
     let out_dir = dir.join("out");
     // A 1e9 N load: every method fails mid-run, naming step, joint and cause.
-    let impossible = scenario(&dir, "1.5", |s| s.replace("force = [0.0, 0.0, 30.0]", "force = [0.0, 0.0, 1e9]"));
+    let impossible = scenario(dir, "1.5", |s| s.replace("force = [0.0, 0.0, 30.0]", "force = [0.0, 0.0, 1e9]"));
     let out = run(&["compare", impossible.to_str().unwrap(), "--methods", "mke-damped,proposed", "--out", out_dir.to_str().unwrap()]);
     assert_error(&out, &["all 2 methods failed", "at step", "likely cause", "the load exceeds"]);
     assert!(!String::from_utf8_lossy(&out.stdout).contains("wrote"));
@@ -170,7 +169,7 @@ fn compare_writes_nothing_when_every_method_fails_and_clears_stale_results() {
     let leftovers: Vec<_> = walk(&out_dir);
     assert!(leftovers.iter().all(|p| !p.to_string_lossy().contains(".tmp-")), "temporary files left: {leftovers:?}");
     // A good run, then one with fewer methods: the other method's stale folder goes.
-    let good = scenario(&dir, "1.2", |s| s);
+    let good = scenario(dir, "1.2", |s| s);
     let out = run(&["compare", good.to_str().unwrap(), "--methods", "mke-damped, proposed", "--out", out_dir.to_str().unwrap(), "--no-plots"]);
     assert!(out.status.success(), "{}", stderr(&out));
     assert!(out_dir.join("mke-damped/timeseries.csv").exists() && out_dir.join("proposed/summary.json").exists());
@@ -180,7 +179,6 @@ fn compare_writes_nothing_when_every_method_fails_and_clears_stale_results() {
     assert!(stderr(&out).contains("removed") && stderr(&out).contains("mke-damped"), "{}", stderr(&out));
     let comparison: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("comparison.json")).unwrap()).unwrap();
     assert_eq!(comparison.as_object().unwrap().keys().collect::<Vec<_>>(), ["proposed"]);
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 fn walk(dir: &Path) -> Vec<PathBuf> {
@@ -199,10 +197,11 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
 
 #[test]
 fn a_failed_write_names_the_file_and_leaves_no_partial_file() {
-    let dir = temp_dir("write");
+    let tmp = temp_dir("write");
+    let dir = tmp.path();
     let out_dir = dir.join("out");
     std::fs::create_dir_all(out_dir.join("summary.json")).unwrap(); // a directory where the file goes
-    let path = scenario(&dir, "1.2", |s| s);
+    let path = scenario(dir, "1.2", |s| s);
     let out = run(&["simulate", path.to_str().unwrap(), "--method", "proposed", "--out", out_dir.to_str().unwrap(), "--no-plots"]);
     assert_error(&out, &["summary.json: cannot write"]);
     assert!(walk(&out_dir).iter().all(|p| !p.to_string_lossy().contains(".tmp-")), "{:?}", walk(&out_dir));
@@ -211,27 +210,27 @@ fn a_failed_write_names_the_file_and_leaves_no_partial_file() {
     std::fs::create_dir_all(out_dir.join("joint_angles.png")).unwrap();
     let out = run(&["simulate", path.to_str().unwrap(), "--method", "proposed", "--out", out_dir.to_str().unwrap()]);
     assert_error(&out, &["joint_angles.png: cannot write"]);
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn scenario_mistakes_are_named_and_a_cut_run_is_said() {
-    let dir = temp_dir("scenario");
+    let tmp = temp_dir("scenario");
+    let dir = tmp.path();
     let o = dir.join("o");
     let sim = |path: &Path| run(&["simulate", path.to_str().unwrap(), "--method", "proposed", "--out", o.to_str().unwrap(), "--no-plots"]);
-    assert_error(&sim(&scenario(&dir, "0.0004", |s| s)), &["timing.duration", "less than one control step"]);
-    assert_error(&sim(&scenario(&dir, "1.5", |s| s.replacen("time = 1.0", "time = -1.0", 1))), &["waypoints[0].time"]);
-    assert_error(&sim(&scenario(&dir, "1.5", |s| s.replace("dls_max = 0.01", "dls_max = -0.01"))), &["controller.dls_max", "-0.01"]);
-    assert_error(&sim(&scenario(&dir, "1.5", |s| s.replace("integrator = \"semi-implicit-euler\"", "integrator = \"rk4\""))), &["timing.integrator", "M_ii / D_ii"]);
-    let out = sim(&scenario(&dir, "1.5", |s| s));
+    assert_error(&sim(&scenario(dir, "0.0004", |s| s)), &["timing.duration", "less than one control step"]);
+    assert_error(&sim(&scenario(dir, "1.5", |s| s.replacen("time = 1.0", "time = -1.0", 1))), &["waypoints[0].time"]);
+    assert_error(&sim(&scenario(dir, "1.5", |s| s.replace("dls_max = 0.01", "dls_max = -0.01"))), &["controller.dls_max", "-0.01"]);
+    assert_error(&sim(&scenario(dir, "1.5", |s| s.replace("integrator = \"semi-implicit-euler\"", "integrator = \"rk4\""))), &["timing.integrator", "M_ii / D_ii"]);
+    let out = sim(&scenario(dir, "1.5", |s| s));
     assert!(out.status.success(), "{}", stderr(&out));
     assert!(String::from_utf8_lossy(&out.stdout).contains("note: the run stops at 1.5 s, before the last waypoint (7 s)"));
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn a_symlinked_scenario_resolves_the_robot_beside_its_target() {
-    let dir = temp_dir("symlink");
+    let tmp = temp_dir("symlink");
+    let dir = tmp.path();
     let link = dir.join("b.toml");
     std::os::unix::fs::symlink(format!("{ROOT}/robots/scenarios/blasting-b.toml"), &link).unwrap();
     // The link itself loads (its robot = "../arm6-ball.urdf" is beside the target, not the link).
@@ -246,5 +245,4 @@ fn a_symlinked_scenario_resolves_the_robot_beside_its_target() {
     std::os::unix::fs::symlink(real.join("scenarios/short.toml"), &link2).unwrap();
     let out = run(&["simulate", link2.to_str().unwrap(), "--method", "proposed", "--out", dir.join("o").to_str().unwrap(), "--no-plots"]);
     assert!(out.status.success(), "{}", stderr(&out));
-    std::fs::remove_dir_all(&dir).ok();
 }
