@@ -27,8 +27,7 @@ fn wait_config(session: &zenoh::Session) -> Value {
 
 #[test]
 fn without_credentials_nothing_is_accepted_and_acl_separates_plant_and_operator() {
-    let dir = std::env::temp_dir().join(format!("brace-auth-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = brace_testkit::TempDir::new("auth");
     let users = dir.join("users.txt");
     std::fs::write(&users, "plant:plant-secret\noperator:operator-secret\n").unwrap();
     let shipped = std::fs::read_to_string(repo().join("controller-service/config/hardened.json5")).unwrap();
@@ -109,5 +108,4 @@ fn without_credentials_nothing_is_accepted_and_acl_separates_plant_and_operator(
     // And the intruder's states never reached the controller: the next plant state with a stamp
     // before the intruder's is still accepted (the last accepted stamp is the plant's).
     assert!(step(&plant, "brace/sawyer", &state(1_500_000_000, 1000), Format::Json).is_ok(), "no intruder state was accepted");
-    let _ = std::fs::remove_dir_all(&dir);
 }

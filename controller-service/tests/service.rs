@@ -402,8 +402,7 @@ fn two_services_two_robots_one_client() {
     let path_b = scenario("blasting-a");
     let a = Service::start(&["--scenario", path_a.to_str().unwrap(), "--method", "proposed-descent", "--robot-id", "sawyer"]);
     // The second service joins the first one's network.
-    let dir = std::env::temp_dir().join(format!("brace-two-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = brace_testkit::TempDir::new("service-two");
     let zconf = dir.join("b.json5");
     std::fs::write(&zconf, format!("{{ connect: {{ endpoints: [\"tcp/127.0.0.1:{}\"] }} }}", a.port)).unwrap();
     let b = Service::start(&["--scenario", path_b.to_str().unwrap(), "--method", "mke-damped", "--robot-id", "blaster", "--zenoh-config", zconf.to_str().unwrap()]);
@@ -430,14 +429,12 @@ fn two_services_two_robots_one_client() {
     }
     robots.sort();
     assert_eq!(robots, ["blaster", "sawyer"]);
-    let _ = std::fs::remove_dir_all(&dir);
     let _ = Method::ALL;
 }
 
 #[test]
 fn config_file_serves_several_controllers() {
-    let dir = std::env::temp_dir().join(format!("brace-cfg-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = brace_testkit::TempDir::new("service-cfg");
     let file = dir.join("service.toml");
     std::fs::write(
         &file,
@@ -471,7 +468,6 @@ key_prefix = "lab/cell2/blaster"
     let b = wait_ready(&session, "lab/cell2/blaster");
     assert_eq!(b["method"], "proposed");
     assert!(step(&session, "lab/cell2/blaster", &start_state("blasting-b", 0, 0), Format::Json).is_ok());
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -494,8 +490,7 @@ fn bad_command_lines_and_files_exit_2_naming_the_problem() {
 
 #[test]
 fn external_reference_and_measured_wrench_when_switched_on_refused_when_off() {
-    let dir = std::env::temp_dir().join(format!("brace-ref-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = brace_testkit::TempDir::new("service-ref");
     let file = dir.join("service.toml");
     let path = scenario("heavy-lift");
     std::fs::write(
@@ -573,5 +568,4 @@ fn external_reference_and_measured_wrench_when_switched_on_refused_when_off() {
     wait_status(&off, Duration::from_secs(3), |v| v["last_error"]["field"] == "wrench");
     let c = step(&session, "brace/off", &state(0), Format::Json).unwrap();
     assert!(c.position_error < 1e-6 && c.tau_r.iter().any(|t| t.abs() > 1.0), "the off controller follows the scenario");
-    let _ = std::fs::remove_dir_all(&dir);
 }

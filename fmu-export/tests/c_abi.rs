@@ -383,7 +383,7 @@ fn bad_instantiation_returns_null_with_a_message() {
     check(&guid, &uri, 1, "does not match");
     std::fs::write(dir.join("robot.urdf"), &urdf).unwrap();
     // A path with a space, percent-encoded, works.
-    let spaced = tempfile::Builder::new().prefix("brace fmu ").tempdir().unwrap();
+    let spaced = brace_testkit::TempDir::new("fmu spaced");
     brace_fmu_package::write_unpacked(&fmu.contents, spaced.path()).unwrap();
     let spaced_uri = file_uri(&spaced.path().join("resources"));
     assert!(spaced_uri.contains("%20"));

@@ -87,7 +87,7 @@ fn guid_is_a_content_hash_checked_on_reload() {
     let m = stage(&scenario_path("heavy-lift"), Method::Mke).unwrap();
     assert_ne!(a.guid, m.guid, "the method start value is part of the content");
     assert!(a.guid.len() == 38 && a.guid.starts_with('{') && a.guid.ends_with('}'));
-    let dir = tempfile::tempdir().unwrap();
+    let dir = brace_testkit::TempDir::new("fmu-package");
     write_unpacked(&a, dir.path()).unwrap();
     let reloaded = load_resources(&dir.path().join("resources")).unwrap();
     assert_eq!(reloaded.guid, a.guid);

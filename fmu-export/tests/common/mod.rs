@@ -43,14 +43,14 @@ pub fn scenario_path(name: &str) -> PathBuf {
 
 /// An unpacked FMU (without binaries/) in a temporary folder.
 pub struct Unpacked {
-    pub dir: tempfile::TempDir,
+    pub dir: brace_testkit::TempDir,
     pub contents: FmuContents,
 }
 
 impl Unpacked {
     pub fn new(scenario: &str, method: Method) -> Unpacked {
         let contents = stage(&scenario_path(scenario), method).unwrap();
-        let dir = tempfile::tempdir().unwrap();
+        let dir = brace_testkit::TempDir::new("fmu-unpacked");
         write_unpacked(&contents, dir.path()).unwrap();
         Unpacked { dir, contents }
     }
