@@ -45,20 +45,6 @@ impl MkeCore {
     }
 }
 
-fn stateless_memory(method: Method) -> ControllerMemory {
-    ControllerMemory {
-        version: MEMORY_VERSION,
-        method,
-        has_previous: false,
-        previous_time: 0.0,
-        previous_desired_velocity: Vec::new(),
-        previous_limit_pattern: Vec::new(),
-        previous_limit_blend: Vec::new(),
-        previous_limit_blend_rate: Vec::new(),
-        previous_null_integral: Vec::new(),
-    }
-}
-
 fn check_memory(method: Method, memory: &ControllerMemory) -> Result<(), ControlError> {
     if memory.version != MEMORY_VERSION || memory.method != method {
         return Err(ControlError::BadMemory(format!(
@@ -94,8 +80,17 @@ macro_rules! mke_controller {
             }
             fn commit(&mut self) {}
             fn reset(&mut self) {}
-            fn memory(&self) -> ControllerMemory {
-                stateless_memory($method)
+            fn memory_into(&self, out: &mut ControllerMemory) {
+                // Stateless: the empty memory, written in place.
+                out.version = MEMORY_VERSION;
+                out.method = $method;
+                out.has_previous = false;
+                out.previous_time = 0.0;
+                out.previous_desired_velocity.clear();
+                out.previous_limit_pattern.clear();
+                out.previous_limit_blend.clear();
+                out.previous_limit_blend_rate.clear();
+                out.previous_null_integral.clear();
             }
             fn restore(&mut self, memory: &ControllerMemory) -> Result<(), ControlError> {
                 check_memory($method, memory)

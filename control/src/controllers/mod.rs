@@ -397,6 +397,24 @@ pub struct ControllerMemory {
     pub previous_null_integral: Vec<f64>,
 }
 
+impl ControllerMemory {
+    /// The memory of `method` with no previous step and empty vectors (a stateless method's whole
+    /// memory; the buffer [`Controller::memory_into`] fills for the others).
+    pub fn empty(method: Method) -> Self {
+        ControllerMemory {
+            version: MEMORY_VERSION,
+            method,
+            has_previous: false,
+            previous_time: 0.0,
+            previous_desired_velocity: Vec::new(),
+            previous_limit_pattern: Vec::new(),
+            previous_limit_blend: Vec::new(),
+            previous_limit_blend_rate: Vec::new(),
+            previous_null_integral: Vec::new(),
+        }
+    }
+}
+
 /// One control law: state and target in, joint torques and diagnostics out.
 ///
 /// A controller is built for one model and must be stepped with that model: its workspace caches
@@ -420,9 +438,20 @@ pub trait Controller: Send {
     }
     /// Forgets the memory (as at the first step).
     fn reset(&mut self);
-    /// A copy of the memory.
-    fn memory(&self) -> ControllerMemory;
-    /// Restores memory saved by [`Controller::memory`] of the same method and model size.
+    /// Writes the memory into `out`, reusing its vectors (cleared, then filled). Allocation-free
+    /// when `out`'s vectors have the capacity, as one made by [`Controller::memory`] of this
+    /// controller has: a transaction saves the memory this way into a buffer allocated once.
+    /// An uncommitted compute is not part of the memory.
+    fn memory_into(&self, out: &mut ControllerMemory);
+    /// A copy of the memory ([`Controller::memory_into`] a new buffer; allocates).
+    fn memory(&self) -> ControllerMemory {
+        let mut memory = ControllerMemory::empty(self.method());
+        self.memory_into(&mut memory);
+        memory
+    }
+    /// Restores memory saved by [`Controller::memory`] (or [`Controller::memory_into`]) of the
+    /// same method and model size, checked in full before anything changes. Drops an uncommitted
+    /// compute. Allocation-free when it succeeds (only an error allocates, for its message).
     fn restore(&mut self, memory: &ControllerMemory) -> Result<(), ControlError>;
     /// The parameters in use.
     fn params(&self) -> &ControllerParams;

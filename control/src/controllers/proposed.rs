@@ -300,18 +300,20 @@ impl NullSpaceCore {
         self.previous_null_integral.fill(0.0);
     }
 
-    fn memory(&self) -> ControllerMemory {
-        ControllerMemory {
-            version: MEMORY_VERSION,
-            method: self.method(),
-            has_previous: self.has_previous,
-            previous_time: self.previous_time,
-            previous_desired_velocity: self.previous_desired_velocity.as_slice().to_vec(),
-            previous_limit_pattern: self.previous_limit_pattern.clone(),
-            previous_limit_blend: self.previous_limit_blend.clone(),
-            previous_limit_blend_rate: self.previous_limit_blend_rate.clone(),
-            previous_null_integral: self.previous_null_integral.as_slice().to_vec(),
+    fn memory_into(&self, out: &mut ControllerMemory) {
+        fn fill<T: Copy>(to: &mut Vec<T>, from: &[T]) {
+            to.clear();
+            to.extend_from_slice(from);
         }
+        out.version = MEMORY_VERSION;
+        out.method = self.method();
+        out.has_previous = self.has_previous;
+        out.previous_time = self.previous_time;
+        fill(&mut out.previous_desired_velocity, self.previous_desired_velocity.as_slice());
+        fill(&mut out.previous_limit_pattern, &self.previous_limit_pattern);
+        fill(&mut out.previous_limit_blend, &self.previous_limit_blend);
+        fill(&mut out.previous_limit_blend_rate, &self.previous_limit_blend_rate);
+        fill(&mut out.previous_null_integral, self.previous_null_integral.as_slice());
     }
 
     fn restore(&mut self, m: &ControllerMemory) -> Result<(), ControlError> {
@@ -441,8 +443,8 @@ macro_rules! null_space_controller {
             fn reset(&mut self) {
                 self.0.reset()
             }
-            fn memory(&self) -> ControllerMemory {
-                self.0.memory()
+            fn memory_into(&self, out: &mut ControllerMemory) {
+                self.0.memory_into(out)
             }
             fn restore(&mut self, memory: &ControllerMemory) -> Result<(), ControlError> {
                 self.0.restore(memory)
