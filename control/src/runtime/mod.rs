@@ -405,9 +405,11 @@ impl RuntimeSnapshot {
 }
 
 /// The part of a runtime that [`Runtime::step`] changes before it knows whether the step succeeds,
-/// saved into buffers allocated once.
+/// saved into buffers allocated once: the runtime's own state and the controller's memory (which
+/// the advance commits).
 #[derive(Clone, Debug)]
 struct StepUndo {
+    controller: ControllerMemory,
     q: Vec<f64>,
     qd: Vec<f64>,
     wrench: [f64; 6],
@@ -424,8 +426,10 @@ struct StepUndo {
 }
 
 impl StepUndo {
-    fn new(n: usize, np: usize, q_virtual: &[f64]) -> Self {
+    /// `controller`: the controller's memory, whose vectors have the sizes every later save needs.
+    fn new(controller: ControllerMemory, n: usize, np: usize, q_virtual: &[f64]) -> Self {
         StepUndo {
+            controller,
             q: vec![0.0; n],
             qd: vec![0.0; n],
             wrench: [0.0; 6],
@@ -480,12 +484,8 @@ pub struct Runtime {
     // Safety memory.
     previous_tau: Vec<f64>,
     previous_tau_time: Option<f64>,
-    /// What [`Runtime::step`] puts back when its step fails after advancing.
+    /// What [`Runtime::step`] puts back when its step fails.
     undo: StepUndo,
-    /// Set when a failed [`Runtime::step`] was rolled back after its advance had committed the
-    /// answer at this time: the next [`Runtime::advance`] from this time integrates with that
-    /// answer's accelerations without computing or committing it again.
-    committed_at: Option<f64>,
     // Time bookkeeping.
     time: f64,
     steps: u64,
@@ -558,6 +558,8 @@ impl Runtime {
         let effort = physical.iter().map(|&i| model.joints[i].limits.effort).collect();
         let np = physical.len();
         let nvj = virtual_index.len();
+        // Built here, outside the hot path: a buffer with the sizes of this controller's memory.
+        let undo = StepUndo::new(controller.memory(), n, np, &start_q_virtual);
         let mut runtime = Runtime {
             scenario_name: scenario.name.clone(),
             trajectory: scenario.trajectory.clone(),
@@ -582,8 +584,7 @@ impl Runtime {
             outputs_time: 0.0,
             previous_tau: vec![0.0; np],
             previous_tau_time: None,
-            undo: StepUndo::new(n, np, &start_q_virtual),
-            committed_at: None,
+            undo,
             time: 0.0,
             steps: 0,
             start_q,
@@ -936,10 +937,7 @@ impl Runtime {
         if h / self.plant_step > MAX_SUB_STEPS {
             return Err(RuntimeError::BadTime { what: "step", value: h, problem: "needs more than 1e7 virtual-joint sub-steps" });
         }
-        // After a rolled-back [`Runtime::step`] the answer at `time` is committed already.
-        let committed = self.committed_at.is_some_and(|t| t.to_bits() == time.to_bits());
-        let pending_current = self.outputs_current(time) && self.pending;
-        if !(committed || pending_current) {
+        if !(self.outputs_current(time) && self.pending) {
             self.compute(time)?;
         }
         self.virtual_scratch.copy_from(&self.virtual_state);
@@ -948,10 +946,7 @@ impl Runtime {
             let joint = self.virtual_names[v % self.virtual_names.len().max(1)].clone();
             return Err(RuntimeError::NonFiniteState { joint, time });
         }
-        if !committed {
-            self.controller.commit();
-        }
-        self.committed_at = None;
+        self.controller.commit();
         self.pending = false;
         self.virtual_state.copy_from(&self.virtual_scratch);
         self.previous_tau.copy_from_slice(&self.outputs.tau);
@@ -964,17 +959,18 @@ impl Runtime {
 
     /// One closed-loop step as a transaction: when `from` is given, [`Runtime::advance`] over
     /// `[from, time]`; then the measured wrench (if given) and state; then the answer at `time`.
-    /// Allocation-free.
+    /// Allocation-free (an error allocates only its message).
     ///
-    /// On any error the runtime answers as if the call never happened: inputs, virtual joints,
-    /// torque memory, time and the last outputs are put back. The one thing that cannot be taken
-    /// back without allocating is the controller's commit of the answer at `from` (done by the
-    /// advance); it is kept and marked, and the next advance from `from` integrates with that
-    /// answer's saved accelerations instead of computing and committing it again, which is what
-    /// it would have done. (So a tunable change between a failed step and the next one does not
-    /// change the answer at `from`, which was published with the old values anyway.)
+    /// On any error the runtime and its controller are put back as before the call: inputs,
+    /// virtual joints, torque memory, time, the last outputs, and the controller memory, so the
+    /// commit of the answer at `from` done by the advance is undone too. The next
+    /// `step(Some(from), ..)` then advances from `from` exactly as if the failed call never came:
+    /// same torques, bit for bit, as a runtime that never saw it. One thing is not kept: the
+    /// controller's uncommitted answer at `from` (its scratch may have been overwritten by the
+    /// failed compute), so that advance computes the answer at `from` again (the same one, from
+    /// the same inputs and memory) before committing it.
     pub fn step(&mut self, from: Option<f64>, time: f64, q: &[f64], qd: &[f64], wrench: Option<&[f64; 6]>) -> Result<&RuntimeOutputs, RuntimeError> {
-        self.save_undo();
+        self.save_undo(from.is_some());
         let advanced = match from {
             Some(t0) => {
                 // On error advance changes nothing.
@@ -998,8 +994,13 @@ impl Runtime {
         }
     }
 
-    fn save_undo(&mut self) {
+    /// Saves what a step may change into the preallocated [`StepUndo`]; the controller memory
+    /// only when the step advances (only an advance commits).
+    fn save_undo(&mut self, advances: bool) {
         let u = &mut self.undo;
+        if advances {
+            self.controller.memory_into(&mut u.controller);
+        }
         u.q.copy_from_slice(&self.q);
         u.qd.copy_from_slice(&self.qd);
         u.wrench = self.wrench;
@@ -1030,14 +1031,24 @@ impl Runtime {
         self.time = u.time;
         self.steps = u.steps;
         self.outputs.status = u.status;
+        if self.options.external_wrench {
+            // A failed compute may have handed the new wrench to the controller; the saved one is
+            // finite (it was accepted), so this cannot fail.
+            let [fx, fy, fz, mx, my, mz] = u.wrench;
+            let _ = self.controller.set_wrench(Vector3::new(fx, fy, fz), Vector3::new(mx, my, mz));
+        }
         match advanced {
             Some(t0) => {
-                // The outputs hold the answer at t0 (computed before or by the advance), current
-                // again, and committed.
+                // Undo the advance's commit. The memory was written by this controller into a
+                // buffer of its sizes, so the restore passes its checks and allocates nothing.
+                let restored = self.controller.restore(&u.controller);
+                debug_assert!(restored.is_ok(), "restoring the saved controller memory: {restored:?}");
+                // The outputs hold the answer at t0 to the restored inputs (computed before the
+                // call or by the advance): current again. The controller no longer holds it
+                // uncommitted (restore drops that), so the next advance from t0 computes it again.
                 self.outputs_time = t0;
                 self.outputs_valid = true;
-                self.pending = true;
-                self.committed_at = Some(t0);
+                self.pending = false;
             }
             None => {
                 self.outputs_time = u.outputs_time;
@@ -1051,7 +1062,6 @@ impl Runtime {
     /// Back to the start: controller memory, virtual joints, safety memory, time; inputs back to
     /// the start state. Tunables and options are kept.
     pub fn reset(&mut self) {
-        self.committed_at = None;
         self.controller.reset();
         self.virtual_state = VirtualJointState::at_rest(&self.start_q_virtual);
         self.virtual_scratch = VirtualJointState::at_rest(&self.start_q_virtual);
@@ -1187,7 +1197,6 @@ impl Runtime {
         self.outputs.copy_from(o);
         self.outputs_valid = s.outputs_valid;
         self.outputs_time = s.outputs_time;
-        self.committed_at = None;
         // The controller's uncommitted compute is not part of the memory: the next advance recomputes.
         self.pending = false;
         Ok(())
