@@ -506,3 +506,97 @@ fn a_failed_transactional_step_is_rolled_back() {
         }
     }
 }
+
+#[test]
+fn a_failed_step_undoes_the_controller_commit_for_every_method() {
+    // [ok, ok, failures, ok x 50] against [ok, ok, ok x 50], for every method and scenario
+    // (heavy-lift-payload runs the null-space integral, whose state is in the controller memory).
+    // Every failure comes after the advance over [t1, t2] has committed the answer at t1: input
+    // errors (NaN, wrong lengths) and one the controller itself refuses (finite velocities whose
+    // dynamics overflow). After them the whole snapshot (controller memory included) equals the
+    // one of the runtime that never saw them, and the next 50 steps give the same torques and
+    // memory, bit for bit. Second variant: a measured wrench per step and a tunable changed
+    // between the failures and the next step (the answer at t1 is then computed again with it,
+    // as in the runtime that never failed).
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<u64>>();
+    let memory = |rt: &Runtime| serde_json::to_string(&rt.snapshot().memory).unwrap();
+    for name in ["heavy-lift", "heavy-lift-payload", "blasting-a", "blasting-b"] {
+        let s = scenario(name);
+        for method in Method::ALL {
+            for variant in ["plain", "wrench+tunable"] {
+                let external = variant != "plain";
+                let make = || {
+                    let mut options = RuntimeOptions::new(method);
+                    options.external_wrench = external;
+                    Runtime::new(&s, options).unwrap()
+                };
+                let (mut a, mut b) = (make(), make());
+                let q0 = a.start_q().to_vec();
+                let np = q0.len();
+                let t = |k: usize| k as f64 * 1e-3;
+                let state = |k: usize| -> (Vec<f64>, Vec<f64>) {
+                    let t = t(k);
+                    let w = |j: usize| 2.0 + j as f64;
+                    (
+                        q0.iter().enumerate().map(|(j, q)| q + 0.02 * (w(j) * t).sin()).collect(),
+                        (0..np).map(|j| 0.02 * w(j) * (w(j) * t).cos()).collect(),
+                    )
+                };
+                let wrench = |k: usize| [1.0, -2.0, 30.0 + 0.5 * (10.0 * t(k)).sin(), 0.1, 0.0, 0.05];
+                let step = |rt: &mut Runtime, k: usize| -> Vec<f64> {
+                    let (q, qd) = state(k);
+                    let w = wrench(k);
+                    let from = (k > 0).then(|| t(k - 1));
+                    rt.step(from, t(k), &q, &qd, external.then_some(&w)).unwrap().tau.clone()
+                };
+                let what = format!("{name} {method} {variant}");
+                for k in 0..2 {
+                    assert_eq!(bits(&step(&mut a, k)), bits(&step(&mut b, k)), "{what} step {k}");
+                }
+                let before = a.snapshot().to_bytes();
+                assert!(b.snapshot().to_bytes() == before, "{what}: identical before the failures");
+                let (q, qd) = state(2);
+                let w = wrench(2);
+                let mut nan_q = q.clone();
+                nan_q[1] = f64::NAN;
+                let failures: [(&str, Vec<f64>, Vec<f64>); 4] = [
+                    ("NaN q", nan_q, qd.clone()),
+                    ("short q", q[..np - 1].to_vec(), qd.clone()),
+                    ("long qd", q.clone(), [qd.clone(), vec![0.0]].concat()),
+                    ("overflowing qd", q.clone(), vec![1e200; np]),
+                ];
+                for (kind, q, qd) in &failures {
+                    let e = b.step(Some(t(1)), t(2), q, qd, external.then_some(&w)).unwrap_err();
+                    let expected = match *kind {
+                        "NaN q" => matches!(&e, RuntimeError::Input { input, .. } if input.starts_with("q.")),
+                        "short q" | "long qd" => matches!(e, RuntimeError::WrongLength { .. }),
+                        _ => matches!(e, RuntimeError::Control { .. }),
+                    };
+                    assert!(expected, "{what} {kind}: {e}");
+                    assert!(b.snapshot().to_bytes() == before, "{what} {kind}: the runtime (controller memory included) is put back");
+                    assert_eq!(memory(&b), memory(&a), "{what} {kind}: controller memory put back");
+                    assert_eq!((b.time().to_bits(), b.steps()), (a.time().to_bits(), a.steps()), "{what} {kind}");
+                    // The answer at t1 is current again and the same.
+                    assert_eq!(bits(&b.outputs(t(1)).unwrap().tau), bits(&a.outputs(t(1)).unwrap().tau), "{what} {kind}: outputs at t1");
+                }
+                if external {
+                    for rt in [&mut a, &mut b] {
+                        let kp = rt.tunable("kp.x").unwrap();
+                        rt.set_tunable("kp.x", 1.1 * kp).unwrap();
+                    }
+                }
+                let mut integral = 0.0_f64;
+                for k in 2..52 {
+                    let (ta, tb) = (step(&mut a, k), step(&mut b, k));
+                    assert_eq!(bits(&ta), bits(&tb), "{what} step {k}: torques differ after the rolled-back step");
+                    assert_eq!(memory(&a), memory(&b), "{what} step {k}: controller memory differs");
+                    integral = integral.max(a.snapshot().memory.previous_null_integral.iter().fold(0.0, |m, z| m.max(z.abs())));
+                }
+                assert!(a.snapshot().to_bytes() == b.snapshot().to_bytes(), "{what}: whole state after 50 steps");
+                // The payload scenario's proposed methods carry a non-zero null-space integral.
+                let integrating = name == "heavy-lift-payload" && matches!(method, Method::Proposed | Method::ProposedDescent);
+                assert_eq!(integral > 0.0, integrating, "{what}: null-space integral {integral}");
+            }
+        }
+    }
+}
