@@ -123,6 +123,17 @@ fn control_steps_allocate_nothing() {
                 }
             });
             assert_eq!(count, 0, "{name} {method} (payload body {carried}): a control step or the torque-rate meter allocated {count} times");
+            // Saving the memory into a buffer made by memory() and restoring it (what a failed
+            // Runtime::step does) allocates nothing; the round trip changes nothing.
+            let mut saved = controller.memory();
+            let count = allocations_during(|| {
+                controller.memory_into(&mut saved);
+                controller.restore(&saved).unwrap();
+                controller.memory_into(&mut saved);
+            });
+            assert_eq!(count, 0, "{name} {method} (payload body {carried}): memory_into + restore allocated {count} times");
+            assert_eq!(saved, controller.memory(), "{name} {method}: memory_into writes what memory() gives");
+            assert_eq!(saved.previous_null_integral.len(), if matches!(method, Method::Mke | Method::MkeDamped) { 0 } else { n });
         }
     }
 }
@@ -130,7 +141,7 @@ fn control_steps_allocate_nothing() {
 #[test]
 fn runtime_steps_allocate_nothing() {
     use brace_control::controllers::Method;
-    use brace_control::runtime::{ExternalReference, Runtime, RuntimeOptions, SafetyOptions};
+    use brace_control::runtime::{ExternalReference, Runtime, RuntimeError, RuntimeOptions, SafetyOptions};
     use brace_control::scenario::Scenario;
     for file in ["heavy-lift", "blasting-b"] {
         let scenario = Scenario::load(format!("{}/../robots/scenarios/{file}.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
@@ -176,6 +187,37 @@ fn runtime_steps_allocate_nothing() {
                     }
                 });
                 assert_eq!(count, 0, "{file} {method} external={external}: Runtime::step allocated {count} times");
+                // Failing steps, after their advance (which they undo, controller commit included):
+                // the one the controller refuses (finite velocities whose dynamics overflow)
+                // allocates nothing; an input error allocates only its message, exactly what the
+                // setter alone allocates for the same error.
+                let from = Some(11e-3);
+                let overflow = vec![1e200; qd.len()];
+                let count = allocations_during(|| {
+                    assert!(matches!(rt.step(from, 12e-3, &q, &overflow, Some(&wrench)), Err(RuntimeError::Control { .. })));
+                });
+                assert_eq!(count, 0, "{file} {method} external={external}: a step the controller refuses allocated {count} times");
+                let mut nan_q = q.clone();
+                nan_q[1] = f64::NAN;
+                for (what, bad_q) in [("NaN q", nan_q), ("short q", q[1..].to_vec())] {
+                    let message = allocations_during(|| {
+                        assert!(rt.set_state(&bad_q, &qd).is_err());
+                    });
+                    let count = allocations_during(|| {
+                        assert!(rt.step(from, 12e-3, &bad_q, &qd, Some(&wrench)).is_err());
+                    });
+                    assert!(message > 0, "{what}: the error names the joints");
+                    assert_eq!(count, message, "{file} {method} external={external} {what}: a failed step allocated {count} times, its error {message}");
+                }
+                // The steps after the failures (the first one computes the answer at 11 ms again).
+                let count = allocations_during(|| {
+                    for k in 12..16 {
+                        let time = k as f64 * 1e-3;
+                        q[0] += 1e-4;
+                        assert!(rt.step(Some(time - 1e-3), time, &q, &qd, Some(&wrench)).unwrap().tau[0].is_finite());
+                    }
+                });
+                assert_eq!(count, 0, "{file} {method} external={external}: a step after failed ones allocated {count} times");
             }
         }
     }
