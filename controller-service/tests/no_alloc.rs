@@ -50,5 +50,38 @@ fn decode_accept_encode_allocates_nothing() {
         let after = brace_testkit::allocations();
         assert_eq!(after - before, 0, "{name} {method}: {} allocations in 45 steps", after - before);
         assert!(out.len() > 100);
+        // States the controller refuses after the advance (finite velocities whose dynamics
+        // overflow), three in a row: the rolled-back step allocates nothing; only the error's
+        // message is built (engine.rs turns the runtime error into a String), the same number of
+        // allocations each time. The next states again allocate nothing.
+        let last = state.clone();
+        let mut failures = Vec::new();
+        for value in [1e200, -1e300, 1e160] {
+            let mut bad = last.clone();
+            bad.stamp_ns += 1_000_000;
+            bad.seq += 1;
+            bad.velocity.iter_mut().for_each(|v| *v = value);
+            failures.push(brace_testkit::allocations_during(|| {
+                assert!(matches!(engine.accept(&bad, false), Err(brace_service::engine::EngineError::Controller(_))));
+            }));
+        }
+        // The message: `RuntimeError::to_string()`, a String grown while it is formatted.
+        assert!(failures.iter().all(|&c| c == failures[0] && c <= 8), "{name} {method}: failed steps allocated {failures:?}");
+        let next: Vec<JointState> = (1..6)
+            .map(|k| {
+                let mut s = last.clone();
+                s.stamp_ns += k * 1_000_000;
+                s.seq += k as u64;
+                s.position.iter_mut().for_each(|p| *p += 1e-4 * k as f64);
+                s
+            })
+            .collect();
+        let count = brace_testkit::allocations_during(|| {
+            for s in &next {
+                engine.accept(s, false).unwrap().encode_into(Format::ZenohExt, &mut out);
+            }
+        });
+        assert_eq!(count, 0, "{name} {method}: {count} allocations in the 5 steps after the failed ones");
     }
 }
+
