@@ -26,6 +26,11 @@
 //! are marked failed (`status = failed`) and no torque is given: shells report the error and never
 //! repeat a stale torque as if it were an answer.
 //!
+//! [`Runtime::step`] runs `advance(from, t - from)`, the setters and `outputs(t)` as one
+//! transaction (what the service calls): on any error it puts back everything it changed, the
+//! controller memory included (the advance's commit is undone from a copy saved into a buffer
+//! allocated once), so the next step is answered exactly as if the failed one never came.
+//!
 //! ```
 //! use brace_control::runtime::{Runtime, RuntimeOptions};
 //! use brace_control::controllers::Method;
