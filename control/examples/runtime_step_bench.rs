@@ -36,7 +36,7 @@ fn main() {
         let mut step = |rt: &mut Runtime| {
             let (q, qd) = &states[k % BATCH];
             let time = k as f64 * 1e-3;
-            let from = (k > 0).then(|| time - 1e-3);
+            let from = (k > 0).then_some(time - 1e-3);
             black_box(rt.step(from, time, black_box(q), qd, None).expect("step").tau[0]);
             k += 1;
         };
