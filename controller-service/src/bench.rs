@@ -2,16 +2,21 @@
 //! against a bare Zenoh echo measured in the same run with the same session config and payload size.
 //!
 //! The benchmark starts two child processes of this binary on free loopback ports: the service
-//! (one controller) and `brace-service echo` (republishes `bench/echo/ping` on `bench/echo/pong`).
-//! One client session connects to both. Phases, in this order, in one run:
+//! (one controller; with `--bench-echo-bytes` it also serves a bare echo on its own session,
+//! `bench/echo-in/ping` -> `bench/echo-in/pong`) and `brace-service echo` (its own process,
+//! `bench/echo/ping` -> `bench/echo/pong`). One client session connects to both. Phases, in this
+//! order, in one run:
 //! 1. closed loop at `--rate` for `--duration` s: the built-in plant publishes its state, the
 //!    service answers, the plant holds the latest command for one period (zero-order hold; a
 //!    command not there at the next tick is waited for, at most 50 ms);
-//!    latency = command received - state sent (same process, same monotonic clock). Half a period
-//!    after each state the same bytes go to the echo (`bench/echo/ping` -> `bench/echo/pong`), which
-//!    answers each with a payload of a command's size, so the floor is measured at the same rate,
-//!    with the same payload sizes both ways, QoS (priority `RealTime`, express, `Drop`), encoding
-//!    and session config (`--zenoh-config` applies to all three sessions), interleaved;
+//!    latency = command received - state sent (same process, same monotonic clock). A third and
+//!    two thirds of a period after each state the same bytes go to the two echoes, which answer
+//!    each with a payload of a command's size, so both floors are measured at the same rate, with
+//!    the same payload sizes both ways, QoS (priority `RealTime`, express, `Drop`), encoding and
+//!    session config (`--zenoh-config` applies to all three sessions), interleaved. The echo in
+//!    the service's session shares the service's process, Zenoh runtime and threads: the
+//!    overhead above it is what the service's callback adds; the echo in its own process is the
+//!    floor of a second, idle process (`--no-session-echo` leaves only this one);
 //! 2. rate search: the states of phase 1 replayed open loop at increasing rates for
 //!    `--search-duration` s each; the highest rate at which every state got its command.
 //!
@@ -38,7 +43,7 @@ use std::path::PathBuf;
 use std::process::{Child, Command as Process, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
-use zenoh::bytes::{Encoding, ZBytes};
+use zenoh::bytes::ZBytes;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::{Session, Wait};
 
@@ -77,6 +82,10 @@ pub struct BenchArgs {
     /// same client and echo.
     #[arg(long)]
     service_exe: Option<PathBuf>,
+    /// Do not ask the service for its same-session echo (`--bench-echo-bytes`), e.g. for a
+    /// `--service-exe` build without it; the separate echo process stays the only floor.
+    #[arg(long)]
+    no_session_echo: bool,
 }
 
 /// Arguments of `echo`.
@@ -288,9 +297,51 @@ fn publisher<'a>(session: &'a Session, key: &str) -> Result<zenoh::pubsub::Publi
         .map_err(|e| format!("publisher {key}: {e}"))
 }
 
-/// The closed loop, with the echo interleaved half a period after each state. Returns the
-/// service's figures, the echo's and the states sent (encoded).
-fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize) -> Result<(Figures, Figures, Vec<Vec<u8>>), String> {
+/// One echo the closed loop pings: its key prefix, what the figures call it, and its samples.
+struct EchoProbe {
+    label: &'static str,
+    ping: zenoh::pubsub::Publisher<'static>,
+    pong: Collector,
+    sent: Vec<Option<Instant>>,
+    got: Vec<Option<Instant>>,
+}
+
+/// Sequence numbers of echo pings start here (far from the states').
+const ECHO_BASE: u64 = 1 << 40;
+
+impl EchoProbe {
+    fn new(session: &Session, prefix: &str, label: &'static str, count: usize) -> Result<Self, String> {
+        let ping = session
+            .declare_publisher(format!("{prefix}/ping"))
+            .congestion_control(CongestionControl::Drop)
+            .priority(Priority::RealTime)
+            .express(true)
+            .wait()
+            .map_err(|e| format!("publisher {prefix}/ping: {e}"))?;
+        Ok(EchoProbe { label, ping, pong: collector(session, &format!("{prefix}/pong"))?, sent: vec![None; count], got: vec![None; count] })
+    }
+
+    fn ping(&mut self, k: usize, bytes: &[u8], format: Format) -> Result<(), String> {
+        self.sent[k] = Some(Instant::now());
+        self.ping.put(bytes.to_vec()).encoding(format.encoding()).attachment(attachment(ECHO_BASE + k as u64, 0)).wait().map_err(|e| e.to_string())
+    }
+
+    fn drain(&mut self) {
+        drain(&self.pong.1, &mut self.got, ECHO_BASE);
+    }
+
+    fn figures(&self, rate: f64) -> Figures {
+        figures(self.label, rate, &self.sent, &self.got)
+    }
+}
+
+/// What [`closed_loop`] measured: the service's figures, each echo's, the states sent (encoded).
+type ClosedLoop = (Figures, Vec<Figures>, Vec<Vec<u8>>);
+
+/// The closed loop, with each echo of `echoes` interleaved: with m echoes, echo j is pinged
+/// (j + 1) / (m + 1) of a period after each state, with that state's bytes. Returns the service's
+/// figures, each echo's and the states sent (encoded).
+fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize, echoes: &[(&str, &'static str)]) -> Result<ClosedLoop, String> {
     let s = &setup.scenario;
     let model = &s.model;
     let n = model.nv();
@@ -308,9 +359,8 @@ fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize) -> Res
         .wait()
         .map_err(|e| format!("command subscriber: {e}"))?;
     let states_pub = publisher(session, "brace/bench/state")?;
-    let (_pong, pong_rx) = collector(session, "bench/echo/pong")?;
-    let ping = publisher(session, "bench/echo/ping")?;
-    let echo_base: u64 = 1 << 40;
+    let mut probes = echoes.iter().map(|&(prefix, label)| EchoProbe::new(session, prefix, label, count)).collect::<Result<Vec<_>, _>>()?;
+    let slots = probes.len() as u32 + 1;
     std::thread::sleep(Duration::from_millis(300));
     let mut plant = Plant::new(&s.plant_model, &s.q0, &vec![0.0; n], s.plant_wrench, s.integrator, s.plant_rate).map_err(|e| e.to_string())?;
     let period_s = 1.0 / rate;
@@ -321,18 +371,21 @@ fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize) -> Res
     let mut got = vec![None; count];
     let mut encoded: Vec<Vec<u8>> = Vec::with_capacity(count);
     let mut newest = 0u64;
-    let mut ping_sent = vec![None; count];
-    let mut pong_got = vec![None; count];
     let start = Instant::now() + Duration::from_millis(10);
-    for k in 0..count {
-        // The echo, half a period after each state: same payload, same rate, same conditions.
-        if k > 0 {
-            pace(start + period * (k - 1) as u32 + period / 2);
-            ping_sent[k - 1] = Some(Instant::now());
-            ping.put(encoded[k - 1].clone()).encoding(format.encoding()).attachment(attachment(echo_base + (k - 1) as u64, 0)).wait().map_err(|e| e.to_string())?;
-            if k % 64 == 0 {
-                drain(&pong_rx, &mut pong_got, echo_base);
+    // The echoes between state k - 1 and state k: same payload, same rate, same conditions.
+    let ping_all = |probes: &mut [EchoProbe], k: usize, bytes: &[u8]| -> Result<(), String> {
+        for (j, probe) in probes.iter_mut().enumerate() {
+            pace(start + period * k as u32 + period * (j as u32 + 1) / slots);
+            probe.ping(k, bytes, format)?;
+            if k % 64 == 63 {
+                probe.drain();
             }
+        }
+        Ok(())
+    };
+    for k in 0..count {
+        if k > 0 {
+            ping_all(&mut probes, k - 1, &encoded[k - 1])?;
         }
         pace(start + period * k as u32);
         // Zero-order hold of the freshest command. The previous state's command is waited for (at
@@ -362,9 +415,7 @@ fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize) -> Res
         encoded.push(bytes);
     }
     if let Some(last) = encoded.last() {
-        pace(start + period * (count - 1) as u32 + period / 2);
-        ping_sent[count - 1] = Some(Instant::now());
-        ping.put(last.clone()).encoding(format.encoding()).attachment(attachment(echo_base + (count - 1) as u64, 0)).wait().map_err(|e| e.to_string())?;
+        ping_all(&mut probes, count - 1, last)?;
     }
     std::thread::sleep(Duration::from_millis(500));
     while let Ok((seq, at, _)) = rx.try_recv() {
@@ -372,8 +423,10 @@ fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize) -> Res
             slot.get_or_insert(at);
         }
     }
-    drain(&pong_rx, &mut pong_got, echo_base);
-    Ok((figures("service state -> command", rate, &sent, &got), figures("zenoh echo (floor)", rate, &ping_sent, &pong_got), encoded))
+    for p in &mut probes {
+        p.drain();
+    }
+    Ok((figures("service state -> command", rate, &sent, &got), probes.iter().map(|p| p.figures(rate)).collect(), encoded))
 }
 
 /// Phase 3: open-loop replay at `rate` (states re-stamped after the last accepted stamp).
@@ -480,6 +533,7 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             .map(String::from)
             .into_iter()
             .chain(config_arg.iter().cloned())
+            .chain(if args.no_session_echo { Vec::new() } else { vec!["--bench-echo-bytes".to_string(), command_bytes.to_string()] })
             .collect();
     let _service = ChildProcess::start(args.service_exe.as_deref(), &service_args, "the service")?;
     let echo_args: Vec<String> = ["echo".to_string(), "--listen".into(), format!("tcp/127.0.0.1:{p_echo}"), "--reply-bytes".into(), command_bytes.to_string()]
@@ -523,7 +577,13 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         .wait()
         .map_err(|e| format!("status subscriber: {e}"))?;
     // Phase 2 first produces the states; the echo then sends the same bytes.
-    let (service, echo, states) = closed_loop(&session, &setup, args.rate, count)?;
+    let mut echoes = vec![("bench/echo", "zenoh echo, own process")];
+    if !args.no_session_echo {
+        echoes.push(("bench/echo-in", "zenoh echo, service's session"));
+    }
+    let (service, floors, states) = closed_loop(&session, &setup, args.rate, count, &echoes)?;
+    let echo = floors[0].clone();
+    let session_echo = floors.get(1).cloned();
     drop(status_sub);
     let inside = ServiceSide::from_statuses(status_rx.try_iter());
     let state_bytes = states.first().map_or(0, Vec::len);
@@ -552,7 +612,7 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
 
     println!("latency = answer received (first thing in the receiving callback) - state (or ping) sent (just before the put), one process, one clock");
     println!("{:<28} {:>8} {:>8} {:>6} {:>10} {:>10} {:>10}", "path", "sent", "received", "lost", "median_us", "p99_us", "max_us");
-    for f in [&echo, &service].into_iter().chain(search.iter()) {
+    for f in floors.iter().chain([&service]).chain(search.iter()) {
         let label = if f.path == "service open loop" { format!("{} {} Hz", f.path, f.rate_hz) } else { f.path.clone() };
         println!("{:<28} {:>8} {:>8} {:>6} {:>10.1} {:>10.1} {:>10.1}", label, f.sent, f.received, f.lost, f.median_us, f.p99_us, f.max_us);
     }
@@ -564,12 +624,21 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         inside.windows, inside.callback_median_us, inside.callback_p99_us, inside.step_median_us, inside.step_p99_us
     );
     println!(
-        "overhead above the echo: median {:.1} us (target <= step + 20 us = {:.1} us back to back, {:.1} us with the paced step); p99 {:.1} us (target <= 1000 us)",
-        service.median_us - echo.median_us,
+        "target: median overhead <= controller step + 20 us = {:.1} us with the back-to-back step, {:.1} us with the service's paced step; p99 {:.1} us (target <= 1000 us)",
         step_median + 20.0,
         inside.step_median_us + 20.0,
         service.p99_us
     );
+    for f in &floors {
+        let over = service.median_us - f.median_us;
+        let verdict = |limit: f64| if over <= limit { "met" } else { "missed" };
+        println!(
+            "overhead above the {}: median {over:.1} us ({} with the back-to-back step, {} with the paced step)",
+            f.path,
+            verdict(step_median + 20.0),
+            verdict(inside.step_median_us + 20.0)
+        );
+    }
     let best = search.iter().filter(|f| f.lost == 0).map(|f| f.rate_hz).reduce(f64::max);
     let best = best.map_or("none of the rates tried".to_string(), |r| format!("{r} Hz"));
     match search.iter().find(|f| f.lost > 0) {
@@ -585,6 +654,7 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             encoding: &'a str,
             state_bytes: usize,
             echo: &'a Figures,
+            session_echo: Option<&'a Figures>,
             service: &'a Figures,
             command_bytes: usize,
             step_median_us: f64,
@@ -600,6 +670,7 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             encoding: &args.encoding,
             state_bytes,
             echo: &echo,
+            session_echo: session_echo.as_ref(),
             service: &service,
             command_bytes,
             step_median_us: step_median,
@@ -617,24 +688,27 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
     Ok(())
 }
 
-/// Runs the echo: `bench/echo/ping` back on `bench/echo/pong`, encoding and attachment unchanged,
-/// the payload itself or `--reply-bytes` bytes.
-pub fn echo(args: &EchoArgs) -> Result<(), String> {
-    if args.reply_bytes > MAX_PAYLOAD {
-        return Err(format!("--reply-bytes {}: at most {MAX_PAYLOAD}", args.reply_bytes));
+/// A bare Zenoh echo on `session`: `<prefix>/ping` back on `<prefix>/pong`, encoding and
+/// attachment unchanged, the payload itself (`reply_bytes` 0) or `reply_bytes` zero bytes, with
+/// the service's command QoS (`RealTime`, express, `Drop`). Kept alive by the returned value.
+pub struct EchoServer {
+    _subscriber: zenoh::pubsub::Subscriber<()>,
+}
+
+/// Declares an [`EchoServer`] (the `echo` command's, and the service's `--bench-echo-bytes`).
+pub fn declare_echo(session: &Session, prefix: &str, reply_bytes: usize) -> Result<EchoServer, String> {
+    if reply_bytes > MAX_PAYLOAD {
+        return Err(format!("echo reply size {reply_bytes} bytes: at most {MAX_PAYLOAD}"));
     }
-    let config = zconf::service(args.zenoh_config.as_deref(), &args.listen).map_err(|e| e.to_string())?;
-    let session = zenoh::open(config).wait().map_err(|e| format!("cannot open the Zenoh session: {e}"))?;
     let pong = session
-        .declare_publisher("bench/echo/pong")
+        .declare_publisher(format!("{prefix}/pong"))
         .congestion_control(CongestionControl::Drop)
         .priority(Priority::RealTime)
         .express(true)
         .wait()
-        .map_err(|e| e.to_string())?;
-    let reply_bytes = args.reply_bytes;
-    let _sub = session
-        .declare_subscriber("bench/echo/ping")
+        .map_err(|e| format!("echo publisher {prefix}/pong: {e}"))?;
+    let subscriber = session
+        .declare_subscriber(format!("{prefix}/ping"))
         .callback(move |sample| {
             // A fresh buffer per pong, as the service hands Zenoh a fresh buffer per command.
             let payload = if reply_bytes == 0 { sample.payload().clone() } else { ZBytes::from(vec![0u8; reply_bytes]) };
@@ -645,7 +719,18 @@ pub fn echo(args: &EchoArgs) -> Result<(), String> {
             let _ = put.wait();
         })
         .wait()
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| format!("echo subscriber {prefix}/ping: {e}"))?;
+    Ok(EchoServer { _subscriber: subscriber })
+}
+
+/// Runs the echo: `bench/echo/ping` back on `bench/echo/pong` ([`declare_echo`]).
+pub fn echo(args: &EchoArgs) -> Result<(), String> {
+    if args.reply_bytes > MAX_PAYLOAD {
+        return Err(format!("--reply-bytes {}: at most {MAX_PAYLOAD}", args.reply_bytes));
+    }
+    let config = zconf::service(args.zenoh_config.as_deref(), &args.listen).map_err(|e| e.to_string())?;
+    let session = zenoh::open(config).wait().map_err(|e| format!("cannot open the Zenoh session: {e}"))?;
+    let _echo = declare_echo(&session, "bench/echo", args.reply_bytes)?;
     println!("serving echo bench/echo/ping -> bench/echo/pong");
     use std::io::Write;
     let _ = std::io::stdout().flush();
@@ -657,7 +742,6 @@ pub fn echo(args: &EchoArgs) -> Result<(), String> {
         tokio::select! { _ = term.recv() => {}, _ = int.recv() => {} }
         Ok::<(), String>(())
     })?;
-    let _ = Encoding::ZENOH_BYTES;
     Ok(())
 }
 

@@ -62,6 +62,10 @@ struct ServeArgs {
     /// Zenoh config (json5), applied key by key on top of the embedded loopback-only default.
     #[arg(long)]
     zenoh_config: Option<PathBuf>,
+    /// Also serve a bare echo on this session, `bench/echo-in/ping` back on `bench/echo-in/pong`
+    /// with pongs of this many bytes: `brace-service bench`'s same-process floor.
+    #[arg(long, hide = true)]
+    bench_echo_bytes: Option<usize>,
 }
 
 fn settings(args: &ServeArgs) -> Result<ServiceSettings, String> {
@@ -115,6 +119,7 @@ fn serve(args: &ServeArgs) -> Result<(), String> {
     for c in &settings.controllers {
         services.push(ControllerService::start(&session, c.clone())?);
     }
+    let echo = args.bench_echo_bytes.map(|bytes| bench::declare_echo(&session, "bench/echo-in", bytes)).transpose()?;
     let list = |f: &dyn Fn(&ControllerService) -> String| services.iter().map(f).collect::<Vec<_>>().join(",");
     println!(
         "serving robots={} prefixes={} methods={} endpoints={}",
@@ -129,6 +134,7 @@ fn serve(args: &ServeArgs) -> Result<(), String> {
     for s in services {
         s.stop();
     }
+    drop(echo);
     if let Err(e) = session.close().wait() {
         tracing::warn!("closing the session: {e}");
     }
