@@ -10,9 +10,9 @@
 //! - `sleep+code-warm`: asleep, then the same step on a second engine just before the timed one
 //!   (code, branch predictors and the shared model warm, this engine's data cold).
 //!
-//! Reading: `spin` close to `back-to-back` and `sleep` far above it means the paced cost comes
-//! from the CPU idling between states (on a virtual machine the idle vCPU halts and wakes with
-//! cold caches), not from the step's own work.
+//! Reading: `sleep` far above `back-to-back` while `sleep+code-warm` is close to it means the
+//! paced cost comes from the CPU idling between states with the code going cold (on a virtual
+//! machine the idle vCPU halts), not from the step's own work.
 //!
 //! `cargo run --release -p brace-service --example step_cold [-- ROUNDS]` (default 3)
 use brace_control::controllers::Method;
