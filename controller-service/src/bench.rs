@@ -287,7 +287,8 @@ impl Setup {
     }
 }
 
-fn publisher<'a>(session: &'a Session, key: &str) -> Result<zenoh::pubsub::Publisher<'a>, String> {
+/// A publisher with the service's command QoS (`RealTime`, express, `Drop`).
+fn publisher(session: &Session, key: &str) -> Result<zenoh::pubsub::Publisher<'static>, String> {
     session
         .declare_publisher(key.to_string())
         .congestion_control(CongestionControl::Drop)
@@ -311,13 +312,7 @@ const ECHO_BASE: u64 = 1 << 40;
 
 impl EchoProbe {
     fn new(session: &Session, prefix: &str, label: &'static str, count: usize) -> Result<Self, String> {
-        let ping = session
-            .declare_publisher(format!("{prefix}/ping"))
-            .congestion_control(CongestionControl::Drop)
-            .priority(Priority::RealTime)
-            .express(true)
-            .wait()
-            .map_err(|e| format!("publisher {prefix}/ping: {e}"))?;
+        let ping = publisher(session, &format!("{prefix}/ping"))?;
         Ok(EchoProbe { label, ping, pong: collector(session, &format!("{prefix}/pong"))?, sent: vec![None; count], got: vec![None; count] })
     }
 
@@ -700,13 +695,7 @@ pub fn declare_echo(session: &Session, prefix: &str, reply_bytes: usize) -> Resu
     if reply_bytes > MAX_PAYLOAD {
         return Err(format!("echo reply size {reply_bytes} bytes: at most {MAX_PAYLOAD}"));
     }
-    let pong = session
-        .declare_publisher(format!("{prefix}/pong"))
-        .congestion_control(CongestionControl::Drop)
-        .priority(Priority::RealTime)
-        .express(true)
-        .wait()
-        .map_err(|e| format!("echo publisher {prefix}/pong: {e}"))?;
+    let pong = publisher(session, &format!("{prefix}/pong"))?;
     let subscriber = session
         .declare_subscriber(format!("{prefix}/ping"))
         .callback(move |sample| {

@@ -115,11 +115,11 @@ fn serve(args: &ServeArgs) -> Result<(), String> {
     let config = zconf::service(settings.zenoh_config.as_deref(), &settings.listen).map_err(|e| e.to_string())?;
     let endpoints = zconf::listen_endpoints(&config);
     let session = zenoh::open(config).wait().map_err(|e| format!("cannot open the Zenoh session: {e}"))?;
+    let echo = args.bench_echo_bytes.map(|bytes| bench::declare_echo(&session, "bench/echo-in", bytes)).transpose()?;
     let mut services = Vec::new();
     for c in &settings.controllers {
         services.push(ControllerService::start(&session, c.clone())?);
     }
-    let echo = args.bench_echo_bytes.map(|bytes| bench::declare_echo(&session, "bench/echo-in", bytes)).transpose()?;
     let list = |f: &dyn Fn(&ControllerService) -> String| services.iter().map(f).collect::<Vec<_>>().join(",");
     println!(
         "serving robots={} prefixes={} methods={} endpoints={}",
