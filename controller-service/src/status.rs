@@ -72,7 +72,6 @@ pub struct LatencyStats {
 pub struct LatencyRing {
     values: Vec<u64>,
     next: usize,
-    scratch: Vec<u64>,
 }
 
 impl LatencyRing {
@@ -80,7 +79,7 @@ impl LatencyRing {
 
     /// Empty.
     pub fn new() -> Self {
-        Self { values: Vec::with_capacity(Self::N), next: 0, scratch: Vec::with_capacity(Self::N) }
+        Self { values: Vec::with_capacity(Self::N), next: 0 }
     }
 
     /// Records one latency (ns).
@@ -93,14 +92,8 @@ impl LatencyRing {
         self.next = (self.next + 1) % Self::N;
     }
 
-    /// Median, p99 and max of the window.
-    pub fn stats(&mut self) -> LatencyStats {
-        self.scratch.clear();
-        self.scratch.extend_from_slice(&self.values);
-        LatencyStats::of(&mut self.scratch)
-    }
-
-    /// The window's values (ns), in no particular order.
+    /// The window's values (ns), in no particular order ([`LatencyStats::of`] a copy for the
+    /// statistics).
     pub fn values(&self) -> &[u64] {
         &self.values
     }
@@ -173,11 +166,11 @@ mod tests {
     #[test]
     fn ring_statistics() {
         let mut r = LatencyRing::new();
-        assert_eq!(r.stats().window, 0);
+        assert_eq!(LatencyStats::of(&mut r.values().to_vec()).window, 0);
         for i in 1..=2000u64 {
             r.push(i * 1000);
         }
-        let s = r.stats();
+        let s = LatencyStats::of(&mut r.values().to_vec());
         assert_eq!(s.window, 1024);
         assert_eq!(s.max_us, 2000.0);
         // The window holds 977..=2000 us.
