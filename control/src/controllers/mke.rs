@@ -82,15 +82,7 @@ macro_rules! mke_controller {
             fn reset(&mut self) {}
             fn memory_into(&self, out: &mut ControllerMemory) {
                 // Stateless: the empty memory, written in place.
-                out.version = MEMORY_VERSION;
-                out.method = $method;
-                out.has_previous = false;
-                out.previous_time = 0.0;
-                out.previous_desired_velocity.clear();
-                out.previous_limit_pattern.clear();
-                out.previous_limit_blend.clear();
-                out.previous_limit_blend_rate.clear();
-                out.previous_null_integral.clear();
+                out.clear_to($method);
             }
             fn restore(&mut self, memory: &ControllerMemory) -> Result<(), ControlError> {
                 check_memory($method, memory)

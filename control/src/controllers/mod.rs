@@ -413,6 +413,31 @@ impl ControllerMemory {
             previous_null_integral: Vec::new(),
         }
     }
+
+    /// Makes this the [`ControllerMemory::empty`] memory of `method` in place, keeping the vectors'
+    /// capacity (allocation-free). Destructured, so a new field cannot be forgotten here.
+    pub fn clear_to(&mut self, method: Method) {
+        let ControllerMemory {
+            version,
+            method: m,
+            has_previous,
+            previous_time,
+            previous_desired_velocity,
+            previous_limit_pattern,
+            previous_limit_blend,
+            previous_limit_blend_rate,
+            previous_null_integral,
+        } = self;
+        *version = MEMORY_VERSION;
+        *m = method;
+        *has_previous = false;
+        *previous_time = 0.0;
+        previous_desired_velocity.clear();
+        previous_limit_pattern.clear();
+        previous_limit_blend.clear();
+        previous_limit_blend_rate.clear();
+        previous_null_integral.clear();
+    }
 }
 
 /// One control law: state and target in, joint torques and diagnostics out.
