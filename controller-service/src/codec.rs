@@ -422,21 +422,38 @@ fn optional(values: Vec<f64>) -> Option<Vec<f64>> {
     (!values.is_empty()).then_some(values)
 }
 
+/// `(Int64 stamp_ns, list[float] ...)` in zenoh-ext form: the layout of [`REFERENCE_TUPLE`] and
+/// [`WRENCH_TUPLE`].
+fn encode_stamped(stamp_ns: i64, lists: &[&[f64]]) -> Vec<u8> {
+    let mut w = Writer::new();
+    w.i64(stamp_ns);
+    for list in lists {
+        w.f64s(list);
+    }
+    w.bytes
+}
+
+/// Reads what [`encode_stamped`] writes, each list named by `fields` in errors and at most
+/// [`MAX_SMALL_LIST`] long.
+fn decode_stamped<const N: usize>(bytes: &[u8], fields: [&str; N]) -> Result<(i64, [Vec<f64>; N]), FieldError> {
+    check_size(bytes)?;
+    let mut r = Reader::new(bytes);
+    let stamp_ns = r.i64("stamp_ns")?;
+    let mut lists: [Vec<f64>; N] = std::array::from_fn(|_| Vec::new());
+    for (field, list) in fields.into_iter().zip(lists.iter_mut()) {
+        r.f64s_into(field, MAX_SMALL_LIST, list)?;
+    }
+    r.finish()?;
+    Ok((stamp_ns, lists))
+}
+
 impl ReferenceMsg {
     /// Decodes (JSON or [`REFERENCE_TUPLE`]); fields are checked by [`ReferenceMsg::checked`].
     pub fn decode(format: Format, bytes: &[u8]) -> Result<ReferenceMsg, FieldError> {
         match format {
             Format::Json => from_json(bytes),
             Format::ZenohExt => {
-                check_size(bytes)?;
-                let mut r = Reader::new(bytes);
-                let stamp_ns = r.i64("stamp_ns")?;
-                let mut lists: [Vec<f64>; 4] = Default::default();
-                for (field, list) in ["position", "quaternion", "twist", "acceleration"].into_iter().zip(lists.iter_mut()) {
-                    r.f64s_into(field, MAX_SMALL_LIST, list)?;
-                }
-                r.finish()?;
-                let [position, quaternion, twist, acceleration] = lists;
+                let (stamp_ns, [position, quaternion, twist, acceleration]) = decode_stamped(bytes, ["position", "quaternion", "twist", "acceleration"])?;
                 Ok(ReferenceMsg { stamp_ns, position, quaternion, twist: optional(twist), acceleration: optional(acceleration) })
             }
         }
@@ -446,15 +463,10 @@ impl ReferenceMsg {
     pub fn encode(&self, format: Format) -> Vec<u8> {
         match format {
             Format::Json => serde_json::to_vec(self).expect("a reference serialises"),
-            Format::ZenohExt => {
-                let mut w = Writer::new();
-                w.i64(self.stamp_ns);
-                w.f64s(&self.position);
-                w.f64s(&self.quaternion);
-                w.f64s(self.twist.as_deref().unwrap_or(&[]));
-                w.f64s(self.acceleration.as_deref().unwrap_or(&[]));
-                w.bytes
-            }
+            Format::ZenohExt => encode_stamped(
+                self.stamp_ns,
+                &[&self.position, &self.quaternion, self.twist.as_deref().unwrap_or(&[]), self.acceleration.as_deref().unwrap_or(&[])],
+            ),
         }
     }
 }
@@ -465,13 +477,7 @@ impl WrenchMsg {
         match format {
             Format::Json => from_json(bytes),
             Format::ZenohExt => {
-                check_size(bytes)?;
-                let mut r = Reader::new(bytes);
-                let stamp_ns = r.i64("stamp_ns")?;
-                let (mut force, mut moment) = (Vec::new(), Vec::new());
-                r.f64s_into("force", MAX_SMALL_LIST, &mut force)?;
-                r.f64s_into("moment", MAX_SMALL_LIST, &mut moment)?;
-                r.finish()?;
+                let (stamp_ns, [force, moment]) = decode_stamped(bytes, ["force", "moment"])?;
                 Ok(WrenchMsg { stamp_ns, force, moment: optional(moment) })
             }
         }
@@ -481,13 +487,7 @@ impl WrenchMsg {
     pub fn encode(&self, format: Format) -> Vec<u8> {
         match format {
             Format::Json => serde_json::to_vec(self).expect("a wrench serialises"),
-            Format::ZenohExt => {
-                let mut w = Writer::new();
-                w.i64(self.stamp_ns);
-                w.f64s(&self.force);
-                w.f64s(self.moment.as_deref().unwrap_or(&[]));
-                w.bytes
-            }
+            Format::ZenohExt => encode_stamped(self.stamp_ns, &[&self.force, self.moment.as_deref().unwrap_or(&[])]),
         }
     }
 
