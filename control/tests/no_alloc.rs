@@ -179,13 +179,7 @@ fn runtime_steps_allocate_nothing() {
                 assert_eq!(count, 0, "{file} {method} external={external}: the runtime step allocated {count} times");
                 // The transactional step (what the service calls) allocates nothing either.
                 rt.step(None, 6e-3, &q, &qd, Some(&wrench)).unwrap();
-                let count = allocations_during(|| {
-                    for k in 7..12 {
-                        let time = k as f64 * 1e-3;
-                        q[0] += 1e-4;
-                        assert!(rt.step(Some(time - 1e-3), time, &q, &qd, Some(&wrench)).unwrap().tau[0].is_finite());
-                    }
-                });
+                let count = transactional_steps(&mut rt, &mut q, &qd, &wrench, 7..12);
                 assert_eq!(count, 0, "{file} {method} external={external}: Runtime::step allocated {count} times");
                 // Failing steps, after their advance (which they undo, controller commit included):
                 // the one the controller refuses (finite velocities whose dynamics overflow)
@@ -210,15 +204,21 @@ fn runtime_steps_allocate_nothing() {
                     assert_eq!(count, message, "{file} {method} external={external} {what}: a failed step allocated {count} times, its error {message}");
                 }
                 // The steps after the failures (the first one computes the answer at 11 ms again).
-                let count = allocations_during(|| {
-                    for k in 12..16 {
-                        let time = k as f64 * 1e-3;
-                        q[0] += 1e-4;
-                        assert!(rt.step(Some(time - 1e-3), time, &q, &qd, Some(&wrench)).unwrap().tau[0].is_finite());
-                    }
-                });
+                let count = transactional_steps(&mut rt, &mut q, &qd, &wrench, 12..16);
                 assert_eq!(count, 0, "{file} {method} external={external}: a step after failed ones allocated {count} times");
             }
         }
     }
+}
+
+/// Allocations of `Runtime::step` over the steps `ks` (ms), each from the previous millisecond,
+/// `q[0]` moved a little each time; every torque finite.
+fn transactional_steps(rt: &mut brace_control::runtime::Runtime, q: &mut [f64], qd: &[f64], wrench: &[f64; 6], ks: std::ops::Range<usize>) -> usize {
+    allocations_during(|| {
+        for k in ks {
+            let time = k as f64 * 1e-3;
+            q[0] += 1e-4;
+            assert!(rt.step(Some(time - 1e-3), time, q, qd, Some(wrench)).unwrap().tau[0].is_finite());
+        }
+    })
 }
