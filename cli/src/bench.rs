@@ -4,8 +4,8 @@
 //! warm-up, and the median over the batches of (batch time / batch size) is reported. An empty
 //! loop over the same inputs is timed the same way as a floor (`empty_ns`).
 
-use crate::output::{self, Failure};
 use crate::outln;
+use crate::output::{self, Failure};
 use crate::robot_args::RobotArgs;
 use brace_control::controllers::{make_controller, ControlInput, ControlOutput, ControllerParams, Method};
 use brace_control::trajectory::TaskReference;

@@ -109,33 +109,38 @@ pub fn cross_check_files(scenario: &Scenario, method: Method, max_bytes: usize) 
     reference.push('\n');
     let (mut rows, mut full, mut last_time) = (0usize, false, 0.0);
     // Rows are written as the run makes them; past the size limit the run goes on unrecorded.
-    simulate_with(&s, method, |_| {}, |r: &Record| {
-        if full {
-            return Ok::<(), std::convert::Infallible>(());
-        }
-        let mut a = format!("{:?}", r.time);
-        for &i in &physical {
-            a.push_str(&format!(",{:?}", r.q[i]));
-        }
-        for &i in &physical {
-            a.push_str(&format!(",{:?}", r.qd[i]));
-        }
-        a.push('\n');
-        let mut b = format!("{:?}", r.time);
-        for &i in &physical {
-            b.push_str(&format!(",{:?}", r.tau[i]));
-        }
-        b.push('\n');
-        if input.len() + a.len() > max_bytes || reference.len() + b.len() > max_bytes {
-            full = true;
-            return Ok(());
-        }
-        input.push_str(&a);
-        reference.push_str(&b);
-        rows += 1;
-        last_time = r.time;
-        Ok(())
-    })
+    simulate_with(
+        &s,
+        method,
+        |_| {},
+        |r: &Record| {
+            if full {
+                return Ok::<(), std::convert::Infallible>(());
+            }
+            let mut a = format!("{:?}", r.time);
+            for &i in &physical {
+                a.push_str(&format!(",{:?}", r.q[i]));
+            }
+            for &i in &physical {
+                a.push_str(&format!(",{:?}", r.qd[i]));
+            }
+            a.push('\n');
+            let mut b = format!("{:?}", r.time);
+            for &i in &physical {
+                b.push_str(&format!(",{:?}", r.tau[i]));
+            }
+            b.push('\n');
+            if input.len() + a.len() > max_bytes || reference.len() + b.len() > max_bytes {
+                full = true;
+                return Ok(());
+            }
+            input.push_str(&a);
+            reference.push_str(&b);
+            rows += 1;
+            last_time = r.time;
+            Ok(())
+        },
+    )
     .map_err(|e| e.to_string())?;
     if rows == 0 {
         return Err("not one row of the cross-check files fits in 1 MB".into());

@@ -1,7 +1,7 @@
 //! `brace inspect`: a model and its kinematics and dynamics at one or more states.
 
-use crate::output::{self, Failure, Stdout};
 use crate::outln;
+use crate::output::{self, Failure, Stdout};
 use crate::robot_args::{parse_vector, RobotArgs};
 use brace_control::*;
 use clap::Args;
@@ -266,7 +266,8 @@ pub fn run(args: &InspectArgs) -> Result<(), Failure> {
 
 fn model_text(model: &Model, path: &std::path::Path) -> String {
     let mut out = String::new();
-    outln!(out, 
+    outln!(
+        out,
         "robot '{}' ({}): base {}, tip {}, {} joints, moving mass {:.4} kg, gravity ({}, {}, {}) m/s^2",
         model.name,
         path.display(),
@@ -278,9 +279,18 @@ fn model_text(model: &Model, path: &std::path::Path) -> String {
         model.gravity.y,
         model.gravity.z
     );
-    outln!(out, 
+    outln!(
+        out,
         "{:>2}  {:<16} {:<10} {:>10} {:>10} {:>9} {:>9} {:>8} {:>9}",
-        "#", "joint", "type", "lower", "upper", "vel", "effort", "damping", "mass kg"
+        "#",
+        "joint",
+        "type",
+        "lower",
+        "upper",
+        "vel",
+        "effort",
+        "damping",
+        "mass kg"
     );
     for (i, j) in model.joints.iter().enumerate() {
         let kind = match (j.kind, j.is_virtual) {
@@ -288,9 +298,17 @@ fn model_text(model: &Model, path: &std::path::Path) -> String {
             (JointKind::Revolute, _) => "revolute",
             (JointKind::Prismatic, _) => "prismatic",
         };
-        outln!(out, 
+        outln!(
+            out,
             "{:>2}  {:<16} {:<10} {:>10.4} {:>10.4} {:>9.3} {:>9.2} {:>8.2} {:>9.4}",
-            i, j.name, kind, j.limits.lower, j.limits.upper, j.limits.velocity, j.limits.effort, j.damping,
+            i,
+            j.name,
+            kind,
+            j.limits.lower,
+            j.limits.upper,
+            j.limits.velocity,
+            j.limits.effort,
+            j.damping,
             model.inertias[i].mass
         );
     }
@@ -312,9 +330,16 @@ fn state_text(model: &Model, s: &StateOut) -> String {
     let p = [s.fk[0][3], s.fk[1][3], s.fk[2][3]];
     let r = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_fn(|i, j| s.fk[i][j]));
     let (roll, pitch, yaw) = r.euler_angles();
-    outln!(out, 
+    outln!(
+        out,
         "tip {:<12} position ({:.5}, {:.5}, {:.5}) m, rpy ({:.5}, {:.5}, {:.5}) rad",
-        model.frame(model.tip).name, p[0], p[1], p[2], roll, pitch, yaw
+        model.frame(model.tip).name,
+        p[0],
+        p[1],
+        p[2],
+        roll,
+        pitch,
+        yaw
     );
     outln!(out, "gravity  = {} (N m)", fmt(&s.gravity));
     outln!(out, "coriolis = {} (N m)", fmt(&s.coriolis));

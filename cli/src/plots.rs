@@ -19,7 +19,11 @@ fn err<E: std::fmt::Display>(e: E) -> String {
 
 /// Draws into an RGB buffer in memory, encodes it as PNG and writes it atomically: a failure
 /// leaves no file, and every error names `path`.
-fn render(path: &Path, size: (u32, u32), draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), String>) -> Result<(), String> {
+fn render(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), String>,
+) -> Result<(), String> {
     let named = |e: String| format!("{}: {e}", path.display());
     let mut pixels = vec![0u8; size.0 as usize * size.1 as usize * 3];
     {
@@ -96,7 +100,15 @@ fn per_joint(path: &Path, scenario: &Scenario, results: &[SimulationResult], qua
 }
 
 #[allow(clippy::too_many_arguments)]
-fn per_joint_draw(root: &DrawingArea<BitMapBackend<'_>, Shift>, scenario: &Scenario, results: &[SimulationResult], quantity: Quantity, n: usize, rows: usize, cols: usize) -> Result<(), String> {
+fn per_joint_draw(
+    root: &DrawingArea<BitMapBackend<'_>, Shift>,
+    scenario: &Scenario,
+    results: &[SimulationResult],
+    quantity: Quantity,
+    n: usize,
+    rows: usize,
+    cols: usize,
+) -> Result<(), String> {
     let model = &scenario.model;
     root.fill(&WHITE).map_err(err)?;
     let title = match quantity {
@@ -133,15 +145,12 @@ fn per_joint_draw(root: &DrawingArea<BitMapBackend<'_>, Shift>, scenario: &Scena
             .map_err(err)?;
         chart.configure_mesh().x_desc("time (s)").y_desc(unit).label_style(("sans-serif", 12)).draw().map_err(err)?;
         for limit in &limits {
-            chart
-                .draw_series(LineSeries::new(vec![(0.0, *limit), (scenario.duration, *limit)], BLACK.stroke_width(1)))
-                .map_err(err)?;
+            chart.draw_series(LineSeries::new(vec![(0.0, *limit), (scenario.duration, *limit)], BLACK.stroke_width(1))).map_err(err)?;
         }
         for (k, r) in results.iter().enumerate() {
             let colour = COLOURS[k % COLOURS.len()];
-            let series = chart
-                .draw_series(LineSeries::new(r.records.iter().map(|x| (x.time, value(x))), colour.stroke_width(2)))
-                .map_err(err)?;
+            let series =
+                chart.draw_series(LineSeries::new(r.records.iter().map(|x| (x.time, value(x))), colour.stroke_width(2))).map_err(err)?;
             if i == 0 {
                 series
                     .label(r.summary.method.clone())
@@ -149,7 +158,13 @@ fn per_joint_draw(root: &DrawingArea<BitMapBackend<'_>, Shift>, scenario: &Scena
             }
         }
         if i == 0 {
-            chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 12)).draw().map_err(err)?;
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 12))
+                .draw()
+                .map_err(err)?;
         }
     }
     Ok(())

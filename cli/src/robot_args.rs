@@ -53,10 +53,7 @@ pub fn parse_vector(flag: &str, text: &str, expected: Option<usize>) -> Result<V
         .map(str::trim)
         .enumerate()
         .map(|(i, s)| {
-            s.parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| format!("{flag}: entry {} is '{s}', not a finite number", i + 1))
+            s.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| format!("{flag}: entry {} is '{s}', not a finite number", i + 1))
         })
         .collect::<Result<Vec<_>, _>>()?;
     if let Some(n) = expected {

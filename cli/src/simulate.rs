@@ -127,10 +127,12 @@ fn create_dir(dir: &Path) -> Result<(), String> {
 }
 
 fn summary_json(summary: &Summary) -> Result<String, String> {
-    serde_json::to_string_pretty(summary).map(|mut s| {
-        s.push('\n');
-        s
-    }).map_err(|e| e.to_string())
+    serde_json::to_string_pretty(summary)
+        .map(|mut s| {
+            s.push('\n');
+            s
+        })
+        .map_err(|e| e.to_string())
 }
 
 fn table(scenario: &Scenario, summaries: &[&Summary]) -> String {
@@ -143,7 +145,18 @@ fn table(scenario: &Scenario, summaries: &[&Summary]) -> String {
     outln!(
         out,
         "{:<17} {:>10} {:>8} {:>10} {:>10} {:>9} {:>9} {:>9} {:>13} {:<24} {:<24} {:<24}",
-        "method", "mean|tau|", "ratio", "start|tau|", "final|tau|", "pos mm", "ori deg", "|N qd|", "dtau/dt N m/s", "at (joint, s)", "joint-limit violations", "torque-limit violations"
+        "method",
+        "mean|tau|",
+        "ratio",
+        "start|tau|",
+        "final|tau|",
+        "pos mm",
+        "ori deg",
+        "|N qd|",
+        "dtau/dt N m/s",
+        "at (joint, s)",
+        "joint-limit violations",
+        "torque-limit violations"
     );
     for s in summaries {
         let ratio = baseline.map_or("-".to_string(), |b| format!("{:.3}", s.mean_sum_abs_tau / b));
@@ -275,6 +288,7 @@ pub fn run_compare(args: &CompareArgs) -> Result<(), Failure> {
     if failures.is_empty() {
         Ok(())
     } else {
-        Err(format!("{} of {} methods failed (the others were written):\n  {}", failures.len(), methods.len(), failures.join("\n  ")).into())
+        Err(format!("{} of {} methods failed (the others were written):\n  {}", failures.len(), methods.len(), failures.join("\n  "))
+            .into())
     }
 }

@@ -47,8 +47,18 @@ fn inspect_json_matches_reference_vectors() {
     let reference = reference();
     let state = &reference["states"][1];
     let out = brace(&[
-        "inspect", "--robot", "robots/sawyer.urdf", "--tip", "right_hand",
-        "--q", &join(&state["q"]), "--qd", &join(&state["qd"]), "--qdd", &join(&state["qdd"]), "--json",
+        "inspect",
+        "--robot",
+        "robots/sawyer.urdf",
+        "--tip",
+        "right_hand",
+        "--q",
+        &join(&state["q"]),
+        "--qd",
+        &join(&state["qd"]),
+        "--qdd",
+        &join(&state["qdd"]),
+        "--json",
     ]);
     let json = stdout_json(&out);
     for key in KEYS {
@@ -60,10 +70,7 @@ fn inspect_json_matches_reference_vectors() {
 fn inspect_states_file_echoes_each_state() {
     let reference = reference();
     let states = reference["states"].as_array().unwrap();
-    let mut input: Vec<Value> = states
-        .iter()
-        .map(|s| serde_json::json!({"q": s["q"], "qd": s["qd"], "qdd": s["qdd"]}))
-        .collect();
+    let mut input: Vec<Value> = states.iter().map(|s| serde_json::json!({"q": s["q"], "qd": s["qd"], "qdd": s["qdd"]})).collect();
     input.push(serde_json::json!({"q": states[2]["q"]}));
     let dir = brace_testkit::TempDir::new("cli-states");
     let path = dir.join("states.json");
@@ -137,9 +144,7 @@ fn short_scenario(tag: &str) -> (brace_testkit::TempDir, std::path::PathBuf, std
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
     let text = std::fs::read_to_string(format!("{root}/robots/scenarios/blasting-b.toml")).unwrap();
     let robot = format!("{root}/robots/arm6-ball.urdf");
-    let text = text
-        .replace("robot = \"../arm6-ball.urdf\"", &format!("robot = {robot:?}"))
-        .replace("duration = 10.0", "duration = 1.5");
+    let text = text.replace("robot = \"../arm6-ball.urdf\"", &format!("robot = {robot:?}")).replace("duration = 10.0", "duration = 1.5");
     let dir = brace_testkit::TempDir::new(&format!("cli-{tag}"));
     let path = dir.join("short.toml");
     std::fs::write(&path, text).unwrap();
@@ -152,10 +157,22 @@ fn is_png(path: &std::path::Path) -> bool {
 }
 
 const SUMMARY_KEYS: [&str; 17] = [
-    "method", "mean_sum_abs_tau", "integral_sum_abs_tau", "final_sum_abs_tau", "peak_abs_tau",
-    "torque_limit_violations", "joint_limit_violations", "max_position_error_m",
-    "max_orientation_error_rad", "max_null_space_velocity", "steps", "wall_time_s",
-    "max_torque_rate", "max_torque_rate_joint", "max_torque_rate_time", "peak_torque_rate",
+    "method",
+    "mean_sum_abs_tau",
+    "integral_sum_abs_tau",
+    "final_sum_abs_tau",
+    "peak_abs_tau",
+    "torque_limit_violations",
+    "joint_limit_violations",
+    "max_position_error_m",
+    "max_orientation_error_rad",
+    "max_null_space_velocity",
+    "steps",
+    "wall_time_s",
+    "max_torque_rate",
+    "max_torque_rate_joint",
+    "max_torque_rate_time",
+    "peak_torque_rate",
     "torque_rate_steps_over_limit",
 ];
 
@@ -166,7 +183,8 @@ fn summary_torque_rate_matches_the_recorded_torques() {
     let (_dir, scenario, out) = short_scenario("rate");
     let text = std::fs::read_to_string(&scenario).unwrap().replace("record_rate = 100.0", "record_rate = 1000.0");
     std::fs::write(&scenario, text).unwrap();
-    let run = brace(&["simulate", scenario.to_str().unwrap(), "--method", "proposed-descent", "--out", out.to_str().unwrap(), "--no-plots"]);
+    let run =
+        brace(&["simulate", scenario.to_str().unwrap(), "--method", "proposed-descent", "--out", out.to_str().unwrap(), "--no-plots"]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let summary: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
@@ -211,7 +229,9 @@ fn simulate_writes_timeseries_summary_and_plots() {
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert_eq!(header[0], "t");
-    for column in ["q_joint1", "qd_virtual_joint9", "tau_joint6", "tau_R_joint2", "h", "sum_abs_tau", "position_error_m", "orientation_error_rad"] {
+    for column in
+        ["q_joint1", "qd_virtual_joint9", "tau_joint6", "tau_R_joint2", "h", "sum_abs_tau", "position_error_m", "orientation_error_rad"]
+    {
         assert!(header.contains(&column), "timeseries.csv lacks {column}");
     }
     let rows: Vec<&str> = lines.collect();

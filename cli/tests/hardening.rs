@@ -29,7 +29,9 @@ fn temp_dir(tag: &str) -> TempDir {
 fn scenario(dir: &Path, duration: &str, edit: impl Fn(String) -> String) -> PathBuf {
     let text = std::fs::read_to_string(format!("{ROOT}/robots/scenarios/blasting-b.toml")).unwrap();
     let robot = format!("{ROOT}/robots/arm6-ball.urdf");
-    let text = text.replace("robot = \"../arm6-ball.urdf\"", &format!("robot = {robot:?}")).replace("duration = 10.0", &format!("duration = {duration}"));
+    let text = text
+        .replace("robot = \"../arm6-ball.urdf\"", &format!("robot = {robot:?}"))
+        .replace("duration = 10.0", &format!("duration = {duration}"));
     let path = dir.join("scenario.toml");
     std::fs::write(&path, edit(text)).unwrap();
     path
@@ -106,7 +108,11 @@ fn a_zero_range_joint_is_refused_naming_it() {
     let limit = at + text[at..].find("<limit").unwrap();
     let end = limit + text[limit..].find("/>").unwrap() + 2;
     let urdf = dir.join("locked.urdf");
-    std::fs::write(&urdf, format!("{}<limit lower=\"0.2\" upper=\"0.2\" velocity=\"3.0\" effort=\"10.0\"/>{}", &text[..limit], &text[end..])).unwrap();
+    std::fs::write(
+        &urdf,
+        format!("{}<limit lower=\"0.2\" upper=\"0.2\" velocity=\"3.0\" effort=\"10.0\"/>{}", &text[..limit], &text[end..]),
+    )
+    .unwrap();
     let out = run(&["inspect", "--robot", urdf.to_str().unwrap(), "--tip", "frame6"]);
     assert_error(&out, &["joint 'joint3'", "type=\"fixed\"", "locked.urdf:"]);
 }
@@ -123,7 +129,11 @@ fn unbounded_inputs_are_refused_with_the_limit() {
         (Box::new(|s| s.replace("record_rate = 100.0", "record_rate = 300.0")), &["timing.record_rate", "3.3333"]),
         (Box::new(|s| s.replacen("robot = ", "robot = \"/dev/zero\" #", 1)), &["field `robot`", "larger than the limit"]),
         (
-            Box::new(|s| s.replace("control_rate = 1000.0", "control_rate = 10.0").replace("plant_rate = 2000.0", "plant_rate = 10.0").replace("record_rate = 100.0", "record_rate = 10.0")),
+            Box::new(|s| {
+                s.replace("control_rate = 1000.0", "control_rate = 10.0")
+                    .replace("plant_rate = 2000.0", "plant_rate = 10.0")
+                    .replace("record_rate = 100.0", "record_rate = 10.0")
+            }),
             &["timing.control_rate", "too slow"],
         ),
     ];
@@ -133,18 +143,28 @@ fn unbounded_inputs_are_refused_with_the_limit() {
         assert_error(&out, parts);
     }
     let path = scenario(dir, "1e5", |s| s);
-    assert_error(&run(&["compare", path.to_str().unwrap(), "--out", dir.join("o").to_str().unwrap()]), &["timing.duration", "MAX_CONTROL_STEPS"]);
+    assert_error(
+        &run(&["compare", path.to_str().unwrap(), "--out", dir.join("o").to_str().unwrap()]),
+        &["timing.duration", "MAX_CONTROL_STEPS"],
+    );
     // One long junk line: the error quotes a short excerpt.
     let junk = dir.join("junk.toml");
     std::fs::write(&junk, format!("name = {}", "junk ".repeat(150_000))).unwrap();
-    let err = assert_error(&run(&["simulate", junk.to_str().unwrap(), "--method", "mke", "--out", dir.join("o").to_str().unwrap()]), &["junk.toml", "line 1"]);
+    let err = assert_error(
+        &run(&["simulate", junk.to_str().unwrap(), "--method", "mke", "--out", dir.join("o").to_str().unwrap()]),
+        &["junk.toml", "line 1"],
+    );
     assert!(err.len() < 800, "{} bytes of error", err.len());
 }
 
 #[test]
 fn inspect_refuses_computed_infinities() {
     let huge = "1e200,1e200,1e200,1e200,1e200,1e200,1e200";
-    for args in [vec!["--qd", huge], vec!["--qdd", "1e308,1e308,1e308,1e308,1e308,1e308,1e308"], vec!["--gravity", "0,0,-1e308", "--qdd", "1,1,1,1,1,1,1"]] {
+    for args in [
+        vec!["--qd", huge],
+        vec!["--qdd", "1e308,1e308,1e308,1e308,1e308,1e308,1e308"],
+        vec!["--gravity", "0,0,-1e308", "--qdd", "1,1,1,1,1,1,1"],
+    ] {
         let mut all = vec!["inspect", "--robot", "robots/sawyer.urdf", "--json"];
         all.extend(args);
         let out = run(&all);
@@ -170,7 +190,8 @@ fn compare_writes_nothing_when_every_method_fails_and_clears_stale_results() {
     assert!(leftovers.iter().all(|p| !p.to_string_lossy().contains(".tmp-")), "temporary files left: {leftovers:?}");
     // A good run, then one with fewer methods: the other method's stale folder goes.
     let good = scenario(dir, "1.2", |s| s);
-    let out = run(&["compare", good.to_str().unwrap(), "--methods", "mke-damped, proposed", "--out", out_dir.to_str().unwrap(), "--no-plots"]);
+    let out =
+        run(&["compare", good.to_str().unwrap(), "--methods", "mke-damped, proposed", "--out", out_dir.to_str().unwrap(), "--no-plots"]);
     assert!(out.status.success(), "{}", stderr(&out));
     assert!(out_dir.join("mke-damped/timeseries.csv").exists() && out_dir.join("proposed/summary.json").exists());
     let out = run(&["compare", good.to_str().unwrap(), "--methods", " proposed ", "--out", out_dir.to_str().unwrap(), "--no-plots"]);
@@ -221,7 +242,10 @@ fn scenario_mistakes_are_named_and_a_cut_run_is_said() {
     assert_error(&sim(&scenario(dir, "0.0004", |s| s)), &["timing.duration", "less than one control step"]);
     assert_error(&sim(&scenario(dir, "1.5", |s| s.replacen("time = 1.0", "time = -1.0", 1))), &["waypoints[0].time"]);
     assert_error(&sim(&scenario(dir, "1.5", |s| s.replace("dls_max = 0.01", "dls_max = -0.01"))), &["controller.dls_max", "-0.01"]);
-    assert_error(&sim(&scenario(dir, "1.5", |s| s.replace("integrator = \"semi-implicit-euler\"", "integrator = \"rk4\""))), &["timing.integrator", "M_ii / D_ii"]);
+    assert_error(
+        &sim(&scenario(dir, "1.5", |s| s.replace("integrator = \"semi-implicit-euler\"", "integrator = \"rk4\""))),
+        &["timing.integrator", "M_ii / D_ii"],
+    );
     let out = sim(&scenario(dir, "1.5", |s| s));
     assert!(out.status.success(), "{}", stderr(&out));
     assert!(String::from_utf8_lossy(&out.stdout).contains("note: the run stops at 1.5 s, before the last waypoint (7 s)"));

@@ -39,17 +39,10 @@ fn kernels(c: &mut Criterion) {
             black_box(frame_jacobian(&model, &mut data, model.tip, &Vector3::zeros()));
         })
     });
-    c.bench_function("rnea", |b| {
-        b.iter(|| black_box(rnea(&model, &mut data, black_box(&states[next()]), &qd, &qdd).unwrap()[0]))
-    });
+    c.bench_function("rnea", |b| b.iter(|| black_box(rnea(&model, &mut data, black_box(&states[next()]), &qd, &qdd).unwrap()[0])));
     c.bench_function("crba", |b| b.iter(|| black_box(crba(&model, &mut data, black_box(&states[next()])).unwrap()[(0, 0)])));
     c.bench_function("grad_h", |b| {
-        b.iter(|| {
-            black_box(
-                torque_cost_gradient(&model, &mut data, black_box(&states[next()]), &wrench, &TorqueWeight::Identity)
-                    .unwrap(),
-            )
-        })
+        b.iter(|| black_box(torque_cost_gradient(&model, &mut data, black_box(&states[next()]), &wrench, &TorqueWeight::Identity).unwrap()))
     });
 }
 

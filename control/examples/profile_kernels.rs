@@ -2,7 +2,8 @@
 use brace_control::*;
 use nalgebra::Vector3;
 fn main() {
-    let model = Model::from_urdf_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/sawyer.urdf"), "right_arm_base_link", "right_hand").unwrap();
+    let model =
+        Model::from_urdf_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/sawyer.urdf"), "right_arm_base_link", "right_hand").unwrap();
     let which = std::env::args().nth(1).unwrap_or("crba".into());
     let states = model.spread_configurations(16);
     let mut data = Data::new(&model);

@@ -4,7 +4,8 @@ use brace_control::trajectory::TaskReference;
 use brace_control::*;
 use nalgebra::Vector3;
 fn main() {
-    let model = Model::from_urdf_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/sawyer.urdf"), "right_arm_base_link", "right_hand").unwrap();
+    let model =
+        Model::from_urdf_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/sawyer.urdf"), "right_arm_base_link", "right_hand").unwrap();
     let method: Method = std::env::args().nth(1).unwrap_or("proposed".into()).parse().unwrap();
     let nu = ExternalWrench::force_at(model.tip, WrenchAxes::Base, Vector3::new(0.0, 0.0, 60.0));
     let mut c = make_controller(method, &model, ControllerParams::new(&model, nu)).unwrap();

@@ -16,7 +16,8 @@ const BATCH: usize = 1000;
 
 fn main() {
     let batches: usize = std::env::args().nth(1).map(|a| a.parse().expect("BATCHES: a count")).unwrap_or(41).clamp(1, 10_000);
-    let scenario = Scenario::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/scenarios/heavy-lift.toml")).expect("heavy-lift scenario");
+    let scenario =
+        Scenario::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/scenarios/heavy-lift.toml")).expect("heavy-lift scenario");
     let mut fields = Vec::new();
     for method in [Method::Proposed, Method::Mke] {
         let mut rt = Runtime::new(&scenario, RuntimeOptions::new(method)).expect("runtime");

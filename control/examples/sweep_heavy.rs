@@ -26,15 +26,21 @@ fn main() {
         cases.push((format!("{f} N"), vec![(f60.into(), format!("force = [0.0, 0.0, {f}.0]"))]));
     }
     for lift in ["0.50", "0.60"] {
-        cases.push((format!("{lift} m lift"), vec![
-            ("offset = [0.0, 0.0, 0.65]".into(), format!("offset = [0.0, 0.0, {lift}]")),
-            ("offset = [0.0, 0.70, 0.65]".into(), format!("offset = [0.0, 0.70, {lift}]")),
-        ]));
+        cases.push((
+            format!("{lift} m lift"),
+            vec![
+                ("offset = [0.0, 0.0, 0.65]".into(), format!("offset = [0.0, 0.0, {lift}]")),
+                ("offset = [0.0, 0.70, 0.65]".into(), format!("offset = [0.0, 0.70, {lift}]")),
+            ],
+        ));
     }
-    cases.push(("0.60 m side".into(), vec![
-        ("offset = [0.0, 0.70, 0.65]".into(), "offset = [0.0, 0.60, 0.65]".into()),
-        ("offset = [0.0, 0.70, 0.0]".into(), "offset = [0.0, 0.60, 0.0]".into()),
-    ]));
+    cases.push((
+        "0.60 m side".into(),
+        vec![
+            ("offset = [0.0, 0.70, 0.65]".into(), "offset = [0.0, 0.60, 0.65]".into()),
+            ("offset = [0.0, 0.70, 0.0]".into(), "offset = [0.0, 0.60, 0.0]".into()),
+        ],
+    ));
     let mut worst: f64 = 0.0;
     let mut ok = true;
     for (name, edits) in &cases {
@@ -49,10 +55,17 @@ fn main() {
         for m in [Method::MkeDamped, Method::Proposed, Method::ProposedDescent] {
             match simulate(&s, m, |_| {}) {
                 Ok(x) => r.push(Some(x.summary)),
-                Err(e) => { line += &format!(" {m} ERR {e}"); r.push(None) }
+                Err(e) => {
+                    line += &format!(" {m} ERR {e}");
+                    r.push(None)
+                }
             }
         }
-        let Some(b) = &r[0] else { println!("{line}"); ok = false; continue };
+        let Some(b) = &r[0] else {
+            println!("{line}");
+            ok = false;
+            continue;
+        };
         let bound = 200f64.max(4.0 * b.max_torque_rate);
         let mut best = f64::INFINITY;
         for (k, m) in [(1, "p"), (2, "pd")] {
@@ -61,13 +74,20 @@ fn main() {
                 best = best.min(ratio);
                 let jl = !x.joint_limit_violations.is_empty();
                 let trk = x.max_position_error_m >= 1e-3 || x.max_orientation_error_rad >= 0.5f64.to_radians();
-                if x.max_torque_rate > bound || jl || trk { ok = false; }
-                line += &format!(" {m} {ratio:.4} {:6.1}{}{}", x.max_torque_rate, if jl { " JL" } else { "" }, if trk { " TRK" } else { "" });
-            } else { ok = false; }
+                if x.max_torque_rate > bound || jl || trk {
+                    ok = false;
+                }
+                line +=
+                    &format!(" {m} {ratio:.4} {:6.1}{}{}", x.max_torque_rate, if jl { " JL" } else { "" }, if trk { " TRK" } else { "" });
+            } else {
+                ok = false;
+            }
         }
         line += &format!(" | md {:5.1} bound {:5.1} best {best:.4}", b.max_torque_rate, bound);
         worst = worst.max(best);
-        if best > 0.9 { ok = false; }
+        if best > 0.9 {
+            ok = false;
+        }
         println!("{line}");
     }
     println!("WORST {worst:.4} {}", if ok { "OK" } else { "FAIL" });

@@ -64,8 +64,21 @@ fn main() {
             std::fs::create_dir_all(dir).unwrap();
             let mut f = std::io::BufWriter::new(std::fs::File::create(format!("{dir}/{m}.csv")).unwrap());
             for rec in &r.records {
-                let row: Vec<String> = std::iter::once(rec.time).chain(rec.q.iter().copied()).chain(rec.qd.iter().copied()).chain(rec.tau.iter().copied())
-                    .chain([rec.position_error, rec.orientation_error, rec.null_space_velocity, rec.min_singular_value, rec.sum_abs_tau, rec.torque_cost]).chain(rec.tau_external.iter().copied()).map(|v| format!("{v:.6e}")).collect();
+                let row: Vec<String> = std::iter::once(rec.time)
+                    .chain(rec.q.iter().copied())
+                    .chain(rec.qd.iter().copied())
+                    .chain(rec.tau.iter().copied())
+                    .chain([
+                        rec.position_error,
+                        rec.orientation_error,
+                        rec.null_space_velocity,
+                        rec.min_singular_value,
+                        rec.sum_abs_tau,
+                        rec.torque_cost,
+                    ])
+                    .chain(rec.tau_external.iter().copied())
+                    .map(|v| format!("{v:.6e}"))
+                    .collect();
                 writeln!(f, "{}", row.join(",")).unwrap();
             }
         }

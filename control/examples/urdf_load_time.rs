@@ -22,7 +22,11 @@ fn main() {
                 let parent = if kind == "star" { "l0".to_string() } else { format!("l{}", i - 1) };
                 let _ = writeln!(text, "<link name=\"l{i}\"/><joint name=\"f{i}\" type=\"fixed\"><parent link=\"{parent}\"/><child link=\"l{i}\"/><origin xyz=\"0 0 0.001\"/></joint>");
             }
-            if kind == "star" { "l1".to_string() } else { format!("l{n}") }
+            if kind == "star" {
+                "l1".to_string()
+            } else {
+                format!("l{n}")
+            }
         }
     };
     text.push_str("</robot>\n");
@@ -36,6 +40,16 @@ fn main() {
     let started = Instant::now();
     let model = Model::from_urdf_file(&path, "base", &tip);
     let load_s = started.elapsed().as_secs_f64();
-    println!("{kind} {n}: {} bytes; urdf_root_and_leaves {tree_s:.3} s ({:?}); Model::from_urdf_file {load_s:.3} s ({})",
-        text.len(), tree.as_ref().map_err(|e| e.to_string()), match &model { Ok(m) => format!("{} joints, {} frames", m.nv(), m.frames.len()), Err(e) => { let s = e.to_string(); s.chars().take(200).collect() } });
+    println!(
+        "{kind} {n}: {} bytes; urdf_root_and_leaves {tree_s:.3} s ({:?}); Model::from_urdf_file {load_s:.3} s ({})",
+        text.len(),
+        tree.as_ref().map_err(|e| e.to_string()),
+        match &model {
+            Ok(m) => format!("{} joints, {} frames", m.nv(), m.frames.len()),
+            Err(e) => {
+                let s = e.to_string();
+                s.chars().take(200).collect()
+            }
+        }
+    );
 }

@@ -73,7 +73,9 @@ pub enum UrdfError {
         detail: String,
     },
     /// A link moved by a joint has no `<inertial>`.
-    #[error("{at}: link '{link}' is moved by joint '{joint}' but has no <inertial> (only joints named 'virtual_*' may move massless links)")]
+    #[error(
+        "{at}: link '{link}' is moved by joint '{joint}' but has no <inertial> (only joints named 'virtual_*' may move massless links)"
+    )]
     MissingInertial {
         /// Where.
         at: Location,

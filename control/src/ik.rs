@@ -11,7 +11,9 @@ use nalgebra::{DVector, Matrix3, Matrix6, Vector3, Vector6};
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum IkError {
     /// No solution within the iteration budget (e.g. unreachable pose).
-    #[error("inverse kinematics did not converge: pose error {position_error:.3e} m, {orientation_error:.3e} rad after {iterations} iterations")]
+    #[error(
+        "inverse kinematics did not converge: pose error {position_error:.3e} m, {orientation_error:.3e} rad after {iterations} iterations"
+    )]
     NoConvergence {
         /// Remaining position error (m).
         position_error: f64,

@@ -30,13 +30,8 @@ pub(crate) fn joint_transform(model: &Model, i: usize, q: f64) -> Transform {
         return Transform { rotation, translation: joint.placement.translation };
     }
     let motion = match joint.kind {
-        JointKind::Revolute => Transform {
-            rotation: Transform::rotation_about(&joint.axis, q),
-            translation: Vector3::zeros(),
-        },
-        JointKind::Prismatic => {
-            Transform { rotation: Matrix3::identity(), translation: joint.axis.into_inner() * q }
-        }
+        JointKind::Revolute => Transform { rotation: Transform::rotation_about(&joint.axis, q), translation: Vector3::zeros() },
+        JointKind::Prismatic => Transform { rotation: Matrix3::identity(), translation: joint.axis.into_inner() * q },
     };
     joint.placement.compose(&motion)
 }
@@ -154,12 +149,7 @@ pub fn frame_point(model: &Model, data: &Data, frame: FrameId, offset: &Vector3<
 /// // Joint 1 turns about the base z axis: its angular column is (0, 0, 1).
 /// approx::assert_relative_eq!(j[(5, 0)], 1.0, epsilon = 1e-12);
 /// ```
-pub fn frame_jacobian<'d>(
-    model: &Model,
-    data: &'d mut Data,
-    frame: FrameId,
-    offset: &Vector3<f64>,
-) -> &'d nalgebra::Matrix6xX<f64> {
+pub fn frame_jacobian<'d>(model: &Model, data: &'d mut Data, frame: FrameId, offset: &Vector3<f64>) -> &'d nalgebra::Matrix6xX<f64> {
     let p = frame_point(model, data, frame, offset);
     let count = supporting_joints(model, frame);
     data.jacobian.fill(0.0);

@@ -151,14 +151,25 @@ fn whole_ratio(a: f64, b: f64) -> Option<u64> {
 /// [`MAX_PLANT_STEPS`] and [`MAX_RECORDED_ROWS`].
 pub fn run_size(duration: f64, control_rate: f64, plant_rate: f64, record_rate: f64) -> Result<RunSize, RunSizeError> {
     let err = |field: &'static str, problem: String| Err(RunSizeError { field, problem });
-    for (field, v) in [("timing.duration", duration), ("timing.control_rate", control_rate), ("timing.plant_rate", plant_rate), ("timing.record_rate", record_rate)] {
+    for (field, v) in [
+        ("timing.duration", duration),
+        ("timing.control_rate", control_rate),
+        ("timing.plant_rate", plant_rate),
+        ("timing.record_rate", record_rate),
+    ] {
         if !(v.is_finite() && v > 0.0) {
             return err(field, format!("expected a positive number, got {v}"));
         }
     }
     let steps = (duration * control_rate).round();
     if steps < 1.0 {
-        return err("timing.duration", format!("{duration} s at {control_rate} Hz is less than one control step; expected at least 1 / control_rate = {} s", 1.0 / control_rate));
+        return err(
+            "timing.duration",
+            format!(
+                "{duration} s at {control_rate} Hz is less than one control step; expected at least 1 / control_rate = {} s",
+                1.0 / control_rate
+            ),
+        );
     }
     if steps > MAX_CONTROL_STEPS as f64 {
         return err("timing.duration", format!("{duration} s at {control_rate} Hz is {steps:.3e} control steps; at most {MAX_CONTROL_STEPS:.0e} (limits::MAX_CONTROL_STEPS), i.e. duration <= {} s", MAX_CONTROL_STEPS as f64 / control_rate));
@@ -179,7 +190,10 @@ pub fn run_size(duration: f64, control_rate: f64, plant_rate: f64, record_rate: 
     };
     let rows = (control_steps - 1) / record_every + 1 + u64::from((control_steps - 1) % record_every != 0);
     if rows > MAX_RECORDED_ROWS {
-        return err("timing.record_rate", format!("{duration} s at {record_rate} Hz is {rows} recorded rows; at most {MAX_RECORDED_ROWS} (limits::MAX_RECORDED_ROWS)"));
+        return err(
+            "timing.record_rate",
+            format!("{duration} s at {record_rate} Hz is {rows} recorded rows; at most {MAX_RECORDED_ROWS} (limits::MAX_RECORDED_ROWS)"),
+        );
     }
     Ok(RunSize { control_steps, plant_substeps, record_every, rows })
 }

@@ -249,7 +249,11 @@ impl FactoredPseudoInverse {
         let low = factor.as_ref().map_or(0.0, |f| {
             let l_inv = f.l().solve_lower_triangular(&Matrix6::identity()).unwrap_or_else(Matrix6::zeros);
             let trace = l_inv.norm_squared();
-            if trace > 0.0 { (1.0 / trace).sqrt() } else { 0.0 }
+            if trace > 0.0 {
+                (1.0 / trace).sqrt()
+            } else {
+                0.0
+            }
         });
         self.min_singular_value = low;
         if factor.is_none() || low < damping.threshold {

@@ -143,8 +143,9 @@ impl Model {
 
     /// The frame called `name`.
     pub fn frame_id(&self, name: &str) -> Result<FrameId, crate::ModelError> {
-        self.frames.iter().position(|f| f.name == name).map(FrameId).ok_or_else(|| {
-            crate::ModelError::UnknownFrame { name: crate::limits::excerpt(name, crate::limits::EXCERPT_CHARS), available: self.frame_names() }
+        self.frames.iter().position(|f| f.name == name).map(FrameId).ok_or_else(|| crate::ModelError::UnknownFrame {
+            name: crate::limits::excerpt(name, crate::limits::EXCERPT_CHARS),
+            available: self.frame_names(),
         })
     }
 
@@ -188,11 +189,7 @@ impl Model {
     /// Checks that `values` has one finite entry per joint.
     pub fn check_vector(&self, what: &'static str, values: &[f64]) -> Result<(), crate::ModelError> {
         if values.len() != self.nv() {
-            return Err(crate::ModelError::WrongLength {
-                what,
-                expected: self.nv(),
-                actual: values.len(),
-            });
+            return Err(crate::ModelError::WrongLength { what, expected: self.nv(), actual: values.len() });
         }
         if let Some((index, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(crate::ModelError::NonFinite { what, index, value });
@@ -223,12 +220,8 @@ impl Model {
     /// prismatic joint. A target farther than this is unreachable.
     pub fn reach_bound(&self) -> f64 {
         let links: f64 = self.joints.iter().map(|j| j.placement.translation.norm()).sum();
-        let travel: f64 = self
-            .joints
-            .iter()
-            .filter(|j| j.kind == JointKind::Prismatic)
-            .map(|j| j.limits.lower.abs().max(j.limits.upper.abs()))
-            .sum();
+        let travel: f64 =
+            self.joints.iter().filter(|j| j.kind == JointKind::Prismatic).map(|j| j.limits.lower.abs().max(j.limits.upper.abs())).sum();
         links + travel + self.frame(self.tip).placement.translation.norm()
     }
 

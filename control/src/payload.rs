@@ -65,7 +65,10 @@ impl PayloadBody {
         }
         let (a, b, c) = (moments[0], moments[1], moments[2]);
         if a + b < c - 1e-9 * scale || a + c < b - 1e-9 * scale || b + c < a - 1e-9 * scale {
-            return bad("inertia", format!("principal moments {:?} break the triangle inequality (no rigid body has them)", moments.as_slice()));
+            return bad(
+                "inertia",
+                format!("principal moments {:?} break the triangle inequality (no rigid body has them)", moments.as_slice()),
+            );
         }
         if self.frame.index() >= model.frames.len() {
             return bad("frame", format!("frame #{} does not exist", self.frame.index()));
@@ -77,7 +80,10 @@ impl PayloadBody {
         if let Some(j) = (0..=body).find(|&j| model.joints[j].is_virtual) {
             return bad(
                 "frame",
-                format!("'{}' is moved by virtual joint '{}', which cannot carry a load; attach it to the last real link", frame.name, model.joints[j].name),
+                format!(
+                    "'{}' is moved by virtual joint '{}', which cannot carry a load; attach it to the last real link",
+                    frame.name, model.joints[j].name
+                ),
             );
         }
         Ok(())
@@ -103,7 +109,13 @@ impl PayloadBody {
     /// The wrench the robot exerts to hold the body still against gravity: `-m g` at the centre of
     /// mass, base axes. With the heavy lift's body at the hand this is eq. (35)'s `F_R`.
     pub fn holding_wrench(&self, model: &Model) -> ExternalWrench {
-        ExternalWrench { at: self.frame, offset: self.com, axes: WrenchAxes::Base, force: -self.mass * model.gravity, moment: Vector3::zeros() }
+        ExternalWrench {
+            at: self.frame,
+            offset: self.com,
+            axes: WrenchAxes::Base,
+            force: -self.mass * model.gravity,
+            moment: Vector3::zeros(),
+        }
     }
 
     /// The body's weight `m g` at its centre of mass as a wrench the robot exerts: added to a

@@ -85,7 +85,14 @@ struct ForwardDynamics {
 impl Plant {
     /// A plant at rest at `q0` (or moving with `qd0`), stepping `rate` times per second. The
     /// virtual joints are held at their `q0` with zero velocity (`qd0` is ignored for them).
-    pub fn new(model: &Model, q0: &[f64], qd0: &[f64], wrench: ExternalWrench, integrator: Integrator, rate: f64) -> Result<Self, ModelError> {
+    pub fn new(
+        model: &Model,
+        q0: &[f64],
+        qd0: &[f64],
+        wrench: ExternalWrench,
+        integrator: Integrator,
+        rate: f64,
+    ) -> Result<Self, ModelError> {
         model.check_vector("q0", q0)?;
         model.check_vector("qd0", qd0)?;
         if !(rate.is_finite() && rate > 0.0) {
@@ -157,7 +164,11 @@ impl Plant {
         }
         let substeps = (duration / self.step).round();
         if substeps > crate::limits::MAX_PLANT_STEPS as f64 {
-            return Err(ModelError::TooLarge { what: "plant steps in one advance", value: substeps, limit: crate::limits::MAX_PLANT_STEPS as f64 });
+            return Err(ModelError::TooLarge {
+                what: "plant steps in one advance",
+                value: substeps,
+                limit: crate::limits::MAX_PLANT_STEPS as f64,
+            });
         }
         let steps = (substeps as usize).max(1);
         let h = duration / steps as f64;
@@ -221,7 +232,15 @@ impl ForwardDynamics {
     /// Joint accelerations at `(q, qd)` under `tau`, into `self.qdd`; `implicit_step` adds `h D` to
     /// the real-joint mass matrix (semi-implicit damping).
     #[allow(clippy::too_many_arguments)]
-    fn accelerations(&mut self, model: &Model, wrench: &ExternalWrench, q: &DVector<f64>, qd: &DVector<f64>, tau: &DVector<f64>, implicit_step: f64) -> Result<(), ModelError> {
+    fn accelerations(
+        &mut self,
+        model: &Model,
+        wrench: &ExternalWrench,
+        q: &DVector<f64>,
+        qd: &DVector<f64>,
+        tau: &DVector<f64>,
+        implicit_step: f64,
+    ) -> Result<(), ModelError> {
         // Virtual joints are held (zero velocity and acceleration); their links are massless.
         self.bias_acceleration.fill(0.0);
         rnea_with_wrench(model, &mut self.data, q.as_slice(), qd.as_slice(), self.bias_acceleration.as_slice(), wrench)?;
@@ -242,14 +261,8 @@ impl ForwardDynamics {
         }
         Ok(())
     }
-
 }
 
 fn violations(excess: &[f64]) -> Vec<Violation> {
-    excess
-        .iter()
-        .enumerate()
-        .filter(|(_, a)| **a > 0.0)
-        .map(|(joint, &amount)| Violation { joint, amount })
-        .collect()
+    excess.iter().enumerate().filter(|(_, a)| **a > 0.0).map(|(joint, &amount)| Violation { joint, amount }).collect()
 }

@@ -10,11 +10,11 @@ use crate::kinematics::{forward_kinematics, frame_pose};
 use crate::limits;
 use crate::linalg::Damping;
 use crate::model::Model;
+use crate::payload::PayloadBody;
 use crate::plant::Integrator;
 use crate::trajectory::{Trajectory, Waypoint};
 use crate::wrench::{ExternalWrench, TorqueWeight, WrenchAxes};
 use crate::Data;
-use crate::payload::PayloadBody;
 use nalgebra::{DVector, Matrix3, Rotation3, Vector3, Vector6};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -350,9 +350,7 @@ fn parse(text: &str, path: &Path) -> Result<ScenarioFile, ScenarioError> {
 /// A fixed-length list of finite numbers, or an error naming the field and the expected form.
 fn fixed<const N: usize>(path: &Path, field: &str, form: &str, values: &[f64]) -> Result<[f64; N], ScenarioError> {
     let error = |problem: String| ScenarioError::Field { file: path.to_path_buf(), field: field.to_string(), problem };
-    let array: [f64; N] = values
-        .try_into()
-        .map_err(|_| error(format!("expected {N} numbers {form}, got {}", values.len())))?;
+    let array: [f64; N] = values.try_into().map_err(|_| error(format!("expected {N} numbers {form}, got {}", values.len())))?;
     if let Some(v) = array.iter().find(|v| !v.is_finite()) {
         return Err(error(format!("expected finite numbers {form}, got {v}")));
     }
@@ -388,9 +386,7 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
             format!("\"{}\" is fixed to base \"{}\": the chain between them has no moving joint; expected a link below the base that joints move", short(&spec.task_frame), short(&spec.base)),
         ));
     }
-    let frame = |name: &str, key: &str| {
-        model.frame_id(name).map_err(|e| field(key, e.to_string()))
-    };
+    let frame = |name: &str, key: &str| model.frame_id(name).map_err(|e| field(key, e.to_string()));
 
     let w = &spec.wrench;
     let at = frame(&w.frame, "wrench.frame")?;
@@ -428,7 +424,10 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
     }
     params.alpha1 = if f2 > 0.0 { alpha1_fr2 / f2 } else { 0.0 };
     if !params.alpha1.is_finite() {
-        return Err(field("controller.alpha1_fr2", format!("{alpha1_fr2} / |F_R|^2 = {} is not finite; expected a smaller alpha1_fr2 or a larger wrench.force", params.alpha1)));
+        return Err(field(
+            "controller.alpha1_fr2",
+            format!("{alpha1_fr2} / |F_R|^2 = {} is not finite; expected a smaller alpha1_fr2 or a larger wrench.force", params.alpha1),
+        ));
     }
     params.alpha2 = at_least(path, "controller.alpha2", c.alpha2, f64::MIN, false)?;
     params.beta = at_least(path, "controller.beta", c.beta, 0.0, false)?;
@@ -444,27 +443,42 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
                 return Err(field("controller.torque_weight", format!("expected {n} weights (one per joint), got {}", a.len())));
             }
             if let Some((i, w)) = a.iter().enumerate().find(|(_, w)| !(w.is_finite() && **w > 0.0)) {
-                return Err(field("controller.torque_weight", format!("weight of joint '{}' must be finite and > 0, got {w}", model.joints[i].name)));
+                return Err(field(
+                    "controller.torque_weight",
+                    format!("weight of joint '{}' must be finite and > 0, got {w}", model.joints[i].name),
+                ));
             }
             TorqueWeight::diagonal(DVector::from_column_slice(a)).map_err(|e| field("controller.torque_weight", e.to_string()))?
         }
         TorqueWeightSpec::Name(name) => match name.as_str() {
-        "identity" => TorqueWeight::Identity,
-        "capacity" => {
-            // A = diag(1 / tau_max^2); virtual joints carry no torque, weight 1.
-            if let Some(j) = model.joints.iter().find(|j| !j.is_virtual && (j.limits.effort.is_nan() || j.limits.effort <= 0.0 || j.limits.effort.is_infinite())) {
+            "identity" => TorqueWeight::Identity,
+            "capacity" => {
+                // A = diag(1 / tau_max^2); virtual joints carry no torque, weight 1.
+                if let Some(j) = model
+                    .joints
+                    .iter()
+                    .find(|j| !j.is_virtual && (j.limits.effort.is_nan() || j.limits.effort <= 0.0 || j.limits.effort.is_infinite()))
+                {
+                    return Err(field(
+                        "controller.torque_weight",
+                        format!(
+                            "\"capacity\" needs a finite effort limit > 0 on every real joint; joint '{}' has {}",
+                            j.name, j.limits.effort
+                        ),
+                    ));
+                }
+                TorqueWeight::diagonal(DVector::from_iterator(
+                    n,
+                    model.joints.iter().map(|j| if j.is_virtual { 1.0 } else { 1.0 / (j.limits.effort * j.limits.effort) }),
+                ))
+                .map_err(|e| field("controller.torque_weight", e.to_string()))?
+            }
+            other => {
                 return Err(field(
                     "controller.torque_weight",
-                    format!("\"capacity\" needs a finite effort limit > 0 on every real joint; joint '{}' has {}", j.name, j.limits.effort),
-                ));
+                    format!("expected \"identity\", \"capacity\" or a list of per-joint weights, got \"{}\"", short(other)),
+                ))
             }
-            TorqueWeight::diagonal(DVector::from_iterator(
-                n,
-                model.joints.iter().map(|j| if j.is_virtual { 1.0 } else { 1.0 / (j.limits.effort * j.limits.effort) }),
-            ))
-            .map_err(|e| field("controller.torque_weight", e.to_string()))?
-        }
-        other => return Err(field("controller.torque_weight", format!("expected \"identity\", \"capacity\" or a list of per-joint weights, got \"{}\"", short(other)))),
         },
     };
     params.adaptive_alphas = c.adaptive_alphas;
@@ -482,8 +496,15 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
             let speed = at_least(path, "controller.limit_guard_speed", speed, 0.0, true)?;
             Some(crate::controllers::LimitGuard { band, speed })
         }
-        (Some(_), None) => return Err(field("controller.limit_guard_speed", "missing: limit_guard_band is given, so the guard needs its speed too".into())),
-        (None, Some(_)) => return Err(field("controller.limit_guard_band", "missing: limit_guard_speed is given, so the guard needs its band too".into())),
+        (Some(_), None) => {
+            return Err(field(
+                "controller.limit_guard_speed",
+                "missing: limit_guard_band is given, so the guard needs its speed too".into(),
+            ))
+        }
+        (None, Some(_)) => {
+            return Err(field("controller.limit_guard_band", "missing: limit_guard_speed is given, so the guard needs its band too".into()))
+        }
     };
     let blend_time = at_least(path, "controller.limit_blend_time", c.limit_blend_time, 0.0, true)?;
     params.limit_switch = match c.limit_switch.as_str() {
@@ -519,7 +540,8 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
         Some(body) => body.attach(&model).map_err(|e| field(&format!("payload.{}", e.field), e.problem))?,
         None => model.clone(),
     };
-    let plant_wrench = if payload.is_some() { ExternalWrench { force: Vector3::zeros(), moment: Vector3::zeros(), ..wrench } } else { wrench };
+    let plant_wrench =
+        if payload.is_some() { ExternalWrench { force: Vector3::zeros(), moment: Vector3::zeros(), ..wrench } } else { wrench };
     let controller_model = match (c.payload_model.as_str(), &payload) {
         ("wrench", _) => model.clone(),
         ("inertia", Some(body)) => {
@@ -536,11 +558,17 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
         (Some(q), None) => {
             for (key, given) in [("start.rpy", s.rpy.is_some()), ("start.seed", s.seed.is_some())] {
                 if given {
-                    return Err(field(key, "is used only with start.position (inverse kinematics); with start.q it would be ignored: remove one".into()));
+                    return Err(field(
+                        key,
+                        "is used only with start.position (inverse kinematics); with start.q it would be ignored: remove one".into(),
+                    ));
                 }
             }
             if q.len() != n {
-                return Err(field("start.q", format!("has {} values, expected {n} ({})", q.len(), limits::name_list(model.joint_names(), 40))));
+                return Err(field(
+                    "start.q",
+                    format!("has {} values, expected {n} ({})", q.len(), limits::name_list(model.joint_names(), 40)),
+                ));
             }
             q.clone()
         }
@@ -550,7 +578,10 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
             let rpy = fixed::<3>(path, "start.rpy", "[roll, pitch, yaw] (rad)", rpy)?;
             let seed = s.seed.clone().ok_or_else(|| field("start.seed", format!("expected {n} joint values with start.position")))?;
             if seed.len() != n {
-                return Err(field("start.seed", format!("has {} values, expected {n} ({})", seed.len(), limits::name_list(model.joint_names(), 40))));
+                return Err(field(
+                    "start.seed",
+                    format!("has {} values, expected {n} ({})", seed.len(), limits::name_list(model.joint_names(), 40)),
+                ));
             }
             if let Some((i, v)) = seed.iter().enumerate().find(|(_, v)| !v.is_finite()) {
                 return Err(field("start.seed", format!("entry {i} ({}) is {v}; expected {n} finite joint values", model.joints[i].name)));
@@ -580,7 +611,12 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
         let position = match (&wp.offset, &wp.position) {
             (Some(o), None) => start_pose.translation + Vector3::from(fixed::<3>(path, &key("offset"), "[dx, dy, dz] (m)", o)?),
             (None, Some(p)) => Vector3::from(fixed::<3>(path, &key("position"), "[x, y, z] (m)", p)?),
-            _ => return Err(field(&format!("waypoints[{i}]"), "expected exactly one of offset = [dx, dy, dz] or position = [x, y, z]".into())),
+            _ => {
+                return Err(field(
+                    &format!("waypoints[{i}]"),
+                    "expected exactly one of offset = [dx, dy, dz] or position = [x, y, z]".into(),
+                ))
+            }
         };
         let rotation = match &wp.rpy {
             Some(r) => {
@@ -598,7 +634,10 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
         if i == 1 && spec.waypoints[0].time >= t.duration {
             return Err(field(
                 "timing.duration",
-                format!("{} s ends before the task starts moving (waypoints[0].time = {} s); expected a duration beyond the first waypoint", t.duration, spec.waypoints[0].time),
+                format!(
+                    "{} s ends before the task starts moving (waypoints[0].time = {} s); expected a duration beyond the first waypoint",
+                    t.duration, spec.waypoints[0].time
+                ),
             ));
         }
         waypoints.push(Waypoint { time: wp.time, position, rotation });

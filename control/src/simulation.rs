@@ -275,7 +275,9 @@ fn diagnose(scenario: &Scenario, joint: Option<usize>, last: &LastGood) -> Strin
         ));
     }
     if causes.is_empty() {
-        causes.push("the state diverged; check wrench.force against the effort limits, the waypoints against the workspace, and the rates".into());
+        causes.push(
+            "the state diverged; check wrench.force against the effort limits, the waypoints against the workspace, and the rates".into(),
+        );
     }
     out.push_str("; likely cause: ");
     out.push_str(&causes.join("; "));
@@ -389,9 +391,7 @@ pub fn simulate_with<E: std::fmt::Display>(
         for (j, &i) in physical.iter().enumerate() {
             tau[i] = out.tau[j];
         }
-        torque_rate
-            .observe(time, tau.as_slice())
-            .map_err(|source| SimulationError::TorqueRate { method, step: k, time, source })?;
+        torque_rate.observe(time, tau.as_slice()).map_err(|source| SimulationError::TorqueRate { method, step: k, time, source })?;
         let sum_abs_tau = out.sum_abs_tau;
         if k == 0 {
             summary.initial_sum_abs_tau = sum_abs_tau;
@@ -455,9 +455,13 @@ pub fn simulate_with<E: std::fmt::Display>(
             RuntimeError::Control { source, .. } => SimulationError::Control { method, step: k, time, source, diagnosis: String::new() },
             other => SimulationError::Runtime { method, step: k, time, source: other },
         })?;
-        plant
-            .set_virtual_positions(plant_model, &runtime.virtual_state().q)
-            .map_err(|source| SimulationError::Plant { method, step: k, time, source, diagnosis: String::new() })?;
+        plant.set_virtual_positions(plant_model, &runtime.virtual_state().q).map_err(|source| SimulationError::Plant {
+            method,
+            step: k,
+            time,
+            source,
+            diagnosis: String::new(),
+        })?;
         if k % progress_every == 0 {
             progress(k as f64 / steps as f64);
         }
@@ -469,8 +473,13 @@ pub fn simulate_with<E: std::fmt::Display>(
     // (small) error it started with.
     let end = steps as f64 * dt;
     let mut data = Data::new(model);
-    forward_kinematics(model, &mut data, plant.q.as_slice())
-        .map_err(|source| SimulationError::Plant { method, step: steps, time: end, source, diagnosis: String::new() })?;
+    forward_kinematics(model, &mut data, plant.q.as_slice()).map_err(|source| SimulationError::Plant {
+        method,
+        step: steps,
+        time: end,
+        source,
+        diagnosis: String::new(),
+    })?;
     let pose = frame_pose(model, &data, scenario.params.task_frame);
     let reference = scenario.trajectory.sample(end);
     let point = pose.translation + pose.rotation * scenario.params.task_offset;

@@ -73,10 +73,7 @@ impl Transform {
     /// Composition `self * other` (`a_from_b * b_from_c = a_from_c`).
     #[inline]
     pub fn compose(&self, other: &Transform) -> Transform {
-        Transform {
-            rotation: self.rotation * other.rotation,
-            translation: self.rotation * other.translation + self.translation,
-        }
+        Transform { rotation: self.rotation * other.rotation, translation: self.rotation * other.translation + self.translation }
     }
 
     /// Inverse transform (`child_from_parent`).
@@ -126,10 +123,7 @@ impl Transform {
     #[inline]
     pub fn inv_act_motion(&self, m: &Motion) -> Motion {
         let rt = self.rotation.transpose();
-        Motion {
-            angular: rt * m.angular,
-            linear: rt * (m.linear - self.translation.cross(&m.angular)),
-        }
+        Motion { angular: rt * m.angular, linear: rt * (m.linear - self.translation.cross(&m.angular)) }
     }
 
     /// Force in child coordinates -> the same force in parent coordinates.
@@ -143,10 +137,7 @@ impl Transform {
     #[inline]
     pub fn inv_act_force(&self, f: &Force) -> Force {
         let rt = self.rotation.transpose();
-        Force {
-            moment: rt * (f.moment - self.translation.cross(&f.force)),
-            force: rt * f.force,
-        }
+        Force { moment: rt * (f.moment - self.translation.cross(&f.force)), force: rt * f.force }
     }
 
     /// Inertia in child coordinates -> the same inertia in parent coordinates.
@@ -189,27 +180,18 @@ pub struct Motion {
 
 impl Motion {
     /// The zero motion.
-    pub const ZERO: Motion = Motion {
-        angular: Vector3::new(0.0, 0.0, 0.0),
-        linear: Vector3::new(0.0, 0.0, 0.0),
-    };
+    pub const ZERO: Motion = Motion { angular: Vector3::new(0.0, 0.0, 0.0), linear: Vector3::new(0.0, 0.0, 0.0) };
 
     /// Spatial cross product `self x m` (motion on motion).
     #[inline]
     pub fn cross_motion(&self, m: &Motion) -> Motion {
-        Motion {
-            angular: self.angular.cross(&m.angular),
-            linear: self.angular.cross(&m.linear) + self.linear.cross(&m.angular),
-        }
+        Motion { angular: self.angular.cross(&m.angular), linear: self.angular.cross(&m.linear) + self.linear.cross(&m.angular) }
     }
 
     /// Spatial cross product `self x* f` (motion on force).
     #[inline]
     pub fn cross_force(&self, f: &Force) -> Force {
-        Force {
-            moment: self.angular.cross(&f.moment) + self.linear.cross(&f.force),
-            force: self.angular.cross(&f.force),
-        }
+        Force { moment: self.angular.cross(&f.moment) + self.linear.cross(&f.force), force: self.angular.cross(&f.force) }
     }
 
     /// `self * s` for a scalar `s`.
@@ -236,8 +218,7 @@ pub struct Force {
 
 impl Force {
     /// The zero force.
-    pub const ZERO: Force =
-        Force { moment: Vector3::new(0.0, 0.0, 0.0), force: Vector3::new(0.0, 0.0, 0.0) };
+    pub const ZERO: Force = Force { moment: Vector3::new(0.0, 0.0, 0.0), force: Vector3::new(0.0, 0.0, 0.0) };
 
     /// Sum of two forces.
     #[inline]
@@ -300,21 +281,14 @@ impl SpatialInertia {
     /// frame coordinates.
     pub fn from_com(mass: f64, com: Vector3<f64>, inertia_com: Matrix3<f64>) -> Self {
         let sc = skew(&com);
-        SpatialInertia {
-            mass,
-            first_moment: com * mass,
-            rotational: inertia_com - sc * sc * mass,
-        }
+        SpatialInertia { mass, first_moment: com * mass, rotational: inertia_com - sc * sc * mass }
     }
 
     /// Momentum `I v` of the body moving with `v`.
     #[inline]
     pub fn mul_motion(&self, v: &Motion) -> Force {
         let h = &self.first_moment;
-        Force {
-            moment: self.rotational * v.angular + h.cross(&v.linear),
-            force: v.linear * self.mass - h.cross(&v.angular),
-        }
+        Force { moment: self.rotational * v.angular + h.cross(&v.linear), force: v.linear * self.mass - h.cross(&v.angular) }
     }
 
     /// `self += other`, both about the same origin.

@@ -11,7 +11,8 @@ use std::fmt::Write as _;
 use std::io::Write;
 
 /// The trailing scalar columns, in order.
-pub const SCALAR_COLUMNS: [&str; 6] = ["h", "sum_abs_tau", "position_error_m", "orientation_error_rad", "null_space_velocity", "sigma_min_lower_bound"];
+pub const SCALAR_COLUMNS: [&str; 6] =
+    ["h", "sum_abs_tau", "position_error_m", "orientation_error_rad", "null_space_velocity", "sigma_min_lower_bound"];
 
 /// Every column name, in order.
 pub fn csv_columns(model: &Model) -> Vec<String> {
@@ -42,7 +43,12 @@ impl<W: Write> CsvWriter<W> {
     pub fn write(&mut self, r: &Record) -> std::io::Result<()> {
         self.line.clear();
         let scalars = [r.torque_cost, r.sum_abs_tau, r.position_error, r.orientation_error, r.null_space_velocity, r.min_singular_value];
-        let values = std::iter::once(r.time).chain(r.q.iter().copied()).chain(r.qd.iter().copied()).chain(r.tau.iter().copied()).chain(r.tau_external.iter().copied()).chain(scalars);
+        let values = std::iter::once(r.time)
+            .chain(r.q.iter().copied())
+            .chain(r.qd.iter().copied())
+            .chain(r.tau.iter().copied())
+            .chain(r.tau_external.iter().copied())
+            .chain(scalars);
         let mut count = 0;
         for (i, v) in values.enumerate() {
             if i > 0 {
@@ -52,7 +58,10 @@ impl<W: Write> CsvWriter<W> {
             count += 1;
         }
         if count != self.columns {
-            return Err(std::io::Error::other(format!("a record has {count} values for {} columns (another model's record?)", self.columns)));
+            return Err(std::io::Error::other(format!(
+                "a record has {count} values for {} columns (another model's record?)",
+                self.columns
+            )));
         }
         self.line.push('\n');
         self.out.write_all(self.line.as_bytes())

@@ -109,10 +109,7 @@ impl Trajectory {
                 return Err(TrajectoryError::NotIncreasing { index, time: w.time, previous: waypoints[index - 1].time });
             }
         }
-        let rotation_steps = waypoints
-            .windows(2)
-            .map(|p| rotation_log((p[0].rotation.inverse() * p[1].rotation).matrix()))
-            .collect();
+        let rotation_steps = waypoints.windows(2).map(|p| rotation_log((p[0].rotation.inverse() * p[1].rotation).matrix())).collect();
         Ok(Self { waypoints, rotation_steps })
     }
 
@@ -200,11 +197,7 @@ mod tests {
     fn sample_trajectory() -> Trajectory {
         Trajectory::new(vec![
             Waypoint { time: 0.0, position: Vector3::new(0.5, 0.0, 0.2), rotation: Rotation3::identity() },
-            Waypoint {
-                time: 2.0,
-                position: Vector3::new(0.5, 0.3, 0.4),
-                rotation: Rotation3::from_euler_angles(0.3, -0.2, 0.8),
-            },
+            Waypoint { time: 2.0, position: Vector3::new(0.5, 0.3, 0.4), rotation: Rotation3::from_euler_angles(0.3, -0.2, 0.8) },
             Waypoint { time: 3.5, position: Vector3::new(0.4, 0.3, 0.4), rotation: Rotation3::identity() },
         ])
         .unwrap()

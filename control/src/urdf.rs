@@ -55,16 +55,10 @@ impl Model {
     }
 
     /// Like [`Model::from_urdf_file`], from text; `file` only labels error messages.
-    pub fn from_urdf_str(
-        text: &str,
-        file: impl AsRef<Path>,
-        base: &str,
-        tip: &str,
-    ) -> Result<Model, UrdfError> {
+    pub fn from_urdf_str(text: &str, file: impl AsRef<Path>, base: &str, tip: &str) -> Result<Model, UrdfError> {
         let file = file.as_ref().to_path_buf();
         let source = scan(text, &file)?;
-        let robot = urdf_rs::read_from_string(text)
-            .map_err(|e| UrdfError::Syntax { file: file.clone(), message: e.to_string() })?;
+        let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Syntax { file: file.clone(), message: e.to_string() })?;
         build(&robot, &source, base, tip)
     }
 }
@@ -95,7 +89,10 @@ pub(crate) fn parse_document<'a>(text: &'a str, file: &Path) -> Result<roxmltree
     })?;
     let root = doc.root_element();
     if root.tag_name().name() != "robot" {
-        return Err(syntax(format!("root element is <{}>, expected <robot>", limits::excerpt(root.tag_name().name(), limits::EXCERPT_CHARS))));
+        return Err(syntax(format!(
+            "root element is <{}>, expected <robot>",
+            limits::excerpt(root.tag_name().name(), limits::EXCERPT_CHARS)
+        )));
     }
     // Depth-first with an explicit stack: (element, depth), root at depth 1.
     let mut stack = vec![(root, 1usize)];
@@ -169,14 +166,20 @@ fn attribute_problem(node: roxmltree::Node<'_, '_>) -> Option<String> {
             match node.attribute("type") {
                 Some(t) if TYPES.contains(&t) => {
                     for role in ["parent", "child"] {
-                        let link = node.children().find(|c| c.is_element() && c.tag_name().name() == role).and_then(|c| c.attribute("link"));
+                        let link =
+                            node.children().find(|c| c.is_element() && c.tag_name().name() == role).and_then(|c| c.attribute("link"));
                         if link.is_none() {
-                            return Some(format!("<joint name=\"{}\"> needs <{role} link=\"...\"/>", limits::excerpt(node.attribute("name").unwrap_or(""), limits::EXCERPT_CHARS)));
+                            return Some(format!(
+                                "<joint name=\"{}\"> needs <{role} link=\"...\"/>",
+                                limits::excerpt(node.attribute("name").unwrap_or(""), limits::EXCERPT_CHARS)
+                            ));
                         }
                     }
                     None
                 }
-                Some(t) => Some(format!("<joint type=\"{}\">: expected one of {}", limits::excerpt(t, limits::EXCERPT_CHARS), TYPES.join(", "))),
+                Some(t) => {
+                    Some(format!("<joint type=\"{}\">: expected one of {}", limits::excerpt(t, limits::EXCERPT_CHARS), TYPES.join(", ")))
+                }
                 None => Some("<joint> has no type attribute".into()),
             }
         }
@@ -247,11 +250,14 @@ fn is_moving(kind: &urdf_rs::JointType) -> bool {
 }
 
 fn build(robot: &urdf_rs::Robot, src: &Source, base: &str, tip: &str) -> Result<Model, UrdfError> {
-    let link_index: HashMap<&str, usize> =
-        robot.links.iter().enumerate().map(|(i, l)| (l.name.as_str(), i)).collect();
+    let link_index: HashMap<&str, usize> = robot.links.iter().enumerate().map(|(i, l)| (l.name.as_str(), i)).collect();
     let available = || {
         let names = limits::name_list(robot.links.iter().map(|l| l.name.as_str()), 40);
-        if names.is_empty() { "(none)".to_string() } else { names }
+        if names.is_empty() {
+            "(none)".to_string()
+        } else {
+            names
+        }
     };
     for (name, role) in [(base, "base"), (tip, "tip")] {
         if !link_index.contains_key(name) {
@@ -270,22 +276,14 @@ fn build(robot: &urdf_rs::Robot, src: &Source, base: &str, tip: &str) -> Result<
     for (j, joint) in robot.joints.iter().enumerate() {
         for (link, role) in [(&joint.parent.link, "parent"), (&joint.child.link, "child")] {
             if !link_index.contains_key(link.as_str()) {
-                return Err(UrdfError::UnknownLink {
-                    at: src.joint_at(&joint.name),
-                    joint: joint.name.clone(),
-                    role,
-                    link: link.clone(),
-                });
+                return Err(UrdfError::UnknownLink { at: src.joint_at(&joint.name), joint: joint.name.clone(), role, link: link.clone() });
             }
         }
         if let Some(&other) = parent_joint.get(joint.child.link.as_str()) {
             return Err(UrdfError::Loop {
                 at: src.joint_at(&joint.name),
                 link: joint.child.link.clone(),
-                detail: format!(
-                    "is the child of both joint '{}' and joint '{}'",
-                    robot.joints[other].name, joint.name
-                ),
+                detail: format!("is the child of both joint '{}' and joint '{}'", robot.joints[other].name, joint.name),
             });
         }
         parent_joint.insert(joint.child.link.as_str(), j);
@@ -339,13 +337,7 @@ fn build(robot: &urdf_rs::Robot, src: &Source, base: &str, tip: &str) -> Result<
                 path.push(j);
                 cursor = robot.joints[j].parent.link.as_str();
             }
-            None => {
-                return Err(UrdfError::TipNotBelowBase {
-                    file: src.file.clone(),
-                    base: base.to_string(),
-                    tip: tip.to_string(),
-                })
-            }
+            None => return Err(UrdfError::TipNotBelowBase { file: src.file.clone(), base: base.to_string(), tip: tip.to_string() }),
         }
     }
     path.reverse();
@@ -354,9 +346,7 @@ fn build(robot: &urdf_rs::Robot, src: &Source, base: &str, tip: &str) -> Result<
         let joint = &robot.joints[j];
         match joint.joint_type {
             urdf_rs::JointType::Fixed => {}
-            urdf_rs::JointType::Revolute
-            | urdf_rs::JointType::Continuous
-            | urdf_rs::JointType::Prismatic => {
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous | urdf_rs::JointType::Prismatic => {
                 if joint.mimic.is_some() {
                     return Err(UrdfError::UnsupportedJoint {
                         at: src.joint_at(&joint.name),
@@ -382,8 +372,7 @@ fn build(robot: &urdf_rs::Robot, src: &Source, base: &str, tip: &str) -> Result<
     let mut inertias = vec![SpatialInertia::ZERO; nv];
     // Which link put mass on each body, for the virtual-joint check.
     let mut mass_source: Vec<Option<(String, f64)>> = vec![None; nv];
-    let mut frames =
-        vec![Frame { name: base.to_string(), body: None, placement: Transform::identity() }];
+    let mut frames = vec![Frame { name: base.to_string(), body: None, placement: Transform::identity() }];
     let mut locked_joints = Vec::new();
     let mut warnings = Vec::new();
 
@@ -424,20 +413,13 @@ fn build(robot: &urdf_rs::Robot, src: &Source, base: &str, tip: &str) -> Result<
                 let info = src.links.get(child).copied().unwrap_or_default();
                 let is_virtual = joints[dof].as_ref().is_some_and(|jt| jt.is_virtual);
                 if !is_virtual && !info.has_inertial {
-                    return Err(UrdfError::MissingInertial {
-                        at: src.link_at(child),
-                        link: child.to_string(),
-                        joint: joint.name.clone(),
-                    });
+                    return Err(UrdfError::MissingInertial { at: src.link_at(child), link: child.to_string(), joint: joint.name.clone() });
                 }
                 stack.push((child, Some(dof), Transform::identity()));
             } else {
                 if is_moving(&joint.joint_type) {
                     locked_joints.push(joint.name.clone());
-                    warnings.push(format!(
-                        "joint '{}' is not on the chain {base} -> {tip}: locked at zero",
-                        joint.name
-                    ));
+                    warnings.push(format!("joint '{}' is not on the chain {base} -> {tip}: locked at zero", joint.name));
                 }
                 stack.push((child, body, body_from_link.compose(&origin)));
             }
@@ -479,20 +461,10 @@ fn build(robot: &urdf_rs::Robot, src: &Source, base: &str, tip: &str) -> Result<
     })
 }
 
-fn make_joint(
-    joint: &urdf_rs::Joint,
-    src: &Source,
-    parent: Option<usize>,
-    placement: Transform,
-) -> Result<Joint, UrdfError> {
+fn make_joint(joint: &urdf_rs::Joint, src: &Source, parent: Option<usize>, placement: Transform) -> Result<Joint, UrdfError> {
     let at = || src.joint_at(&joint.name);
-    let bad = |field: &'static str, problem: String| UrdfError::BadValue {
-        at: at(),
-        element: "joint",
-        name: joint.name.clone(),
-        field,
-        problem,
-    };
+    let bad =
+        |field: &'static str, problem: String| UrdfError::BadValue { at: at(), element: "joint", name: joint.name.clone(), field, problem };
     let origin = [joint.origin.xyz.0, joint.origin.rpy.0].concat();
     if origin.iter().any(|v| !v.is_finite()) {
         return Err(bad("<origin>", format!("has a non-finite entry: {origin:?}")));
@@ -506,34 +478,20 @@ fn make_joint(
     let has_limit = src.joints.get(&joint.name).is_some_and(|i| i.has_limit);
     let (kind, limits) = match joint.joint_type {
         urdf_rs::JointType::Continuous => {
-            let (velocity, effort) = if has_limit {
-                (joint.limit.velocity, joint.limit.effort)
-            } else {
-                (f64::INFINITY, f64::INFINITY)
-            };
-            (
-                JointKind::Revolute,
-                JointLimits { lower: f64::NEG_INFINITY, upper: f64::INFINITY, velocity, effort },
-            )
+            let (velocity, effort) = if has_limit { (joint.limit.velocity, joint.limit.effort) } else { (f64::INFINITY, f64::INFINITY) };
+            (JointKind::Revolute, JointLimits { lower: f64::NEG_INFINITY, upper: f64::INFINITY, velocity, effort })
         }
         ref t => {
             if !has_limit {
                 return Err(bad("<limit>", "is missing (URDF requires it for revolute and prismatic joints)".into()));
             }
             let l = &joint.limit;
-            let kind = if matches!(t, urdf_rs::JointType::Prismatic) {
-                JointKind::Prismatic
-            } else {
-                JointKind::Revolute
-            };
+            let kind = if matches!(t, urdf_rs::JointType::Prismatic) { JointKind::Prismatic } else { JointKind::Revolute };
             (kind, JointLimits { lower: l.lower, upper: l.upper, velocity: l.velocity, effort: l.effort })
         }
     };
     if limits.lower.is_nan() || limits.upper.is_nan() || limits.lower > limits.upper {
-        return Err(bad(
-            "<limit lower upper>",
-            format!("lower = {} must not exceed upper = {}", limits.lower, limits.upper),
-        ));
+        return Err(bad("<limit lower upper>", format!("lower = {} must not exceed upper = {}", limits.lower, limits.upper)));
     }
     if limits.lower == f64::INFINITY || limits.upper == f64::NEG_INFINITY {
         return Err(bad(
@@ -627,7 +585,6 @@ fn triangle_warning(link: &urdf_rs::Link) -> Option<String> {
     let m = SymmetricEigen::new(inertia_tensor(&link.inertial.inertia)).eigenvalues;
     let (a, b, c) = (m[0], m[1], m[2]);
     let tol = 1e-9 * (a.abs() + b.abs() + c.abs());
-    (a + b < c - tol || a + c < b - tol || b + c < a - tol).then(|| {
-        format!("link '{}': principal moments {a:.3e}, {b:.3e}, {c:.3e} violate the triangle inequality", link.name)
-    })
+    (a + b < c - tol || a + c < b - tol || b + c < a - tol)
+        .then(|| format!("link '{}': principal moments {a:.3e}, {b:.3e}, {c:.3e} violate the triangle inequality", link.name))
 }

@@ -150,12 +150,7 @@ fn check_frame(model: &Model, frame: FrameId) -> Result<(), ModelError> {
 /// // Joint 0 turns about the vertical: a vertical force puts no torque on it.
 /// approx::assert_relative_eq!(tau_r[0], 0.0, epsilon = 1e-12);
 /// ```
-pub fn external_torque<'d>(
-    model: &Model,
-    data: &'d mut Data,
-    q: &[f64],
-    wrench: &ExternalWrench,
-) -> Result<&'d DVector<f64>, ModelError> {
+pub fn external_torque<'d>(model: &Model, data: &'d mut Data, q: &[f64], wrench: &ExternalWrench) -> Result<&'d DVector<f64>, ModelError> {
     check_frame(model, wrench.at)?;
     if let WrenchAxes::Frame(f) = wrench.axes {
         check_frame(model, f)?;
@@ -174,13 +169,7 @@ fn base_wrench(model: &Model, data: &Data, wrench: &ExternalWrench) -> Vector6<f
 }
 
 /// Torque cost `h(q) = 1/2 tau_R^T A tau_R` (eq. 28). Also fills `data.external_torque`.
-pub fn torque_cost(
-    model: &Model,
-    data: &mut Data,
-    q: &[f64],
-    wrench: &ExternalWrench,
-    weight: &TorqueWeight,
-) -> Result<f64, ModelError> {
+pub fn torque_cost(model: &Model, data: &mut Data, q: &[f64], wrench: &ExternalWrench, weight: &TorqueWeight) -> Result<f64, ModelError> {
     weight.check(model)?;
     external_torque(model, data, q, wrench)?;
     weight.apply(&data.external_torque, &mut data.scratch);
@@ -216,8 +205,7 @@ pub fn torque_cost_gradient(
     };
     // J u, built as the suffix sums S_k from the tip down.
     let u = &data.scratch;
-    let total: Vector6<f64> =
-        (0..count).fold(Vector6::zeros(), |acc, j| acc + data.jacobian.fixed_view::<6, 1>(0, j) * u[j]);
+    let total: Vector6<f64> = (0..count).fold(Vector6::zeros(), |acc, j| acc + data.jacobian.fixed_view::<6, 1>(0, j) * u[j]);
     let mut suffix = total;
     let mut prefix = Vector3::zeros();
     for k in 0..n {

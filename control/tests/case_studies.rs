@@ -15,10 +15,7 @@ fn scenario(name: &str) -> Scenario {
 }
 
 fn run_all(s: &Scenario) -> HashMap<Method, Summary> {
-    Method::ALL
-        .into_iter()
-        .map(|m| (m, simulate(s, m, |_| {}).unwrap_or_else(|e| panic!("{}: {e}", s.name)).summary))
-        .collect()
+    Method::ALL.into_iter().map(|m| (m, simulate(s, m, |_| {}).unwrap_or_else(|e| panic!("{}: {e}", s.name)).summary)).collect()
 }
 
 fn ratio(results: &HashMap<Method, Summary>, m: Method) -> f64 {
@@ -133,13 +130,22 @@ fn blasting_proposed_respects_joint_limits_from_random_starts() {
     let mut attempts = 0;
     while runs < 64 && attempts < 1000 {
         attempts += 1;
-        let seed: Vec<f64> = model.joints.iter().map(|j| {
-            let (lo, hi) = (j.limits.lower.max(-3.0), j.limits.upper.min(3.0));
-            lo + (hi - lo) * next()
-        }).collect();
+        let seed: Vec<f64> = model
+            .joints
+            .iter()
+            .map(|j| {
+                let (lo, hi) = (j.limits.lower.max(-3.0), j.limits.upper.min(3.0));
+                lo + (hi - lo) * next()
+            })
+            .collect();
         let Ok(q0) = inverse_kinematics(model, model.tip, &pose.translation, &pose.rotation, &seed) else { continue };
         // Start strictly inside the limits (IK clamps onto them).
-        if model.joints.iter().zip(&q0).any(|(j, q)| (q - j.limits.lower).min(j.limits.upper - q) < 0.02 * (j.limits.upper - j.limits.lower).min(2.0)) {
+        if model
+            .joints
+            .iter()
+            .zip(&q0)
+            .any(|(j, q)| (q - j.limits.lower).min(j.limits.upper - q) < 0.02 * (j.limits.upper - j.limits.lower).min(2.0))
+        {
             continue;
         }
         let mut s = base.clone();
@@ -168,8 +174,16 @@ fn variant(name: &str, edits: &[(&str, &str)]) -> Scenario {
 #[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
 fn variants_keep_torque_rates_limits_and_tracking() {
     let force_30 = "force = [0.0, 0.0, 30.0]";
-    let rect = [("offset = [0.0, 0.30, 0.0]", "offset = [0.0, 0.40, 0.0]"), ("offset = [0.0, 0.30, 0.15]", "offset = [0.0, 0.40, 0.20]"), ("offset = [0.0, 0.0, 0.15]", "offset = [0.0, 0.0, 0.20]")];
-    let small = [("offset = [0.0, 0.30, 0.0]", "offset = [0.0, 0.20, 0.0]"), ("offset = [0.0, 0.30, 0.15]", "offset = [0.0, 0.20, 0.10]"), ("offset = [0.0, 0.0, 0.15]", "offset = [0.0, 0.0, 0.10]")];
+    let rect = [
+        ("offset = [0.0, 0.30, 0.0]", "offset = [0.0, 0.40, 0.0]"),
+        ("offset = [0.0, 0.30, 0.15]", "offset = [0.0, 0.40, 0.20]"),
+        ("offset = [0.0, 0.0, 0.15]", "offset = [0.0, 0.0, 0.20]"),
+    ];
+    let small = [
+        ("offset = [0.0, 0.30, 0.0]", "offset = [0.0, 0.20, 0.0]"),
+        ("offset = [0.0, 0.30, 0.15]", "offset = [0.0, 0.20, 0.10]"),
+        ("offset = [0.0, 0.0, 0.15]", "offset = [0.0, 0.0, 0.10]"),
+    ];
     let wall = |x: &'static str| [("position = [0.65, -0.15, 0.15]", x)];
     let mut cases: Vec<(String, Scenario)> = Vec::new();
     for start in ["blasting-a", "blasting-b"] {
@@ -187,11 +201,17 @@ fn variants_keep_torque_rates_limits_and_tracking() {
     for lift in ["0.50", "0.60"] {
         let up = format!("offset = [0.0, 0.0, {lift}]");
         let across = format!("offset = [0.0, 0.70, {lift}]");
-        cases.push((format!("heavy-lift {lift} m lift"), variant("heavy-lift", &[("offset = [0.0, 0.0, 0.65]", up.as_str()), ("offset = [0.0, 0.70, 0.65]", across.as_str())])));
+        cases.push((
+            format!("heavy-lift {lift} m lift"),
+            variant("heavy-lift", &[("offset = [0.0, 0.0, 0.65]", up.as_str()), ("offset = [0.0, 0.70, 0.65]", across.as_str())]),
+        ));
     }
     cases.push((
         "heavy-lift 0.60 m sideways".into(),
-        variant("heavy-lift", &[("offset = [0.0, 0.70, 0.65]", "offset = [0.0, 0.60, 0.65]"), ("offset = [0.0, 0.70, 0.0]", "offset = [0.0, 0.60, 0.0]")]),
+        variant(
+            "heavy-lift",
+            &[("offset = [0.0, 0.70, 0.65]", "offset = [0.0, 0.60, 0.65]"), ("offset = [0.0, 0.70, 0.0]", "offset = [0.0, 0.60, 0.0]")],
+        ),
     ));
     for (name, s) in &cases {
         let r = run_all(s);
@@ -227,12 +247,18 @@ fn payload_weight_errors_and_masses_keep_rates_and_limits() {
     let guard = "limit_guard_band = 0.25\nlimit_guard_speed = 1.0\n";
     let mut cases: Vec<(String, Scenario)> = Vec::new();
     for f in [40, 50, 55, 65, 70, 80] {
-        cases.push((format!("heavy-lift-payload F_R {f} N"), variant("heavy-lift-payload", &[(force_60, format!("force = [0.0, 0.0, {f}.0]").as_str())])));
+        cases.push((
+            format!("heavy-lift-payload F_R {f} N"),
+            variant("heavy-lift-payload", &[(force_60, format!("force = [0.0, 0.0, {f}.0]").as_str())]),
+        ));
     }
     for (mass, weight) in [("3.0", "29.43"), ("8.0", "78.48"), ("10.0", "98.1")] {
         let m = format!("mass = {mass}");
         let f = format!("force = [0.0, 0.0, {weight}]");
-        cases.push((format!("heavy-lift-payload {mass} kg"), variant("heavy-lift-payload", &[("mass = 6.1", m.as_str()), (force_60, f.as_str())])));
+        cases.push((
+            format!("heavy-lift-payload {mass} kg"),
+            variant("heavy-lift-payload", &[("mass = 6.1", m.as_str()), (force_60, f.as_str())]),
+        ));
     }
     // The defects this test guards against, each run as it was diagnosed.
     let lost = |f: &str, edits: &[(&str, &str)], m: Method| {
@@ -242,11 +268,20 @@ fn payload_weight_errors_and_masses_keep_rates_and_limits() {
         simulate(&variant("heavy-lift-payload", &all), m, |_| {}).unwrap().summary
     };
     let s = lost("50.0", &[(integral, ""), (guard, "")], Method::ProposedDescent);
-    assert!(!s.joint_limit_violations.is_empty() && s.max_torque_rate > TORQUE_RATE_LIMIT, "50 N, neither: {:?}, {} N m/s", s.joint_limit_violations, s.max_torque_rate);
+    assert!(
+        !s.joint_limit_violations.is_empty() && s.max_torque_rate > TORQUE_RATE_LIMIT,
+        "50 N, neither: {:?}, {} N m/s",
+        s.joint_limit_violations,
+        s.max_torque_rate
+    );
     let s = lost("55.0", &[(integral, "")], Method::Proposed);
     assert!(s.max_torque_rate > TORQUE_RATE_LIMIT, "55 N, guard only: proposed {} N m/s", s.max_torque_rate);
     let s = lost("70.0", &[(integral, "")], Method::ProposedDescent);
-    assert!(s.joint_limit_violations.iter().any(|v| v.joint == "right_j1"), "70 N, guard only: proposed-descent {:?}", s.joint_limit_violations);
+    assert!(
+        s.joint_limit_violations.iter().any(|v| v.joint == "right_j1"),
+        "70 N, guard only: proposed-descent {:?}",
+        s.joint_limit_violations
+    );
     for (name, s) in &cases {
         let r = run_all(s);
         check_torque_rates(name, &r);
@@ -256,10 +291,19 @@ fn payload_weight_errors_and_masses_keep_rates_and_limits() {
             assert!(p.joint_limit_violations.is_empty(), "{name} {m}: {:?}", p.joint_limit_violations);
             // No runaway: the tracking stays at the level the weight error itself causes (mke-damped's).
             let base = &r[&Method::MkeDamped];
-            assert!(p.max_position_error_m < 1.5 * base.max_position_error_m + 2e-3, "{name} {m}: {} m vs {} m", p.max_position_error_m, base.max_position_error_m);
+            assert!(
+                p.max_position_error_m < 1.5 * base.max_position_error_m + 2e-3,
+                "{name} {m}: {} m vs {} m",
+                p.max_position_error_m,
+                base.max_position_error_m
+            );
         }
         // proposed-descent still beats mke-damped under the wrong estimate.
-        assert!(ratio(&r, Method::ProposedDescent) < 0.95, "{name}: proposed-descent / mke-damped = {}", ratio(&r, Method::ProposedDescent));
+        assert!(
+            ratio(&r, Method::ProposedDescent) < 0.95,
+            "{name}: proposed-descent / mke-damped = {}",
+            ratio(&r, Method::ProposedDescent)
+        );
     }
 }
 
@@ -287,7 +331,10 @@ fn the_null_space_integral_holds_the_self_motion_against_a_wrong_load_estimate()
     let drift = |s: &Scenario| final_q(s).iter().zip(&reference).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
     // 2.1 rad without, 0.36 rad with K_I = 100 (0.64, 0.46 at K_I = 25, 50), after 1.5 s.
     let (without, with) = (drift(&wrong(0.0)), drift(&wrong(100.0)));
-    assert!(without > 1.0 && with < 0.25 * without, "drift from the exact-estimate run: {without} rad without, {with} rad with the integral");
+    assert!(
+        without > 1.0 && with < 0.25 * without,
+        "drift from the exact-estimate run: {without} rad without, {with} rad with the integral"
+    );
 }
 
 /// Why heavy-lift.toml weights the torque cost (eq. 28, A = diag(1, 1, 4, 4, 1, 1, 1)): with
@@ -302,14 +349,18 @@ fn the_short_lift_needs_the_capacity_weighted_torque_cost() {
     let identity = ("torque_weight = [1.0, 1.0, 4.0, 4.0, 1.0, 1.0, 1.0]", "torque_weight = \"identity\"");
     let ratios = |s: &Scenario| {
         let (base, best) = (simulate(s, Method::MkeDamped, |_| {}).unwrap(), simulate(s, Method::ProposedDescent, |_| {}).unwrap());
-        let mean_cost = |records: &[brace_control::simulation::Record]| records.iter().map(|r| r.torque_cost).sum::<f64>() / records.len() as f64;
+        let mean_cost =
+            |records: &[brace_control::simulation::Record]| records.iter().map(|r| r.torque_cost).sum::<f64>() / records.len() as f64;
         (best.summary.mean_sum_abs_tau / base.summary.mean_sum_abs_tau, mean_cost(&best.records) / mean_cost(&base.records))
     };
     let (short_identity_tau, short_identity_h) = ratios(&variant("heavy-lift", &[lower[0], lower[1], identity]));
     let (_, shipped_identity_h) = ratios(&variant("heavy-lift", &[identity]));
     let (short_weighted_tau, _) = ratios(&variant("heavy-lift", &lower));
     assert!(short_identity_tau > 0.91, "A = I, 500 mm: {short_identity_tau}");
-    assert!(short_identity_h < 0.75 && (short_identity_h - shipped_identity_h).abs() < 0.03, "A = I, h ratios: 500 mm {short_identity_h}, 650 mm {shipped_identity_h}");
+    assert!(
+        short_identity_h < 0.75 && (short_identity_h - shipped_identity_h).abs() < 0.03,
+        "A = I, h ratios: 500 mm {short_identity_h}, 650 mm {shipped_identity_h}"
+    );
     assert!(short_weighted_tau <= 0.9, "weighted A, 500 mm: {short_weighted_tau}");
 }
 
@@ -321,16 +372,34 @@ fn the_short_lift_needs_the_capacity_weighted_torque_cost() {
 #[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
 fn the_literal_limit_switch_chatters_on_the_heavy_lift() {
     let literal = ("null_velocity_limit = 0.3", "null_velocity_limit = 0.3\nlimit_switch = \"literal\"");
-    let table_2 = [("null_space_gain = 10.0", "null_space_gain = 4.0"), ("torque_weight = [1.0, 1.0, 4.0, 4.0, 1.0, 1.0, 1.0]", "torque_weight = \"identity\"")];
+    let table_2 = [
+        ("null_space_gain = 10.0", "null_space_gain = 4.0"),
+        ("torque_weight = [1.0, 1.0, 4.0, 4.0, 1.0, 1.0, 1.0]", "torque_weight = \"identity\""),
+    ];
     let diagnosed = variant("heavy-lift", &[literal, table_2[0], table_2[1]]);
     let s = simulate(&diagnosed, Method::ProposedDescent, |_| {}).unwrap().summary;
-    assert!(s.max_torque_rate > 1000.0 && s.torque_rate_steps_over_limit > 100, "{} N m/s, {} steps over", s.max_torque_rate, s.torque_rate_steps_over_limit);
+    assert!(
+        s.max_torque_rate > 1000.0 && s.torque_rate_steps_over_limit > 100,
+        "{} N m/s, {} steps over",
+        s.max_torque_rate,
+        s.torque_rate_steps_over_limit
+    );
     let smooth = simulate(&variant("heavy-lift", &table_2), Method::ProposedDescent, |_| {}).unwrap().summary;
     assert!(smooth.max_torque_rate < 0.1 * s.max_torque_rate, "{} vs {}", smooth.max_torque_rate, s.max_torque_rate);
     let shipped_literal = simulate(&variant("heavy-lift", &[literal]), Method::ProposedDescent, |_| {}).unwrap().summary;
     let shipped = simulate(&scenario("heavy-lift"), Method::ProposedDescent, |_| {}).unwrap().summary;
-    assert!(shipped_literal.torque_rate_steps_over_limit > 10, "{} N m/s, {} steps over", shipped_literal.max_torque_rate, shipped_literal.torque_rate_steps_over_limit);
-    assert!(shipped.max_torque_rate < 0.1 * shipped_literal.max_torque_rate, "{} vs {}", shipped.max_torque_rate, shipped_literal.max_torque_rate);
+    assert!(
+        shipped_literal.torque_rate_steps_over_limit > 10,
+        "{} N m/s, {} steps over",
+        shipped_literal.max_torque_rate,
+        shipped_literal.torque_rate_steps_over_limit
+    );
+    assert!(
+        shipped.max_torque_rate < 0.1 * shipped_literal.max_torque_rate,
+        "{} vs {}",
+        shipped.max_torque_rate,
+        shipped_literal.max_torque_rate
+    );
 }
 
 /// The heavy lift with a 6.1 kg body in the plant. With the body's inertia in the controllers'
@@ -363,7 +432,11 @@ fn heavy_lift_with_a_payload_body() {
         assert!(paper[&m].joint_limit_violations.is_empty(), "{name} {m}: {:?}", paper[&m].joint_limit_violations);
     }
     // The descent still reduces the torque against mke-damped on the same (mismatched) model.
-    assert!(ratio(&paper, Method::ProposedDescent) < 0.95, "{name}: proposed-descent / mke-damped = {}", ratio(&paper, Method::ProposedDescent));
+    assert!(
+        ratio(&paper, Method::ProposedDescent) < 0.95,
+        "{name}: proposed-descent / mke-damped = {}",
+        ratio(&paper, Method::ProposedDescent)
+    );
     for m in [Method::MkeDamped, Method::Proposed] {
         let s = &paper[&m];
         assert!(
@@ -392,5 +465,10 @@ fn table_2_null_space_gain_loses_the_arm_under_a_payload_model_error() {
         ],
     );
     let s = simulate(&slow, Method::ProposedDescent, |_| {}).unwrap().summary;
-    assert!(!s.joint_limit_violations.is_empty() && s.max_torque_rate > TORQUE_RATE_LIMIT, "{:?}, {} N m/s", s.joint_limit_violations, s.max_torque_rate);
+    assert!(
+        !s.joint_limit_violations.is_empty() && s.max_torque_rate > TORQUE_RATE_LIMIT,
+        "{:?}, {} N m/s",
+        s.joint_limit_violations,
+        s.max_torque_rate
+    );
 }

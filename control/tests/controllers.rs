@@ -288,12 +288,16 @@ fn plant_records_limit_violations_without_clipping() {
 #[test]
 fn a_wrench_on_a_link_moved_by_a_virtual_joint_is_refused() {
     let model = common::arm6_ball();
-    let nu = ExternalWrench { moment: Vector3::new(1.0, 0.0, 0.0), ..ExternalWrench::force_at(model.tip, WrenchAxes::Base, Vector3::zeros()) };
+    let nu =
+        ExternalWrench { moment: Vector3::new(1.0, 0.0, 0.0), ..ExternalWrench::force_at(model.tip, WrenchAxes::Base, Vector3::zeros()) };
     let err = make_controller(Method::Proposed, &model, ControllerParams::new(&model, nu)).err().unwrap();
     assert!(err.to_string().contains("virtual joint 'virtual_joint7' moves"), "{err}");
     // At the nozzle (frame6, before the virtual joints) it is accepted, and virtual joints carry nothing.
     let frame6 = model.frame_id("frame6").unwrap();
-    let nu = ExternalWrench { moment: Vector3::new(1.0, 0.5, 0.0), ..ExternalWrench::force_at(frame6, WrenchAxes::Frame(model.tip), Vector3::new(3.0, 0.0, 30.0)) };
+    let nu = ExternalWrench {
+        moment: Vector3::new(1.0, 0.5, 0.0),
+        ..ExternalWrench::force_at(frame6, WrenchAxes::Frame(model.tip), Vector3::new(3.0, 0.0, 30.0))
+    };
     let q = vec![-0.47, -0.49, -0.32, 2.53, -0.99, -0.38, -2.76, -0.09, 0.41];
     let mut c = make_controller(Method::MkeDamped, &model, ControllerParams::new(&model, nu)).unwrap();
     let mut out = ControlOutput::new(9);

@@ -109,7 +109,8 @@ enum Mutation {
     Insert(f64, String),
 }
 
-const STRANGE: [&str; 16] = ["nan", "inf", "-inf", "1e308", "-1e308", "0", "-0", "1e-320", "1e9", "-1e9", "", "abc", "1 2", "0x10", "\"5\"", "1e400"];
+const STRANGE: [&str; 16] =
+    ["nan", "inf", "-inf", "1e308", "-1e308", "0", "-0", "1e-320", "1e9", "-1e9", "", "abc", "1 2", "0x10", "\"5\"", "1e400"];
 
 fn mutation() -> impl Strategy<Value = Mutation> {
     prop_oneof![
@@ -187,8 +188,11 @@ fn apply(text: &str, m: &Mutation) -> String {
 }
 
 /// The shipped robots with their chains.
-const ROBOTS: [(&str, &str, &str); 3] =
-    [("sawyer.urdf", "right_arm_base_link", "right_hand"), ("arm6.urdf", "base_link", "frame6"), ("arm6-ball.urdf", "base_link", "virtual_ee")];
+const ROBOTS: [(&str, &str, &str); 3] = [
+    ("sawyer.urdf", "right_arm_base_link", "right_hand"),
+    ("arm6.urdf", "base_link", "frame6"),
+    ("arm6-ball.urdf", "base_link", "virtual_ee"),
+];
 const SCENARIOS: [&str; 3] = ["heavy-lift", "blasting-a", "blasting-b"];
 
 fn check_urdf(text: &str, base: &str, tip: &str) -> Result<(), TestCaseError> {
@@ -298,10 +302,15 @@ fn simulation_memory_does_not_grow_with_the_run() {
         let s = Scenario::from_str(&text.replace("duration = 10.0", &format!("duration = {duration}")), &path).unwrap();
         let mut rows = 0u64;
         let (result, _, peak) = metered(|| {
-            brace_control::simulation::simulate_with(&s, brace_control::controllers::Method::MkeDamped, |_| {}, |_| {
-                rows += 1;
-                Ok::<(), String>(())
-            })
+            brace_control::simulation::simulate_with(
+                &s,
+                brace_control::controllers::Method::MkeDamped,
+                |_| {},
+                |_| {
+                    rows += 1;
+                    Ok::<(), String>(())
+                },
+            )
         });
         result.unwrap();
         (rows, peak)

@@ -43,10 +43,20 @@ fn expect_err(result: Result<Scenario, String>, parts: &[&str]) -> String {
 #[test]
 fn run_length_and_density_are_bounded_with_the_field_named() {
     // 1e9 plant steps, 1e8 control steps, zero steps, a rate that does not divide.
-    expect_err(blasting(|s| s.replace("plant_rate = 2000.0", "plant_rate = 1e8")), &["field `timing.plant_rate`", "plant steps", "MAX_PLANT_STEPS"]);
-    expect_err(blasting(|s| s.replace("duration = 10.0", "duration = 1e5")), &["field `timing.duration`", "control steps", "MAX_CONTROL_STEPS"]);
     expect_err(
-        blasting(|s| s.replace("duration = 10.0", "duration = 5000.0").replace("record_rate = 100.0", "record_rate = 1000.0").replace("plant_rate = 2000.0", "plant_rate = 1000.0")),
+        blasting(|s| s.replace("plant_rate = 2000.0", "plant_rate = 1e8")),
+        &["field `timing.plant_rate`", "plant steps", "MAX_PLANT_STEPS"],
+    );
+    expect_err(
+        blasting(|s| s.replace("duration = 10.0", "duration = 1e5")),
+        &["field `timing.duration`", "control steps", "MAX_CONTROL_STEPS"],
+    );
+    expect_err(
+        blasting(|s| {
+            s.replace("duration = 10.0", "duration = 5000.0")
+                .replace("record_rate = 100.0", "record_rate = 1000.0")
+                .replace("plant_rate = 2000.0", "plant_rate = 1000.0")
+        }),
         &["field `timing.record_rate`", "5000000 recorded rows", "MAX_RECORDED_ROWS"],
     );
     expect_err(blasting(|s| s.replace("duration = 10.0", "duration = 0.0004")), &["field `timing.duration`", "less than one control step"]);
@@ -57,7 +67,10 @@ fn run_length_and_density_are_bounded_with_the_field_named() {
 fn a_device_or_huge_file_is_not_read_to_the_end() {
     let e = Model::from_urdf_file("/dev/zero", "base", "tip").unwrap_err().to_string();
     assert!(e.contains("/dev/zero") && e.contains("larger than the limit"), "{e}");
-    let e = expect_err(blasting(|s| s.replace("robot = \"../arm6-ball.urdf\"", "robot = \"/dev/zero\"")), &["field `robot`", "larger than the limit"]);
+    let e = expect_err(
+        blasting(|s| s.replace("robot = \"../arm6-ball.urdf\"", "robot = \"/dev/zero\"")),
+        &["field `robot`", "larger than the limit"],
+    );
     assert!(e.len() < 400, "{e}");
     let e = brace_control::scenario::Scenario::load("/dev/zero").unwrap_err().to_string();
     assert!(e.contains("larger than the limit"), "{e}");
@@ -121,9 +134,15 @@ fn names_echoed_in_messages_are_bounded() {
     let text = format!("<robot name=\"r\"><link name=\"base\"/><link name=\"{long}\"/></robot>");
     let e = Model::from_urdf_str(&text, "long.urdf", "base", "base").unwrap_err().to_string();
     assert!(e.contains("long.urdf") && e.contains("line 1") && e.contains("MAX_NAME_BYTES") && e.len() < 400, "{e}");
-    let e = expect_err(blasting(|s| s.replace("frame = \"frame6\"", &format!("frame = \"{long}\""))), &["field `wrench.frame`", "no frame named"]);
+    let e = expect_err(
+        blasting(|s| s.replace("frame = \"frame6\"", &format!("frame = \"{long}\""))),
+        &["field `wrench.frame`", "no frame named"],
+    );
     assert!(e.len() < 2000, "{} bytes", e.len());
-    let e = expect_err(blasting(|s| s.replace("task_frame = \"virtual_ee\"", &format!("task_frame = \"{long}\""))), &["field `robot`", "no link named"]);
+    let e = expect_err(
+        blasting(|s| s.replace("task_frame = \"virtual_ee\"", &format!("task_frame = \"{long}\""))),
+        &["field `robot`", "no link named"],
+    );
     assert!(e.len() < 2000, "{} bytes", e.len());
 }
 
@@ -133,22 +152,40 @@ fn simulate_streams_every_row_and_keeps_a_bounded_plot_copy() {
     let s = blasting(|s| s.replace("duration = 10.0", "duration = 4.5").replace("record_rate = 100.0", "record_rate = 1000.0")).unwrap();
     let mut rows = 0usize;
     let mut last_time = -1.0;
-    let result = simulate_with(&s, Method::MkeDamped, |_| {}, |r| {
-        assert!(r.time > last_time && r.q.len() == 9);
-        last_time = r.time;
-        rows += 1;
-        Ok::<(), String>(())
-    })
+    let result = simulate_with(
+        &s,
+        Method::MkeDamped,
+        |_| {},
+        |r| {
+            assert!(r.time > last_time && r.q.len() == 9);
+            last_time = r.time;
+            rows += 1;
+            Ok::<(), String>(())
+        },
+    )
     .unwrap();
     assert_eq!(rows, 4500);
-    assert!(result.records.len() <= limits::MAX_PLOT_ROWS + 1 && result.records.len() >= limits::MAX_PLOT_ROWS / 2, "{}", result.records.len());
+    assert!(
+        result.records.len() <= limits::MAX_PLOT_ROWS + 1 && result.records.len() >= limits::MAX_PLOT_ROWS / 2,
+        "{}",
+        result.records.len()
+    );
     assert_eq!(result.records.last().unwrap().time, last_time, "the plot copy ends with the last row");
     // The sink's error stops the run and is reported.
     let mut count = 0;
-    let err = simulate_with(&s, Method::MkeDamped, |_| {}, |_| {
-        count += 1;
-        if count == 10 { Err("disk full") } else { Ok(()) }
-    })
+    let err = simulate_with(
+        &s,
+        Method::MkeDamped,
+        |_| {},
+        |_| {
+            count += 1;
+            if count == 10 {
+                Err("disk full")
+            } else {
+                Ok(())
+            }
+        },
+    )
     .unwrap_err()
     .to_string();
     assert!(err.contains("disk full") && err.contains("mke-damped"), "{err}");
@@ -174,7 +211,8 @@ fn zero_range_joint_is_refused_by_the_loader_naming_it() {
     let limit = joint3 + text[joint3..].find("<limit").unwrap();
     let end = limit + text[limit..].find("/>").unwrap() + 2;
     for (lower, upper) in [("0.5", "0.5"), ("0.5", "0.5000001")] {
-        let edited = format!("{}<limit lower=\"{lower}\" upper=\"{upper}\" velocity=\"3.0\" effort=\"10.0\"/>{}", &text[..limit], &text[end..]);
+        let edited =
+            format!("{}<limit lower=\"{lower}\" upper=\"{upper}\" velocity=\"3.0\" effort=\"10.0\"/>{}", &text[..limit], &text[end..]);
         let e = Model::from_urdf_str(&edited, "arm6.urdf", "base_link", "frame6").unwrap_err().to_string();
         assert!(e.contains("joint 'joint3'") && e.contains("type=\"fixed\"") && e.contains("arm6.urdf:"), "{e}");
     }
@@ -229,11 +267,20 @@ fn start_fields_that_would_be_ignored_are_refused() {
 fn the_control_rate_must_keep_the_sampled_task_loop_stable() {
     // 1e-9 Hz for 1e9 s: one step, refused (it used to end 254,009 rad past the limits, reported as 0 mm).
     expect_err(
-        blasting(|s| s.replace("duration = 10.0", "duration = 1e9").replace("control_rate = 1000.0", "control_rate = 1e-9").replace("plant_rate = 2000.0", "plant_rate = 1e-9").replace("record_rate = 100.0", "record_rate = 1e-9")),
+        blasting(|s| {
+            s.replace("duration = 10.0", "duration = 1e9")
+                .replace("control_rate = 1000.0", "control_rate = 1e-9")
+                .replace("plant_rate = 2000.0", "plant_rate = 1e-9")
+                .replace("record_rate = 100.0", "record_rate = 1e-9")
+        }),
         &["field `timing.control_rate`", "too slow", "20.0000 Hz"],
     );
     expect_err(
-        blasting(|s| s.replace("control_rate = 1000.0", "control_rate = 1.0").replace("plant_rate = 2000.0", "plant_rate = 1.0").replace("record_rate = 100.0", "record_rate = 1.0")),
+        blasting(|s| {
+            s.replace("control_rate = 1000.0", "control_rate = 1.0")
+                .replace("plant_rate = 2000.0", "plant_rate = 1.0")
+                .replace("record_rate = 100.0", "record_rate = 1.0")
+        }),
         &["field `timing.control_rate`", "axis x"],
     );
     // The bound min(2/kd, 2 kd/kp) is the Jury edge of e[k+1] = A e[k]: check the spectral radius.
@@ -276,7 +323,10 @@ fn impossible_scenarios_fail_with_step_joint_and_cause() {
     let e = simulate(&huge, Method::Proposed, |_| {}).unwrap_err().to_string();
     assert!(e.contains("at step") && e.contains("likely cause") && e.contains("the load exceeds the joint torques"), "{e}");
     // An unreachable waypoint is refused at load (it used to run, 2 m off, as a success).
-    expect_err(blasting(|s| s.replace("offset = [0.0, 0.30, 0.0]", "offset = [0.0, 3.0, 0.0]")), &["field `waypoints[1]`", "beyond the arm's reach"]);
+    expect_err(
+        blasting(|s| s.replace("offset = [0.0, 0.30, 0.0]", "offset = [0.0, 3.0, 0.0]")),
+        &["field `waypoints[1]`", "beyond the arm's reach"],
+    );
 }
 
 // ---- 5. errors name the field the user wrote ---------------------------------------------------
@@ -295,10 +345,7 @@ fn every_controller_field_is_named_with_its_value() {
     for (from, to, parts) in cases {
         expect_err(blasting(|s| s.replace(from, to)), parts);
     }
-    expect_err(
-        blasting(|s| s.replace("seed = [-0.4706", "seed = [nan")),
-        &["field `start.seed`", "entry 0 (joint1) is NaN"],
-    );
+    expect_err(blasting(|s| s.replace("seed = [-0.4706", "seed = [nan")), &["field `start.seed`", "entry 0 (joint1) is NaN"]);
 }
 
 // ---- 6. minor ----------------------------------------------------------------------------------

@@ -90,9 +90,8 @@ fn jdot_qd_matches_time_derivative_of_j_qd() {
                 // The whole Jdot matrix against d/dt J(q + t qd), and Jdot qd = (Jdot) qd.
                 let mut jdot = Matrix6xX::zeros(model.nv());
                 frame_jacobian_time_derivative(&model, &data, frame, &offset, &mut jdot);
-                let jdot_fd = (jacobian_of(&model, &along(STEP), frame, &offset)
-                    - jacobian_of(&model, &along(-STEP), frame, &offset))
-                    / (2.0 * STEP);
+                let jdot_fd =
+                    (jacobian_of(&model, &along(STEP), frame, &offset) - jacobian_of(&model, &along(-STEP), frame, &offset)) / (2.0 * STEP);
                 let err = max_abs_diff(jdot.iter(), jdot_fd.iter());
                 assert!(err < 1e-7, "{name}: Jdot differs from FD by {err:e}");
                 assert!(max_abs_diff((&jdot * &qd_vec).iter(), ours.iter()) < 1e-12);
@@ -203,9 +202,8 @@ fn gravity_is_the_gradient_of_potential_energy() {
             let (q, _, _) = rng.state(&model);
             let g = gravity_torque(&model, &mut data, &q).unwrap().clone();
             for k in 0..model.nv() {
-                let fd = (potential_energy(&model, &perturbed(&q, k, STEP))
-                    - potential_energy(&model, &perturbed(&q, k, -STEP)))
-                    / (2.0 * STEP);
+                let fd =
+                    (potential_energy(&model, &perturbed(&q, k, STEP)) - potential_energy(&model, &perturbed(&q, k, -STEP))) / (2.0 * STEP);
                 assert!((fd - g[k]).abs() < 1e-7, "{name}: g[{k}] = {} but dV/dq = {fd}", g[k]);
             }
         }
@@ -233,11 +231,12 @@ fn mdot_minus_two_c_is_skew_symmetric() {
         for _ in 0..4 {
             let (q, qd, _) = rng.state(&model);
             let dm: Vec<DMatrix<f64>> = (0..n)
-                .map(|k| (mass_matrix_at(&model, &perturbed(&q, k, STEP)) - mass_matrix_at(&model, &perturbed(&q, k, -STEP))) / (2.0 * STEP))
+                .map(|k| {
+                    (mass_matrix_at(&model, &perturbed(&q, k, STEP)) - mass_matrix_at(&model, &perturbed(&q, k, -STEP))) / (2.0 * STEP)
+                })
                 .collect();
-            let c_matrix = DMatrix::from_fn(n, n, |i, j| {
-                (0..n).map(|k| 0.5 * (dm[k][(i, j)] + dm[j][(i, k)] - dm[i][(j, k)]) * qd[k]).sum::<f64>()
-            });
+            let c_matrix =
+                DMatrix::from_fn(n, n, |i, j| (0..n).map(|k| 0.5 * (dm[k][(i, j)] + dm[j][(i, k)] - dm[i][(j, k)]) * qd[k]).sum::<f64>());
             let mdot = (0..n).fold(DMatrix::zeros(n, n), |acc, k| acc + &dm[k] * qd[k]);
             let c = coriolis(&model, &mut data, &q, &qd).unwrap().clone();
             let c_err = (&c_matrix * DVector::from_column_slice(&qd) - &c).amax();
@@ -393,8 +392,5 @@ fn size_and_value_errors_are_reported() {
     assert!(matches!(bad, ModelError::NotPositiveDefinite { .. }));
     let wrong = TorqueWeight::Diagonal(DVector::from_element(3, 1.0));
     let nu = ExternalWrench::force_at(model.tip, WrenchAxes::Base, Vector3::z() * 60.0);
-    assert!(matches!(
-        torque_cost(&model, &mut data, &[0.0; 7], &nu, &wrong),
-        Err(ModelError::WrongLength { what: "A", .. })
-    ));
+    assert!(matches!(torque_cost(&model, &mut data, &[0.0; 7], &nu, &wrong), Err(ModelError::WrongLength { what: "A", .. })));
 }

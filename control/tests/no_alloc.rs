@@ -5,8 +5,8 @@ mod common;
 
 use brace_control::linalg::*;
 use brace_control::*;
-use nalgebra::{DMatrix, Vector3};
 use brace_testkit::allocations_during;
+use nalgebra::{DMatrix, Vector3};
 
 #[global_allocator]
 static GLOBAL: brace_testkit::Counting = brace_testkit::Counting;
@@ -41,7 +41,8 @@ fn kernels_allocate_nothing() {
                 factor.factor(&spd, "W").unwrap();
                 forward_kinematics(&model, &mut data, &q).unwrap();
                 frame_jacobian(&model, &mut data, model.tip, &Vector3::zeros());
-                weighted_pseudoinverse(&data.jacobian, Weighting::Factored(&factor), Damping { threshold: 0.05, max: 0.01 }, &mut pinv).unwrap();
+                weighted_pseudoinverse(&data.jacobian, Weighting::Factored(&factor), Damping { threshold: 0.05, max: 0.01 }, &mut pinv)
+                    .unwrap();
                 null_space_projector(&pinv.matrix, &data.jacobian, &mut projector);
                 let _ = factor.factor(&-&spd, "W"); // the error path keeps its storage
                 factor.factor(&spd, "W").unwrap();
@@ -122,7 +123,10 @@ fn control_steps_allocate_nothing() {
                     meter.observe(time, out.tau.as_slice()).unwrap();
                 }
             });
-            assert_eq!(count, 0, "{name} {method} (payload body {carried}): a control step or the torque-rate meter allocated {count} times");
+            assert_eq!(
+                count, 0,
+                "{name} {method} (payload body {carried}): a control step or the torque-rate meter allocated {count} times"
+            );
             // Saving the memory into a buffer made by memory() and restoring it (what a failed
             // Runtime::step does) allocates nothing; the round trip changes nothing.
             let mut saved = controller.memory();
@@ -155,7 +159,8 @@ fn runtime_steps_allocate_nothing() {
                 let mut q = rt.start_q().to_vec();
                 let qd: Vec<f64> = (0..q.len()).map(|i| 0.01 * i as f64).collect();
                 let reference = scenario.trajectory.sample(0.0);
-                let r = ExternalReference::hold(reference.position.into(), brace_control::runtime::rotation_to_quaternion(&reference.rotation));
+                let r =
+                    ExternalReference::hold(reference.position.into(), brace_control::runtime::rotation_to_quaternion(&reference.rotation));
                 let wrench = [0.0, 0.0, 30.0, 0.0, 0.0, 0.1];
                 // One step outside the count warms any lazily sized state.
                 rt.set_state(&q, &qd).unwrap();
@@ -201,7 +206,10 @@ fn runtime_steps_allocate_nothing() {
                         assert!(rt.step(from, 12e-3, &bad_q, &qd, Some(&wrench)).is_err());
                     });
                     assert!(message > 0, "{what}: the error names the joints");
-                    assert_eq!(count, message, "{file} {method} external={external} {what}: a failed step allocated {count} times, its error {message}");
+                    assert_eq!(
+                        count, message,
+                        "{file} {method} external={external} {what}: a failed step allocated {count} times, its error {message}"
+                    );
                 }
                 // The steps after the failures (the first one computes the answer at 11 ms again).
                 let count = transactional_steps(&mut rt, &mut q, &qd, &wrench, 12..16);
@@ -213,7 +221,13 @@ fn runtime_steps_allocate_nothing() {
 
 /// Allocations of `Runtime::step` over the steps `ks` (ms), each from the previous millisecond,
 /// `q[0]` moved a little each time; every torque finite.
-fn transactional_steps(rt: &mut brace_control::runtime::Runtime, q: &mut [f64], qd: &[f64], wrench: &[f64; 6], ks: std::ops::Range<usize>) -> usize {
+fn transactional_steps(
+    rt: &mut brace_control::runtime::Runtime,
+    q: &mut [f64],
+    qd: &[f64],
+    wrench: &[f64; 6],
+    ks: std::ops::Range<usize>,
+) -> usize {
     allocations_during(|| {
         for k in ks {
             let time = k as f64 * 1e-3;

@@ -60,7 +60,9 @@ fn body_terms(model: &Model, p: &PayloadBody, q: &[f64], qd: &[f64], qdd: &[f64]
 
 #[test]
 fn attached_body_matches_the_newton_euler_equations_of_the_body() {
-    for (name, model, frame) in [("sawyer", common::sawyer(), "right_hand"), ("sawyer l4", common::sawyer(), "right_l4"), ("arm6", common::arm6(), "frame6")] {
+    for (name, model, frame) in
+        [("sawyer", common::sawyer(), "right_hand"), ("sawyer l4", common::sawyer(), "right_l4"), ("arm6", common::arm6(), "frame6")]
+    {
         let p = box_payload(&model, frame);
         let carrying = p.attach(&model).unwrap();
         assert!((carrying.total_mass() - model.total_mass() - p.mass).abs() < 1e-12, "{name}");
@@ -165,13 +167,17 @@ fn payload_scenario_puts_the_body_in_the_plant_and_not_the_wrench() {
         let (mut wrench_out, mut inertia_out) = (ControlOutput::new(7), ControlOutput::new(7));
         let input = ControlInput { time: 0.0, q: &s.q0, qd: &zeros, reference: &hold };
         make_controller(method, &s.controller_model, s.params.clone()).unwrap().step(&s.controller_model, &input, &mut wrench_out).unwrap();
-        make_controller(method, &si.controller_model, si.params.clone()).unwrap().step(&si.controller_model, &input, &mut inertia_out).unwrap();
+        make_controller(method, &si.controller_model, si.params.clone())
+            .unwrap()
+            .step(&si.controller_model, &input, &mut inertia_out)
+            .unwrap();
         // The null-space accelerations differ (different M), so compare the static part: the
         // torque minus M qdd of each controller's own model.
         let static_part = |m: &Model, out: &ControlOutput| {
             let mut d = Data::new(m);
             let dynamic = crba(m, &mut d, &s.q0).unwrap() * &out.qdd;
-            let damping = DVector::from_iterator(7, m.joints.iter().enumerate().map(|(i, j)| j.damping * 0.5 * s.params.control_period * out.qdd[i]));
+            let damping =
+                DVector::from_iterator(7, m.joints.iter().enumerate().map(|(i, j)| j.damping * 0.5 * s.params.control_period * out.qdd[i]));
             &out.tau - dynamic - damping
         };
         let a = static_part(&s.controller_model, &wrench_out);

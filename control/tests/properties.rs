@@ -21,11 +21,7 @@ fn within_limits(model: &Model, fractions: &[f64]) -> Vec<f64> {
 }
 
 fn state_strategy(n: usize) -> impl Strategy<Value = (Vec<f64>, Vec<f64>, Vec<f64>)> {
-    (
-        prop::collection::vec(0.0..=1.0f64, n),
-        prop::collection::vec(-2.0..2.0f64, n),
-        prop::collection::vec(-2.0..2.0f64, n),
-    )
+    (prop::collection::vec(0.0..=1.0f64, n), prop::collection::vec(-2.0..2.0f64, n), prop::collection::vec(-2.0..2.0f64, n))
 }
 
 proptest! {

@@ -66,7 +66,13 @@ fn closed_loop_reproduces_simulate_bit_for_bit() {
             let physical = rt.physical_indices().to_vec();
             for (k, (record, (tau, _))) in reference.records.iter().zip(&rows).enumerate() {
                 for (j, &i) in physical.iter().enumerate() {
-                    assert_eq!(tau[j].to_bits(), record.tau[i].to_bits(), "{name} {method} step {k} joint {i}: {} vs {}", tau[j], record.tau[i]);
+                    assert_eq!(
+                        tau[j].to_bits(),
+                        record.tau[i].to_bits(),
+                        "{name} {method} step {k} joint {i}: {} vs {}",
+                        tau[j],
+                        record.tau[i]
+                    );
                 }
                 // The virtual joints the runtime integrated are where simulate's plant had them.
                 if k > 0 {
@@ -94,8 +100,10 @@ fn qd_virtual_is_the_runtime_virtual_velocity_that_simulate_records() {
             let virtual_index = rt.virtual_indices().to_vec();
             assert!(!virtual_index.is_empty(), "{name} has virtual joints");
             let physical = rt.physical_indices().to_vec();
-            let vr: Vec<u32> = rt.virtual_joints().iter().map(|j| rt.variables().get(&format!("qd_virtual.{j}")).unwrap().value_reference).collect();
-            let mut plant = Plant::new(&s.plant_model, &s.q0, &vec![0.0; s.model.nv()], s.plant_wrench, s.integrator, s.plant_rate).unwrap();
+            let vr: Vec<u32> =
+                rt.virtual_joints().iter().map(|j| rt.variables().get(&format!("qd_virtual.{j}")).unwrap().value_reference).collect();
+            let mut plant =
+                Plant::new(&s.plant_model, &s.q0, &vec![0.0; s.model.nv()], s.plant_wrench, s.integrator, s.plant_rate).unwrap();
             let dt = 1.0 / s.control_rate;
             let mut tau = DVector::zeros(s.model.nv());
             let mut previous_q: Option<Vec<f64>> = None;
@@ -108,8 +116,16 @@ fn qd_virtual_is_the_runtime_virtual_velocity_that_simulate_records() {
                 let out = rt.outputs(time).unwrap().clone();
                 assert_eq!(out.qd_virtual, rt.virtual_state().qd, "{name} {method} step {k}: the runtime's own state");
                 for (v, &i) in virtual_index.iter().enumerate() {
-                    assert_eq!(out.qd_virtual[v].to_bits(), record.qd[i].to_bits(), "{name} {method} step {k} virtual joint {i}: simulate's qd");
-                    assert_eq!(out.q_virtual[v].to_bits(), record.q[i].to_bits(), "{name} {method} step {k} virtual joint {i}: simulate's q");
+                    assert_eq!(
+                        out.qd_virtual[v].to_bits(),
+                        record.qd[i].to_bits(),
+                        "{name} {method} step {k} virtual joint {i}: simulate's qd"
+                    );
+                    assert_eq!(
+                        out.q_virtual[v].to_bits(),
+                        record.q[i].to_bits(),
+                        "{name} {method} step {k} virtual joint {i}: simulate's q"
+                    );
                     assert_eq!(rt.value(vr[v]), Some(out.qd_virtual[v]), "{name} {method}: the table's qd_virtual");
                     if let Some(p) = &previous_q {
                         let backward = (out.q_virtual[v] - p[v]) / dt;
@@ -126,13 +142,18 @@ fn qd_virtual_is_the_runtime_virtual_velocity_that_simulate_records() {
                 plant.set_virtual_positions(&s.plant_model, &rt.virtual_state().q).unwrap();
             }
             // Where the virtual joints move, the difference tracks the velocity, and is not it.
-            eprintln!("{name} {method}: largest |qd_virtual| {largest_velocity:e} rad/s, largest gap to the backward difference {largest_gap:e}");
+            eprintln!(
+                "{name} {method}: largest |qd_virtual| {largest_velocity:e} rad/s, largest gap to the backward difference {largest_gap:e}"
+            );
             if largest_velocity < 1e-3 {
                 continue;
             }
             moving += 1;
             assert!(largest_gap > 1e-9, "{name} {method}: qd_virtual is not the backward difference (gap {largest_gap:e})");
-            assert!(largest_gap < 0.05 * largest_velocity, "{name} {method}: the backward difference approximates it (gap {largest_gap:e}, |qd| {largest_velocity:e})");
+            assert!(
+                largest_gap < 0.05 * largest_velocity,
+                "{name} {method}: the backward difference approximates it (gap {largest_gap:e}, |qd| {largest_velocity:e})"
+            );
         }
     }
     assert!(moving >= 4, "the virtual joints move in {moving} of 8 runs");
@@ -441,10 +462,32 @@ fn variable_table_is_complete_and_consistent() {
         assert_eq!(alpha1.variability, Variability::Tunable);
         assert_eq!(alpha1.start, Some(s.params.alpha1));
         assert_eq!(t.get("method").unwrap().variability, Variability::Fixed);
-        for p in ["kp.x", "kd.rz", "null_space_gain", "alpha2", "beta", "joint_limit_gamma", "dls_threshold", "dls_max", "use_external_reference", "use_measured_wrench", "safety.saturate_effort", "safety.torque_rate_limit"] {
+        for p in [
+            "kp.x",
+            "kd.rz",
+            "null_space_gain",
+            "alpha2",
+            "beta",
+            "joint_limit_gamma",
+            "dls_threshold",
+            "dls_max",
+            "use_external_reference",
+            "use_measured_wrench",
+            "safety.saturate_effort",
+            "safety.torque_rate_limit",
+        ] {
             assert!(t.get(p).is_some(), "{p}");
         }
-        for o in ["h", "sum_abs_tau", "position_error", "orientation_error", "null_space_velocity", "min_singular_value", "singularity_damping", "status"] {
+        for o in [
+            "h",
+            "sum_abs_tau",
+            "position_error",
+            "orientation_error",
+            "null_space_velocity",
+            "min_singular_value",
+            "singularity_damping",
+            "status",
+        ] {
             assert_eq!(t.get(o).unwrap().causality, Causality::Output, "{o}");
         }
     }
@@ -474,7 +517,8 @@ fn a_failed_transactional_step_is_rolled_back() {
     for name in SCENARIOS {
         let s = scenario(name);
         for method in [Method::Proposed, Method::MkeDamped] {
-            let (mut a, mut b) = (Runtime::new(&s, RuntimeOptions::new(method)).unwrap(), Runtime::new(&s, RuntimeOptions::new(method)).unwrap());
+            let (mut a, mut b) =
+                (Runtime::new(&s, RuntimeOptions::new(method)).unwrap(), Runtime::new(&s, RuntimeOptions::new(method)).unwrap());
             let q0 = a.start_q().to_vec();
             let t = |k: usize| k as f64 * 1e-3;
             let state = |k: usize| -> (Vec<f64>, Vec<f64>) {

@@ -57,31 +57,86 @@ fn bad_scenarios_name_the_field_and_the_expected_form() {
         (Box::new(|s| s.replace("duration = 10.0", "duration = \"ten\"")), "duration"),
         (Box::new(|s| s.replace("duration = 10.0", "duration = -1.0")), "field `timing.duration`: expected a positive number"),
         (Box::new(|s| s.replace("plant_rate = 2000.0", "plant_rate = 1500.0")), "field `timing.plant_rate`: expected a whole multiple"),
-        (Box::new(|s| s.replace("integrator = \"semi-implicit-euler\"", "integrator = \"euler\"")), "expected 'semi-implicit-euler' or 'rk4'"),
+        (
+            Box::new(|s| s.replace("integrator = \"semi-implicit-euler\"", "integrator = \"euler\"")),
+            "expected 'semi-implicit-euler' or 'rk4'",
+        ),
         (Box::new(|s| s.replace("axes = \"frame6\"", "axes = \"frame66\"")), "field `wrench.axes`: no frame named 'frame66'"),
-        (Box::new(|s| s.replace("force = [0.0, 0.0, 30.0]", "force = [0.0, 30.0]")), "field `wrench.force`: expected 3 numbers [fx, fy, fz] (N), got 2"),
-        (Box::new(|s| s.replace("kp = [", "kp = [1.0, ")), "field `controller.kp`: expected 6 numbers [x, y, z, rx, ry, rz] (1/s^2), got 7"),
+        (
+            Box::new(|s| s.replace("force = [0.0, 0.0, 30.0]", "force = [0.0, 30.0]")),
+            "field `wrench.force`: expected 3 numbers [fx, fy, fz] (N), got 2",
+        ),
+        (
+            Box::new(|s| s.replace("kp = [", "kp = [1.0, ")),
+            "field `controller.kp`: expected 6 numbers [x, y, z, rx, ry, rz] (1/s^2), got 7",
+        ),
         (Box::new(|s| s.replace("offset = [0.0, 0.30, 0.0]", "offset = [0.0, 0.30]")), "field `waypoints[1].offset`: expected 3 numbers"),
-        (Box::new(|s| s.replace("torque_weight = \"identity\"", "torque_weight = \"heavy\"")), "expected \"identity\", \"capacity\" or a list"),
+        (
+            Box::new(|s| s.replace("torque_weight = \"identity\"", "torque_weight = \"heavy\"")),
+            "expected \"identity\", \"capacity\" or a list",
+        ),
         (Box::new(|s| s.replace("torque_weight = \"identity\"", "torque_weight = 3.0")), "torque_weight"),
-        (Box::new(|s| s.replace("torque_weight = \"identity\"", "torque_weight = [1.0, 2.0]")), "field `controller.torque_weight`: expected 9 weights (one per joint), got 2"),
-        (Box::new(|s| s.replace("torque_weight = \"identity\"", "torque_weight = [1.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0]")), "field `controller.torque_weight`: weight of joint 'joint4' must be finite and > 0, got 0"),
-        (Box::new(|s| s.replace("null_space_gain = 5.0", "null_space_gain = 5.0\nnull_space_gian = 1.0")), "unknown field `null_space_gian`"),
+        (
+            Box::new(|s| s.replace("torque_weight = \"identity\"", "torque_weight = [1.0, 2.0]")),
+            "field `controller.torque_weight`: expected 9 weights (one per joint), got 2",
+        ),
+        (
+            Box::new(|s| s.replace("torque_weight = \"identity\"", "torque_weight = [1.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0]")),
+            "field `controller.torque_weight`: weight of joint 'joint4' must be finite and > 0, got 0",
+        ),
+        (
+            Box::new(|s| s.replace("null_space_gain = 5.0", "null_space_gain = 5.0\nnull_space_gian = 1.0")),
+            "unknown field `null_space_gian`",
+        ),
         (Box::new(|s| s.replace("time = 4.0", "time = 2.5")), "waypoint 2: time 2.5 s must be later"),
-        (Box::new(|s| s.replace("seed = [-0.4706, -0.4891, -0.3188, 2.5281, -0.9926, -0.3794, -2.7639, -0.0854, 0.4109]", "seed = [0.0, 0.0]")), "field `start.seed`: has 2 values, expected 9"),
-        (Box::new(|s| s.replace("position = [0.65, -0.15, 0.15]", "position = [3.0, 0.0, 0.15]")), "field `start.position`: inverse kinematics did not converge"),
+        (
+            Box::new(|s| {
+                s.replace("seed = [-0.4706, -0.4891, -0.3188, 2.5281, -0.9926, -0.3794, -2.7639, -0.0854, 0.4109]", "seed = [0.0, 0.0]")
+            }),
+            "field `start.seed`: has 2 values, expected 9",
+        ),
+        (
+            Box::new(|s| s.replace("position = [0.65, -0.15, 0.15]", "position = [3.0, 0.0, 0.15]")),
+            "field `start.position`: inverse kinematics did not converge",
+        ),
         (Box::new(|s| s.replace("robot = \"../arm6-ball.urdf\"", "robot = \"../nope.urdf\"")), "nope.urdf"),
         (Box::new(|s| s.replace("joint_limit_gamma = 1.0", "joint_limit_gamma = 0.0")), "joint_limit_gamma"),
-        (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_switch = \"soft\"")), "field `controller.limit_switch`: expected \"smooth\" or \"literal\""),
-        (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_blend_time = 0.0")), "field `controller.limit_blend_time`: expected a finite number > 0, got 0"),
-        (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nnull_space_integral_gain = -1.0")), "field `controller.null_space_integral_gain`: expected a finite number >= 0, got -1"),
+        (
+            Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_switch = \"soft\"")),
+            "field `controller.limit_switch`: expected \"smooth\" or \"literal\"",
+        ),
+        (
+            Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_blend_time = 0.0")),
+            "field `controller.limit_blend_time`: expected a finite number > 0, got 0",
+        ),
+        (
+            Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nnull_space_integral_gain = -1.0")),
+            "field `controller.null_space_integral_gain`: expected a finite number >= 0, got -1",
+        ),
         (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_guard_band = 0.2")), "field `controller.limit_guard_speed`: missing"),
         (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_guard_speed = 1.0")), "field `controller.limit_guard_band`: missing"),
-        (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_guard_band = -0.1\nlimit_guard_speed = 1.0")), "field `controller.limit_guard_band`: expected a finite number > 0, got -0.1"),
-        (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_guard_band = 0.2\nlimit_guard_speed = 0.0")), "field `controller.limit_guard_speed`: expected a finite number > 0, got 0"),
+        (
+            Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_guard_band = -0.1\nlimit_guard_speed = 1.0")),
+            "field `controller.limit_guard_band`: expected a finite number > 0, got -0.1",
+        ),
+        (
+            Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_guard_band = 0.2\nlimit_guard_speed = 0.0")),
+            "field `controller.limit_guard_speed`: expected a finite number > 0, got 0",
+        ),
         (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\npayload_model = \"mass\"")), "field `controller.payload_model`"),
-        (Box::new(|s| s.replace("[start]", "[payload]\nframe = \"frame6\"\nmass = 1.0\ninertia = [0.01, 0.01]\n\n[start]")), "field `payload.inertia`: expected 6 numbers"),
-        (Box::new(|s| s.replace("[start]", "[payload]\nframe = \"virtual_ee\"\nmass = 1.0\ninertia = [0.01, 0.01, 0.01, 0.0, 0.0, 0.0]\n\n[start]")), "field `payload.frame`: 'virtual_ee' is moved by virtual joint"),
+        (
+            Box::new(|s| s.replace("[start]", "[payload]\nframe = \"frame6\"\nmass = 1.0\ninertia = [0.01, 0.01]\n\n[start]")),
+            "field `payload.inertia`: expected 6 numbers",
+        ),
+        (
+            Box::new(|s| {
+                s.replace(
+                    "[start]",
+                    "[payload]\nframe = \"virtual_ee\"\nmass = 1.0\ninertia = [0.01, 0.01, 0.01, 0.0, 0.0, 0.0]\n\n[start]",
+                )
+            }),
+            "field `payload.frame`: 'virtual_ee' is moved by virtual joint",
+        ),
     ];
     for (edit, expected) in cases {
         let err = load_variant(edit).err().unwrap_or_else(|| panic!("expected an error containing {expected:?}"));
@@ -108,7 +163,9 @@ fn options_beyond_the_paper_load_and_take_effect() {
         other => panic!("expected a diagonal A, got {other:?}"),
     }
     // A per-joint list is A = diag(list).
-    let listed = load_variant(|s| short(s).replace("torque_weight = \"identity\"", "torque_weight = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]")).unwrap();
+    let listed =
+        load_variant(|s| short(s).replace("torque_weight = \"identity\"", "torque_weight = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]"))
+            .unwrap();
     match &listed.params.torque_weight {
         TorqueWeight::Diagonal(a) => assert_eq!(a.as_slice(), &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]),
         other => panic!("expected a diagonal A, got {other:?}"),

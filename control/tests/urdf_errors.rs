@@ -58,13 +58,7 @@ fn joint(name: &str, kind: &str, parent: &str, child: &str, extra: &str) -> Stri
 
 /// A revolute joint about z with a valid `<limit>`.
 fn revolute(name: &str, parent: &str, child: &str) -> String {
-    joint(
-        name,
-        "revolute",
-        parent,
-        child,
-        &format!("    <axis xyz=\"0 0 1\"/>\n    {LIMIT}\n"),
-    )
+    joint(name, "revolute", parent, child, &format!("    <axis xyz=\"0 0 1\"/>\n    {LIMIT}\n"))
 }
 
 fn fixed(name: &str, parent: &str, child: &str) -> String {
@@ -104,11 +98,7 @@ impl Arm {
 
     /// Replaces the part called `key` (which must exist).
     fn set(mut self, key: &str, xml: String) -> Arm {
-        let part = self
-            .parts
-            .iter_mut()
-            .find(|(k, _)| k == key)
-            .unwrap_or_else(|| panic!("no part {key}"));
+        let part = self.parts.iter_mut().find(|(k, _)| k == key).unwrap_or_else(|| panic!("no part {key}"));
         part.1 = xml;
         self
     }
@@ -130,21 +120,13 @@ fn j2_with(extra: &str) -> String {
 
 /// 1-based line of the only occurrence of `needle` in `text`.
 fn line_of(text: &str, needle: &str) -> usize {
-    assert_eq!(
-        text.matches(needle).count(),
-        1,
-        "{needle:?} must occur exactly once in\n{text}"
-    );
+    assert_eq!(text.matches(needle).count(), 1, "{needle:?} must occur exactly once in\n{text}");
     line_at(text, text.find(needle).unwrap())
 }
 
 /// 1-based line of the last occurrence of `needle`.
 fn line_of_last(text: &str, needle: &str) -> usize {
-    line_at(
-        text,
-        text.rfind(needle)
-            .unwrap_or_else(|| panic!("{needle:?} not in\n{text}")),
-    )
+    line_at(text, text.rfind(needle).unwrap_or_else(|| panic!("{needle:?} not in\n{text}")))
 }
 
 fn line_at(text: &str, byte: usize) -> usize {
@@ -158,16 +140,10 @@ fn load(text: &str, base: &str, tip: &str) -> Result<Model, UrdfError> {
 /// Loads a URDF that must fail; returns the error and its message.
 fn load_err(text: &str, base: &str, tip: &str) -> (UrdfError, String) {
     match load(text, base, tip) {
-        Ok(model) => panic!(
-            "expected an error, loaded a model with joints {:?} from\n{text}",
-            model.joint_names()
-        ),
+        Ok(model) => panic!("expected an error, loaded a model with joints {:?} from\n{text}", model.joint_names()),
         Err(e) => {
             let message = e.to_string();
-            assert!(
-                message.contains(FILE),
-                "message does not name the file {FILE}: {message}"
-            );
+            assert!(message.contains(FILE), "message does not name the file {FILE}: {message}");
             (e, message)
         }
     }
@@ -181,18 +157,12 @@ fn load_ok(text: &str, base: &str, tip: &str) -> Model {
 /// The message names `FILE:line`.
 fn assert_at(message: &str, line: usize) {
     let at = format!("{FILE}:{line}");
-    assert!(
-        message.contains(&at),
-        "message should contain {at:?}: {message}"
-    );
+    assert!(message.contains(&at), "message should contain {at:?}: {message}");
 }
 
 fn assert_contains(message: &str, parts: &[&str]) {
     for part in parts {
-        assert!(
-            message.contains(part),
-            "message should contain {part:?}: {message}"
-        );
+        assert!(message.contains(part), "message should contain {part:?}: {message}");
     }
 }
 
@@ -216,14 +186,9 @@ fn baseline_loads() {
 
 #[test]
 fn malformed_xml_is_syntax_error() {
-    let text = Arm::baseline()
-        .urdf()
-        .replace(r#"<link name="base"/>"#, r#"<link name="base">"#);
+    let text = Arm::baseline().urdf().replace(r#"<link name="base"/>"#, r#"<link name="base">"#);
     let (e, message) = load_err(&text, "base", "link2");
-    assert!(
-        matches!(e, UrdfError::Syntax { ref file, .. } if file.to_str() == Some(FILE)),
-        "{e:?}"
-    );
+    assert!(matches!(e, UrdfError::Syntax { ref file, .. } if file.to_str() == Some(FILE)), "{e:?}");
     assert_contains(&message, &["not a valid URDF document"]);
 }
 
@@ -236,10 +201,7 @@ fn truncated_document_is_syntax_error() {
 
 #[test]
 fn root_not_robot_is_syntax_error() {
-    let text = Arm::baseline()
-        .urdf()
-        .replace("<robot name=\"arm\">", "<model name=\"arm\">")
-        .replace("</robot>", "</model>");
+    let text = Arm::baseline().urdf().replace("<robot name=\"arm\">", "<model name=\"arm\">").replace("</robot>", "</model>");
     let (e, message) = load_err(&text, "base", "link2");
     assert!(matches!(e, UrdfError::Syntax { .. }), "{e:?}");
     assert_contains(&message, &["<model>", "<robot>"]);
@@ -251,17 +213,10 @@ fn root_not_robot_is_syntax_error() {
 
 #[test]
 fn joint_with_unknown_parent_link() {
-    let text = Arm::baseline()
-        .set("joint:j2", revolute("j2", "ghost", "link2"))
-        .urdf();
+    let text = Arm::baseline().set("joint:j2", revolute("j2", "ghost", "link2")).urdf();
     let (e, message) = load_err(&text, "base", "link2");
     match &e {
-        UrdfError::UnknownLink {
-            role,
-            link,
-            joint,
-            at,
-        } => {
+        UrdfError::UnknownLink { role, link, joint, at } => {
             assert_eq!(*role, "parent");
             assert_eq!(link, "ghost");
             assert_eq!(joint, "j2");
@@ -275,28 +230,18 @@ fn joint_with_unknown_parent_link() {
 
 #[test]
 fn joint_with_unknown_child_link() {
-    let text = Arm::baseline()
-        .set("joint:j2", revolute("j2", "link1", "ghost"))
-        .urdf();
+    let text = Arm::baseline().set("joint:j2", revolute("j2", "link1", "ghost")).urdf();
     let (e, message) = load_err(&text, "base", "link2");
-    assert!(
-        matches!(&e, UrdfError::UnknownLink { role: "child", link, joint, .. } if link == "ghost" && joint == "j2"),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::UnknownLink { role: "child", link, joint, .. } if link == "ghost" && joint == "j2"), "{e:?}");
     assert_at(&message, line_of(&text, r#"<joint name="j2""#));
     assert_contains(&message, &["'j2'", "child link 'ghost'"]);
 }
 
 #[test]
 fn link_with_two_parents_is_loop() {
-    let text = Arm::baseline()
-        .add("joint:j3", fixed("j3", "base", "link2"))
-        .urdf();
+    let text = Arm::baseline().add("joint:j3", fixed("j3", "base", "link2")).urdf();
     let (e, message) = load_err(&text, "base", "link2");
-    assert!(
-        matches!(&e, UrdfError::Loop { link, .. } if link == "link2"),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::Loop { link, .. } if link == "link2"), "{e:?}");
     assert_contains(&message, &["kinematic loop", "'link2'", "'j2'", "'j3'"]);
     assert_at(&message, line_of(&text, r#"<joint name="j3""#));
 }
@@ -312,15 +257,10 @@ fn cycle_of_joints_is_loop() {
         .add("joint:ba", revolute("ba", "b", "a"))
         .urdf();
     let (e, message) = load_err(&text, "base", "a");
-    assert!(
-        matches!(&e, UrdfError::Loop { link, .. } if link == "a" || link == "b"),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::Loop { link, .. } if link == "a" || link == "b"), "{e:?}");
     assert_contains(&message, &["kinematic loop", "own ancestor"]);
     // The line is that of the link named in the error.
-    let UrdfError::Loop { link, .. } = &e else {
-        unreachable!()
-    };
+    let UrdfError::Loop { link, .. } = &e else { unreachable!() };
     assert_at(&message, line_of(&text, &format!("<link name=\"{link}\"")));
 }
 
@@ -346,56 +286,36 @@ fn cycle_below_a_dangling_link_is_loop_and_terminates() {
 
 #[test]
 fn moving_link_without_inertial() {
-    let text = Arm::baseline()
-        .set("link:link2", empty_link("link2"))
-        .urdf();
+    let text = Arm::baseline().set("link:link2", empty_link("link2")).urdf();
     let (e, message) = load_err(&text, "base", "link2");
-    assert!(
-        matches!(&e, UrdfError::MissingInertial { link, joint, .. } if link == "link2" && joint == "j2"),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::MissingInertial { link, joint, .. } if link == "link2" && joint == "j2"), "{e:?}");
     assert_at(&message, line_of(&text, r#"<link name="link2""#));
     assert_contains(&message, &["'link2'", "'j2'", "<inertial>"]);
 }
 
 #[test]
 fn negative_mass() {
-    let text = Arm::baseline()
-        .set("link:link2", massive_link("link2", "-1"))
-        .urdf();
+    let text = Arm::baseline().set("link:link2", massive_link("link2", "-1")).urdf();
     let (e, message) = load_err(&text, "base", "link2");
-    assert!(
-        matches!(&e, UrdfError::BadMass { link, mass, .. } if link == "link2" && *mass == -1.0),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::BadMass { link, mass, .. } if link == "link2" && *mass == -1.0), "{e:?}");
     assert_at(&message, line_of(&text, r#"<link name="link2""#));
     assert_contains(&message, &["'link2'", "<mass value=\"-1\">"]);
 }
 
 #[test]
 fn nan_mass() {
-    let text = Arm::baseline()
-        .set("link:link1", massive_link("link1", "NaN"))
-        .urdf();
+    let text = Arm::baseline().set("link:link1", massive_link("link1", "NaN")).urdf();
     let (e, message) = load_err(&text, "base", "link2");
-    assert!(
-        matches!(&e, UrdfError::BadMass { link, mass, .. } if link == "link1" && mass.is_nan()),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::BadMass { link, mass, .. } if link == "link1" && mass.is_nan()), "{e:?}");
     assert_at(&message, line_of(&text, r#"<link name="link1""#));
     assert_contains(&message, &["'link1'", "NaN"]);
 }
 
 #[test]
 fn infinite_mass() {
-    let text = Arm::baseline()
-        .set("link:link1", massive_link("link1", "inf"))
-        .urdf();
+    let text = Arm::baseline().set("link:link1", massive_link("link1", "inf")).urdf();
     let (e, _) = load_err(&text, "base", "link2");
-    assert!(
-        matches!(&e, UrdfError::BadMass { mass, .. } if mass.is_infinite()),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::BadMass { mass, .. } if mass.is_infinite()), "{e:?}");
 }
 
 #[test]
@@ -405,28 +325,17 @@ fn bad_mass_on_link_fixed_to_base_is_still_rejected() {
         .add("joint:stand_joint", fixed("stand_joint", "base", "stand"))
         .urdf();
     let (e, _) = load_err(&text, "base", "link2");
-    assert!(
-        matches!(&e, UrdfError::BadMass { link, .. } if link == "stand"),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::BadMass { link, .. } if link == "stand"), "{e:?}");
 }
 
 #[test]
 fn negative_principal_moment_is_not_positive_definite() {
-    let text = Arm::baseline()
-        .set(
-            "link:link2",
-            link_with("link2", &inertial("0.8", "-1", "0.02", "0.02")),
-        )
-        .urdf();
+    let text = Arm::baseline().set("link:link2", link_with("link2", &inertial("0.8", "-1", "0.02", "0.02"))).urdf();
     let (e, message) = load_err(&text, "base", "link2");
     match &e {
         UrdfError::InertiaNotPositiveDefinite { link, moments, .. } => {
             assert_eq!(link, "link2");
-            assert!(
-                moments.iter().any(|&m| (m + 1.0).abs() < 1e-12),
-                "{moments:?}"
-            );
+            assert!(moments.iter().any(|&m| (m + 1.0).abs() < 1e-12), "{moments:?}");
         }
         other => panic!("expected InertiaNotPositiveDefinite, got {other:?}"),
     }
@@ -436,17 +345,9 @@ fn negative_principal_moment_is_not_positive_definite() {
 
 #[test]
 fn zero_inertia_with_mass_is_not_positive_definite() {
-    let text = Arm::baseline()
-        .set(
-            "link:link1",
-            link_with("link1", &inertial("1.5", "0", "0", "0")),
-        )
-        .urdf();
+    let text = Arm::baseline().set("link:link1", link_with("link1", &inertial("1.5", "0", "0", "0"))).urdf();
     let (e, message) = load_err(&text, "base", "link2");
-    assert!(
-        matches!(&e, UrdfError::InertiaNotPositiveDefinite { link, .. } if link == "link1"),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::InertiaNotPositiveDefinite { link, .. } if link == "link1"), "{e:?}");
     assert_at(&message, line_of(&text, r#"<link name="link1""#));
 }
 
@@ -458,14 +359,9 @@ fn indefinite_off_diagonal_inertia_is_not_positive_definite() {
       <inertia ixx="0.01" ixy="0.5" ixz="0" iyy="0.01" iyz="0" izz="0.01"/>
     </inertial>
 "#;
-    let text = Arm::baseline()
-        .set("link:link1", link_with("link1", body))
-        .urdf();
+    let text = Arm::baseline().set("link:link1", link_with("link1", body)).urdf();
     let (e, _) = load_err(&text, "base", "link2");
-    assert!(
-        matches!(&e, UrdfError::InertiaNotPositiveDefinite { link, .. } if link == "link1"),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::InertiaNotPositiveDefinite { link, .. } if link == "link1"), "{e:?}");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -486,10 +382,7 @@ fn unknown_base_frame() {
 #[test]
 fn unknown_tip_frame() {
     let (e, message) = load_err(&Arm::baseline().urdf(), "base", "hand");
-    assert!(
-        matches!(&e, UrdfError::UnknownFrame { name, role: "tip", .. } if name == "hand"),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::UnknownFrame { name, role: "tip", .. } if name == "hand"), "{e:?}");
     assert_contains(&message, &["'hand'", "tip frame", "base, link1, link2"]);
 }
 
@@ -497,24 +390,15 @@ fn unknown_tip_frame() {
 fn tip_above_base() {
     // The base is the tip's child.
     let (e, message) = load_err(&Arm::baseline().urdf(), "link2", "link1");
-    assert!(
-        matches!(&e, UrdfError::TipNotBelowBase { base, tip, .. } if base == "link2" && tip == "link1"),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::TipNotBelowBase { base, tip, .. } if base == "link2" && tip == "link1"), "{e:?}");
     assert_contains(&message, &["'link1'", "'link2'", "not below"]);
 }
 
 #[test]
 fn tip_on_sibling_branch() {
-    let text = Arm::baseline()
-        .add("link:link3", massive_link("link3", "0.5"))
-        .add("joint:j3", revolute("j3", "base", "link3"))
-        .urdf();
+    let text = Arm::baseline().add("link:link3", massive_link("link3", "0.5")).add("joint:j3", revolute("j3", "base", "link3")).urdf();
     let (e, _) = load_err(&text, "link1", "link3");
-    assert!(
-        matches!(&e, UrdfError::TipNotBelowBase { base, tip, .. } if base == "link1" && tip == "link3"),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::TipNotBelowBase { base, tip, .. } if base == "link1" && tip == "link3"), "{e:?}");
 }
 
 #[test]
@@ -530,29 +414,19 @@ fn tip_equal_to_base_loads_an_empty_chain() {
 
 #[test]
 fn duplicate_link_name() {
-    let text = Arm::baseline()
-        .add("link:link1-again", empty_link("link1"))
-        .urdf();
+    let text = Arm::baseline().add("link:link1-again", empty_link("link1")).urdf();
     let (e, message) = load_err(&text, "base", "link2");
-    assert!(
-        matches!(&e, UrdfError::DuplicateName { element: "link", name, .. } if name == "link1"),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::DuplicateName { element: "link", name, .. } if name == "link1"), "{e:?}");
     assert_at(&message, line_of_last(&text, r#"<link name="link1""#));
     assert_contains(&message, &["duplicate link name 'link1'"]);
 }
 
 #[test]
 fn duplicate_joint_name() {
-    let text = Arm::baseline()
-        .add("link:link3", massive_link("link3", "0.5"))
-        .add("joint:j2-again", revolute("j2", "link2", "link3"))
-        .urdf();
+    let text =
+        Arm::baseline().add("link:link3", massive_link("link3", "0.5")).add("joint:j2-again", revolute("j2", "link2", "link3")).urdf();
     let (e, message) = load_err(&text, "base", "link3");
-    assert!(
-        matches!(&e, UrdfError::DuplicateName { element: "joint", name, .. } if name == "j2"),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::DuplicateName { element: "joint", name, .. } if name == "j2"), "{e:?}");
     assert_at(&message, line_of_last(&text, r#"<joint name="j2""#));
     assert_contains(&message, &["duplicate joint name 'j2'"]);
 }
@@ -575,37 +449,21 @@ fn assert_j2_bad_value(text: &str, expected_field: &str) -> String {
 
 #[test]
 fn revolute_without_limit() {
-    let text = Arm::baseline()
-        .set("joint:j2", j2_with("    <axis xyz=\"0 1 0\"/>\n"))
-        .urdf();
+    let text = Arm::baseline().set("joint:j2", j2_with("    <axis xyz=\"0 1 0\"/>\n")).urdf();
     let message = assert_j2_bad_value(&text, "<limit>");
     assert_contains(&message, &["missing"]);
 }
 
 #[test]
 fn prismatic_without_limit() {
-    let text = Arm::baseline()
-        .set(
-            "joint:j2",
-            joint(
-                "j2",
-                "prismatic",
-                "link1",
-                "link2",
-                "    <axis xyz=\"0 1 0\"/>\n",
-            ),
-        )
-        .urdf();
+    let text = Arm::baseline().set("joint:j2", joint("j2", "prismatic", "link1", "link2", "    <axis xyz=\"0 1 0\"/>\n")).urdf();
     assert_j2_bad_value(&text, "<limit>");
 }
 
 #[test]
 fn lower_limit_above_upper() {
     let text = Arm::baseline()
-        .set(
-            "joint:j2",
-            j2_with("    <axis xyz=\"0 1 0\"/>\n    <limit lower=\"1\" upper=\"-1\" effort=\"10\" velocity=\"2\"/>\n"),
-        )
+        .set("joint:j2", j2_with("    <axis xyz=\"0 1 0\"/>\n    <limit lower=\"1\" upper=\"-1\" effort=\"10\" velocity=\"2\"/>\n"))
         .urdf();
     let message = assert_j2_bad_value(&text, "<limit lower upper>");
     assert_contains(&message, &["lower = 1", "upper = -1"]);
@@ -613,12 +471,7 @@ fn lower_limit_above_upper() {
 
 #[test]
 fn zero_axis() {
-    let text = Arm::baseline()
-        .set(
-            "joint:j2",
-            j2_with(&format!("    <axis xyz=\"0 0 0\"/>\n    {LIMIT}\n")),
-        )
-        .urdf();
+    let text = Arm::baseline().set("joint:j2", j2_with(&format!("    <axis xyz=\"0 0 0\"/>\n    {LIMIT}\n"))).urdf();
     let message = assert_j2_bad_value(&text, "<axis xyz>");
     assert_contains(&message, &["non-zero"]);
 }
@@ -626,10 +479,7 @@ fn zero_axis() {
 #[test]
 fn negative_damping() {
     let text = Arm::baseline()
-        .set(
-            "joint:j2",
-            j2_with(&format!("    <axis xyz=\"0 1 0\"/>\n    {LIMIT}\n    <dynamics damping=\"-0.5\" friction=\"0\"/>\n")),
-        )
+        .set("joint:j2", j2_with(&format!("    <axis xyz=\"0 1 0\"/>\n    {LIMIT}\n    <dynamics damping=\"-0.5\" friction=\"0\"/>\n")))
         .urdf();
     let message = assert_j2_bad_value(&text, "<dynamics damping>");
     assert_contains(&message, &["-0.5"]);
@@ -638,10 +488,7 @@ fn negative_damping() {
 #[test]
 fn negative_friction() {
     let text = Arm::baseline()
-        .set(
-            "joint:j2",
-            j2_with(&format!("    <axis xyz=\"0 1 0\"/>\n    {LIMIT}\n    <dynamics damping=\"0\" friction=\"-2\"/>\n")),
-        )
+        .set("joint:j2", j2_with(&format!("    <axis xyz=\"0 1 0\"/>\n    {LIMIT}\n    <dynamics damping=\"0\" friction=\"-2\"/>\n")))
         .urdf();
     assert_j2_bad_value(&text, "<dynamics friction>");
 }
@@ -649,10 +496,7 @@ fn negative_friction() {
 #[test]
 fn zero_velocity_limit() {
     let text = Arm::baseline()
-        .set(
-            "joint:j2",
-            j2_with("    <axis xyz=\"0 1 0\"/>\n    <limit lower=\"-1\" upper=\"1\" effort=\"10\" velocity=\"0\"/>\n"),
-        )
+        .set("joint:j2", j2_with("    <axis xyz=\"0 1 0\"/>\n    <limit lower=\"-1\" upper=\"1\" effort=\"10\" velocity=\"0\"/>\n"))
         .urdf();
     assert_j2_bad_value(&text, "<limit velocity>");
 }
@@ -660,10 +504,7 @@ fn zero_velocity_limit() {
 #[test]
 fn negative_effort_limit() {
     let text = Arm::baseline()
-        .set(
-            "joint:j2",
-            j2_with("    <axis xyz=\"0 1 0\"/>\n    <limit lower=\"-1\" upper=\"1\" effort=\"-3\" velocity=\"2\"/>\n"),
-        )
+        .set("joint:j2", j2_with("    <axis xyz=\"0 1 0\"/>\n    <limit lower=\"-1\" upper=\"1\" effort=\"-3\" velocity=\"2\"/>\n"))
         .urdf();
     assert_j2_bad_value(&text, "<limit effort>");
 }
@@ -674,10 +515,8 @@ fn negative_effort_limit() {
 
 #[test]
 fn virtual_joint_moving_mass() {
-    let text = Arm::baseline()
-        .set("link:link2", massive_link("link2", "0.5"))
-        .set("joint:j2", revolute("virtual_j", "link1", "link2"))
-        .urdf();
+    let text =
+        Arm::baseline().set("link:link2", massive_link("link2", "0.5")).set("joint:j2", revolute("virtual_j", "link1", "link2")).urdf();
     let (e, message) = load_err(&text, "base", "link2");
     assert!(
         matches!(&e, UrdfError::VirtualWithMass { joint, link, mass, .. }
@@ -695,22 +534,14 @@ fn virtual_joint_moving_mass_through_a_fixed_link() {
         .add("link:vlink", empty_link("vlink"))
         .add("link:payload", massive_link("payload", "0.5"))
         .add("joint:virtual_j", revolute("virtual_j", "link2", "vlink"))
-        .add(
-            "joint:payload_joint",
-            fixed("payload_joint", "vlink", "payload"),
-        )
+        .add("joint:payload_joint", fixed("payload_joint", "vlink", "payload"))
         .urdf();
     let (e, _) = load_err(&text, "base", "vlink");
-    assert!(
-        matches!(&e, UrdfError::VirtualWithMass { joint, link, .. } if joint == "virtual_j" && link == "payload"),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::VirtualWithMass { joint, link, .. } if joint == "virtual_j" && link == "payload"), "{e:?}");
 }
 
 fn assert_unsupported(kind: &str) {
-    let text = Arm::baseline()
-        .set("joint:j2", joint("j2", kind, "link1", "link2", ""))
-        .urdf();
+    let text = Arm::baseline().set("joint:j2", joint("j2", kind, "link1", "link2", "")).urdf();
     let (e, message) = load_err(&text, "base", "link2");
     assert!(
         matches!(&e, UrdfError::UnsupportedJoint { joint, kind: k, .. } if joint == "j2" && k == kind),
@@ -744,17 +575,12 @@ fn mimic_joint_on_chain_is_unsupported() {
         )
         .urdf();
     let (e, _) = load_err(&text, "base", "link2");
-    assert!(
-        matches!(&e, UrdfError::UnsupportedJoint { joint, kind, .. } if joint == "j2" && kind == "mimic"),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::UnsupportedJoint { joint, kind, .. } if joint == "j2" && kind == "mimic"), "{e:?}");
 }
 
 #[test]
 fn unknown_joint_type_is_syntax_error() {
-    let text = Arm::baseline()
-        .set("joint:j2", joint("j2", "telescopic", "link1", "link2", ""))
-        .urdf();
+    let text = Arm::baseline().set("joint:j2", joint("j2", "telescopic", "link1", "link2", "")).urdf();
     let (e, _) = load_err(&text, "base", "link2");
     assert!(matches!(e, UrdfError::Syntax { .. }), "{e:?}");
 }
@@ -768,10 +594,7 @@ fn missing_file_is_io_error() {
     let dir = brace_testkit::TempDir::new("urdf-errors-missing");
     let path = dir.join("does-not-exist").join("arm.urdf");
     let e = Model::from_urdf_file(&path, "base", "link2").unwrap_err();
-    assert!(
-        matches!(&e, UrdfError::Io { file, .. } if *file == path),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::Io { file, .. } if *file == path), "{e:?}");
     let message = e.to_string();
     assert_contains(&message, &[&path.display().to_string(), "cannot read URDF"]);
 }
@@ -780,22 +603,13 @@ fn missing_file_is_io_error() {
 fn file_errors_name_the_path() {
     let dir = brace_testkit::TempDir::new("urdf-errors");
     let path = dir.join("no_inertial.urdf");
-    let text = Arm::baseline()
-        .set("link:link2", empty_link("link2"))
-        .urdf();
+    let text = Arm::baseline().set("link:link2", empty_link("link2")).urdf();
     std::fs::write(&path, &text).unwrap();
     let result = Model::from_urdf_file(&path, "base", "link2");
     let e = result.unwrap_err();
     assert!(matches!(e, UrdfError::MissingInertial { .. }), "{e:?}");
-    let at = format!(
-        "{}:{}",
-        path.display(),
-        line_of(&text, r#"<link name="link2""#)
-    );
-    assert!(
-        e.to_string().contains(&at),
-        "message should contain {at:?}: {e}"
-    );
+    let at = format!("{}:{}", path.display(), line_of(&text, r#"<link name="link2""#));
+    assert!(e.to_string().contains(&at), "message should contain {at:?}: {e}");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -804,18 +618,7 @@ fn file_errors_name_the_path() {
 
 #[test]
 fn continuous_joint_has_infinite_position_limits() {
-    let text = Arm::baseline()
-        .set(
-            "joint:j2",
-            joint(
-                "j2",
-                "continuous",
-                "link1",
-                "link2",
-                "    <axis xyz=\"0 1 0\"/>\n",
-            ),
-        )
-        .urdf();
+    let text = Arm::baseline().set("joint:j2", joint("j2", "continuous", "link1", "link2", "    <axis xyz=\"0 1 0\"/>\n")).urdf();
     let model = load_ok(&text, "base", "link2");
     let j2 = &model.joints[1];
     assert_eq!(j2.kind, JointKind::Revolute);
@@ -830,47 +633,24 @@ fn continuous_joint_keeps_its_velocity_and_effort_limits() {
     let text = Arm::baseline()
         .set(
             "joint:j2",
-            joint(
-                "j2",
-                "continuous",
-                "link1",
-                "link2",
-                "    <axis xyz=\"0 1 0\"/>\n    <limit effort=\"7\" velocity=\"4\"/>\n",
-            ),
+            joint("j2", "continuous", "link1", "link2", "    <axis xyz=\"0 1 0\"/>\n    <limit effort=\"7\" velocity=\"4\"/>\n"),
         )
         .urdf();
     let model = load_ok(&text, "base", "link2");
     let limits = model.joints[1].limits;
-    assert_eq!(
-        (limits.lower, limits.upper),
-        (f64::NEG_INFINITY, f64::INFINITY)
-    );
+    assert_eq!((limits.lower, limits.upper), (f64::NEG_INFINITY, f64::INFINITY));
     assert_eq!((limits.velocity, limits.effort), (4.0, 7.0));
 }
 
 #[test]
 fn moving_joint_off_chain_is_locked_and_its_mass_counts() {
-    let text = Arm::baseline()
-        .add("link:link3", massive_link("link3", "0.7"))
-        .add("joint:j3", revolute("j3", "link1", "link3"))
-        .urdf();
+    let text = Arm::baseline().add("link:link3", massive_link("link3", "0.7")).add("joint:j3", revolute("j3", "link1", "link3")).urdf();
     let model = load_ok(&text, "base", "link2");
     assert_eq!(model.nv(), 2);
     assert_eq!(model.joint_names(), ["j1", "j2"]);
     assert_eq!(model.locked_joints, ["j3"]);
-    assert!(
-        model
-            .warnings
-            .iter()
-            .any(|w| w.contains("'j3'") && w.contains("locked")),
-        "{:?}",
-        model.warnings
-    );
-    assert!(
-        (model.total_mass() - (1.5 + 0.8 + 0.7)).abs() < 1e-12,
-        "{}",
-        model.total_mass()
-    );
+    assert!(model.warnings.iter().any(|w| w.contains("'j3'") && w.contains("locked")), "{:?}", model.warnings);
+    assert!((model.total_mass() - (1.5 + 0.8 + 0.7)).abs() < 1e-12, "{}", model.total_mass());
     // link3 rides on body 0 (link1).
     let id = model.frame_id("link3").unwrap();
     assert_eq!(model.frame(id).body, Some(0));
@@ -878,18 +658,12 @@ fn moving_joint_off_chain_is_locked_and_its_mass_counts() {
 
 #[test]
 fn link_fixed_to_moving_link_is_merged() {
-    let text = Arm::baseline()
-        .add("link:tool", massive_link("tool", "0.25"))
-        .add("joint:tool_joint", fixed("tool_joint", "link2", "tool"))
-        .urdf();
+    let text =
+        Arm::baseline().add("link:tool", massive_link("tool", "0.25")).add("joint:tool_joint", fixed("tool_joint", "link2", "tool")).urdf();
     let model = load_ok(&text, "base", "link2");
     assert_eq!(model.nv(), 2);
     assert!(model.locked_joints.is_empty());
-    assert!(
-        (model.total_mass() - (1.5 + 0.8 + 0.25)).abs() < 1e-12,
-        "{}",
-        model.total_mass()
-    );
+    assert!((model.total_mass() - (1.5 + 0.8 + 0.25)).abs() < 1e-12, "{}", model.total_mass());
     assert!((model.inertias[1].mass - 1.05).abs() < 1e-12);
     let id = model.frame_id("tool").unwrap();
     assert_eq!(model.frame(id).body, Some(1));
@@ -905,10 +679,7 @@ fn fixed_link_between_moving_links_is_allowed_without_inertial() {
     let text = Arm::baseline()
         .add("link:flange", empty_link("flange"))
         .add("link:link3", massive_link("link3", "0.4"))
-        .add(
-            "joint:flange_joint",
-            fixed("flange_joint", "link2", "flange"),
-        )
+        .add("joint:flange_joint", fixed("flange_joint", "link2", "flange"))
         .add("joint:j3", revolute("j3", "flange", "link3"))
         .urdf();
     let model = load_ok(&text, "base", "link3");
@@ -919,10 +690,8 @@ fn fixed_link_between_moving_links_is_allowed_without_inertial() {
 
 #[test]
 fn virtual_joint_with_massless_child() {
-    let text = Arm::baseline()
-        .add("link:vlink", empty_link("vlink"))
-        .add("joint:virtual_j", revolute("virtual_j", "link2", "vlink"))
-        .urdf();
+    let text =
+        Arm::baseline().add("link:vlink", empty_link("vlink")).add("joint:virtual_j", revolute("virtual_j", "link2", "vlink")).urdf();
     let model = load_ok(&text, "base", "vlink");
     assert_eq!(model.joint_names(), ["j1", "j2", "virtual_j"]);
     let v = &model.joints[2];
@@ -953,66 +722,37 @@ fn unsupported_joint_off_chain_is_locked_not_rejected() {
 
 #[test]
 fn nan_joint_origin() {
-    let text = Arm::baseline().urdf().replacen(
-        r#"<origin xyz="0 0 0.2" rpy="0 0 0"/>"#,
-        r#"<origin xyz="0 NaN 0.2" rpy="0 0 0"/>"#,
-        2,
-    );
+    let text = Arm::baseline().urdf().replacen(r#"<origin xyz="0 0 0.2" rpy="0 0 0"/>"#, r#"<origin xyz="0 NaN 0.2" rpy="0 0 0"/>"#, 2);
     // Both joints get the NaN; j1 is checked first.
     let (e, message) = load_err(&text, "base", "link2");
-    assert!(
-        matches!(&e, UrdfError::BadValue { element: "joint", name, field: "<origin>", .. } if name == "j1"),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::BadValue { element: "joint", name, field: "<origin>", .. } if name == "j1"), "{e:?}");
     assert_at(&message, line_of(&text, r#"<joint name="j1""#));
 }
 
 #[test]
 fn nan_inertia_entry() {
-    let text = Arm::baseline()
-        .set(
-            "link:link2",
-            link_with("link2", &inertial("0.8", "0.01", "NaN", "0.01")),
-        )
-        .urdf();
+    let text = Arm::baseline().set("link:link2", link_with("link2", &inertial("0.8", "0.01", "NaN", "0.01"))).urdf();
     let (e, message) = load_err(&text, "base", "link2");
-    assert!(
-        matches!(&e, UrdfError::BadValue { element: "link", name, field: "<inertial>", .. } if name == "link2"),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::BadValue { element: "link", name, field: "<inertial>", .. } if name == "link2"), "{e:?}");
     assert_at(&message, line_of(&text, r#"<link name="link2""#));
 }
 
 #[test]
 fn nan_position_limit() {
     let text = Arm::baseline()
-        .set(
-            "joint:j2",
-            j2_with("    <axis xyz=\"0 1 0\"/>\n    <limit lower=\"NaN\" upper=\"1\" effort=\"10\" velocity=\"2\"/>\n"),
-        )
+        .set("joint:j2", j2_with("    <axis xyz=\"0 1 0\"/>\n    <limit lower=\"NaN\" upper=\"1\" effort=\"10\" velocity=\"2\"/>\n"))
         .urdf();
     assert_j2_bad_value(&text, "<limit lower upper>");
 }
 
 #[test]
 fn joint_that_is_its_own_parent_is_loop() {
-    let text = Arm::baseline()
-        .add("joint:j3", fixed("j3", "link2", "link2"))
-        .urdf();
+    let text = Arm::baseline().add("joint:j3", fixed("j3", "link2", "link2")).urdf();
     let (e, _) = load_err(&text, "base", "link2");
     // link2 already has parent j2, so this is reported as two parents.
-    assert!(
-        matches!(&e, UrdfError::Loop { link, .. } if link == "link2"),
-        "{e:?}"
-    );
-    let text = Arm::baseline()
-        .add("link:lone", massive_link("lone", "1"))
-        .add("joint:j3", fixed("j3", "lone", "lone"))
-        .urdf();
+    assert!(matches!(&e, UrdfError::Loop { link, .. } if link == "link2"), "{e:?}");
+    let text = Arm::baseline().add("link:lone", massive_link("lone", "1")).add("joint:j3", fixed("j3", "lone", "lone")).urdf();
     let (e, message) = load_err(&text, "base", "link2");
-    assert!(
-        matches!(&e, UrdfError::Loop { link, .. } if link == "lone"),
-        "{e:?}"
-    );
+    assert!(matches!(&e, UrdfError::Loop { link, .. } if link == "lone"), "{e:?}");
     assert_contains(&message, &["own ancestor", "'j3'"]);
 }

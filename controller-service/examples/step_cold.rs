@@ -35,7 +35,8 @@ fn main() -> Result<(), String> {
     if !(1..=100).contains(&rounds) {
         return Err(format!("ROUNDS {rounds}: expected 1..=100"));
     }
-    let scenario = Scenario::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/scenarios/heavy-lift.toml")).map_err(|e| e.to_string())?;
+    let scenario =
+        Scenario::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/scenarios/heavy-lift.toml")).map_err(|e| e.to_string())?;
     let s = &scenario;
     let model = &s.model;
     let n = model.nv();
@@ -46,7 +47,8 @@ fn main() -> Result<(), String> {
     // The states of a closed loop with the built-in plant, 1 ms apart.
     let dt = 1e-3;
     let count = (s.duration / dt).floor() as usize;
-    let mut plant = Plant::new(&s.plant_model, &s.q0, &vec![0.0; n], s.plant_wrench, s.integrator, s.plant_rate).map_err(|e| e.to_string())?;
+    let mut plant =
+        Plant::new(&s.plant_model, &s.q0, &vec![0.0; n], s.plant_wrench, s.integrator, s.plant_rate).map_err(|e| e.to_string())?;
     let mut engine = Engine::new(s, options())?;
     let mut tau = DVector::zeros(n);
     let mut states = Vec::with_capacity(count);

@@ -137,7 +137,16 @@ fn figures(path: &str, rate: f64, sent: &[Option<Instant>], got: &[Option<Instan
     let n = lat.len();
     let at = |q: f64| if n == 0 { f64::NAN } else { lat[((q * (n - 1) as f64).round() as usize).min(n - 1)] };
     let sent_n = sent.iter().filter(|s| s.is_some()).count();
-    Figures { path: path.into(), rate_hz: rate, sent: sent_n, received: n, lost: sent_n - n, median_us: at(0.5), p99_us: at(0.99), max_us: at(1.0) }
+    Figures {
+        path: path.into(),
+        rate_hz: rate,
+        sent: sent_n,
+        received: n,
+        lost: sent_n - n,
+        median_us: at(0.5),
+        p99_us: at(0.99),
+        max_us: at(1.0),
+    }
 }
 
 /// What the service reports about itself during the closed loop (its status, once a second):
@@ -162,7 +171,12 @@ impl ServiceSide {
         let mut windows = 0;
         for v in statuses.filter(|v| v["state"] == "running" && v["latency"]["window"].as_u64().unwrap_or(0) > 0) {
             let get = |a: &str, b: &str| v[a][b].as_f64().unwrap_or(f64::NAN);
-            for (col, x) in cols.iter_mut().zip([get("latency", "median_us"), get("latency", "p99_us"), get("step", "median_us"), get("step", "p99_us")]) {
+            for (col, x) in cols.iter_mut().zip([
+                get("latency", "median_us"),
+                get("latency", "p99_us"),
+                get("step", "median_us"),
+                get("step", "p99_us"),
+            ]) {
                 col.push(x);
             }
             windows += 1;
@@ -172,7 +186,13 @@ impl ServiceSide {
             v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
         };
         let [a, b, c, d] = &mut cols;
-        ServiceSide { windows, callback_median_us: median(a), callback_p99_us: median(b), step_median_us: median(c), step_p99_us: median(d) }
+        ServiceSide {
+            windows,
+            callback_median_us: median(a),
+            callback_p99_us: median(b),
+            step_median_us: median(c),
+            step_p99_us: median(d),
+        }
     }
 }
 
@@ -185,7 +205,12 @@ impl ChildProcess {
             Some(path) => path.to_path_buf(),
             None => std::env::current_exe().map_err(|e| format!("current_exe: {e}"))?,
         };
-        let mut child = Process::new(exe).args(args).stdout(Stdio::piped()).stderr(Stdio::inherit()).spawn().map_err(|e| format!("cannot start {what}: {e}"))?;
+        let mut child = Process::new(exe)
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .map_err(|e| format!("cannot start {what}: {e}"))?;
         let out = child.stdout.take().expect("piped");
         let (tx, rx) = mpsc::channel();
         std::thread::spawn(move || {
@@ -318,7 +343,12 @@ impl EchoProbe {
 
     fn ping(&mut self, k: usize, bytes: &[u8], format: Format) -> Result<(), String> {
         self.sent[k] = Some(Instant::now());
-        self.ping.put(bytes.to_vec()).encoding(format.encoding()).attachment(attachment(ECHO_BASE + k as u64, 0)).wait().map_err(|e| e.to_string())
+        self.ping
+            .put(bytes.to_vec())
+            .encoding(format.encoding())
+            .attachment(attachment(ECHO_BASE + k as u64, 0))
+            .wait()
+            .map_err(|e| e.to_string())
     }
 
     fn drain(&mut self) {
@@ -357,7 +387,8 @@ fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize, echoes
     let mut probes = echoes.iter().map(|&(prefix, label)| EchoProbe::new(session, prefix, label, count)).collect::<Result<Vec<_>, _>>()?;
     let slots = probes.len() as u32 + 1;
     std::thread::sleep(Duration::from_millis(300));
-    let mut plant = Plant::new(&s.plant_model, &s.q0, &vec![0.0; n], s.plant_wrench, s.integrator, s.plant_rate).map_err(|e| e.to_string())?;
+    let mut plant =
+        Plant::new(&s.plant_model, &s.q0, &vec![0.0; n], s.plant_wrench, s.integrator, s.plant_rate).map_err(|e| e.to_string())?;
     let period_s = 1.0 / rate;
     let period = Duration::from_secs_f64(period_s);
     let period_ns = (1e9 / rate).round() as i64;
@@ -389,7 +420,8 @@ fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize, echoes
         let wait_until = Instant::now() + Duration::from_millis(50);
         loop {
             let answered = k == 0 || got[k - 1].is_some();
-            let next = if answered { rx.try_recv().ok() } else { rx.recv_timeout(wait_until.saturating_duration_since(Instant::now())).ok() };
+            let next =
+                if answered { rx.try_recv().ok() } else { rx.recv_timeout(wait_until.saturating_duration_since(Instant::now())).ok() };
             let Some((seq, at, effort)) = next else { break };
             if let Some(slot) = got.get_mut(seq as usize) {
                 slot.get_or_insert(at);
@@ -425,7 +457,15 @@ fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize, echoes
 }
 
 /// Phase 3: open-loop replay at `rate` (states re-stamped after the last accepted stamp).
-fn replay(session: &Session, setup: &Setup, states: &[Vec<u8>], rate: f64, count: usize, stamp0: i64, seq0: u64) -> Result<Figures, String> {
+fn replay(
+    session: &Session,
+    setup: &Setup,
+    states: &[Vec<u8>],
+    rate: f64,
+    count: usize,
+    stamp0: i64,
+    seq0: u64,
+) -> Result<Figures, String> {
     let (_sub, rx) = collector(session, "brace/bench/command")?;
     let states_pub = publisher(session, "brace/bench/state")?;
     std::thread::sleep(Duration::from_millis(200));
@@ -484,7 +524,10 @@ fn parse_rates(text: &str) -> Result<Rates, String> {
     if text.is_empty() || text == "none" {
         return Ok(Rates(Vec::new()));
     }
-    text.split(',').map(|r| r.trim().parse::<f64>().map_err(|e| format!("{r:?} is not a rate in Hz ({e})"))).collect::<Result<_, _>>().map(Rates)
+    text.split(',')
+        .map(|r| r.trim().parse::<f64>().map_err(|e| format!("{r:?} is not a rate in Hz ({e})")))
+        .collect::<Result<_, _>>()
+        .map(Rates)
 }
 
 /// Runs the benchmark.
@@ -523,18 +566,29 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
     };
     // Watchdog 5 s: longer than the in-process step timing between the phases (the service would
     // otherwise go stale there, harmless but noisy).
-    let service_args: Vec<String> =
-        ["--scenario", &scenario_arg, "--method", args.method.name(), "--robot-id", "bench", "--watchdog-ms", "5000", "--listen", &format!("tcp/127.0.0.1:{p_service}")]
-            .map(String::from)
+    let service_args: Vec<String> = [
+        "--scenario",
+        &scenario_arg,
+        "--method",
+        args.method.name(),
+        "--robot-id",
+        "bench",
+        "--watchdog-ms",
+        "5000",
+        "--listen",
+        &format!("tcp/127.0.0.1:{p_service}"),
+    ]
+    .map(String::from)
+    .into_iter()
+    .chain(config_arg.iter().cloned())
+    .chain(if args.no_session_echo { Vec::new() } else { vec!["--bench-echo-bytes".to_string(), command_bytes.to_string()] })
+    .collect();
+    let _service = ChildProcess::start(args.service_exe.as_deref(), &service_args, "the service")?;
+    let echo_args: Vec<String> =
+        ["echo".to_string(), "--listen".into(), format!("tcp/127.0.0.1:{p_echo}"), "--reply-bytes".into(), command_bytes.to_string()]
             .into_iter()
             .chain(config_arg.iter().cloned())
-            .chain(if args.no_session_echo { Vec::new() } else { vec!["--bench-echo-bytes".to_string(), command_bytes.to_string()] })
             .collect();
-    let _service = ChildProcess::start(args.service_exe.as_deref(), &service_args, "the service")?;
-    let echo_args: Vec<String> = ["echo".to_string(), "--listen".into(), format!("tcp/127.0.0.1:{p_echo}"), "--reply-bytes".into(), command_bytes.to_string()]
-        .into_iter()
-        .chain(config_arg.iter().cloned())
-        .collect();
     let _echo = ChildProcess::start(None, &echo_args, "the echo")?;
     let extra = format!("{{ connect: {{ endpoints: [\"tcp/127.0.0.1:{p_service}\", \"tcp/127.0.0.1:{p_echo}\"] }} }}");
     let mut client = zconf::client(p_service, Some(&extra)).map_err(|e| e.to_string())?;
@@ -613,7 +667,9 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
     }
     println!("state payload {state_bytes} bytes, command {command_bytes} bytes; the echo answers each ping with {command_bytes} bytes");
     println!("controller step in-process, back to back (Engine::accept): median {step_median:.1} us, p99 {step_p99:.1} us");
-    println!("controller step in-process, one per period, asleep in between (2000 steps): median {slept_median:.1} us, p99 {slept_p99:.1} us");
+    println!(
+        "controller step in-process, one per period, asleep in between (2000 steps): median {slept_median:.1} us, p99 {slept_p99:.1} us"
+    );
     println!(
         "inside the service, paced (status, {} windows of 1024): callback median {:.1} us (p99 {:.1}), controller step median {:.1} us (p99 {:.1})",
         inside.windows, inside.callback_median_us, inside.callback_p99_us, inside.step_median_us, inside.step_p99_us
@@ -675,7 +731,8 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             inside: &inside,
             search: &search,
         };
-        std::fs::write(path, serde_json::to_string_pretty(&out).expect("figures serialise")).map_err(|e| format!("{}: {e}", path.display()))?;
+        std::fs::write(path, serde_json::to_string_pretty(&out).expect("figures serialise"))
+            .map_err(|e| format!("{}: {e}", path.display()))?;
     }
     if let Err(e) = session.close().wait() {
         tracing::warn!("closing: {e}");

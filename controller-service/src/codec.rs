@@ -29,7 +29,8 @@ float singularity_damping, list[float] q_virtual, list[str] saturated, list[str]
 
 /// The zenoh-ext layout of a target pose on `.../reference` (`twist`, `acceleration` empty when
 /// absent), as a Python type for `zenoh.ext.z_serialize`.
-pub const REFERENCE_TUPLE: &str = "(Int64 stamp_ns, list[float] position, list[float] quaternion, list[float] twist, list[float] acceleration)";
+pub const REFERENCE_TUPLE: &str =
+    "(Int64 stamp_ns, list[float] position, list[float] quaternion, list[float] twist, list[float] acceleration)";
 /// The zenoh-ext layout of a measured wrench on `.../wrench` (`moment` empty when absent).
 pub const WRENCH_TUPLE: &str = "(Int64 stamp_ns, list[float] force, list[float] moment)";
 
@@ -51,13 +52,11 @@ impl Format {
         let Some(e) = encoding else { return Ok(Format::Json) };
         if *e == Encoding::ZENOH_SERIALIZED {
             Ok(Format::ZenohExt)
-        } else if *e == Encoding::APPLICATION_JSON || *e == Encoding::TEXT_JSON || *e == Encoding::ZENOH_BYTES || *e == Encoding::TEXT_PLAIN {
+        } else if *e == Encoding::APPLICATION_JSON || *e == Encoding::TEXT_JSON || *e == Encoding::ZENOH_BYTES || *e == Encoding::TEXT_PLAIN
+        {
             Ok(Format::Json)
         } else {
-            Err(FieldError::new(
-                "encoding",
-                format!("unsupported encoding '{e}'; use application/json or zenoh/serialized"),
-            ))
+            Err(FieldError::new("encoding", format!("unsupported encoding '{e}'; use application/json or zenoh/serialized")))
         }
     }
 
@@ -384,9 +383,7 @@ pub struct WrenchMsg {
 
 /// `N` finite numbers from `values`, or an error naming `field`.
 pub fn fixed<const N: usize>(field: &str, values: &[f64], form: &str) -> Result<[f64; N], FieldError> {
-    let array: [f64; N] = values
-        .try_into()
-        .map_err(|_| FieldError::new(field, format!("{} values; expected {N} {form}", values.len())))?;
+    let array: [f64; N] = values.try_into().map_err(|_| FieldError::new(field, format!("{} values; expected {N} {form}", values.len())))?;
     if let Some((i, v)) = array.iter().enumerate().find(|(_, v)| !v.is_finite()) {
         return Err(FieldError::new(format!("{field}[{i}]"), format!("not finite: {v}")));
     }
@@ -453,7 +450,8 @@ impl ReferenceMsg {
         match format {
             Format::Json => from_json(bytes),
             Format::ZenohExt => {
-                let (stamp_ns, [position, quaternion, twist, acceleration]) = decode_stamped(bytes, ["position", "quaternion", "twist", "acceleration"])?;
+                let (stamp_ns, [position, quaternion, twist, acceleration]) =
+                    decode_stamped(bytes, ["position", "quaternion", "twist", "acceleration"])?;
                 Ok(ReferenceMsg { stamp_ns, position, quaternion, twist: optional(twist), acceleration: optional(acceleration) })
             }
         }
@@ -559,11 +557,44 @@ mod tests {
         };
         let mut bytes = Vec::new();
         c.encode_into(Format::ZenohExt, &mut bytes);
-        let z = z_serialize(&(5i64, 9u64, vec!["j".to_string()], vec![1.0f64], vec![2.0f64], 3.0f64, 1.0f64, 0.1f64, 0.2f64, 0.3f64, 0.4f64, 0.0f64, vec![0.5f64, 0.6], Vec::<String>::new(), vec!["j".to_string()], vec![-0.7f64, 0.8]));
+        let z = z_serialize(&(
+            5i64,
+            9u64,
+            vec!["j".to_string()],
+            vec![1.0f64],
+            vec![2.0f64],
+            3.0f64,
+            1.0f64,
+            0.1f64,
+            0.2f64,
+            0.3f64,
+            0.4f64,
+            0.0f64,
+            vec![0.5f64, 0.6],
+            Vec::<String>::new(),
+            vec!["j".to_string()],
+            vec![-0.7f64, 0.8],
+        ));
         assert_eq!(bytes, z.to_bytes().as_ref());
         assert_eq!(Command::decode(Format::ZenohExt, &bytes).unwrap(), c);
         // qd_virtual is appended: the earlier layout is a prefix of the bytes.
-        let earlier = z_serialize(&(5i64, 9u64, vec!["j".to_string()], vec![1.0f64], vec![2.0f64], 3.0f64, 1.0f64, 0.1f64, 0.2f64, 0.3f64, 0.4f64, 0.0f64, vec![0.5f64, 0.6], Vec::<String>::new(), vec!["j".to_string()]));
+        let earlier = z_serialize(&(
+            5i64,
+            9u64,
+            vec!["j".to_string()],
+            vec![1.0f64],
+            vec![2.0f64],
+            3.0f64,
+            1.0f64,
+            0.1f64,
+            0.2f64,
+            0.3f64,
+            0.4f64,
+            0.0f64,
+            vec![0.5f64, 0.6],
+            Vec::<String>::new(),
+            vec!["j".to_string()],
+        ));
         assert!(bytes.starts_with(earlier.to_bytes().as_ref()));
         // A command cut before qd_virtual names it.
         assert_eq!(Command::decode(Format::ZenohExt, earlier.to_bytes().as_ref()).unwrap_err().field, "qd_virtual");
@@ -577,7 +608,10 @@ mod tests {
     fn bad_states_name_the_field() {
         let decode = |format, bytes: &[u8]| JointState::default().decode_into(format, bytes).unwrap_err();
         assert_eq!(decode(Format::Json, b"{\"stamp_ns\": 1, \"name\": [], \"position\": [], \"velocity\": []}").field, "seq");
-        assert_eq!(decode(Format::Json, b"{\"stamp_ns\": 1, \"seq\": 1, \"name\": [], \"position\": [], \"velocity\": [], \"effort\": []}").field, "effort");
+        assert_eq!(
+            decode(Format::Json, b"{\"stamp_ns\": 1, \"seq\": 1, \"name\": [], \"position\": [], \"velocity\": [], \"effort\": []}").field,
+            "effort"
+        );
         assert_eq!(decode(Format::Json, b"not json").field, "payload");
         assert_eq!(decode(Format::Json, b"").field, "payload");
         assert_eq!(decode(Format::Json, &vec![b' '; MAX_PAYLOAD + 1]).field, "payload");
@@ -605,7 +639,13 @@ mod tests {
 
     #[test]
     fn reference_and_wrench_in_both_encodings_match_z_serialize() {
-        let r = ReferenceMsg { stamp_ns: 4, position: vec![0.5, -0.2, 0.1], quaternion: vec![0.5, 0.5, 0.5, 0.5], twist: Some(vec![0.1; 6]), acceleration: None };
+        let r = ReferenceMsg {
+            stamp_ns: 4,
+            position: vec![0.5, -0.2, 0.1],
+            quaternion: vec![0.5, 0.5, 0.5, 0.5],
+            twist: Some(vec![0.1; 6]),
+            acceleration: None,
+        };
         let z = z_serialize(&(4i64, r.position.clone(), r.quaternion.clone(), vec![0.1f64; 6], Vec::<f64>::new()));
         assert_eq!(r.encode(Format::ZenohExt), z.to_bytes().as_ref());
         for format in [Format::Json, Format::ZenohExt] {

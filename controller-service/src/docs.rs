@@ -23,7 +23,10 @@ pub fn generated(scenarios: &[(&str, &Scenario)]) -> Result<String, String> {
     let mut s = String::new();
     let _ = writeln!(s, "{BEGIN}");
     let _ = writeln!(s, "\n### zenoh-ext layouts (`zenoh/serialized`)\n");
-    let _ = writeln!(s, "Each payload is the tuple below, fields one after another (Python: `zenoh.ext.z_serialize` of a tuple of these types):\n");
+    let _ = writeln!(
+        s,
+        "Each payload is the tuple below, fields one after another (Python: `zenoh.ext.z_serialize` of a tuple of these types):\n"
+    );
     let _ = writeln!(s, "| key | tuple |");
     let _ = writeln!(s, "|---|---|");
     for (key, tuple) in [
@@ -38,18 +41,30 @@ pub fn generated(scenarios: &[(&str, &Scenario)]) -> Result<String, String> {
     for (file, scenario) in scenarios {
         let rt = Runtime::new(scenario, RuntimeOptions::new(Method::Proposed)).map_err(|e| e.to_string())?;
         let _ = writeln!(s, "\n### `{}` ({file})\n", scenario.name);
-        let _ = writeln!(s, "- `name` of `.../state` and `.../command`, chain order: {}", rt.physical_joints().iter().map(|j| format!("`{j}`")).collect::<Vec<_>>().join(", "));
+        let _ = writeln!(
+            s,
+            "- `name` of `.../state` and `.../command`, chain order: {}",
+            rt.physical_joints().iter().map(|j| format!("`{j}`")).collect::<Vec<_>>().join(", ")
+        );
         let _ = writeln!(
             s,
             "- `q_virtual` and `qd_virtual` of `.../command`: {}",
-            if rt.virtual_joints().is_empty() { "empty (no virtual joints)".to_string() } else { rt.virtual_joints().iter().map(|j| format!("`{j}`")).collect::<Vec<_>>().join(", ") }
+            if rt.virtual_joints().is_empty() {
+                "empty (no virtual joints)".to_string()
+            } else {
+                rt.virtual_joints().iter().map(|j| format!("`{j}`")).collect::<Vec<_>>().join(", ")
+            }
         );
         let _ = writeln!(s, "- control rate {} Hz (the watchdog's resume rule uses this period)\n", scenario.control_rate);
         let _ = writeln!(s, "Parameters a `.../config` set may change (tunable; start values are the scenario's):\n");
         let _ = writeln!(s, "| name | unit | start | min | max | methods | description |");
         let _ = writeln!(s, "|---|---|---|---|---|---|---|");
         for v in rt.variables().iter().filter(|v| v.causality == Causality::Parameter && v.variability == Variability::Tunable) {
-            let methods = if v.methods.is_empty() || v.methods.len() == Method::ALL.len() { "all".to_string() } else { v.methods.iter().map(|m| m.name()).collect::<Vec<_>>().join(", ") };
+            let methods = if v.methods.is_empty() || v.methods.len() == Method::ALL.len() {
+                "all".to_string()
+            } else {
+                v.methods.iter().map(|m| m.name()).collect::<Vec<_>>().join(", ")
+            };
             let _ = writeln!(
                 s,
                 "| `{}` | {} | {} | {} | {} | {} | {} |",

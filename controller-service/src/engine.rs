@@ -11,8 +11,8 @@
 //! and the next valid state gets the answer it would have got had the failed one never come.
 
 use crate::codec::{Command, FieldError, JointState};
-pub use brace_control::runtime;
 use brace_control::controllers::Method;
+pub use brace_control::runtime;
 use brace_control::scenario::Scenario;
 use runtime::{ExternalReference, Runtime, RuntimeOptions, Variability};
 
@@ -166,7 +166,9 @@ impl Engine {
         self.match_names(state)?;
         let wrench = match &state.wrench {
             Some(_) if !self.runtime.options().external_wrench => {
-                return Err(FieldError::new("wrench", "a measured wrench was sent but use_measured_wrench is off for this controller").into());
+                return Err(
+                    FieldError::new("wrench", "a measured wrench was sent but use_measured_wrench is off for this controller").into()
+                );
             }
             Some(w) => Some(crate::codec::fixed::<6>("wrench", w, "[fx, fy, fz, mx, my, mz]")?),
             None => None,
@@ -182,10 +184,7 @@ impl Engine {
         let first = self.clock.first.unwrap_or(state.stamp_ns);
         let time = (state.stamp_ns - first - paused_ns) as f64 * 1e-9;
         let from = self.clock.last.map(|_| self.clock.last_time);
-        let out = self
-            .runtime
-            .step(from, time, &self.q, &self.qd, wrench.as_ref())
-            .map_err(|e| EngineError::Controller(e.to_string()))?;
+        let out = self.runtime.step(from, time, &self.q, &self.qd, wrench.as_ref()).map_err(|e| EngineError::Controller(e.to_string()))?;
         self.clock.first = Some(first);
         self.clock.last = Some(state.stamp_ns);
         self.clock.last_time = time;

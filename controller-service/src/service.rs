@@ -548,7 +548,9 @@ impl Worker {
         self.pubsub_armed = false;
         self.status_dirty = true;
         let body = json!({ "reset": true, "robot_id": self.settings.robot_id, "time_ns": now_ns() }).to_string();
-        if let Err(e) = query.reply(self.keys.reset.clone(), body).encoding(Encoding::APPLICATION_JSON).attachment(attachment(0, now_ns())).wait() {
+        if let Err(e) =
+            query.reply(self.keys.reset.clone(), body).encoding(Encoding::APPLICATION_JSON).attachment(attachment(0, now_ns())).wait()
+        {
             tracing::warn!("cannot reply to reset: {e}");
         }
         tracing::info!(robot = %self.settings.robot_id, "reset");

@@ -34,9 +34,11 @@ impl<'a> Reader<'a> {
     }
 
     fn take(&mut self, field: &str, n: usize) -> Result<&'a [u8], ReadError> {
-        let end = self.pos.checked_add(n).filter(|&e| e <= self.bytes.len()).ok_or_else(|| {
-            Self::error(field, format!("payload ends at byte {} but {n} more bytes are needed", self.bytes.len()))
-        })?;
+        let end = self
+            .pos
+            .checked_add(n)
+            .filter(|&e| e <= self.bytes.len())
+            .ok_or_else(|| Self::error(field, format!("payload ends at byte {} but {n} more bytes are needed", self.bytes.len())))?;
         let slice = &self.bytes[self.pos..end];
         self.pos = end;
         Ok(slice)
@@ -97,9 +99,7 @@ impl<'a> Reader<'a> {
             let bytes = self.take(field, n)?;
             std::str::from_utf8(bytes).map_err(|e| Self::error(field, format!("not UTF-8: {e}")))
         })();
-        result.map_err(|e| {
-            ReadError { field: format!("{field}[{index}]"), problem: e.problem }
-        })
+        result.map_err(|e| ReadError { field: format!("{field}[{index}]"), problem: e.problem })
     }
 
     /// Fails unless every byte was read.

@@ -89,4 +89,3 @@ fn a_failed_step_changes_nothing() {
         }
     }
 }
-

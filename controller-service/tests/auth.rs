@@ -37,8 +37,14 @@ fn without_credentials_nothing_is_accepted_and_acl_separates_plant_and_operator(
 
     let path = scenario("heavy-lift");
     let service = Service::start(&[
-        "--scenario", path.to_str().unwrap(), "--method", "proposed-descent", "--robot-id", "sawyer",
-        "--zenoh-config", config.to_str().unwrap(),
+        "--scenario",
+        path.to_str().unwrap(),
+        "--method",
+        "proposed-descent",
+        "--robot-id",
+        "sawyer",
+        "--zenoh-config",
+        config.to_str().unwrap(),
     ]);
     let operator = client(service.port, Some(&credentials("operator", "operator-secret")));
     let before = wait_config(&operator);
@@ -79,7 +85,11 @@ fn without_credentials_nothing_is_accepted_and_acl_separates_plant_and_operator(
     std::thread::sleep(Duration::from_millis(500));
     let publisher = intruder.declare_publisher("brace/sawyer/state").wait().unwrap();
     for k in 0..20u64 {
-        publisher.put(state(2_000_000_000 + k as i64 * 1_000_000, 5000 + k).encode(Format::Json)).encoding(Format::Json.encoding()).wait().unwrap();
+        publisher
+            .put(state(2_000_000_000 + k as i64 * 1_000_000, 5000 + k).encode(Format::Json))
+            .encoding(Format::Json.encoding())
+            .wait()
+            .unwrap();
     }
     let replies = intruder
         .get("brace/sawyer/config")
@@ -89,7 +99,12 @@ fn without_credentials_nothing_is_accepted_and_acl_separates_plant_and_operator(
         .wait()
         .unwrap();
     assert!(replies.recv().is_err(), "no reply reaches a session without credentials");
-    let replies = intruder.get("brace/sawyer/step").payload(state(3_000_000_000, 6000).encode(Format::Json)).timeout(Duration::from_secs(2)).wait().unwrap();
+    let replies = intruder
+        .get("brace/sawyer/step")
+        .payload(state(3_000_000_000, 6000).encode(Format::Json))
+        .timeout(Duration::from_secs(2))
+        .wait()
+        .unwrap();
     assert!(replies.recv().is_err());
     // Wrong password: the same.
     let liar = client(service.port, Some(&credentials("operator", "guess")));

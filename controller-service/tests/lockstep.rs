@@ -29,7 +29,9 @@ fn lockstep(name: &str, method: Method) {
     let n = model.nv();
     let physical: Vec<usize> = (0..n).filter(|&i| !model.joints[i].is_virtual).collect();
     let names: Vec<String> = physical.iter().map(|&i| model.joints[i].name.clone()).collect();
-    let mut plant = Plant::new(&scenario.plant_model, &scenario.q0, &vec![0.0; n], scenario.plant_wrench, scenario.integrator, scenario.plant_rate).unwrap();
+    let mut plant =
+        Plant::new(&scenario.plant_model, &scenario.q0, &vec![0.0; n], scenario.plant_wrench, scenario.integrator, scenario.plant_rate)
+            .unwrap();
     let dt = 1.0 / scenario.control_rate;
     let period_ns = (1e9 / scenario.control_rate).round() as i64;
     let steps = (scenario.duration * scenario.control_rate).round() as usize;
@@ -64,7 +66,14 @@ fn lockstep(name: &str, method: Method) {
             for (c, &i) in physical.iter().enumerate() {
                 let d = (record.tau[i] - command.effort[c]).abs();
                 worst = worst.max(d);
-                assert!(d <= 1e-9, "{name} {method} t = {:.3} joint {}: service {} vs simulate {}", record.time, names[c], command.effort[c], record.tau[i]);
+                assert!(
+                    d <= 1e-9,
+                    "{name} {method} t = {:.3} joint {}: service {} vs simulate {}",
+                    record.time,
+                    names[c],
+                    command.effort[c],
+                    record.tau[i]
+                );
                 assert!((record.tau_external[i] - command.tau_r[c]).abs() <= 1e-9);
             }
             assert!((record.torque_cost - command.h).abs() <= 1e-9 * record.torque_cost.abs().max(1.0));

@@ -84,4 +84,3 @@ fn decode_accept_encode_allocates_nothing() {
         assert_eq!(count, 0, "{name} {method}: {count} allocations in the 5 steps after the failed ones");
     }
 }
-

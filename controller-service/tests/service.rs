@@ -39,7 +39,11 @@ fn start_state(name: &str, stamp_ns: i64, seq: u64) -> JointState {
 }
 
 /// Collects status samples until `until` holds for one (at most `within`).
-fn wait_status(sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>, within: Duration, until: impl Fn(&Value) -> bool) -> Value {
+fn wait_status(
+    sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    within: Duration,
+    until: impl Fn(&Value) -> bool,
+) -> Value {
     let deadline = Instant::now() + within;
     while let Some(left) = deadline.checked_duration_since(Instant::now()) {
         if let Ok(Some(sample)) = sub.recv_timeout(left) {
@@ -137,18 +141,58 @@ fn every_bad_input_is_refused_naming_the_field_and_changes_nothing() {
     };
     let cases: Vec<(&str, Vec<u8>, Encoding, &str)> = vec![
         ("malformed JSON", b"{\"stamp_ns\": 1,".to_vec(), Encoding::APPLICATION_JSON, "payload"),
-        ("missing field", br#"{"stamp_ns": 2000000, "name": [], "position": [], "velocity": []}"#.to_vec(), Encoding::APPLICATION_JSON, "seq"),
-        ("unknown field", String::from_utf8(json(&good(2_000_000, 2))).unwrap().replacen('{', "{\"effort\": [], ", 1).into_bytes(), Encoding::APPLICATION_JSON, "effort"),
-        ("wrong joint count", json(&with(&|s| { s.name.pop(); s.position.pop(); s.velocity.pop(); })), Encoding::APPLICATION_JSON, "name"),
+        (
+            "missing field",
+            br#"{"stamp_ns": 2000000, "name": [], "position": [], "velocity": []}"#.to_vec(),
+            Encoding::APPLICATION_JSON,
+            "seq",
+        ),
+        (
+            "unknown field",
+            String::from_utf8(json(&good(2_000_000, 2))).unwrap().replacen('{', "{\"effort\": [], ", 1).into_bytes(),
+            Encoding::APPLICATION_JSON,
+            "effort",
+        ),
+        (
+            "wrong joint count",
+            json(&with(&|s| {
+                s.name.pop();
+                s.position.pop();
+                s.velocity.pop();
+            })),
+            Encoding::APPLICATION_JSON,
+            "name",
+        ),
         ("unknown joint", json(&with(&|s| s.name[2] = "elbow".into())), Encoding::APPLICATION_JSON, "name[2]"),
         ("duplicate joint", json(&with(&|s| s.name[3] = s.name[0].clone())), Encoding::APPLICATION_JSON, "name[3]"),
-        ("position count", json(&with(&|s| { s.position.pop(); })), Encoding::APPLICATION_JSON, "position"),
+        (
+            "position count",
+            json(&with(&|s| {
+                s.position.pop();
+            })),
+            Encoding::APPLICATION_JSON,
+            "position",
+        ),
         ("NaN position", zext(&with(&|s| s.position[4] = f64::NAN)), Encoding::ZENOH_SERIALIZED, "position[4]"),
         ("Inf velocity", zext(&with(&|s| s.velocity[6] = f64::INFINITY)), Encoding::ZENOH_SERIALIZED, "velocity[6]"),
-        ("JSON number out of range", String::from_utf8(json(&good(2_000_000, 2))).unwrap().replacen("\"velocity\":[", "\"velocity\":[1e999,", 1).into_bytes(), Encoding::APPLICATION_JSON, "payload"),
+        (
+            "JSON number out of range",
+            String::from_utf8(json(&good(2_000_000, 2))).unwrap().replacen("\"velocity\":[", "\"velocity\":[1e999,", 1).into_bytes(),
+            Encoding::APPLICATION_JSON,
+            "payload",
+        ),
         ("truncated zenoh-ext", zext(&good(2_000_000, 2))[..40].to_vec(), Encoding::ZENOH_SERIALIZED, "name[2]"),
         ("trailing bytes", [zext(&good(2_000_000, 2)), vec![0]].concat(), Encoding::ZENOH_SERIALIZED, "payload"),
-        ("huge length", { let mut b = zext(&good(2_000_000, 2))[..16].to_vec(); b.extend_from_slice(&[0xff, 0xff, 0xff, 0xff, 0x0f]); b }, Encoding::ZENOH_SERIALIZED, "name"),
+        (
+            "huge length",
+            {
+                let mut b = zext(&good(2_000_000, 2))[..16].to_vec();
+                b.extend_from_slice(&[0xff, 0xff, 0xff, 0xff, 0x0f]);
+                b
+            },
+            Encoding::ZENOH_SERIALIZED,
+            "name",
+        ),
         ("oversize payload", vec![b' '; 70_000], Encoding::APPLICATION_JSON, "payload"),
         ("unsupported encoding", json(&good(2_000_000, 2)), Encoding::IMAGE_PNG, "encoding"),
         ("stamp equal to the last", json(&good(1_000_000, 2)), Encoding::APPLICATION_JSON, "stamp_ns"),
@@ -170,7 +214,10 @@ fn every_bad_input_is_refused_naming_the_field_and_changes_nothing() {
         let st = wait_status(&status_sub, Duration::from_secs(3), |v| {
             v["last_error"]["source"] == "state" && v["last_error"]["field"] == *field && v["state"] == "error"
         });
-        assert!(st["last_error"]["message"].as_str().unwrap().contains(field.trim_end_matches(|c: char| !c.is_alphabetic())), "{what}: {st}");
+        assert!(
+            st["last_error"]["message"].as_str().unwrap().contains(field.trim_end_matches(|c: char| !c.is_alphabetic())),
+            "{what}: {st}"
+        );
     }
     assert!(commands.recv_timeout(Duration::from_millis(200)).unwrap().is_none(), "no command for a refused state");
     // A step without payload.
@@ -321,7 +368,12 @@ fn command_carries_the_runtime_virtual_velocities_in_both_encodings() {
         for (format, c) in [("JSON", &json[k]), ("zenoh-ext", &zext[k])] {
             assert_eq!(c.qd_virtual.len(), 3, "{format} step {k}");
             for v in 0..3 {
-                assert!((c.qd_virtual[v] - out.qd_virtual[v]).abs() <= 1e-12, "{format} step {k} joint {v}: {} vs the runtime's {}", c.qd_virtual[v], out.qd_virtual[v]);
+                assert!(
+                    (c.qd_virtual[v] - out.qd_virtual[v]).abs() <= 1e-12,
+                    "{format} step {k} joint {v}: {} vs the runtime's {}",
+                    c.qd_virtual[v],
+                    out.qd_virtual[v]
+                );
                 assert!((c.q_virtual[v] - out.q_virtual[v]).abs() <= 1e-12, "{format} step {k} joint {v}: q_virtual");
             }
         }
@@ -350,7 +402,11 @@ fn watchdog_goes_stale_publishes_nothing_and_resumes() {
     let period = 1_000_000i64;
     let mut last_sent = Instant::now();
     for k in 0..20 {
-        publisher.put(start_state("heavy-lift", k * period, k as u64).encode(Format::Json)).encoding(Encoding::APPLICATION_JSON).wait().unwrap();
+        publisher
+            .put(start_state("heavy-lift", k * period, k as u64).encode(Format::Json))
+            .encoding(Encoding::APPLICATION_JSON)
+            .wait()
+            .unwrap();
         commands.recv_timeout(Duration::from_secs(5)).unwrap().expect("command");
         last_sent = Instant::now();
         std::thread::sleep(Duration::from_millis(1));
@@ -405,9 +461,22 @@ fn two_services_two_robots_one_client() {
     let dir = brace_testkit::TempDir::new("service-two");
     let zconf = dir.join("b.json5");
     std::fs::write(&zconf, format!("{{ connect: {{ endpoints: [\"tcp/127.0.0.1:{}\"] }} }}", a.port)).unwrap();
-    let b = Service::start(&["--scenario", path_b.to_str().unwrap(), "--method", "mke-damped", "--robot-id", "blaster", "--zenoh-config", zconf.to_str().unwrap()]);
+    let b = Service::start(&[
+        "--scenario",
+        path_b.to_str().unwrap(),
+        "--method",
+        "mke-damped",
+        "--robot-id",
+        "blaster",
+        "--zenoh-config",
+        zconf.to_str().unwrap(),
+    ]);
     let session = zenoh::open(
-        brace_service::zconf::client(a.port, Some(&format!("{{ connect: {{ endpoints: [\"tcp/127.0.0.1:{}\", \"tcp/127.0.0.1:{}\"] }} }}", a.port, b.port))).unwrap(),
+        brace_service::zconf::client(
+            a.port,
+            Some(&format!("{{ connect: {{ endpoints: [\"tcp/127.0.0.1:{}\", \"tcp/127.0.0.1:{}\"] }} }}", a.port, b.port)),
+        )
+        .unwrap(),
     )
     .wait()
     .unwrap();
@@ -514,7 +583,10 @@ fn external_reference_and_measured_wrench_when_switched_on_refused_when_off() {
     let state = |k: i64| start_state("heavy-lift", k * 1_000_000, k as u64);
 
     // Target 0.1 m beside the start pose: the position error is 0.1 m.
-    put("brace/on/reference", serde_json::json!({"stamp_ns": 1, "position": [start.position.x + 0.1, start.position.y, start.position.z], "quaternion": quaternion}));
+    put(
+        "brace/on/reference",
+        serde_json::json!({"stamp_ns": 1, "position": [start.position.x + 0.1, start.position.y, start.position.z], "quaternion": quaternion}),
+    );
     let full = step(&session, "brace/on", &state(0), Format::Json).unwrap();
     assert!((full.position_error - 0.1).abs() < 1e-9, "position error {}", full.position_error);
     assert!(full.tau_r.iter().any(|t| t.abs() > 1.0), "the scenario's 60 N at first: {:?}", full.tau_r);
@@ -542,7 +614,13 @@ fn external_reference_and_measured_wrench_when_switched_on_refused_when_off() {
     // The same two inputs in zenoh-ext (chosen by the sample's encoding): a target 0.05 m beside
     // the start, a measured 15 N (a quarter of the scenario's 60 N) with an explicit zero moment.
     let put_zext = |key: &str, bytes: Vec<u8>| session.put(key, bytes).encoding(Encoding::ZENOH_SERIALIZED).wait().unwrap();
-    let r = ReferenceMsg { stamp_ns: 3, position: vec![start.position.x, start.position.y + 0.05, start.position.z], quaternion: quaternion.to_vec(), twist: Some(vec![0.0; 6]), acceleration: None };
+    let r = ReferenceMsg {
+        stamp_ns: 3,
+        position: vec![start.position.x, start.position.y + 0.05, start.position.z],
+        quaternion: quaternion.to_vec(),
+        twist: Some(vec![0.0; 6]),
+        acceleration: None,
+    };
     put_zext("brace/on/reference", r.encode(Format::ZenohExt));
     let w = WrenchMsg { stamp_ns: 2, force: vec![0.0, 0.0, 15.0], moment: Some(vec![0.0; 3]) };
     put_zext("brace/on/wrench", w.encode(Format::ZenohExt));
@@ -556,7 +634,9 @@ fn external_reference_and_measured_wrench_when_switched_on_refused_when_off() {
     wait_status(&status, Duration::from_secs(3), |v| v["last_error"]["source"] == "wrench" && v["last_error"]["field"] == "force");
     let cut = ReferenceMsg { stamp_ns: 4, ..r.clone() }.encode(Format::ZenohExt);
     put_zext("brace/on/reference", cut[..cut.len() - 1].to_vec());
-    wait_status(&status, Duration::from_secs(3), |v| v["last_error"]["source"] == "reference" && v["last_error"]["field"] == "acceleration");
+    wait_status(&status, Duration::from_secs(3), |v| {
+        v["last_error"]["source"] == "reference" && v["last_error"]["field"] == "acceleration"
+    });
     let after = step(&session, "brace/on", &state(5), Format::ZenohExt).unwrap();
     assert!((after.position_error - 0.05).abs() < 1e-9 && after.tau_r == c.tau_r, "the refused zenoh-ext inputs changed nothing");
 

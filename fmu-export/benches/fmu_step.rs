@@ -38,10 +38,8 @@ fn main() {
         short.record_rate = s.control_rate;
         let records = simulate(&short, method, |_| {}).unwrap().records;
         let physical: Vec<usize> = (0..s.model.nv()).filter(|&i| !s.model.joints[i].is_virtual).collect();
-        let states: Vec<Vec<f64>> = records
-            .iter()
-            .map(|r| physical.iter().map(|&i| r.q[i]).chain(physical.iter().map(|&i| r.qd[i])).collect())
-            .collect();
+        let states: Vec<Vec<f64>> =
+            records.iter().map(|r| physical.iter().map(|&i| r.q[i]).chain(physical.iter().map(|&i| r.qd[i])).collect()).collect();
         let np = physical.len();
         let names = |p: &str| physical.iter().map(|&i| fmu.vr(&format!("{p}.{}", s.model.joints[i].name))).collect::<Vec<u32>>();
         let mut inputs = names("q");
@@ -50,7 +48,13 @@ fn main() {
         let dt = 1.0 / s.control_rate;
         let mut times: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
         let mut sums = [0.0f64; 3];
-        let callbacks = brace_fmu::ffi::CallbackFunctions { logger: None, allocate_memory: None, free_memory: None, step_finished: None, component_environment: std::ptr::null_mut() };
+        let callbacks = brace_fmu::ffi::CallbackFunctions {
+            logger: None,
+            allocate_memory: None,
+            free_memory: None,
+            step_finished: None,
+            component_environment: std::ptr::null_mut(),
+        };
         let (guid, uri) = (CString::new(fmu.contents.guid.clone()).unwrap(), CString::new(fmu.resource_uri()).unwrap());
         for round in 0..ROUNDS {
             let mut rt = Runtime::new(s, RuntimeOptions::new(method)).unwrap();

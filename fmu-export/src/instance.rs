@@ -11,7 +11,9 @@
 //! no torque is given. From there `fmi2Reset` or `fmi2SetFMUstate` continue.
 
 use crate::ffi::{self, Status};
-use brace_control::runtime::{Causality, Param, Runtime, RuntimeOptions, RuntimeSnapshot, Variability, Variable, VariableKind, VariableType};
+use brace_control::runtime::{
+    Causality, Param, Runtime, RuntimeOptions, RuntimeSnapshot, Variability, Variable, VariableKind, VariableType,
+};
 use brace_fmu_package::{FmuContents, LOG_CATEGORIES};
 use serde::{Deserialize, Serialize};
 use std::ffi::CString;
@@ -121,7 +123,10 @@ impl Kind {
         }
     }
     fn matches(self, ty: VariableType) -> bool {
-        matches!((self, ty), (Kind::Real, VariableType::Real) | (Kind::Integer, VariableType::Enumeration(_)) | (Kind::Boolean, VariableType::Boolean))
+        matches!(
+            (self, ty),
+            (Kind::Real, VariableType::Real) | (Kind::Integer, VariableType::Enumeration(_)) | (Kind::Boolean, VariableType::Boolean)
+        )
     }
 }
 
@@ -323,10 +328,15 @@ impl Instance {
     /// Checks that `call` is allowed now; logs and refuses it otherwise.
     pub fn check(&self, call: Call, function: &str) -> Result<(), Status> {
         if self.state == State::Fatal {
-            return Err(self.fail(Status::Error, &format!("{function}: the instance is in state fatal after an internal error; only fmi2FreeInstance is allowed")));
+            return Err(self.fail(
+                Status::Error,
+                &format!("{function}: the instance is in state fatal after an internal error; only fmi2FreeInstance is allowed"),
+            ));
         }
         if call.allowed() & self.state.bit() == 0 {
-            return Err(self.fail(Status::Error, &format!("{function} is not allowed in state {}; the instance is unchanged", self.state.name())));
+            return Err(
+                self.fail(Status::Error, &format!("{function} is not allowed in state {}; the instance is unchanged", self.state.name()))
+            );
         }
         Ok(())
     }
@@ -344,7 +354,8 @@ impl Instance {
         for c in categories {
             let Some(i) = LOG_CATEGORIES.iter().position(|(n, _)| n == c) else {
                 let names: Vec<&str> = LOG_CATEGORIES.iter().map(|(n, _)| *n).collect();
-                return self.fail(Status::Error, &format!("fmi2SetDebugLogging: unknown category '{c}'; categories are {}", names.join(", ")));
+                return self
+                    .fail(Status::Error, &format!("fmi2SetDebugLogging: unknown category '{c}'; categories are {}", names.join(", ")));
             };
             bits |= if LOG_CATEGORIES[i].0 == "logAll" { CAT_ALL } else { 1 << i };
         }
@@ -364,7 +375,8 @@ impl Instance {
         }
         if let Some(stop) = stop {
             if !(stop.is_finite() && stop >= start) {
-                return self.fail(Status::Error, &format!("fmi2SetupExperiment: stopTime = {stop} must be finite and >= startTime = {start}"));
+                return self
+                    .fail(Status::Error, &format!("fmi2SetupExperiment: stopTime = {stop} must be finite and >= startTime = {start}"));
             }
         }
         self.start_time = start;
@@ -413,10 +425,19 @@ impl Instance {
 
     fn variable(&self, function: &str, vr: u32, kind: Kind) -> Result<&Variable, Status> {
         let v = self.runtime.variables().by_reference(vr).ok_or_else(|| {
-            self.fail(Status::Error, &format!("{function}: unknown value reference {vr} (this FMU has 0..={}); nothing was done", self.runtime.variables().len().saturating_sub(1)))
+            self.fail(
+                Status::Error,
+                &format!(
+                    "{function}: unknown value reference {vr} (this FMU has 0..={}); nothing was done",
+                    self.runtime.variables().len().saturating_sub(1)
+                ),
+            )
         })?;
         if !kind.matches(v.ty) {
-            return Err(self.fail(Status::Error, &format!("{function}: value reference {vr} is '{}', not of type {}; nothing was done", v.name, kind.name())));
+            return Err(self.fail(
+                Status::Error,
+                &format!("{function}: value reference {vr} is '{}', not of type {}; nothing was done", v.name, kind.name()),
+            ));
         }
         Ok(v)
     }
@@ -475,7 +496,9 @@ impl Instance {
                 return self.fail(Status::Error, &format!("{function}: {} = {value} is not finite; nothing was set", v.name));
             }
             match (v.causality, v.kind) {
-                (Causality::Output, _) => return self.fail(Status::Error, &format!("{function}: '{}' is an output and cannot be set; nothing was set", v.name)),
+                (Causality::Output, _) => {
+                    return self.fail(Status::Error, &format!("{function}: '{}' is an output and cannot be set; nothing was set", v.name))
+                }
                 (Causality::Parameter, VariableKind::Parameter(p)) => {
                     if !before_init && v.variability != Variability::Tunable {
                         return self.fail(Status::Error, &format!("{function}: '{}' is a fixed parameter: it can only be set before fmi2ExitInitializationMode (state is {}); nothing was set", v.name, self.state.name()));
@@ -483,7 +506,8 @@ impl Instance {
                     let (min, max) = brace_control::runtime::variables::parameter_bounds(p);
                     let integral = !matches!(v.ty, VariableType::Real);
                     if value < min || value > max || (integral && value.fract() != 0.0) {
-                        return self.fail(Status::Error, &format!("{function}: {} = {value} is outside [{min}, {max}]; nothing was set", v.name));
+                        return self
+                            .fail(Status::Error, &format!("{function}: {} = {value} is outside [{min}, {max}]; nothing was set", v.name));
                     }
                     rebuild |= before_init;
                     let _ = p;
@@ -528,7 +552,8 @@ impl Instance {
     fn rebuild(&mut self, function: &str, overrides: Vec<(String, f64)>) -> Result<(), Status> {
         let mut options = RuntimeOptions::new(self.method);
         options.overrides = overrides.clone();
-        let mut rt = Runtime::new(&self.contents.scenario, options).map_err(|e| self.fail(Status::Error, &format!("{function}: {e}; nothing was set")))?;
+        let mut rt = Runtime::new(&self.contents.scenario, options)
+            .map_err(|e| self.fail(Status::Error, &format!("{function}: {e}; nothing was set")))?;
         let inputs: Vec<u32> = self.runtime.variables().inputs().map(|v| v.value_reference).collect();
         for vr in inputs {
             if let Some(x) = self.runtime.value(vr) {
@@ -552,7 +577,10 @@ impl Instance {
         }
         if let Some(stop) = self.stop_time {
             if t + h > stop + 1e-9 * stop.abs().max(1.0) {
-                return self.fail(Status::Error, &format!("fmi2DoStep: t + h = {} s is past stopTime = {stop} s; the instance is unchanged", t + h));
+                return self.fail(
+                    Status::Error,
+                    &format!("fmi2DoStep: t + h = {} s is past stopTime = {stop} s; the instance is unchanged", t + h),
+                );
             }
         }
         // The instance's own clock (not the master's t, equal within the tolerance above), so the
@@ -564,11 +592,16 @@ impl Instance {
                 self.show_last = true;
                 Status::Ok
             }
-            Err(e @ brace_control::runtime::RuntimeError::BadTime { .. }) => self.fail(Status::Error, &format!("fmi2DoStep: {e}; the instance is unchanged")),
+            Err(e @ brace_control::runtime::RuntimeError::BadTime { .. }) => {
+                self.fail(Status::Error, &format!("fmi2DoStep: {e}; the instance is unchanged"))
+            }
             Err(e) => {
                 self.state = State::StepFailed;
                 self.last_successful_time = t;
-                self.fail(Status::Discard, &format!("fmi2DoStep({t}, {h}): {e}; no torque is given, state stepFailed (fmi2Reset or fmi2SetFMUstate to go on)"))
+                self.fail(
+                    Status::Discard,
+                    &format!("fmi2DoStep({t}, {h}): {e}; no torque is given, state stepFailed (fmi2Reset or fmi2SetFMUstate to go on)"),
+                )
             }
         }
     }
@@ -601,7 +634,10 @@ impl Instance {
     /// `fmi2SetFMUstate`: checked in full; on error nothing changes.
     pub fn restore(&mut self, s: &SavedState) -> Status {
         if s.guid != self.contents.guid {
-            return self.fail(Status::Error, &format!("fmi2SetFMUstate: the state belongs to FMU {}, this is {}; the instance is unchanged", s.guid, self.contents.guid));
+            return self.fail(
+                Status::Error,
+                &format!("fmi2SetFMUstate: the state belongs to FMU {}, this is {}; the instance is unchanged", s.guid, self.contents.guid),
+            );
         }
         let mut options = RuntimeOptions::new(self.method);
         options.overrides = s.overrides.clone();

@@ -56,7 +56,9 @@ fn guarded(c: Component, function: &'static str, call: Option<Call>, f: impl FnO
             // SAFETY: as above; the closure that borrowed it has unwound.
             let inst = unsafe { &mut *ptr };
             inst.set_fatal();
-            let _ = catch_unwind(AssertUnwindSafe(|| inst.log(Status::Fatal, &format!("{function}: internal error (panic); the instance is now fatal"))));
+            let _ = catch_unwind(AssertUnwindSafe(|| {
+                inst.log(Status::Fatal, &format!("{function}: internal error (panic); the instance is now fatal"))
+            }));
             Status::Fatal as c_int
         }
     }
@@ -228,7 +230,14 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(c: Component, logging_on: Boolean, 
 
 /// `fmi2Status fmi2SetupExperiment(c, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime)`.
 #[no_mangle]
-pub extern "C" fn fmi2SetupExperiment(c: Component, _tolerance_defined: Boolean, _tolerance: Real, start: Real, stop_defined: Boolean, stop: Real) -> c_int {
+pub extern "C" fn fmi2SetupExperiment(
+    c: Component,
+    _tolerance_defined: Boolean,
+    _tolerance: Real,
+    start: Real,
+    stop_defined: Boolean,
+    stop: Real,
+) -> c_int {
     guarded(c, "fmi2SetupExperiment", Some(Call::SetupExperiment), |inst| inst.setup_experiment(start, (stop_defined != 0).then_some(stop)))
 }
 
@@ -259,7 +268,15 @@ pub extern "C" fn fmi2Reset(c: Component) -> c_int {
 // ---------------------------------------------------------------------------------------------
 // Values.
 
-unsafe fn get_values<T: Copy>(c: Component, function: &'static str, kind: Kind, vr: *const ValueReference, n: usize, out: *mut T, convert: impl Fn(f64) -> T) -> c_int {
+unsafe fn get_values<T: Copy>(
+    c: Component,
+    function: &'static str,
+    kind: Kind,
+    vr: *const ValueReference,
+    n: usize,
+    out: *mut T,
+    convert: impl Fn(f64) -> T,
+) -> c_int {
     guarded(c, function, Some(Call::GetValues), |inst| {
         status_of((|| {
             // SAFETY: the importer's arrays of n entries (checked non-null).
@@ -270,7 +287,15 @@ unsafe fn get_values<T: Copy>(c: Component, function: &'static str, kind: Kind, 
     })
 }
 
-unsafe fn set_values<T: Copy>(c: Component, function: &'static str, kind: Kind, vr: *const ValueReference, n: usize, values: *const T, convert: impl Fn(T) -> f64) -> c_int {
+unsafe fn set_values<T: Copy>(
+    c: Component,
+    function: &'static str,
+    kind: Kind,
+    vr: *const ValueReference,
+    n: usize,
+    values: *const T,
+    convert: impl Fn(T) -> f64,
+) -> c_int {
     guarded(c, function, Some(Call::SetValues), |inst| {
         status_of((|| {
             // SAFETY: the importer's arrays of n entries (checked non-null).
@@ -400,7 +425,8 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut FmuState) ->
 pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: Component, state: FmuState, size: *mut usize) -> c_int {
     guarded(c, "fmi2SerializedFMUstateSize", Some(Call::FmuState), |inst| {
         if !registered(inst, state) || size.is_null() {
-            return inst.fail(Status::Error, "fmi2SerializedFMUstateSize: FMUstate is not a state of this instance, or size is a null pointer");
+            return inst
+                .fail(Status::Error, "fmi2SerializedFMUstateSize: FMUstate is not a state of this instance, or size is a null pointer");
         }
         // SAFETY: a state this instance owns; size non-null.
         unsafe { *size = (*(state as *const SavedState)).to_bytes().len() };
@@ -418,7 +444,10 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(c: Component, state: FmuState, ou
         // SAFETY: a state this instance owns.
         let bytes = unsafe { (*(state as *const SavedState)).to_bytes() };
         if size < bytes.len() {
-            return inst.fail(Status::Error, &format!("fmi2SerializeFMUstate: size = {size}, the state needs {} bytes (fmi2SerializedFMUstateSize)", bytes.len()));
+            return inst.fail(
+                Status::Error,
+                &format!("fmi2SerializeFMUstate: size = {size}, the state needs {} bytes (fmi2SerializedFMUstateSize)", bytes.len()),
+            );
         }
         if out.is_null() {
             return inst.fail(Status::Error, "fmi2SerializeFMUstate: serializedState is a null pointer");
@@ -459,7 +488,15 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(c: Component, bytes: *const ffi
 
 /// `fmi2GetDirectionalDerivative`: not provided (`providesDirectionalDerivative="false"`).
 #[no_mangle]
-pub extern "C" fn fmi2GetDirectionalDerivative(c: Component, _u: *const ValueReference, _nu: usize, _k: *const ValueReference, _nk: usize, _dk: *const Real, _du: *mut Real) -> c_int {
+pub extern "C" fn fmi2GetDirectionalDerivative(
+    c: Component,
+    _u: *const ValueReference,
+    _nu: usize,
+    _k: *const ValueReference,
+    _nk: usize,
+    _dk: *const Real,
+    _du: *mut Real,
+) -> c_int {
     guarded(c, "fmi2GetDirectionalDerivative", Some(Call::GetDirectionalDerivative), |inst| {
         inst.fail(Status::Error, "fmi2GetDirectionalDerivative: not provided by this FMU (providesDirectionalDerivative=\"false\")")
     })
@@ -467,7 +504,13 @@ pub extern "C" fn fmi2GetDirectionalDerivative(c: Component, _u: *const ValueRef
 
 /// `fmi2SetRealInputDerivatives`: not provided (`canInterpolateInputs="false"`).
 #[no_mangle]
-pub extern "C" fn fmi2SetRealInputDerivatives(c: Component, _vr: *const ValueReference, _n: usize, _order: *const Integer, _value: *const Real) -> c_int {
+pub extern "C" fn fmi2SetRealInputDerivatives(
+    c: Component,
+    _vr: *const ValueReference,
+    _n: usize,
+    _order: *const Integer,
+    _value: *const Real,
+) -> c_int {
     guarded(c, "fmi2SetRealInputDerivatives", Some(Call::SetRealInputDerivatives), |inst| {
         inst.fail(Status::Error, "fmi2SetRealInputDerivatives: this FMU does not interpolate inputs (canInterpolateInputs=\"false\")")
     })
@@ -475,7 +518,13 @@ pub extern "C" fn fmi2SetRealInputDerivatives(c: Component, _vr: *const ValueRef
 
 /// `fmi2GetRealOutputDerivatives`: not provided (`maxOutputDerivativeOrder="0"`).
 #[no_mangle]
-pub extern "C" fn fmi2GetRealOutputDerivatives(c: Component, _vr: *const ValueReference, _n: usize, _order: *const Integer, _value: *mut Real) -> c_int {
+pub extern "C" fn fmi2GetRealOutputDerivatives(
+    c: Component,
+    _vr: *const ValueReference,
+    _n: usize,
+    _order: *const Integer,
+    _value: *mut Real,
+) -> c_int {
     guarded(c, "fmi2GetRealOutputDerivatives", Some(Call::GetRealOutputDerivatives), |inst| {
         inst.fail(Status::Error, "fmi2GetRealOutputDerivatives: this FMU provides no output derivatives (maxOutputDerivativeOrder=\"0\")")
     })
@@ -510,7 +559,10 @@ fn status_kind_name(kind: StatusKind) -> String {
 #[no_mangle]
 pub extern "C" fn fmi2GetStatus(c: Component, kind: StatusKind, _value: *mut c_int) -> c_int {
     guarded(c, "fmi2GetStatus", Some(Call::GetStatus), |inst| {
-        inst.fail(Status::Discard, &format!("fmi2GetStatus({}): not available; fmi2DoStep is synchronous and never returns fmi2Pending", status_kind_name(kind)))
+        inst.fail(
+            Status::Discard,
+            &format!("fmi2GetStatus({}): not available; fmi2DoStep is synchronous and never returns fmi2Pending", status_kind_name(kind)),
+        )
     })
 }
 
@@ -519,7 +571,10 @@ pub extern "C" fn fmi2GetStatus(c: Component, kind: StatusKind, _value: *mut c_i
 pub unsafe extern "C" fn fmi2GetRealStatus(c: Component, kind: StatusKind, value: *mut Real) -> c_int {
     guarded(c, "fmi2GetRealStatus", Some(Call::GetStatus), |inst| {
         if kind != ffi::LAST_SUCCESSFUL_TIME {
-            return inst.fail(Status::Discard, &format!("fmi2GetRealStatus({}): not available; only fmi2LastSuccessfulTime", status_kind_name(kind)));
+            return inst.fail(
+                Status::Discard,
+                &format!("fmi2GetRealStatus({}): not available; only fmi2LastSuccessfulTime", status_kind_name(kind)),
+            );
         }
         if value.is_null() {
             return inst.fail(Status::Error, "fmi2GetRealStatus: value is a null pointer");
@@ -533,7 +588,9 @@ pub unsafe extern "C" fn fmi2GetRealStatus(c: Component, kind: StatusKind, value
 /// `fmi2GetIntegerStatus`: no integer status exists.
 #[no_mangle]
 pub extern "C" fn fmi2GetIntegerStatus(c: Component, kind: StatusKind, _value: *mut Integer) -> c_int {
-    guarded(c, "fmi2GetIntegerStatus", Some(Call::GetStatus), |inst| inst.fail(Status::Discard, &format!("fmi2GetIntegerStatus({}): not available", status_kind_name(kind))))
+    guarded(c, "fmi2GetIntegerStatus", Some(Call::GetStatus), |inst| {
+        inst.fail(Status::Discard, &format!("fmi2GetIntegerStatus({}): not available", status_kind_name(kind)))
+    })
 }
 
 /// `fmi2GetBooleanStatus(c, kind, fmi2Boolean*)`: `fmi2Terminated` (this FMU never asks to stop).
@@ -541,7 +598,8 @@ pub extern "C" fn fmi2GetIntegerStatus(c: Component, kind: StatusKind, _value: *
 pub unsafe extern "C" fn fmi2GetBooleanStatus(c: Component, kind: StatusKind, value: *mut Boolean) -> c_int {
     guarded(c, "fmi2GetBooleanStatus", Some(Call::GetStatus), |inst| {
         if kind != ffi::TERMINATED {
-            return inst.fail(Status::Discard, &format!("fmi2GetBooleanStatus({}): not available; only fmi2Terminated", status_kind_name(kind)));
+            return inst
+                .fail(Status::Discard, &format!("fmi2GetBooleanStatus({}): not available; only fmi2Terminated", status_kind_name(kind)));
         }
         if value.is_null() {
             return inst.fail(Status::Error, "fmi2GetBooleanStatus: value is a null pointer");
@@ -555,7 +613,9 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(c: Component, kind: StatusKind, va
 /// `fmi2GetStringStatus`: no string status exists (nothing is pending).
 #[no_mangle]
 pub extern "C" fn fmi2GetStringStatus(c: Component, kind: StatusKind, _value: *mut FmiString) -> c_int {
-    guarded(c, "fmi2GetStringStatus", Some(Call::GetStatus), |inst| inst.fail(Status::Discard, &format!("fmi2GetStringStatus({}): not available", status_kind_name(kind))))
+    guarded(c, "fmi2GetStringStatus", Some(Call::GetStatus), |inst| {
+        inst.fail(Status::Discard, &format!("fmi2GetStringStatus({}): not available", status_kind_name(kind)))
+    })
 }
 
 /// Every function this library exports, for tests (`nm -D`) and importers.

@@ -64,7 +64,17 @@ mod tests {
 
     #[test]
     fn refuses_what_is_not_a_local_file() {
-        for bad in ["http://x/y", "/tmp/x", "file://server/share", "file:relative", "file:///a%2", "file:///a%zz", "file:///a%00b", "file:///a?b", ""] {
+        for bad in [
+            "http://x/y",
+            "/tmp/x",
+            "file://server/share",
+            "file:relative",
+            "file:///a%2",
+            "file:///a%zz",
+            "file:///a%00b",
+            "file:///a?b",
+            "",
+        ] {
             assert!(file_uri_to_path(bad).is_err(), "{bad}");
         }
     }

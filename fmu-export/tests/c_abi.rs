@@ -59,10 +59,15 @@ fn fmu_loop(inst: &Instance, io: &Io, s: &Scenario, start: f64, steps: usize) ->
 /// `brace simulate`'s every recorded row (the returned records are decimated for plots).
 fn every_row(s: &Scenario, method: Method) -> Vec<Record> {
     let mut records: Vec<Record> = Vec::new();
-    simulate_with(s, method, |_| {}, |r: &Record| {
-        records.push(r.clone());
-        Ok::<(), std::convert::Infallible>(())
-    })
+    simulate_with(
+        s,
+        method,
+        |_| {},
+        |r: &Record| {
+            records.push(r.clone());
+            Ok::<(), std::convert::Infallible>(())
+        },
+    )
     .unwrap();
     records
 }
@@ -141,7 +146,14 @@ fn qd_virtual_outputs_are_simulates_virtual_velocities() {
         assert_eq!(status, OK);
         for (v, &i) in virtual_index.iter().enumerate() {
             let e = (qdv[v] - record.qd[i]).abs().max((qv[v] - record.q[i]).abs());
-            assert!(e <= 1e-12, "step {k} virtual joint {i}: FMU (q {}, qd {}) simulate (q {}, qd {})", qv[v], qdv[v], record.q[i], record.qd[i]);
+            assert!(
+                e <= 1e-12,
+                "step {k} virtual joint {i}: FMU (q {}, qd {}) simulate (q {}, qd {})",
+                qv[v],
+                qdv[v],
+                record.q[i],
+                record.qd[i]
+            );
             worst = worst.max(e);
             if let Some(p) = &previous_q {
                 largest_gap = largest_gap.max((qdv[v] - (qv[v] - p[v]) / dt).abs());
@@ -334,7 +346,8 @@ fn every_fmi2_symbol_is_exported() {
     let out = std::process::Command::new("nm").args(["-D", "--defined-only"]).arg(library_path()).output().expect("nm (binutils) runs");
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
-    let defined: Vec<&str> = text.lines().filter_map(|l| l.split_whitespace().collect::<Vec<_>>().get(2..).and_then(|w| (w.len() == 1).then(|| w[0]))).collect();
+    let defined: Vec<&str> =
+        text.lines().filter_map(|l| l.split_whitespace().collect::<Vec<_>>().get(2..).and_then(|w| (w.len() == 1).then(|| w[0]))).collect();
     for name in brace_fmu::EXPORTED {
         assert!(text.lines().any(|l| l.ends_with(&format!(" T {name}"))), "{name} is not exported: {defined:?}");
     }
@@ -496,7 +509,10 @@ fn bad_values_are_refused_and_the_instance_goes_on() {
     unsafe { assert_eq!((fmi.set_debug_logging)(inst.c, 1, 1, &all.as_ptr()), OK) };
     // Unsupported functions refuse with a reason.
     unsafe {
-        assert_eq!((fmi.get_directional_derivative)(inst.c, std::ptr::null(), 0, std::ptr::null(), 0, std::ptr::null(), std::ptr::null_mut()), ERROR);
+        assert_eq!(
+            (fmi.get_directional_derivative)(inst.c, std::ptr::null(), 0, std::ptr::null(), 0, std::ptr::null(), std::ptr::null_mut()),
+            ERROR
+        );
         error_logged(&inst, ERROR, "providesDirectionalDerivative");
         assert_eq!((fmi.set_real_input_derivatives)(inst.c, std::ptr::null(), 0, std::ptr::null(), std::ptr::null()), ERROR);
         assert_eq!((fmi.get_real_output_derivatives)(inst.c, std::ptr::null(), 0, std::ptr::null(), std::ptr::null_mut()), ERROR);
@@ -530,7 +546,12 @@ fn bad_states_are_refused() {
     let mut corrupt = bytes.clone();
     let mid = corrupt.len() / 2;
     corrupt[mid] = b'#';
-    for (what, blob) in [("corrupt", corrupt), ("truncated", bytes[..bytes.len() / 3].to_vec()), ("empty", Vec::new()), ("magic", b"BRACERT\0\x01\0\0\0{}".to_vec())] {
+    for (what, blob) in [
+        ("corrupt", corrupt),
+        ("truncated", bytes[..bytes.len() / 3].to_vec()),
+        ("empty", Vec::new()),
+        ("magic", b"BRACERT\0\x01\0\0\0{}".to_vec()),
+    ] {
         let (status, ptr) = inst.deserialize(&blob);
         assert_eq!(status, ERROR, "{what}");
         assert!(ptr.is_null(), "{what}");

@@ -11,7 +11,8 @@ static GLOBAL: brace_testkit::Counting = brace_testkit::Counting;
 
 #[test]
 fn fmu_step_allocates_nothing() {
-    for (scenario, method) in [("heavy-lift", Method::Proposed), ("blasting-b", Method::ProposedDescent), ("blasting-b", Method::MkeDamped)] {
+    for (scenario, method) in [("heavy-lift", Method::Proposed), ("blasting-b", Method::ProposedDescent), ("blasting-b", Method::MkeDamped)]
+    {
         let fmu = common::Unpacked::new(scenario, method);
         let s = &fmu.contents.scenario;
         let physical: Vec<usize> = (0..s.model.nv()).filter(|&i| !s.model.joints[i].is_virtual).collect();
@@ -20,8 +21,15 @@ fn fmu_step_allocates_nothing() {
         inputs.extend(names("qd"));
         let mut outputs = names("tau");
         outputs.push(fmu.vr("h"));
-        let callbacks = brace_fmu::ffi::CallbackFunctions { logger: None, allocate_memory: None, free_memory: None, step_finished: None, component_environment: std::ptr::null_mut() };
-        let (name, guid, uri) = (CString::new("a").unwrap(), CString::new(fmu.contents.guid.clone()).unwrap(), CString::new(fmu.resource_uri()).unwrap());
+        let callbacks = brace_fmu::ffi::CallbackFunctions {
+            logger: None,
+            allocate_memory: None,
+            free_memory: None,
+            step_finished: None,
+            component_environment: std::ptr::null_mut(),
+        };
+        let (name, guid, uri) =
+            (CString::new("a").unwrap(), CString::new(fmu.contents.guid.clone()).unwrap(), CString::new(fmu.resource_uri()).unwrap());
         unsafe {
             let c = brace_fmu::fmi2Instantiate(name.as_ptr(), 1, guid.as_ptr(), uri.as_ptr(), &callbacks, 0, 0);
             assert!(!c.is_null());

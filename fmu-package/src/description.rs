@@ -40,7 +40,8 @@ fn enumeration_type(items: &[&str]) -> &'static str {
 /// Which kinds of input an output is computed from.
 fn depends_on(key: OutputKey, input: VariableKind) -> bool {
     use VariableKind::*;
-    let (q, qd, wrench, reference) = (matches!(input, Q(_)), matches!(input, Qd(_)), matches!(input, Wrench(_)), matches!(input, Reference(_)));
+    let (q, qd, wrench, reference) =
+        (matches!(input, Q(_)), matches!(input, Qd(_)), matches!(input, Wrench(_)), matches!(input, Reference(_)));
     match key {
         OutputKey::QVirtual(_) | OutputKey::QdVirtual(_) | OutputKey::VirtualLimitExcursion(_) => false,
         OutputKey::TauExternal(_) | OutputKey::TorqueCost => q || wrench,
@@ -58,7 +59,12 @@ fn unknowns(table: &VariableTable) -> String {
         let VariableKind::Output(key) = v.kind else { continue };
         let deps: Vec<String> = inputs.iter().filter(|i| depends_on(key, i.kind)).map(|i| (i.value_reference + 1).to_string()).collect();
         let kinds = vec!["dependent"; deps.len()].join(" ");
-        let _ = writeln!(s, "      <Unknown index=\"{}\" dependencies=\"{}\" dependenciesKind=\"{kinds}\"/>", v.value_reference + 1, deps.join(" "));
+        let _ = writeln!(
+            s,
+            "      <Unknown index=\"{}\" dependencies=\"{}\" dependenciesKind=\"{kinds}\"/>",
+            v.value_reference + 1,
+            deps.join(" ")
+        );
     }
     s
 }

@@ -34,7 +34,9 @@ pub fn documentation_html(runtime: &Runtime, scenario: &Scenario, model_identifi
         let ty = match v.ty {
             VariableType::Real => "Real".to_string(),
             VariableType::Boolean => "Boolean".to_string(),
-            VariableType::Enumeration(items) => format!("Enumeration ({})", items.iter().enumerate().map(|(i, n)| format!("{}={n}", i + 1)).collect::<Vec<_>>().join(", ")),
+            VariableType::Enumeration(items) => {
+                format!("Enumeration ({})", items.iter().enumerate().map(|(i, n)| format!("{}={n}", i + 1)).collect::<Vec<_>>().join(", "))
+            }
         };
         let opt = |x: Option<f64>| x.map_or(String::new(), |x| x.to_string());
         let _ = writeln!(

@@ -126,8 +126,10 @@ fn read_bounded(path: &Path) -> Result<Vec<u8>, PackageError> {
 /// robot's bytes.
 fn scenario_resources(scenario_path: &Path) -> Result<(String, Vec<u8>, Scenario), PackageError> {
     let bytes = read_bounded(scenario_path)?;
-    let text = String::from_utf8(bytes).map_err(|_| PackageError::Bad { file: scenario_path.into(), problem: "is not UTF-8 text".into() })?;
-    let mut table: toml::Table = toml::from_str(&text).map_err(|e| PackageError::Bad { file: scenario_path.into(), problem: e.to_string() })?;
+    let text =
+        String::from_utf8(bytes).map_err(|_| PackageError::Bad { file: scenario_path.into(), problem: "is not UTF-8 text".into() })?;
+    let mut table: toml::Table =
+        toml::from_str(&text).map_err(|e| PackageError::Bad { file: scenario_path.into(), problem: e.to_string() })?;
     let robot = table
         .get("robot")
         .and_then(|v| v.as_str())
@@ -169,19 +171,35 @@ pub fn guid(description_template: &str, resources: &[(String, Vec<u8>)]) -> Stri
 
 /// Builds the contents from resolved parts (shared by packing and the check at instantiation).
 fn assemble(scenario: Scenario, config: FmuConfig, resources: Vec<(String, Vec<u8>)>) -> Result<FmuContents, PackageError> {
-    let method: Method = config.method.parse().map_err(|e: String| PackageError::Bad { file: CONFIG_FILE.into(), problem: format!("field `method`: {e}") })?;
+    let method: Method = config
+        .method
+        .parse()
+        .map_err(|e: String| PackageError::Bad { file: CONFIG_FILE.into(), problem: format!("field `method`: {e}") })?;
     let runtime = Runtime::new(&scenario, RuntimeOptions::new(method))?;
     let template = model_description(&runtime, &scenario, &config.model_identifier, "");
     let guid = guid(&template, &resources);
     let model_description = model_description(&runtime, &scenario, &config.model_identifier, &guid);
     let documentation = documentation_html(&runtime, &scenario, &config.model_identifier, &guid);
-    Ok(FmuContents { model_identifier: config.model_identifier.clone(), guid, model_description, documentation, resources, scenario, config, method })
+    Ok(FmuContents {
+        model_identifier: config.model_identifier.clone(),
+        guid,
+        model_description,
+        documentation,
+        resources,
+        scenario,
+        config,
+        method,
+    })
 }
 
 /// What `brace fmu SCENARIO --method M` packs (without the shared library).
 pub fn stage(scenario_path: &Path, method: Method) -> Result<FmuContents, PackageError> {
     let (scenario_text, urdf, scenario) = scenario_resources(scenario_path)?;
-    let config = FmuConfig { model_identifier: model_identifier(&scenario.name), method: method.name().to_string(), brace_version: env!("CARGO_PKG_VERSION").to_string() };
+    let config = FmuConfig {
+        model_identifier: model_identifier(&scenario.name),
+        method: method.name().to_string(),
+        brace_version: env!("CARGO_PKG_VERSION").to_string(),
+    };
     let config_text = toml::to_string(&config).map_err(|e| PackageError::Bad { file: CONFIG_FILE.into(), problem: e.to_string() })?;
     let resources = vec![
         (CONFIG_FILE.to_string(), config_text.into_bytes()),
@@ -196,18 +214,18 @@ pub fn stage(scenario_path: &Path, method: Method) -> Result<FmuContents, Packag
 pub fn load_resources(resources: &Path) -> Result<FmuContents, PackageError> {
     let config_path = resources.join(CONFIG_FILE);
     let config_bytes = read_bounded(&config_path)?;
-    let config_text = std::str::from_utf8(&config_bytes).map_err(|_| PackageError::Bad { file: config_path.clone(), problem: "is not UTF-8 text".into() })?;
-    let config: FmuConfig = toml::from_str(config_text).map_err(|e| PackageError::Bad { file: config_path.clone(), problem: e.to_string() })?;
+    let config_text = std::str::from_utf8(&config_bytes)
+        .map_err(|_| PackageError::Bad { file: config_path.clone(), problem: "is not UTF-8 text".into() })?;
+    let config: FmuConfig =
+        toml::from_str(config_text).map_err(|e| PackageError::Bad { file: config_path.clone(), problem: e.to_string() })?;
     let scenario_path = resources.join(SCENARIO_FILE);
     let scenario_bytes = read_bounded(&scenario_path)?;
     let robot_bytes = read_bounded(&resources.join(ROBOT_FILE))?;
-    let scenario_text = std::str::from_utf8(&scenario_bytes).map_err(|_| PackageError::Bad { file: scenario_path.clone(), problem: "is not UTF-8 text".into() })?;
+    let scenario_text = std::str::from_utf8(&scenario_bytes)
+        .map_err(|_| PackageError::Bad { file: scenario_path.clone(), problem: "is not UTF-8 text".into() })?;
     let scenario = Scenario::from_str(scenario_text, &scenario_path)?;
-    let resources = vec![
-        (CONFIG_FILE.to_string(), config_bytes),
-        (SCENARIO_FILE.to_string(), scenario_bytes),
-        (ROBOT_FILE.to_string(), robot_bytes),
-    ];
+    let resources =
+        vec![(CONFIG_FILE.to_string(), config_bytes), (SCENARIO_FILE.to_string(), scenario_bytes), (ROBOT_FILE.to_string(), robot_bytes)];
     assemble(scenario, config, resources)
 }
 
@@ -227,7 +245,8 @@ pub fn write_unpacked(contents: &FmuContents, dir: &Path) -> std::io::Result<()>
 /// A physical joint name or other segment as FMI's structured naming allows: an identifier, else
 /// quoted (`'right-j0'`).
 pub fn structured_segment(segment: &str) -> String {
-    let ok = segment.chars().next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_') && segment.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+    let ok = segment.chars().next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+        && segment.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
     if ok {
         segment.to_string()
     } else {

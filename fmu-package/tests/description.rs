@@ -52,10 +52,20 @@ fn description_matches_the_variable_table() {
             }
             index.insert(v.name.clone(), i + 1);
         }
-        assert_eq!(vars.iter().find(|n| n.attribute("name") == Some("method")).unwrap().children().find(|n| n.is_element()).unwrap().attribute("start"), Some("4"));
+        assert_eq!(
+            vars.iter()
+                .find(|n| n.attribute("name") == Some("method"))
+                .unwrap()
+                .children()
+                .find(|n| n.is_element())
+                .unwrap()
+                .attribute("start"),
+            Some("4")
+        );
         // ModelStructure: every output once, in order; tau depends on every q and qd.
         let outputs = root.descendants().find(|n| n.has_tag_name("Outputs")).unwrap();
-        let listed: Vec<usize> = outputs.children().filter(|n| n.has_tag_name("Unknown")).map(|n| n.attribute("index").unwrap().parse().unwrap()).collect();
+        let listed: Vec<usize> =
+            outputs.children().filter(|n| n.has_tag_name("Unknown")).map(|n| n.attribute("index").unwrap().parse().unwrap()).collect();
         let expected: Vec<usize> = rt.variables().iter().filter(|v| v.causality == Causality::Output).map(|v| index[&v.name]).collect();
         assert_eq!(listed, expected);
         let deps = |output: &str| -> Vec<usize> {
@@ -68,7 +78,10 @@ fn description_matches_the_variable_table() {
             assert!(tau.contains(&index[&v.name]), "tau does not declare {}", v.name);
         }
         let tau_r = deps(&format!("tau_R.{}", rt.physical_joints()[0]));
-        assert!(tau_r.iter().all(|d| !rt.variables().by_reference(*d as u32 - 1).unwrap().name.starts_with("qd.")), "tau_R does not depend on qd");
+        assert!(
+            tau_r.iter().all(|d| !rt.variables().by_reference(*d as u32 - 1).unwrap().name.starts_with("qd.")),
+            "tau_R does not depend on qd"
+        );
         for j in rt.virtual_joints() {
             assert!(deps(&format!("q_virtual.{j}")).is_empty(), "virtual joints are state, not feedthrough");
             assert!(deps(&format!("qd_virtual.{j}")).is_empty(), "virtual joint velocities are state, not feedthrough");

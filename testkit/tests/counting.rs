@@ -12,7 +12,13 @@ fn counts_this_threads_allocations() {
     let mut v: Vec<u8> = Vec::with_capacity(4);
     assert_eq!(allocations_during(|| v.extend_from_slice(black_box(&[0u8; 64]))), 1, "one reallocation");
     assert_eq!(allocations_during(|| drop(black_box(vec![0u8; 1 << 16]))), 1, "one zeroed allocation");
-    assert_eq!(allocations_during(|| { black_box(v.iter().map(|&x| x as u64).sum::<u64>()); }), 0, "no allocation");
+    assert_eq!(
+        allocations_during(|| {
+            black_box(v.iter().map(|&x| x as u64).sum::<u64>());
+        }),
+        0,
+        "no allocation"
+    );
     // Spawning a thread allocates in this thread; the child's own allocations must not add to it.
     let spawn = |child_allocates: bool| {
         allocations_during(|| {

@@ -3,8 +3,8 @@
 
 use super::{ControlError, ControlInput, ControlOutput, ControllerParams};
 use crate::data::Data;
-use crate::error::ModelError;
 use crate::dynamics::{coriolis, crba, rnea, rnea_with_wrench};
+use crate::error::ModelError;
 use crate::kinematics::{forward_velocities, frame_jacobian, frame_jacobian_time_derivative, frame_pose};
 use crate::linalg::{CholeskyFactor, FactoredPseudoInverse, Weighting};
 use crate::model::Model;
@@ -117,8 +117,7 @@ impl Core {
         let p = &self.params;
         // tau_R (eq. 11) and, for the proposed methods, h and grad h (eqs. 28-30).
         if with_gradient {
-            self.torque_cost =
-                torque_cost_gradient(model, &mut self.data, q, &p.wrench, &p.torque_weight)?;
+            self.torque_cost = torque_cost_gradient(model, &mut self.data, q, &p.wrench, &p.torque_weight)?;
             self.gradient.copy_from(&self.data.torque_cost_gradient);
         } else {
             self.torque_cost = torque_cost(model, &mut self.data, q, &p.wrench, &p.torque_weight)?;
@@ -140,17 +139,9 @@ impl Core {
         let reference = input.reference;
         let position_error = reference.position - position;
         let rotation_error = orientation_error(&reference.rotation, &pose.rotation);
-        let error = Vector6::new(
-            position_error.x,
-            position_error.y,
-            position_error.z,
-            rotation_error.x,
-            rotation_error.y,
-            rotation_error.z,
-        );
-        self.task_acceleration = reference.acceleration
-            + p.kd.component_mul(&(reference.twist - self.twist))
-            + p.kp.component_mul(&error);
+        let error =
+            Vector6::new(position_error.x, position_error.y, position_error.z, rotation_error.x, rotation_error.y, rotation_error.z);
+        self.task_acceleration = reference.acceleration + p.kd.component_mul(&(reference.twist - self.twist)) + p.kp.component_mul(&error);
         out.position_error = position_error.norm();
         out.orientation_error = rotation_error.norm();
 

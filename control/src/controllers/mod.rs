@@ -71,12 +71,10 @@ impl std::fmt::Display for Method {
 impl std::str::FromStr for Method {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        Method::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| {
-            format!(
-                "unknown method '{s}'; methods are: {}",
-                Method::ALL.map(Method::name).join(", ")
-            )
-        })
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| format!("unknown method '{s}'; methods are: {}", Method::ALL.map(Method::name).join(", ")))
     }
 }
 
@@ -193,10 +191,13 @@ impl ControllerParams {
             return bad("task_frame", format!("frame #{} does not exist", self.task_frame.0));
         }
         self.wrench.validate().map_err(ControlError::Model)?;
-        for frame in [Some(self.wrench.at), match self.wrench.axes {
-            crate::wrench::WrenchAxes::Frame(f) => Some(f),
-            crate::wrench::WrenchAxes::Base => None,
-        }]
+        for frame in [
+            Some(self.wrench.at),
+            match self.wrench.axes {
+                crate::wrench::WrenchAxes::Frame(f) => Some(f),
+                crate::wrench::WrenchAxes::Base => None,
+            },
+        ]
         .into_iter()
         .flatten()
         {

@@ -152,13 +152,9 @@ impl NullSpaceCore {
         for i in 0..self.limit_pattern.len() {
             let target = if self.limit_pattern[i] { 1.0 } else { 0.0 };
             (self.limit_blend[i], self.limit_blend_rate[i]) = match c.params.limit_switch {
-                LimitSwitch::Smooth { time } if self.has_previous => critically_damped_step(
-                    self.previous_limit_blend[i],
-                    self.previous_limit_blend_rate[i],
-                    target,
-                    1.0 / time,
-                    dt,
-                ),
+                LimitSwitch::Smooth { time } if self.has_previous => {
+                    critically_damped_step(self.previous_limit_blend[i], self.previous_limit_blend_rate[i], target, 1.0 / time, dt)
+                }
                 _ => (target, 0.0),
             };
         }
@@ -167,7 +163,15 @@ impl NullSpaceCore {
         for (clamped, &s) in self.vector_a.iter_mut().zip(self.limit_blend.iter()) {
             *clamped = s.clamp(0.0, 1.0);
         }
-        blended_weighting_matrix(model, self.rule, input.q, &c.mass, c.params.joint_limit_gamma, self.vector_a.as_slice(), &mut self.weight);
+        blended_weighting_matrix(
+            model,
+            self.rule,
+            input.q,
+            &c.mass,
+            c.params.joint_limit_gamma,
+            self.vector_a.as_slice(),
+            &mut self.weight,
+        );
         self.weight_factor.factor(&self.weight, "W")?;
         self.weighted_pinv.compute(&c.jacobian, Weighting::Factored(&self.weight_factor), c.params.singularity_damping)?;
 
@@ -208,8 +212,8 @@ impl NullSpaceCore {
         // from a limit, eq. 34), where the difference would be an impulse; e_N then absorbs the step
         // through K_N. The smooth rule never switches W, so it always differences.
         // The -alpha2 M^-1 (c + tau_R) part of (31) enters through N_W, as in (25).
-        let same_weighting = matches!(c.params.limit_switch, LimitSwitch::Smooth { .. })
-            || self.limit_pattern == self.previous_limit_pattern;
+        let same_weighting =
+            matches!(c.params.limit_switch, LimitSwitch::Smooth { .. }) || self.limit_pattern == self.previous_limit_pattern;
         // A repeated or much shorter step (an FMI event, a jittery service) would divide a small
         // change by a tiny dt: difference only over at least half a control period.
         let differentiate = self.has_previous && same_weighting && dt >= 0.5 * c.params.control_period;
@@ -333,8 +337,8 @@ impl NullSpaceCore {
             m.previous_limit_blend_rate.len(),
             m.previous_null_integral.len(),
         ]
-            .iter()
-            .any(|&len| len != n)
+        .iter()
+        .any(|&len| len != n)
         {
             return Err(ControlError::BadMemory(format!("sizes do not match a {n}-joint model")));
         }
@@ -401,7 +405,11 @@ const SATURATION_EXPONENT: i32 = 8;
 fn smooth_velocity_scale(model: &Model, v: &DVector<f64>, fraction: f64) -> f64 {
     let ratio = |i: usize| {
         let limit = fraction * model.joints[i].limits.velocity;
-        if limit.is_finite() { v[i].abs() / limit } else { 0.0 }
+        if limit.is_finite() {
+            v[i].abs() / limit
+        } else {
+            0.0
+        }
     };
     let largest = (0..v.len()).map(ratio).fold(0.0, f64::max);
     if largest == 0.0 {
@@ -477,7 +485,9 @@ mod tests {
 
     #[test]
     fn limit_guard_is_zero_outside_its_band_and_pushes_back_inside() {
-        let model = Model::from_urdf_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/sawyer.urdf"), "right_arm_base_link", "right_hand").unwrap();
+        let model =
+            Model::from_urdf_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/sawyer.urdf"), "right_arm_base_link", "right_hand")
+                .unwrap();
         let guard = super::super::LimitGuard { band: 0.25, speed: 1.0 };
         let j = 4; // right_j4: [-2.9761, 2.9761] rad, 3.485 rad/s
         let (high, vmax) = (model.joints[j].limits.upper, model.joints[j].limits.velocity);
@@ -513,7 +523,9 @@ mod tests {
 
     #[test]
     fn smooth_velocity_scale_bounds_every_joint_and_is_smooth() {
-        let model = Model::from_urdf_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/sawyer.urdf"), "right_arm_base_link", "right_hand").unwrap();
+        let model =
+            Model::from_urdf_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/sawyer.urdf"), "right_arm_base_link", "right_hand")
+                .unwrap();
         let limits: Vec<f64> = model.joints.iter().map(|j| j.limits.velocity).collect();
         let fraction = 0.3;
         let direction = DVector::from_vec(vec![0.3, -1.0, 0.5, 0.8, -0.2, 0.1, 0.6]);

@@ -53,7 +53,9 @@ pub use safety::{SafetyOptions, SafetyReport};
 pub use variables::{Causality, Param, Variability, Variable, VariableKind, VariableTable, VariableType};
 pub use virtual_joints::VirtualJointState;
 
-use crate::controllers::{make_controller, LimitSwitch, ControlError, ControlInput, ControlOutput, Controller, ControllerMemory, ControllerParams, Method};
+use crate::controllers::{
+    make_controller, ControlError, ControlInput, ControlOutput, Controller, ControllerMemory, ControllerParams, LimitSwitch, Method,
+};
 use crate::model::{JointKind, Model};
 use crate::plant::Integrator;
 use crate::scenario::Scenario;
@@ -498,7 +500,11 @@ pub struct Runtime {
 
 impl std::fmt::Debug for Runtime {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Runtime").field("scenario", &self.scenario_name).field("method", &self.options.method).field("time", &self.time).finish_non_exhaustive()
+        f.debug_struct("Runtime")
+            .field("scenario", &self.scenario_name)
+            .field("method", &self.options.method)
+            .field("time", &self.time)
+            .finish_non_exhaustive()
     }
 }
 
@@ -536,7 +542,14 @@ impl Runtime {
             };
             check_bounds(name, param, *value)?;
             match param {
-                Param::Method => method = method_from_value(*value).ok_or_else(|| RuntimeError::OutOfBounds { name: name.clone(), value: *value, min: 1.0, max: 4.0 })?,
+                Param::Method => {
+                    method = method_from_value(*value).ok_or_else(|| RuntimeError::OutOfBounds {
+                        name: name.clone(),
+                        value: *value,
+                        min: 1.0,
+                        max: 4.0,
+                    })?
+                }
                 Param::UseExternalReference => options.external_reference = *value != 0.0,
                 Param::UseMeasuredWrench => options.external_wrench = *value != 0.0,
                 Param::SaturateEffort => options.safety.saturate_effort = *value != 0.0,
@@ -548,7 +561,8 @@ impl Runtime {
         options.method = method;
         options.overrides = overrides;
         let controller = make_controller(method, &model, params).map_err(|e| RuntimeError::Setup(e.to_string()))?;
-        let variables = Self::probe_table(scenario, &physical_names, &virtual_names, &start_q, &physical, &model, controller.params(), &options);
+        let variables =
+            Self::probe_table(scenario, &physical_names, &virtual_names, &start_q, &physical, &model, controller.params(), &options);
         let kinds = variables.iter().map(|v| (v.kind, v.ty)).collect();
         let mut q = scenario.q0.clone();
         for (v, &i) in virtual_index.iter().enumerate() {
@@ -706,10 +720,19 @@ impl Runtime {
     pub fn set_state(&mut self, q: &[f64], qd: &[f64]) -> Result<(), RuntimeError> {
         for (input, values) in [("q", q), ("qd", qd)] {
             if values.len() != self.physical.len() {
-                return Err(RuntimeError::WrongLength { input, expected: self.physical.len(), actual: values.len(), names: self.physical_names.join(", ") });
+                return Err(RuntimeError::WrongLength {
+                    input,
+                    expected: self.physical.len(),
+                    actual: values.len(),
+                    names: self.physical_names.join(", "),
+                });
             }
             if let Some((k, v)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-                return Err(RuntimeError::Input { input: format!("{input}.{}", self.physical_names[k]), index: 0, problem: format!("is {v}, expected a finite number") });
+                return Err(RuntimeError::Input {
+                    input: format!("{input}.{}", self.physical_names[k]),
+                    index: 0,
+                    problem: format!("is {v}, expected a finite number"),
+                });
             }
         }
         for (k, &i) in self.physical.iter().enumerate() {
@@ -724,7 +747,11 @@ impl Runtime {
     /// `external_wrench` is on. On error nothing changes.
     pub fn set_wrench(&mut self, nu: &[f64; 6]) -> Result<(), RuntimeError> {
         if let Some((index, v)) = nu.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(RuntimeError::Input { input: wrench_name(index).into(), index: 0, problem: format!("is {v}, expected a finite number") });
+            return Err(RuntimeError::Input {
+                input: wrench_name(index).into(),
+                index: 0,
+                problem: format!("is {v}, expected a finite number"),
+            });
         }
         self.wrench = *nu;
         self.outputs_valid = false;
@@ -812,7 +839,9 @@ impl Runtime {
                 self.reference_checked = None;
             }
             VariableKind::Output(_) => return Err(RuntimeError::NotSettable { name: v.name.clone(), why: "it is an output" }),
-            VariableKind::Parameter(_) => return Err(RuntimeError::NotSettable { name: v.name.clone(), why: "it is a parameter: use set_tunable" }),
+            VariableKind::Parameter(_) => {
+                return Err(RuntimeError::NotSettable { name: v.name.clone(), why: "it is a parameter: use set_tunable" })
+            }
         }
         self.outputs_valid = false;
         Ok(())
@@ -946,7 +975,15 @@ impl Runtime {
             self.compute(time)?;
         }
         self.virtual_scratch.copy_from(&self.virtual_state);
-        virtual_joints::integrate(&self.model, &self.virtual_index, &mut self.virtual_scratch, self.control_out.qdd.as_slice(), self.integrator, self.plant_step, h);
+        virtual_joints::integrate(
+            &self.model,
+            &self.virtual_index,
+            &mut self.virtual_scratch,
+            self.control_out.qdd.as_slice(),
+            self.integrator,
+            self.plant_step,
+            h,
+        );
         if let Some(v) = self.virtual_scratch.q.iter().chain(self.virtual_scratch.qd.iter()).position(|x| !x.is_finite()) {
             let joint = self.virtual_names[v % self.virtual_names.len().max(1)].clone();
             return Err(RuntimeError::NonFiniteState { joint, time });
@@ -974,7 +1011,14 @@ impl Runtime {
     /// controller's uncommitted answer at `from` (its scratch may have been overwritten by the
     /// failed compute), so that advance computes the answer at `from` again (the same one, from
     /// the same inputs and memory) before committing it.
-    pub fn step(&mut self, from: Option<f64>, time: f64, q: &[f64], qd: &[f64], wrench: Option<&[f64; 6]>) -> Result<&RuntimeOutputs, RuntimeError> {
+    pub fn step(
+        &mut self,
+        from: Option<f64>,
+        time: f64,
+        q: &[f64],
+        qd: &[f64],
+        wrench: Option<&[f64; 6]>,
+    ) -> Result<&RuntimeOutputs, RuntimeError> {
         self.save_undo(from.is_some());
         let advanced = match from {
             Some(t0) => {
@@ -1088,12 +1132,7 @@ impl Runtime {
     /// Largest excursion past a limit of each virtual joint since the start (rad), by name;
     /// only joints that went past.
     pub fn virtual_limit_violations(&self) -> Vec<(String, f64)> {
-        self.virtual_names
-            .iter()
-            .zip(&self.virtual_state.max_excursion)
-            .filter(|(_, a)| **a > 0.0)
-            .map(|(n, a)| (n.clone(), *a))
-            .collect()
+        self.virtual_names.iter().zip(&self.virtual_state.max_excursion).filter(|(_, a)| **a > 0.0).map(|(n, a)| (n.clone(), *a)).collect()
     }
 
     /// The whole state.
@@ -1121,13 +1160,12 @@ impl Runtime {
 
     /// Every tunable parameter with its current value.
     pub fn tunables(&self) -> impl Iterator<Item = (String, f64)> + '_ {
-        self.variables
-            .iter()
-            .filter(|v| v.variability == Variability::Tunable && v.causality == Causality::Parameter)
-            .filter_map(|v| match v.kind {
+        self.variables.iter().filter(|v| v.variability == Variability::Tunable && v.causality == Causality::Parameter).filter_map(|v| {
+            match v.kind {
                 VariableKind::Parameter(p) => Some((v.name.clone(), param_value(self.controller.params(), &self.options, p))),
                 _ => None,
-            })
+            }
+        })
     }
 
     /// Restores a snapshot of this scenario and method; checked in full before anything changes.
@@ -1137,7 +1175,10 @@ impl Runtime {
             return bad(format!("layout version {}, expected {SNAPSHOT_VERSION}", s.version));
         }
         if s.scenario != self.scenario_name || s.method != self.options.method {
-            return bad(format!("taken from scenario '{}' with {}, this runtime runs '{}' with {}", s.scenario, s.method, self.scenario_name, self.options.method));
+            return bad(format!(
+                "taken from scenario '{}' with {}, this runtime runs '{}' with {}",
+                s.scenario, s.method, self.scenario_name, self.options.method
+            ));
         }
         let joints: Vec<&str> = self.model.joints.iter().map(|j| j.name.as_str()).collect();
         if s.joints.iter().map(String::as_str).ne(joints.iter().copied()) {
@@ -1150,7 +1191,14 @@ impl Runtime {
             return bad("sizes do not match this robot".into());
         }
         let o = &s.outputs;
-        if o.tau.len() != np || o.tau_external.len() != np || o.q_virtual.len() != nvj || o.qd_virtual.len() != nvj || o.virtual_limit_excursion.len() != nvj || o.safety.saturated.len() != np || o.safety.rate_limited.len() != np {
+        if o.tau.len() != np
+            || o.tau_external.len() != np
+            || o.q_virtual.len() != nvj
+            || o.qd_virtual.len() != nvj
+            || o.virtual_limit_excursion.len() != nvj
+            || o.safety.saturated.len() != np
+            || o.safety.rate_limited.len() != np
+        {
             return bad("output sizes do not match this robot".into());
         }
         if let Some((tau, t)) = &s.previous_tau {
@@ -1158,14 +1206,22 @@ impl Runtime {
                 return bad("previous torque does not fit".into());
             }
         }
-        if !(finite(&s.q) && finite(&s.qd) && finite(&vj.q) && finite(&vj.qd) && finite(&s.wrench) && s.time.is_finite() && s.outputs_time.is_finite()) {
+        if !(finite(&s.q)
+            && finite(&s.qd)
+            && finite(&vj.q)
+            && finite(&vj.qd)
+            && finite(&s.wrench)
+            && s.time.is_finite()
+            && s.outputs_time.is_finite())
+        {
             return bad("non-finite entries".into());
         }
         let reference_checked = s.reference.to_task_reference().ok();
         // Parameters: every tunable, checked against bounds and by the controller, on a copy.
         let mut params = self.controller.params().clone();
         for (name, value) in &s.tunables {
-            let Some(Variable { kind: VariableKind::Parameter(p), variability: Variability::Tunable, .. }) = self.variables.get(name) else {
+            let Some(Variable { kind: VariableKind::Parameter(p), variability: Variability::Tunable, .. }) = self.variables.get(name)
+            else {
                 return bad(format!("'{name}' is not a tunable of this runtime"));
             };
             check_bounds(name, *p, *value).map_err(|e| RuntimeError::Snapshot(e.to_string()))?;
@@ -1249,7 +1305,10 @@ fn check_bounds(name: &str, param: Param, value: f64) -> Result<(), RuntimeError
     if !(value.is_finite() && value >= min && value <= max) {
         return Err(RuntimeError::OutOfBounds { name: name.to_string(), value, min, max });
     }
-    let boolean = matches!(param, Param::AdaptiveAlphas | Param::CompensateDamping | Param::UseExternalReference | Param::UseMeasuredWrench | Param::SaturateEffort);
+    let boolean = matches!(
+        param,
+        Param::AdaptiveAlphas | Param::CompensateDamping | Param::UseExternalReference | Param::UseMeasuredWrench | Param::SaturateEffort
+    );
     if (boolean || param == Param::Method) && value.fract() != 0.0 {
         return Err(RuntimeError::OutOfBounds { name: name.to_string(), value, min, max });
     }

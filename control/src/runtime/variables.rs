@@ -269,11 +269,34 @@ impl Builder {
         kind: VariableKind,
     ) {
         let value_reference = self.variables.len() as u32;
-        self.variables.push(Variable { name, value_reference, causality, variability, ty, unit, description, start, min: bounds.0, max: bounds.1, methods, kind });
+        self.variables.push(Variable {
+            name,
+            value_reference,
+            causality,
+            variability,
+            ty,
+            unit,
+            description,
+            start,
+            min: bounds.0,
+            max: bounds.1,
+            methods,
+            kind,
+        });
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn real_param(&mut self, name: &str, unit: Option<&'static str>, description: &str, start: f64, bounds: (f64, f64), methods: &'static [Method], tunable: bool, param: Param) {
+    fn real_param(
+        &mut self,
+        name: &str,
+        unit: Option<&'static str>,
+        description: &str,
+        start: f64,
+        bounds: (f64, f64),
+        methods: &'static [Method],
+        tunable: bool,
+        param: Param,
+    ) {
         self.push(
             name.to_string(),
             Causality::Parameter,
@@ -304,7 +327,18 @@ impl Builder {
     }
 
     fn output(&mut self, name: String, unit: Option<&'static str>, description: String, methods: &'static [Method], key: OutputKey) {
-        self.push(name, Causality::Output, Variability::Continuous, VariableType::Real, unit, description, None, (None, None), methods, VariableKind::Output(key));
+        self.push(
+            name,
+            Causality::Output,
+            Variability::Continuous,
+            VariableType::Real,
+            unit,
+            description,
+            None,
+            (None, None),
+            methods,
+            VariableKind::Output(key),
+        );
     }
 }
 
@@ -323,7 +357,11 @@ pub fn parameter_bounds(param: Param) -> (f64, f64) {
         Param::VirtualInertia => (1e-12, 1.0),
         Param::LimitBlendTime => (0.0, 10.0),
         Param::TorqueRateLimit => (0.0, 1e7),
-        Param::AdaptiveAlphas | Param::CompensateDamping | Param::UseExternalReference | Param::UseMeasuredWrench | Param::SaturateEffort => (0.0, 1.0),
+        Param::AdaptiveAlphas
+        | Param::CompensateDamping
+        | Param::UseExternalReference
+        | Param::UseMeasuredWrench
+        | Param::SaturateEffort => (0.0, 1.0),
     }
 }
 
@@ -337,93 +375,360 @@ impl VariableTable {
         let eff_unit = |i: usize| if start.prismatic[i] { "N" } else { "N.m" };
         // Inputs: the measured physical state.
         for (i, j) in start.physical_joints.iter().enumerate() {
-            b.push(format!("q.{j}"), Causality::Input, Variability::Continuous, VariableType::Real, Some(pos_unit(i)),
-                format!("measured position of joint {j}"), Some(start.q[i]), (None, None), ALL, VariableKind::Q(i));
+            b.push(
+                format!("q.{j}"),
+                Causality::Input,
+                Variability::Continuous,
+                VariableType::Real,
+                Some(pos_unit(i)),
+                format!("measured position of joint {j}"),
+                Some(start.q[i]),
+                (None, None),
+                ALL,
+                VariableKind::Q(i),
+            );
         }
         for (i, j) in start.physical_joints.iter().enumerate() {
-            b.push(format!("qd.{j}"), Causality::Input, Variability::Continuous, VariableType::Real, Some(vel_unit(i)),
-                format!("measured velocity of joint {j}"), Some(0.0), (None, None), ALL, VariableKind::Qd(i));
+            b.push(
+                format!("qd.{j}"),
+                Causality::Input,
+                Variability::Continuous,
+                VariableType::Real,
+                Some(vel_unit(i)),
+                format!("measured velocity of joint {j}"),
+                Some(0.0),
+                (None, None),
+                ALL,
+                VariableKind::Qd(i),
+            );
         }
         for k in 0..6 {
             let (part, unit) = if k < 3 { ("force", "N") } else { ("moment", "N.m") };
-            b.push(format!("wrench.{part}.{}", XYZ[k % 3]), Causality::Input, Variability::Continuous, VariableType::Real, Some(unit),
+            b.push(
+                format!("wrench.{part}.{}", XYZ[k % 3]),
+                Causality::Input,
+                Variability::Continuous,
+                VariableType::Real,
+                Some(unit),
                 format!("measured wrench the robot exerts, {part} along the scenario's wrench axes (used when use_measured_wrench)"),
-                Some(start.wrench[k]), (None, None), ALL, VariableKind::Wrench(k));
+                Some(start.wrench[k]),
+                (None, None),
+                ALL,
+                VariableKind::Wrench(k),
+            );
         }
         for k in 0..3 {
-            b.push(format!("reference.position.{}", XYZ[k]), Causality::Input, Variability::Continuous, VariableType::Real, Some("m"),
+            b.push(
+                format!("reference.position.{}", XYZ[k]),
+                Causality::Input,
+                Variability::Continuous,
+                VariableType::Real,
+                Some("m"),
                 "desired task-point position, base axes (used when use_external_reference)".into(),
-                Some(start.reference_position[k]), (None, None), ALL, VariableKind::Reference(ReferencePart::Position(k)));
+                Some(start.reference_position[k]),
+                (None, None),
+                ALL,
+                VariableKind::Reference(ReferencePart::Position(k)),
+            );
         }
         for k in 0..4 {
-            b.push(format!("reference.orientation.{}", WXYZ[k]), Causality::Input, Variability::Continuous, VariableType::Real, None,
+            b.push(
+                format!("reference.orientation.{}", WXYZ[k]),
+                Causality::Input,
+                Variability::Continuous,
+                VariableType::Real,
+                None,
                 "desired task-frame orientation, unit quaternion [w, x, y, z] in the base frame (used when use_external_reference)".into(),
-                Some(start.reference_orientation[k]), (Some(-1.0), Some(1.0)), ALL, VariableKind::Reference(ReferencePart::Orientation(k)));
+                Some(start.reference_orientation[k]),
+                (Some(-1.0), Some(1.0)),
+                ALL,
+                VariableKind::Reference(ReferencePart::Orientation(k)),
+            );
         }
         for k in 0..6 {
             let (name, unit) = if k < 3 { ("velocity", "m/s") } else { ("angular_velocity", "rad/s") };
-            b.push(format!("reference.{name}.{}", XYZ[k % 3]), Causality::Input, Variability::Continuous, VariableType::Real, Some(unit),
+            b.push(
+                format!("reference.{name}.{}", XYZ[k % 3]),
+                Causality::Input,
+                Variability::Continuous,
+                VariableType::Real,
+                Some(unit),
                 format!("desired task {}, base axes (used when use_external_reference; 0 when not given)", name.replace('_', " ")),
-                Some(0.0), (None, None), ALL, VariableKind::Reference(ReferencePart::Twist(k)));
+                Some(0.0),
+                (None, None),
+                ALL,
+                VariableKind::Reference(ReferencePart::Twist(k)),
+            );
         }
         for k in 0..6 {
             let (name, unit) = if k < 3 { ("acceleration", "m/s2") } else { ("angular_acceleration", "rad/s2") };
-            b.push(format!("reference.{name}.{}", XYZ[k % 3]), Causality::Input, Variability::Continuous, VariableType::Real, Some(unit),
+            b.push(
+                format!("reference.{name}.{}", XYZ[k % 3]),
+                Causality::Input,
+                Variability::Continuous,
+                VariableType::Real,
+                Some(unit),
                 format!("desired task {}, base axes (used when use_external_reference; 0 when not given)", name.replace('_', " ")),
-                Some(0.0), (None, None), ALL, VariableKind::Reference(ReferencePart::Acceleration(k)));
+                Some(0.0),
+                (None, None),
+                ALL,
+                VariableKind::Reference(ReferencePart::Acceleration(k)),
+            );
         }
         // Outputs.
         for (i, j) in start.physical_joints.iter().enumerate() {
             b.output(format!("tau.{j}"), Some(eff_unit(i)), format!("commanded torque of joint {j} (eq. 8)"), ALL, OutputKey::Tau(i));
         }
         for (i, j) in start.physical_joints.iter().enumerate() {
-            b.output(format!("tau_R.{j}"), Some(eff_unit(i)), format!("torque of joint {j} that holds the wrench, J^T R nu (eq. 11)"), ALL, OutputKey::TauExternal(i));
+            b.output(
+                format!("tau_R.{j}"),
+                Some(eff_unit(i)),
+                format!("torque of joint {j} that holds the wrench, J^T R nu (eq. 11)"),
+                ALL,
+                OutputKey::TauExternal(i),
+            );
         }
         b.output("h".into(), None, "torque cost h = tau_R^T A tau_R / 2 (eq. 28)".into(), ALL, OutputKey::TorqueCost);
         b.output("sum_abs_tau".into(), Some("N.m"), "sum over the physical joints of |tau|".into(), ALL, OutputKey::SumAbsTau);
         b.output("position_error".into(), Some("m"), "task position error |p_d - p|".into(), ALL, OutputKey::PositionError);
         b.output("orientation_error".into(), Some("rad"), "task orientation error |log(R_d R^T)|".into(), ALL, OutputKey::OrientationError);
-        b.output("null_space_velocity".into(), Some("rad/s"), "|N qd|, the joint velocity in the null space of J".into(), ALL, OutputKey::NullSpaceVelocity);
-        b.output("min_singular_value".into(), None, "lower bound on the smallest singular value of the task Jacobian".into(), ALL, OutputKey::MinSingularValue);
-        b.output("singularity_damping".into(), None, "damped-least-squares damping applied to J^+ (eq. 7)".into(), ALL, OutputKey::SingularityDamping);
+        b.output(
+            "null_space_velocity".into(),
+            Some("rad/s"),
+            "|N qd|, the joint velocity in the null space of J".into(),
+            ALL,
+            OutputKey::NullSpaceVelocity,
+        );
+        b.output(
+            "min_singular_value".into(),
+            None,
+            "lower bound on the smallest singular value of the task Jacobian".into(),
+            ALL,
+            OutputKey::MinSingularValue,
+        );
+        b.output(
+            "singularity_damping".into(),
+            None,
+            "damped-least-squares damping applied to J^+ (eq. 7)".into(),
+            ALL,
+            OutputKey::SingularityDamping,
+        );
         for (i, j) in start.virtual_joints.iter().enumerate() {
-            b.output(format!("q_virtual.{j}"), Some("rad"), format!("position of virtual joint {j}, integrated by the controller (Sec. 6.2)"), ALL, OutputKey::QVirtual(i));
+            b.output(
+                format!("q_virtual.{j}"),
+                Some("rad"),
+                format!("position of virtual joint {j}, integrated by the controller (Sec. 6.2)"),
+                ALL,
+                OutputKey::QVirtual(i),
+            );
         }
         for (i, j) in start.virtual_joints.iter().enumerate() {
-            b.output(format!("qd_virtual.{j}"), Some("rad/s"), format!("velocity of virtual joint {j}, integrated by the controller (Sec. 6.2), at the same instant as q_virtual.{j}"), ALL, OutputKey::QdVirtual(i));
+            b.output(
+                format!("qd_virtual.{j}"),
+                Some("rad/s"),
+                format!("velocity of virtual joint {j}, integrated by the controller (Sec. 6.2), at the same instant as q_virtual.{j}"),
+                ALL,
+                OutputKey::QdVirtual(i),
+            );
         }
         for (i, j) in start.virtual_joints.iter().enumerate() {
-            b.output(format!("virtual_limit_excursion.{j}"), Some("rad"), format!("amount virtual joint {j} is past its limit (0 within)"), ALL, OutputKey::VirtualLimitExcursion(i));
+            b.output(
+                format!("virtual_limit_excursion.{j}"),
+                Some("rad"),
+                format!("amount virtual joint {j} is past its limit (0 within)"),
+                ALL,
+                OutputKey::VirtualLimitExcursion(i),
+            );
         }
-        b.push("status".into(), Causality::Output, Variability::Discrete, VariableType::Enumeration(STATUS_ITEMS), None,
+        b.push(
+            "status".into(),
+            Causality::Output,
+            Variability::Discrete,
+            VariableType::Enumeration(STATUS_ITEMS),
+            None,
             "ok; safety_active: the safety layer changed a torque this step; failed: the last step failed and no torque is given".into(),
-            None, (None, None), ALL, VariableKind::Output(OutputKey::Status));
+            None,
+            (None, None),
+            ALL,
+            VariableKind::Output(OutputKey::Status),
+        );
         // Parameters.
-        b.push("method".into(), Causality::Parameter, Variability::Fixed, VariableType::Enumeration(METHOD_ITEMS), None,
+        b.push(
+            "method".into(),
+            Causality::Parameter,
+            Variability::Fixed,
+            VariableType::Enumeration(METHOD_ITEMS),
+            None,
             "controller: mke (eq. 14), mke-damped (eq. 15), proposed (Sec. 5), proposed-descent (Sec. 5, ydot = alpha1 W^-1 grad h)".into(),
-            Some(value(Param::Method)), (None, None), ALL, VariableKind::Parameter(Param::Method));
+            Some(value(Param::Method)),
+            (None, None),
+            ALL,
+            VariableKind::Parameter(Param::Method),
+        );
         for k in 0..6 {
-            b.real_param(&format!("kp.{}", AXES[k]), Some("1/s2"), &format!("task stiffness Kp, axis {}", AXES[k]), value(Param::Kp(k)), parameter_bounds(Param::Kp(k)), ALL, true, Param::Kp(k));
+            b.real_param(
+                &format!("kp.{}", AXES[k]),
+                Some("1/s2"),
+                &format!("task stiffness Kp, axis {}", AXES[k]),
+                value(Param::Kp(k)),
+                parameter_bounds(Param::Kp(k)),
+                ALL,
+                true,
+                Param::Kp(k),
+            );
         }
         for k in 0..6 {
-            b.real_param(&format!("kd.{}", AXES[k]), Some("1/s"), &format!("task damping Kd, axis {}", AXES[k]), value(Param::Kd(k)), parameter_bounds(Param::Kd(k)), ALL, true, Param::Kd(k));
+            b.real_param(
+                &format!("kd.{}", AXES[k]),
+                Some("1/s"),
+                &format!("task damping Kd, axis {}", AXES[k]),
+                value(Param::Kd(k)),
+                parameter_bounds(Param::Kd(k)),
+                ALL,
+                true,
+                Param::Kd(k),
+            );
         }
-        b.real_param("null_space_gain", Some("1/s"), "null-space velocity gain K_N (eq. 17)", value(Param::NullSpaceGain), parameter_bounds(Param::NullSpaceGain), PROPOSED, true, Param::NullSpaceGain);
-        b.real_param("alpha1", None, "alpha_1 of eqs. (26), (31), from the scenario's nominal F_R (negative descends h)", value(Param::Alpha1), parameter_bounds(Param::Alpha1), PROPOSED, true, Param::Alpha1);
-        b.real_param("alpha2", None, "alpha_2 of eq. (31)", value(Param::Alpha2), parameter_bounds(Param::Alpha2), PROPOSED, true, Param::Alpha2);
-        b.real_param("beta", Some("1/s"), "null-space damping beta (eq. 15)", value(Param::Beta), parameter_bounds(Param::Beta), MKE_DAMPED, true, Param::Beta);
-        b.real_param("joint_limit_gamma", None, "gamma of the joint-limit weighting (eq. 32)", value(Param::JointLimitGamma), parameter_bounds(Param::JointLimitGamma), PROPOSED, true, Param::JointLimitGamma);
-        b.real_param("dls_threshold", None, "smallest singular value below which J^+ is damped (eq. 7)", value(Param::DlsThreshold), parameter_bounds(Param::DlsThreshold), ALL, true, Param::DlsThreshold);
-        b.real_param("dls_max", None, "damping of J^+ at a singularity (eq. 7)", value(Param::DlsMax), parameter_bounds(Param::DlsMax), ALL, true, Param::DlsMax);
-        b.real_param("null_velocity_limit", None, "bound on N_W ydot as a fraction of each joint's velocity limit (0 = off)", value(Param::NullVelocityLimit), parameter_bounds(Param::NullVelocityLimit), PROPOSED, true, Param::NullVelocityLimit);
-        b.real_param("limit_blend_time", Some("s"), "time constant of the smooth eq. (34) joint-limit switch; 0 = the paper's literal on/off rule", value(Param::LimitBlendTime), parameter_bounds(Param::LimitBlendTime), PROPOSED, false, Param::LimitBlendTime);
-        b.real_param("virtual_inertia", Some("kg.m2"), "inertia added to virtual joints where M is inverted (Sec. 6.2)", value(Param::VirtualInertia), parameter_bounds(Param::VirtualInertia), ALL, false, Param::VirtualInertia);
-        b.bool_param("adaptive_alphas", "scale alpha_1, alpha_2 by the load shares (Sec. 7.1)", value(Param::AdaptiveAlphas), Param::AdaptiveAlphas);
-        b.bool_param("compensate_damping", "add the URDF joint damping D (qd + qdd T/2) to the torque", value(Param::CompensateDamping), Param::CompensateDamping);
-        b.bool_param("use_external_reference", "follow the reference.* inputs instead of the scenario trajectory", value(Param::UseExternalReference), Param::UseExternalReference);
-        b.bool_param("use_measured_wrench", "use the wrench.* inputs (a measured wrench) instead of the scenario's; alpha1 stays the scenario's", value(Param::UseMeasuredWrench), Param::UseMeasuredWrench);
-        b.bool_param("safety.saturate_effort", "saturate each torque to its URDF effort limit (reported in status)", value(Param::SaturateEffort), Param::SaturateEffort);
-        b.real_param("safety.torque_rate_limit", Some("N.m/s"), "largest torque change per second per joint (0 = off; reported in status)", value(Param::TorqueRateLimit), parameter_bounds(Param::TorqueRateLimit), ALL, false, Param::TorqueRateLimit);
+        b.real_param(
+            "null_space_gain",
+            Some("1/s"),
+            "null-space velocity gain K_N (eq. 17)",
+            value(Param::NullSpaceGain),
+            parameter_bounds(Param::NullSpaceGain),
+            PROPOSED,
+            true,
+            Param::NullSpaceGain,
+        );
+        b.real_param(
+            "alpha1",
+            None,
+            "alpha_1 of eqs. (26), (31), from the scenario's nominal F_R (negative descends h)",
+            value(Param::Alpha1),
+            parameter_bounds(Param::Alpha1),
+            PROPOSED,
+            true,
+            Param::Alpha1,
+        );
+        b.real_param(
+            "alpha2",
+            None,
+            "alpha_2 of eq. (31)",
+            value(Param::Alpha2),
+            parameter_bounds(Param::Alpha2),
+            PROPOSED,
+            true,
+            Param::Alpha2,
+        );
+        b.real_param(
+            "beta",
+            Some("1/s"),
+            "null-space damping beta (eq. 15)",
+            value(Param::Beta),
+            parameter_bounds(Param::Beta),
+            MKE_DAMPED,
+            true,
+            Param::Beta,
+        );
+        b.real_param(
+            "joint_limit_gamma",
+            None,
+            "gamma of the joint-limit weighting (eq. 32)",
+            value(Param::JointLimitGamma),
+            parameter_bounds(Param::JointLimitGamma),
+            PROPOSED,
+            true,
+            Param::JointLimitGamma,
+        );
+        b.real_param(
+            "dls_threshold",
+            None,
+            "smallest singular value below which J^+ is damped (eq. 7)",
+            value(Param::DlsThreshold),
+            parameter_bounds(Param::DlsThreshold),
+            ALL,
+            true,
+            Param::DlsThreshold,
+        );
+        b.real_param(
+            "dls_max",
+            None,
+            "damping of J^+ at a singularity (eq. 7)",
+            value(Param::DlsMax),
+            parameter_bounds(Param::DlsMax),
+            ALL,
+            true,
+            Param::DlsMax,
+        );
+        b.real_param(
+            "null_velocity_limit",
+            None,
+            "bound on N_W ydot as a fraction of each joint's velocity limit (0 = off)",
+            value(Param::NullVelocityLimit),
+            parameter_bounds(Param::NullVelocityLimit),
+            PROPOSED,
+            true,
+            Param::NullVelocityLimit,
+        );
+        b.real_param(
+            "limit_blend_time",
+            Some("s"),
+            "time constant of the smooth eq. (34) joint-limit switch; 0 = the paper's literal on/off rule",
+            value(Param::LimitBlendTime),
+            parameter_bounds(Param::LimitBlendTime),
+            PROPOSED,
+            false,
+            Param::LimitBlendTime,
+        );
+        b.real_param(
+            "virtual_inertia",
+            Some("kg.m2"),
+            "inertia added to virtual joints where M is inverted (Sec. 6.2)",
+            value(Param::VirtualInertia),
+            parameter_bounds(Param::VirtualInertia),
+            ALL,
+            false,
+            Param::VirtualInertia,
+        );
+        b.bool_param(
+            "adaptive_alphas",
+            "scale alpha_1, alpha_2 by the load shares (Sec. 7.1)",
+            value(Param::AdaptiveAlphas),
+            Param::AdaptiveAlphas,
+        );
+        b.bool_param(
+            "compensate_damping",
+            "add the URDF joint damping D (qd + qdd T/2) to the torque",
+            value(Param::CompensateDamping),
+            Param::CompensateDamping,
+        );
+        b.bool_param(
+            "use_external_reference",
+            "follow the reference.* inputs instead of the scenario trajectory",
+            value(Param::UseExternalReference),
+            Param::UseExternalReference,
+        );
+        b.bool_param(
+            "use_measured_wrench",
+            "use the wrench.* inputs (a measured wrench) instead of the scenario's; alpha1 stays the scenario's",
+            value(Param::UseMeasuredWrench),
+            Param::UseMeasuredWrench,
+        );
+        b.bool_param(
+            "safety.saturate_effort",
+            "saturate each torque to its URDF effort limit (reported in status)",
+            value(Param::SaturateEffort),
+            Param::SaturateEffort,
+        );
+        b.real_param(
+            "safety.torque_rate_limit",
+            Some("N.m/s"),
+            "largest torque change per second per joint (0 = off; reported in status)",
+            value(Param::TorqueRateLimit),
+            parameter_bounds(Param::TorqueRateLimit),
+            ALL,
+            false,
+            Param::TorqueRateLimit,
+        );
         let by_name = b.variables.iter().enumerate().map(|(i, v)| (v.name.clone(), i)).collect();
         VariableTable { variables: b.variables, by_name }
     }

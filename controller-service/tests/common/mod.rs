@@ -148,7 +148,8 @@ pub fn get_json(session: &Session, key: &str, payload: Option<&str>) -> Result<R
     let reply = replies.recv().map_err(|_| ())?;
     Ok(match reply.result() {
         Ok(sample) => {
-            let (_, time_ns) = read_attachment(&sample.attachment().expect("config and reset replies carry an attachment").to_bytes()).unwrap();
+            let (_, time_ns) =
+                read_attachment(&sample.attachment().expect("config and reset replies carry an attachment").to_bytes()).unwrap();
             assert!(time_ns > 1_600_000_000_000_000_000, "the attachment's time is wall-clock ns");
             Ok(serde_json::from_slice(&sample.payload().to_bytes()).unwrap())
         }
@@ -163,13 +164,7 @@ pub fn step(session: &Session, prefix: &str, state: &JointState, format: Format)
 
 /// A `step` query with raw bytes.
 pub fn step_raw(session: &Session, prefix: &str, bytes: Vec<u8>, encoding: Encoding) -> Result<Command, Value> {
-    let replies = session
-        .get(format!("{prefix}/step"))
-        .payload(bytes)
-        .encoding(encoding)
-        .timeout(Duration::from_secs(10))
-        .wait()
-        .unwrap();
+    let replies = session.get(format!("{prefix}/step")).payload(bytes).encoding(encoding).timeout(Duration::from_secs(10)).wait().unwrap();
     let reply = replies.recv().expect("a step query is always answered");
     match reply.result() {
         Ok(sample) => {

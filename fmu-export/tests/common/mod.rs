@@ -58,7 +58,9 @@ impl Unpacked {
         file_uri(&self.dir.path().join("resources"))
     }
     pub fn vr(&self, name: &str) -> u32 {
-        let rt = brace_control::runtime::Runtime::new(&self.contents.scenario, brace_control::runtime::RuntimeOptions::new(Method::Proposed)).unwrap();
+        let rt =
+            brace_control::runtime::Runtime::new(&self.contents.scenario, brace_control::runtime::RuntimeOptions::new(Method::Proposed))
+                .unwrap();
         rt.variables().get(name).unwrap_or_else(|| panic!("no variable {name}")).value_reference
     }
 }
@@ -165,7 +167,13 @@ pub fn callbacks(log: &Log) -> Box<Callbacks> {
 }
 
 /// Instantiates; `None` (with the log) when fmi2Instantiate returned NULL.
-pub fn instantiate<'a>(fmi: &'a Fmi, name: &str, guid: &str, resources: &str, fmu_type: c_int) -> Result<Instance<'a>, Vec<(c_int, String, String)>> {
+pub fn instantiate<'a>(
+    fmi: &'a Fmi,
+    name: &str,
+    guid: &str,
+    resources: &str,
+    fmu_type: c_int,
+) -> Result<Instance<'a>, Vec<(c_int, String, String)>> {
     let log: Box<Log> = Box::new(Mutex::new(Vec::new()));
     let cb = callbacks(&log);
     let (name, guid, resources) = (CString::new(name).unwrap(), CString::new(guid).unwrap(), CString::new(resources).unwrap());
