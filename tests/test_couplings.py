@@ -21,7 +21,6 @@ import pytest
 from brace_harness.coupling import RunResult, run_coupled
 from brace_harness.plants.factory import make_plant
 from brace_harness.results import read_timeseries
-from brace_harness.robot import PhysicalRobot
 from brace_harness.scenario import Scenario
 
 RUN_SECONDS = {"blasting-b": 10.0, "heavy-lift": 13.0}

@@ -42,10 +42,15 @@ ROWS = [
 
 
 def table(brace_jsonl, pin_jsonl, mode, out_json=None):
-    brace = [json.loads(l) for l in open(brace_jsonl) if l.strip()]
-    pin = [json.loads(l) for l in open(pin_jsonl) if l.strip()]
-    med = lambda rows, key: statistics.median(r[key] for r in rows)
-    rng = lambda rows, key: f"{min(r[key] for r in rows):.1f}-{max(r[key] for r in rows):.1f}"
+    brace = [json.loads(line) for line in open(brace_jsonl) if line.strip()]
+    pin = [json.loads(line) for line in open(pin_jsonl) if line.strip()]
+
+    def med(rows, key):
+        return statistics.median(r[key] for r in rows)
+
+    def rng(rows, key):
+        return f"{min(r[key] for r in rows):.1f}-{max(r[key] for r in rows):.1f}"
+
     label = "pinocchio ns" if mode == "cxx" else "pinocchio ns (PYTHON)"
     print(f"median over {len(brace)} brace and {len(pin)} pinocchio runs, interleaved; "
           f"ratio = brace / pinocchio (< 1: brace is faster)")

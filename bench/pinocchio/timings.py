@@ -97,7 +97,10 @@ def main():
     data = model.createData()
     tip = model.getFrameId("right_hand", pin.BODY)
     states = make_states(model)
-    join = lambda v: ",".join(repr(float(x)) for x in v)
+
+    def join(v):
+        return ",".join(repr(float(x)) for x in v)
+
     if "--dump-states" in opts:
         with open(opts["--dump-states"], "w") as f:
             json.dump([{"q": list(map(float, q)), "qd": list(map(float, qd)), "qdd": list(map(float, qdd))}
@@ -114,7 +117,9 @@ def main():
         return 1
     batches = int(opts.get("--batches", 41))
     n = len(states)
-    pick = lambda i: states[i % n]
+
+    def pick(i):
+        return states[i % n]
 
     def fk_jacobian(i):
         pin.computeFrameJacobian(model, data, pick(i)[0], tip, pin.LOCAL_WORLD_ALIGNED)

@@ -22,7 +22,6 @@ step, which is the state the controller must see.
 
 from __future__ import annotations
 
-import math
 import time
 
 import exudyn as exu

@@ -216,7 +216,7 @@ class ZenohShell(Shell):
         try:
             self._start = np.array([float(starts[f"q.{j}"]) for j in joints])
         except (KeyError, TypeError, ValueError):
-            raise ShellError(f"the service's config reply carries no start values for q.<joint>") from None
+            raise ShellError("the service's config reply carries no start values for q.<joint>") from None
         self._start_virtual = np.array([float(starts.get(f"q_virtual.{j}") or 0.0) for j in virtual])
         urdf = {j.name: j for j in self.robot.urdf.joints} if self.robot.urdf else {}
         self.v_lower = np.array([urdf[j].lower for j in virtual]) if virtual else np.zeros(0)
