@@ -50,7 +50,7 @@ def main() -> None:
             s.enterInitializationMode()
             s.exitInitializationMode()
             t0 = time.perf_counter()
-            for t, row in zip(times, rows):
+            for t, row in zip(times, rows, strict=True):
                 s.setReal(in_vrs, row)
                 s.getReal(out_vrs)
                 s.doStep(currentCommunicationPoint=t, communicationStepSize=h)

@@ -55,7 +55,7 @@ def hold_torque(release_bin: Path, tmp_path: Path, s: Scenario, robot: PhysicalR
     """From brace inspect: g(q) and g(q) + J^T nu (the torque that holds the arm still while it
     exerts nu at the wrench frame), physical joints."""
     chain = robot.chain()
-    full = dict(zip(robot.joint_names, q))
+    full = dict(zip(robot.joint_names, q, strict=True))
     ref = inspect_states(release_bin / "brace", robot.file, robot.base, robot.tip, [{"q": [full.get(n, 0.0) for n in chain]}], tmp_path)[0]
     gravity = np.array(ref["gravity"])[[chain.index(n) for n in robot.joint_names]]
     frame_chain = robot.chain(s.wrench.frame)

@@ -143,7 +143,7 @@ def effort_of(sample: zenoh.Sample) -> tuple[int, list[float]]:
 def check(run: Run, seq: int, got_seq: int, effort: list[float]) -> None:
     assert got_seq == seq
     assert len(effort) == len(run.tau)
-    worst = max(abs(a - b) for a, b in zip(effort, run.tau))
+    worst = max(abs(a - b) for a, b in zip(effort, run.tau, strict=True))
     assert worst <= TOL, f"step {seq}: |service - simulate| = {worst:.3e} N m"
 
 
@@ -230,8 +230,8 @@ def test_reference_and_wrench_in_zenoh_ext_match_json(recorded: list[Run], relea
         finally:
             s.close()
     a, b = results["json"], results["zext"]
-    assert max(abs(x - y) for x, y in zip(a["effort"], b["effort"])) <= 1e-12
-    assert max(abs(x - y) for x, y in zip(a["tau_R"], b["tau_R"])) <= 1e-12
+    assert max(abs(x - y) for x, y in zip(a["effort"], b["effort"], strict=True)) <= 1e-12
+    assert max(abs(x - y) for x, y in zip(a["tau_R"], b["tau_R"], strict=True)) <= 1e-12
     assert abs(a["position_error"] - b["position_error"]) <= 1e-12
     # The inputs were used: a zero measured wrench gives tau_R = 0, the 20.6 N one does not; the
     # target pose is away from where the arm is.

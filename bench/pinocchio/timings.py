@@ -72,7 +72,7 @@ def check(model, data, tip, states, path):
         k, what, brace = int(words[0]), words[1], [float(w) for w in words[2:]]
         mine = values(model, data, tip, states[k], what)
         sized = len(mine) == len(brace) and len(mine) > 0
-        worst = max(abs(a - b) for a, b in zip(mine, brace)) if sized else float("inf")
+        worst = max(abs(a - b) for a, b in zip(mine, brace, strict=True)) if sized else float("inf")
         ok = sized and worst <= 1e-9
         ok_all = ok_all and ok
         count += 1
@@ -89,10 +89,10 @@ def check(model, data, tip, states, path):
 
 def main():
     args = sys.argv[1:]
-    if not args:
+    if len(args) % 2 == 0:  # no URDF, or an option without its value
         print(__doc__, file=sys.stderr)
         return 2
-    urdf, opts = args[0], dict(zip(args[1::2], args[2::2]))
+    urdf, opts = args[0], dict(zip(args[1::2], args[2::2], strict=True))
     model = pin.buildModelFromUrdf(urdf)
     data = model.createData()
     tip = model.getFrameId("right_hand", pin.BODY)

@@ -62,7 +62,7 @@ def check_plant(plant: Plant, brace: Path, work: Path, states: int = 20, seed: i
     phys = [index[n] for n in robot.joint_names]
 
     def full(values: Mat, names: list[str]) -> list[float]:
-        by_name = dict(zip(robot.joint_names, values))
+        by_name = dict(zip(robot.joint_names, values, strict=True))
         return [float(by_name.get(n, 0.0)) for n in names]
 
     report = CheckReport(plant.kind, states, tolerance)
@@ -76,7 +76,7 @@ def check_plant(plant: Plant, brace: Path, work: Path, states: int = 20, seed: i
             )
 
     ref = inspect_states(brace, robot.file, robot.base, robot.tip, [{"q": full(q, chain), "qd": full(qd, chain)} for q, qd in samples], work)
-    for k, ((q, qd), r) in enumerate(zip(samples, ref)):
+    for k, ((q, qd), r) in enumerate(zip(samples, ref, strict=True)):
         got = plant.dynamics(q, qd)
         mass = np.array(r["mass_matrix"])[np.ix_(phys, phys)]
         record("mass matrix", relative_error(got.mass_matrix, mass), k, q, qd)
@@ -91,7 +91,7 @@ def check_plant(plant: Plant, brace: Path, work: Path, states: int = 20, seed: i
         names = robot.chain(name)
         ref = inspect_states(brace, robot.file, robot.base, name, [{"q": full(q, names), "qd": [0.0] * len(names)} for q, _ in samples], work)
         cols = {n: i for i, n in enumerate(names)}
-        for k, ((q, qd), r) in enumerate(zip(samples, ref)):
+        for k, ((q, qd), r) in enumerate(zip(samples, ref, strict=True)):
             got = plant.frame_pose(name, q)
             jac = np.zeros((6, robot.nv))
             ref_jac = np.array(r["jacobian"])

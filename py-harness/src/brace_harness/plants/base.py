@@ -113,7 +113,7 @@ class Plant(ABC):
         # One sum is finite iff every entry is (a NaN or an infinity propagates); summed as Python
         # floats, the cheapest for a few entries.
         if not math.isfinite(sum(q.tolist()) + sum(qd.tolist())):
-            bad = [n for n, a, b in zip(self.joint_names, q, qd) if not (math.isfinite(a) and math.isfinite(b))]
+            bad = [n for n, a, b in zip(self.joint_names, q, qd, strict=True) if not (math.isfinite(a) and math.isfinite(b))]
             raise PlantDiverged(
                 f"{self.kind} plant diverged at t = {k * self.control_period:.4f} s (control step {k}): "
                 f"non-finite state on joint(s) {', '.join(bad)}"

@@ -66,7 +66,7 @@ class MujocoPlant(Plant):
         self.dofs = np.array([m.joint(n).dofadr[0] for n in robot.joint_names])
         if m.nv != robot.nv or m.nq != robot.nv:
             raise PlantError(f"mujoco: compiled {m.nv} dofs from {robot.file}, expected the {robot.nv} physical joints {robot.joint_names}")
-        for j, d in zip(robot.joints, self.dofs):
+        for j, d in zip(robot.joints, self.dofs, strict=True):
             if abs(m.dof_damping[d] - j.damping) > 1e-12 * max(1.0, j.damping):
                 raise PlantError(f"mujoco: joint {j.name}: damping {m.dof_damping[d]} differs from the URDF's {j.damping}")
         self.wrench_body = m.body(self.wrench.frame).id

@@ -28,8 +28,8 @@ class Shell(ABC):
     def step(self, k: int, t: float, q: Mat, qd: Mat) -> ShellOutput:
         """The controller's answer to the state at control step k (t = k dt)."""
 
-    def finish(self, steps: int) -> None:
-        """Completes the last period (the FMU's last doStep)."""
+    def finish(self, steps: int) -> None:  # noqa: B027 - a hook, deliberately not abstract
+        """Completes the last period (the FMU's last doStep); nothing to do for the other shells."""
 
     @abstractmethod
     def close(self) -> None:

@@ -223,7 +223,7 @@ class ZenohShell(Shell):
         self.v_upper = np.array([urdf[j].upper for j in virtual]) if virtual else np.zeros(0)
         self.codec = LockstepCodec(self.robot.joint_names, len(virtual))
         self.n_, self.nv_ = len(joints), len(virtual)
-        self.v_bounds = list(zip(self.v_lower.tolist(), self.v_upper.tolist()))
+        self.v_bounds = list(zip(self.v_lower.tolist(), self.v_upper.tolist(), strict=True))
         self._serialized = zenoh.Encoding.ZENOH_SERIALIZED
         self.period_ns = round(self.dt * 1e9)
         # One queryable answers each step with one reply: no consolidation, so the reply is handed
@@ -264,7 +264,7 @@ class ZenohShell(Shell):
         # The virtual joints' limit excursions (the FMU computes them; the service does not send them).
         nv = self.nv_
         qv = head[len(head) - 2 * nv : len(head) - nv]
-        excursion = tuple(max(0.0, lo - x, x - hi) for x, (lo, hi) in zip(qv, self.v_bounds))
+        excursion = tuple(max(0.0, lo - x, x - hi) for x, (lo, hi) in zip(qv, self.v_bounds, strict=True))
         return ShellOutput(np.array(head + excursion), self.n_, nv)
 
     def _command_generic(self, payload: Any, t: float) -> tuple[int, tuple[float, ...]]:
