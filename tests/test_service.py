@@ -15,10 +15,10 @@ import queue
 import re
 import subprocess
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from importlib.metadata import version
 from pathlib import Path
-from typing import Iterator
 
 import pytest
 import zenoh

@@ -23,12 +23,11 @@ from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
-from .binaries import BinaryError
+from .binaries import BinaryError, find
 from .cli import pack_fmu
 from .coupling import run_coupled
 from .plants.base import PlantError
 from .plants.factory import make_plant
-from .binaries import find
 from .robot import PhysicalRobot
 from .scenario import Scenario
 from .shells.base import ShellError

@@ -54,7 +54,7 @@ class ShellOutput:
     @classmethod
     def from_parts(cls, tau: Mat, tau_R: Mat, h: float, sum_abs_tau: float, position_error: float, orientation_error: float,
                    null_space_velocity: float, min_singular_value: float, q_virtual: Mat, qd_virtual: Mat,
-                   virtual_limit_excursion: Mat) -> "ShellOutput":
+                   virtual_limit_excursion: Mat) -> ShellOutput:
         tau = np.asarray(tau, dtype=float)
         qv = np.asarray(q_virtual, dtype=float)
         scalars = np.array([h, sum_abs_tau, position_error, orientation_error, null_space_velocity, min_singular_value], dtype=float)

@@ -107,7 +107,7 @@ class PhysicalRobot:
     locked_joints: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     #: The URDF as read (for chains to other frames).
-    urdf: "Urdf | None" = None
+    urdf: Urdf | None = None
 
     def chain(self, tip: str | None = None) -> list[str]:
         """Names of the moving joints from the base to `tip` (default: the task frame), in chain
@@ -157,7 +157,7 @@ class PhysicalRobot:
         return q, qd
 
     @staticmethod
-    def from_urdf(path: str | Path, base: str, tip: str) -> "PhysicalRobot":
+    def from_urdf(path: str | Path, base: str, tip: str) -> PhysicalRobot:
         return build(read_urdf(Path(path)), Path(path), base, tip)
 
 

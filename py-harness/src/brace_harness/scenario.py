@@ -74,7 +74,7 @@ class Scenario:
     payload: Payload | None
 
     @staticmethod
-    def load(path: str | Path) -> "Scenario":
+    def load(path: str | Path) -> Scenario:
         return read_scenario(Path(path))
 
 

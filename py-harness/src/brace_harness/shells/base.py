@@ -35,7 +35,7 @@ class Shell(ABC):
     def close(self) -> None:
         """Releases everything (instances, processes, sessions); safe to call twice."""
 
-    def __enter__(self) -> "Shell":
+    def __enter__(self) -> Shell:
         return self
 
     def __exit__(self, kind: type[BaseException] | None, value: BaseException | None, tb: TracebackType | None) -> None:

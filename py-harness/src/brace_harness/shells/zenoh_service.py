@@ -133,7 +133,7 @@ class ZenohShell(Shell):
     @classmethod
     def open(cls, scenario: Scenario, robot: PhysicalRobot, method: str, connect: str | None, start_service: bool,
              brace_bin: Path | None, mode: str, timeout: float, work: Path, key_prefix: str | None = None,
-             zenoh_config: Path | str | None = None) -> "ZenohShell":
+             zenoh_config: Path | str | None = None) -> ZenohShell:
         """`zenoh_config`: see `session_config_file` (the low-latency preset when the service is
         started here)."""
         import zenoh
