@@ -38,6 +38,8 @@ cargo test --release --locked --workspace --test case_studies --test c_abi --tes
 # eclipse-zenoh, the MuJoCo and exudyn harness), in the venv that scripts/venv.sh pins.
 # They use the release binaries built above.
 python=$(./scripts/venv.sh)
+# The Python lint (pyflakes, bugbear, import order; settings in ruff.toml) before the tests.
+"$python" -m ruff check py-harness tests bench robots/tools
 set +e
 "$python" -m pytest -q tests
 status=$?
