@@ -18,7 +18,7 @@ for scenario in blasting-b blasting-a heavy-lift heavy-lift-payload; do
 done
 
 # The whole system: blasting-b through the FMU on MuJoCo and exudyn and through the Zenoh service
-# (lock-step) on MuJoCo, against the built-in run, one table (py-harness, docs in README).
+# (lock-step) on MuJoCo, against the built-in run, one table (py-harness, docs/harness.md).
 cargo build --release --locked --workspace
 python=$(./scripts/venv.sh)
 "$python" -m brace_harness compare robots/scenarios/blasting-b.toml --out out/harness/blasting-b \

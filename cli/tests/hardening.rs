@@ -1,4 +1,4 @@
-//! Issue 6 end to end: `brace` against closed pipes, full devices, bad files and bad values.
+//! Hostile input end to end: `brace` against closed pipes, full devices, bad files and bad values.
 
 use brace_testkit::TempDir;
 use std::path::{Path, PathBuf};

@@ -1,4 +1,4 @@
-//! Times URDF loading on generated worst cases, for the linear-time check of issue 6:
+//! Times URDF loading on generated worst cases, to check that it is linear in the file size:
 //! `cargo run --release -p brace-control --example urdf_load_time -- chain 20000`
 //! (`chain N`: an arm whose tip hangs below N fixed links in a chain; `star N`: N fixed links on
 //! the base; `nested N`: N nested unknown elements inside `<robot>`).

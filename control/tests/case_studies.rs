@@ -32,7 +32,7 @@ fn check_every_run(name: &str, results: &HashMap<Method, Summary>) {
     }
 }
 
-/// The commands a real arm accepts (issue 7): every method's torque rate at most 1000 N m/s on
+/// The commands a real arm accepts: every method's torque rate at most 1000 N m/s on
 /// every joint (libfranka's cap), the proposed methods' at most max(200 N m/s, 4 x mke-damped's).
 /// The meter sees every control step, whatever the record rate.
 fn check_torque_rates(name: &str, results: &HashMap<Method, Summary>) {

@@ -414,7 +414,7 @@ fn compute_is_idempotent_and_only_commit_advances_the_memory() {
     }
 }
 
-/// The cause of issue 7's chatter at the controller: a joint near a limit whose velocity flips sign
+/// The cause of the literal switch's chatter at the controller: a joint near a limit whose velocity flips sign
 /// every step flips the eq. (34) test. With the literal rule `W_ii` jumps by `|d(q_i)|` each time
 /// and so does the torque; with the smooth blend (the default) the torque barely moves.
 #[test]

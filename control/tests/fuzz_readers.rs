@@ -1,4 +1,4 @@
-//! Property-based fuzzing of the URDF reader and the scenario reader (issue 6): random bytes and
+//! Property-based fuzzing of the URDF reader and the scenario reader: random bytes and
 //! structured mutations of the shipped files. Every case must
 //!
 //! - not panic;
@@ -293,7 +293,7 @@ fn the_meters_count() {
 
 #[test]
 fn simulation_memory_does_not_grow_with_the_run() {
-    // Issue 6: rows were reserved up front (15 GB asked for by a long run). Now rows stream to the
+    // Rows must not be reserved up front (a long run would ask for 15 GB): they stream to the
     // sink and the plot copy saturates at MAX_PLOT_ROWS: a run twice as long peaks at the same
     // memory (both runs here record more rows than the plot copy keeps).
     let path = root().join("robots/scenarios/blasting-b.toml");

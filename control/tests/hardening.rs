@@ -1,4 +1,4 @@
-//! Issue 6: hostile input to the library. Each test is one fault of the issue, fixed at its root.
+//! Hostile input to the library. Each test is one fault, fixed at its root.
 
 mod common;
 

@@ -1,7 +1,8 @@
 //! A state the controller fails on leaves the controller unchanged: the next valid state gets
-//! the torques it would have got had the failed one never come (issue 9, section 3), for the
-//! three scenarios. The failing state is finite (so it passes the input checks) but makes the
-//! controller's torque overflow, which the controller refuses after the runtime has advanced.
+//! the torques it would have got had the failed one never come (docs/protocol.md, "On error or
+//! stale input nothing is invented"), for the three scenarios. The failing state is finite (so it
+//! passes the input checks) but makes the controller's torque overflow, which the controller
+//! refuses after the runtime has advanced.
 
 mod common;
 

@@ -1,6 +1,6 @@
 //! The built FMU library through its C ABI (libloading): the closed loop against `brace simulate`,
 //! state save/restore, reset, independent instances, direct feedthrough, variable steps, the
-//! exported symbols, and every bad input of the section 4.
+//! exported symbols, and every bad input of docs/fmu.md, "Bad input and failures".
 
 mod common;
 

@@ -24,7 +24,7 @@
 //!
 //! The eq. (34) switch is blended in time by default ([`crate::weighting::LimitSwitch::Smooth`]):
 //! `W_ii = M_ii + s_i |d(q_i)|`, `s_i` following the test through a critically damped filter, so
-//! `W` and the torque never jump when a joint's velocity changes sign (docs/method.md, issue 7).
+//! `W` and the torque never jump when a joint's velocity changes sign (docs/method.md, "Commands a real arm accepts").
 //!
 //! Beyond the paper and off by default, `null_space_integral_gain = K_I` adds `K_I z_N` inside the
 //! projection of (17), `z_N = N (z_N + e_N dt)` the integral of the null-space velocity error (18)
