@@ -126,8 +126,8 @@ pub fn cross_check_files(scenario: &Scenario, method: Method, max_bytes: usize) 
             }
             a.push('\n');
             let mut b = format!("{:?}", r.time);
-            for &i in &physical {
-                b.push_str(&format!(",{:?}", r.tau[i]));
+            for tau in &r.outputs.tau {
+                b.push_str(&format!(",{tau:?}"));
             }
             b.push('\n');
             if input.len() + a.len() > max_bytes || reference.len() + b.len() > max_bytes {

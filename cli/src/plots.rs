@@ -63,7 +63,7 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
 fn sum_abs_tau(path: &Path, scenario: &Scenario, results: &[SimulationResult]) -> Result<(), String> {
     render(path, (1000, 600), |root| {
         root.fill(&WHITE).map_err(err)?;
-        let (lo, hi) = range(results.iter().flat_map(|r| r.records.iter().map(|x| x.sum_abs_tau)));
+        let (lo, hi) = range(results.iter().flat_map(|r| r.records.iter().map(|x| x.outputs.sum_abs_tau)));
         let mut chart = ChartBuilder::on(root)
             .caption(format!("{}: sum of absolute joint torques", scenario.name), ("sans-serif", 24))
             .margin(15)
@@ -75,7 +75,7 @@ fn sum_abs_tau(path: &Path, scenario: &Scenario, results: &[SimulationResult]) -
         for (k, r) in results.iter().enumerate() {
             let colour = COLOURS[k % COLOURS.len()];
             chart
-                .draw_series(LineSeries::new(r.records.iter().map(|x| (x.time, x.sum_abs_tau)), colour.stroke_width(2)))
+                .draw_series(LineSeries::new(r.records.iter().map(|x| (x.time, x.outputs.sum_abs_tau)), colour.stroke_width(2)))
                 .map_err(err)?
                 .label(r.summary.method.clone())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
@@ -121,8 +121,10 @@ fn per_joint_draw(
     let areas = body.split_evenly((rows, cols));
     for (i, area) in areas.iter().enumerate().take(n) {
         let joint = &model.joints[i];
+        // Torques are the physical joints' (virtual joints carry none): their position among them.
+        let physical = (!joint.is_virtual).then(|| model.joints[..i].iter().filter(|j| !j.is_virtual).count());
         let value = |r: &brace_control::simulation::Record| match quantity {
-            Quantity::Torque => r.tau[i],
+            Quantity::Torque => physical.and_then(|k| r.outputs.tau.get(k).copied()).unwrap_or(0.0),
             Quantity::Angle => r.q[i],
         };
         let limits: Vec<f64> = match quantity {

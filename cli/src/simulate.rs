@@ -5,7 +5,7 @@ use crate::{outln, plots};
 use brace_control::controllers::Method;
 use brace_control::scenario::Scenario;
 use brace_control::simulation::{simulate_with, SimulationResult, Summary};
-use brace_control::timeseries::CsvWriter;
+use brace_control::timeseries::{Columns, CsvWriter};
 use clap::Args;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
@@ -90,7 +90,8 @@ impl Progress {
 /// Runs one method, streaming its rows into `csv` (written atomically; removed if the run fails).
 fn run_one(scenario: &Scenario, method: Method, csv: &Path, progress: impl FnMut(f64)) -> Result<SimulationResult, String> {
     let file = AtomicFile::create(csv)?;
-    let mut writer = CsvWriter::new(file, &scenario.model).map_err(|e| format!("{}: cannot write: {e}", csv.display()))?;
+    let columns = Columns::new(scenario, method).map_err(|e| e.to_string())?;
+    let mut writer = CsvWriter::new(file, columns).map_err(|e| format!("{}: cannot write: {e}", csv.display()))?;
     let result = simulate_with(scenario, method, progress, |record| {
         writer.write(record).map_err(|e| format!("{}: cannot write: {e}", csv.display()))
     })

@@ -190,7 +190,7 @@ fn summary_torque_rate_matches_the_recorded_torques() {
     let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let taus: Vec<usize> = (0..header.len()).filter(|&i| header[i].starts_with("tau_") && !header[i].starts_with("tau_R_")).collect();
+    let taus: Vec<usize> = (0..header.len()).filter(|&i| header[i].starts_with("tau.")).collect();
     let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
     assert_eq!(rows.len(), 1500);
     let (mut best, mut joint, mut time) = (0.0, "", 0.0);
@@ -230,7 +230,7 @@ fn simulate_writes_timeseries_summary_and_plots() {
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert_eq!(header[0], "t");
     for column in
-        ["q_joint1", "qd_virtual_joint9", "tau_joint6", "tau_R_joint2", "h", "sum_abs_tau", "position_error_m", "orientation_error_rad"]
+        ["q.joint1", "qd_virtual.virtual_joint9", "tau.joint6", "tau_R.joint2", "h", "sum_abs_tau", "position_error", "orientation_error", "status"]
     {
         assert!(header.contains(&column), "timeseries.csv lacks {column}");
     }

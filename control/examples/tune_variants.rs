@@ -67,16 +67,16 @@ fn main() {
                 let row: Vec<String> = std::iter::once(rec.time)
                     .chain(rec.q.iter().copied())
                     .chain(rec.qd.iter().copied())
-                    .chain(rec.tau.iter().copied())
+                    .chain(rec.outputs.tau.iter().copied())
                     .chain([
-                        rec.position_error,
-                        rec.orientation_error,
-                        rec.null_space_velocity,
-                        rec.min_singular_value,
-                        rec.sum_abs_tau,
-                        rec.torque_cost,
+                        rec.outputs.position_error,
+                        rec.outputs.orientation_error,
+                        rec.outputs.null_space_velocity,
+                        rec.outputs.min_singular_value,
+                        rec.outputs.sum_abs_tau,
+                        rec.outputs.torque_cost,
                     ])
-                    .chain(rec.tau_external.iter().copied())
+                    .chain(rec.outputs.tau_external.iter().copied())
                     .map(|v| format!("{v:.6e}"))
                     .collect();
                 writeln!(f, "{}", row.join(",")).unwrap();

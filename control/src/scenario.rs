@@ -206,10 +206,7 @@ fn default_limit_switch() -> String {
     "smooth".into()
 }
 fn default_limit_blend_time() -> f64 {
-    match crate::controllers::LimitSwitch::default() {
-        crate::controllers::LimitSwitch::Smooth { time } => time,
-        crate::controllers::LimitSwitch::Literal => 0.05,
-    }
+    crate::weighting::DEFAULT_LIMIT_BLEND_TIME
 }
 
 /// `[timing]`.
@@ -507,8 +504,9 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
         }
     };
     let blend_time = at_least(path, "controller.limit_blend_time", c.limit_blend_time, 0.0, true)?;
+    params.limit_blend_time = blend_time;
     params.limit_switch = match c.limit_switch.as_str() {
-        "smooth" => crate::controllers::LimitSwitch::Smooth { time: blend_time },
+        "smooth" => crate::controllers::LimitSwitch::Smooth,
         "literal" => crate::controllers::LimitSwitch::Literal,
         other => return Err(field("controller.limit_switch", format!("expected \"smooth\" or \"literal\", got \"{}\"", short(other)))),
     };

@@ -8,7 +8,7 @@
 use crate::controllers::{ControlError, Method};
 use crate::limits;
 use crate::plant::Plant;
-use crate::runtime::{Runtime, RuntimeError, RuntimeOptions};
+use crate::runtime::{Runtime, RuntimeError, RuntimeOptions, RuntimeOutputs};
 use crate::scenario::Scenario;
 use crate::torque_rate::TorqueRateMeter;
 use crate::trajectory::orientation_error;
@@ -16,31 +16,18 @@ use crate::{forward_kinematics, frame_pose, Data};
 use serde::Serialize;
 use std::time::Instant;
 
-/// One recorded instant.
+/// One recorded instant: the closed loop's joint state and the runtime's outputs at a control step.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Record {
     /// Time (s).
     pub time: f64,
-    /// Joint positions.
+    /// Joint positions, every joint of the model: the plant's physical joints, the runtime's
+    /// virtual joints.
     pub q: Vec<f64>,
-    /// Joint velocities.
+    /// Joint velocities, as `q`.
     pub qd: Vec<f64>,
-    /// Joint torques.
-    pub tau: Vec<f64>,
-    /// tau_R (eq. 11).
-    pub tau_external: Vec<f64>,
-    /// h (eq. 28).
-    pub torque_cost: f64,
-    /// sum_i |tau_i|.
-    pub sum_abs_tau: f64,
-    /// Task position error (m).
-    pub position_error: f64,
-    /// Task orientation error (rad).
-    pub orientation_error: f64,
-    /// |N qd| (rad/s).
-    pub null_space_velocity: f64,
-    /// Smallest singular value of the task Jacobian.
-    pub min_singular_value: f64,
+    /// What the runtime answered at this step (torques of the physical joints, diagnostics).
+    pub outputs: RuntimeOutputs,
 }
 
 /// A joint that went past a limit.
@@ -215,36 +202,33 @@ impl PlotRows {
     }
 }
 
-/// What the last good step looked like, for saying why a later one failed.
+/// What the last good step looked like, for saying why a later one failed: its row (every step's,
+/// not only the recorded ones) and the reference position.
 struct LastGood {
-    q: Vec<f64>,
-    qd: Vec<f64>,
-    tau_external: Vec<f64>,
-    position_error: f64,
-    min_singular_value: f64,
+    row: Record,
     reference: nalgebra::Vector3<f64>,
 }
 
 /// "; joint 'x' ...; likely cause: ..." from the failing joint (if known) and the last good state.
-fn diagnose(scenario: &Scenario, joint: Option<usize>, last: &LastGood) -> String {
+fn diagnose(scenario: &Scenario, physical: &[usize], joint: Option<usize>, last: &LastGood) -> String {
     let model = &scenario.model;
+    let (q, qd, o) = (&last.row.q, &last.row.qd, &last.row.outputs);
     let mut out = String::new();
     if let Some(j) = joint.filter(|&j| j < model.nv()) {
-        out.push_str(&format!("; joint '{}' (q = {:.4e}, qd = {:.4e} at the last good step)", model.joints[j].name, last.q[j], last.qd[j]));
+        out.push_str(&format!("; joint '{}' (q = {:.4e}, qd = {:.4e} at the last good step)", model.joints[j].name, q[j], qd[j]));
     }
     let mut causes = Vec::new();
     // The load: tau_R against each real joint's effort limit.
-    let overload = model
-        .joints
+    let overload = physical
         .iter()
-        .enumerate()
-        .filter(|(_, jt)| !jt.is_virtual && jt.limits.effort > 0.0 && jt.limits.effort.is_finite())
-        .map(|(i, jt)| (i, last.tau_external[i].abs() / jt.limits.effort))
-        .max_by(|a, b| a.1.total_cmp(&b.1));
-    if let Some((i, factor)) = overload.filter(|(_, f)| *f > 2.0) {
+        .zip(&o.tau_external)
+        .map(|(&i, t)| (i, t.abs(), &model.joints[i]))
+        .filter(|(_, _, jt)| jt.limits.effort > 0.0 && jt.limits.effort.is_finite())
+        .map(|(i, t, jt)| (i, t, t / jt.limits.effort))
+        .max_by(|a, b| a.2.total_cmp(&b.2));
+    if let Some((i, needed, factor)) = overload.filter(|(_, _, f)| *f > 2.0) {
         causes.push(format!(
-            "the load exceeds the joint torques: wrench.force needs |tau_R| = {:.4e} N m at joint '{}', {factor:.3e} times its effort limit {} N m",
-            last.tau_external[i].abs(),
+            "the load exceeds the joint torques: wrench.force needs |tau_R| = {needed:.4e} N m at joint '{}', {factor:.3e} times its effort limit {} N m",
             model.joints[i].name,
             model.joints[i].limits.effort
         ));
@@ -254,10 +238,10 @@ fn diagnose(scenario: &Scenario, joint: Option<usize>, last: &LastGood) -> Strin
     let distance = last.reference.norm();
     if distance > reach {
         causes.push(format!("the task left the workspace: the reference is {distance:.4} m from the base, beyond the arm's reach of {reach:.4} m (waypoints)"));
-    } else if last.position_error > 0.01 && last.min_singular_value < scenario.params.singularity_damping.threshold.max(1e-3) {
+    } else if o.position_error > 0.01 && o.min_singular_value < scenario.params.singularity_damping.threshold.max(1e-3) {
         causes.push(format!(
             "the task left the workspace: position error {:.4} m at a singularity (smallest singular value of J {:.3e}); a waypoint is probably out of reach",
-            last.position_error, last.min_singular_value
+            o.position_error, o.min_singular_value
         ));
     }
     // The motion: joints far beyond their velocity limits mean the loop diverged.
@@ -266,12 +250,12 @@ fn diagnose(scenario: &Scenario, joint: Option<usize>, last: &LastGood) -> Strin
         .iter()
         .enumerate()
         .filter(|(_, jt)| jt.limits.velocity.is_finite() && jt.limits.velocity > 0.0)
-        .map(|(i, jt)| (i, last.qd[i].abs() / jt.limits.velocity))
+        .map(|(i, jt)| (i, qd[i].abs() / jt.limits.velocity))
         .max_by(|a, b| a.1.total_cmp(&b.1));
     if let Some((i, factor)) = fastest.filter(|(_, f)| *f > 10.0) {
         causes.push(format!(
             "the motion diverged: joint '{}' moved at {:.4e}, {factor:.3e} times its velocity limit; the control rate ({} Hz) or plant rate ({} Hz) may be too low for the gains, the damping and the load",
-            model.joints[i].name, last.qd[i], scenario.control_rate, scenario.plant_rate
+            model.joints[i].name, qd[i], scenario.control_rate, scenario.plant_rate
         ));
     }
     if causes.is_empty() {
@@ -301,14 +285,6 @@ pub fn simulate_with<E: std::fmt::Display>(
     let size = limits::run_size(scenario.duration, scenario.control_rate, scenario.plant_rate, scenario.record_rate)
         .map_err(|e| SimulationError::Limits { field: e.field, problem: e.problem })?;
     let zeros = vec![0.0; n];
-    let mut last = LastGood {
-        q: scenario.q0.clone(),
-        qd: zeros.clone(),
-        tau_external: zeros.clone(),
-        position_error: 0.0,
-        min_singular_value: f64::INFINITY,
-        reference: scenario.trajectory.sample(0.0).position,
-    };
     // The runtime runs the controller on `controller_model` (scenario.controller_model).
     let _ = controller_model;
     let mut runtime = Runtime::new(scenario, RuntimeOptions::new(method)).map_err(|e| match e {
@@ -316,6 +292,10 @@ pub fn simulate_with<E: std::fmt::Display>(
         other => SimulationError::Runtime { method, step: 0, time: 0.0, source: other },
     })?;
     let physical = runtime.physical_indices().to_vec();
+    let mut last = LastGood {
+        row: Record { time: 0.0, q: scenario.q0.clone(), qd: zeros.clone(), outputs: runtime.last_outputs().clone() },
+        reference: scenario.trajectory.sample(0.0).position,
+    };
     let virtual_index = runtime.virtual_indices().to_vec();
     let mut plant = Plant::new(plant_model, &scenario.q0, &zeros, scenario.plant_wrench, scenario.integrator, scenario.plant_rate)
         .map_err(|source| SimulationError::Plant { method, step: 0, time: 0.0, source, diagnosis: String::new() })?;
@@ -325,19 +305,6 @@ pub fn simulate_with<E: std::fmt::Display>(
     let (mut q_in, mut qd_in) = (vec![0.0; physical.len()], vec![0.0; physical.len()]);
     let mut tau = nalgebra::DVector::zeros(n);
     let mut torque_rate = TorqueRateMeter::new(n);
-    let mut record = Record {
-        time: 0.0,
-        q: zeros.clone(),
-        qd: zeros.clone(),
-        tau: zeros.clone(),
-        tau_external: zeros.clone(),
-        torque_cost: 0.0,
-        sum_abs_tau: 0.0,
-        position_error: 0.0,
-        orientation_error: 0.0,
-        null_space_velocity: 0.0,
-        min_singular_value: 0.0,
-    };
     let mut plot = PlotRows { rows: Vec::new(), stride: 1, seen: 0 };
     let mut summary = Summary {
         method: method.name().to_string(),
@@ -383,7 +350,7 @@ pub fn simulate_with<E: std::fmt::Display>(
                 _ => None,
             };
             last.reference = reference.position;
-            let diagnosis = diagnose(scenario, joint, &last);
+            let diagnosis = diagnose(scenario, &physical, joint, &last);
             return Err(SimulationError::Control { method, step: k, time, source, diagnosis });
         }
         let out = runtime.last_outputs();
@@ -407,48 +374,27 @@ pub fn simulate_with<E: std::fmt::Display>(
         summary.max_null_space_velocity = summary.max_null_space_velocity.max(out.null_space_velocity);
         // The physical state from the plant, the virtual joints from the runtime.
         let virtual_state = runtime.virtual_state();
-        if k % record_every == 0 || k + 1 == steps {
-            record.time = time;
-            record.q.copy_from_slice(plant.q.as_slice());
-            record.qd.copy_from_slice(plant.qd.as_slice());
-            record.tau.copy_from_slice(tau.as_slice());
-            record.tau_external.fill(0.0);
-            for (v, &i) in virtual_index.iter().enumerate() {
-                record.q[i] = virtual_state.q[v];
-                record.qd[i] = virtual_state.qd[v];
-            }
-            for (j, &i) in physical.iter().enumerate() {
-                record.tau_external[i] = out.tau_external[j];
-            }
-            record.torque_cost = out.torque_cost;
-            record.sum_abs_tau = sum_abs_tau;
-            record.position_error = out.position_error;
-            record.orientation_error = out.orientation_error;
-            record.null_space_velocity = out.null_space_velocity;
-            record.min_singular_value = out.min_singular_value;
-            sink(&record).map_err(|e| SimulationError::Sink { method, time, message: e.to_string() })?;
-            plot.push(&record);
-        }
-        last.q.copy_from_slice(plant.q.as_slice());
-        last.qd.copy_from_slice(plant.qd.as_slice());
+        let row = &mut last.row;
+        row.time = time;
+        row.q.copy_from_slice(plant.q.as_slice());
+        row.qd.copy_from_slice(plant.qd.as_slice());
         for (v, &i) in virtual_index.iter().enumerate() {
-            last.q[i] = virtual_state.q[v];
-            last.qd[i] = virtual_state.qd[v];
+            row.q[i] = virtual_state.q[v];
+            row.qd[i] = virtual_state.qd[v];
         }
-        last.tau_external.fill(0.0);
-        for (j, &i) in physical.iter().enumerate() {
-            last.tau_external[i] = out.tau_external[j];
-        }
-        last.position_error = out.position_error;
-        last.min_singular_value = out.min_singular_value;
+        row.outputs.copy_from(out);
         last.reference = reference.position;
+        if k % record_every == 0 || k + 1 == steps {
+            sink(&last.row).map_err(|e| SimulationError::Sink { method, time, message: e.to_string() })?;
+            plot.push(&last.row);
+        }
         let plant_step = plant.advance(plant_model, &tau, dt);
         if let Err(source) = plant_step {
             let joint = match source {
                 crate::ModelError::NonFinite { index, .. } => Some(index),
                 _ => None,
             };
-            let diagnosis = diagnose(scenario, joint, &last);
+            let diagnosis = diagnose(scenario, &physical, joint, &last);
             return Err(SimulationError::Plant { method, step: k, time, source, diagnosis });
         }
         runtime.advance(time, dt).map_err(|e| match e {
@@ -466,8 +412,8 @@ pub fn simulate_with<E: std::fmt::Display>(
             progress(k as f64 / steps as f64);
         }
     }
-    if plot.rows.last().map(|r| r.time) != Some(record.time) {
-        plot.rows.push(record.clone());
+    if plot.rows.last().map(|r| r.time) != Some(last.row.time) {
+        plot.rows.push(last.row.clone());
     }
     // The state the last torque led to counts too: a run of few long steps must not report the
     // (small) error it started with.

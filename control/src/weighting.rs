@@ -61,26 +61,22 @@ impl WeightingRule {
 }
 
 /// How the eq. (34) test turns a joint's limit term on and off.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum LimitSwitch {
     /// The paper's rule: `W_ii = M_ii + |d(q_i)|` while the joint approaches its nearer limit, `M_ii`
     /// otherwise. `W` jumps whenever a joint's velocity changes sign.
     Literal,
     /// `W_ii = M_ii + s_i |d(q_i)|` with the blend `s_i` following the eq. (34) test (0 or 1)
-    /// through a critically damped second-order filter of time constant `time` (s): `s_i` and its
-    /// rate are continuous in time, so `W` changes with bounded rate and acceleration.
-    Smooth {
-        /// Filter time constant `T = 1/omega` (s); `s` covers 90% of a switch in about `3.9 T`.
-        time: f64,
-    },
+    /// through a critically damped second-order filter of time constant `T`
+    /// ([`crate::controllers::ControllerParams::limit_blend_time`], s): `s_i` and its rate are
+    /// continuous in time, so `W` changes with bounded rate and acceleration; `s` covers 90% of a
+    /// switch in about `3.9 T`. The default.
+    #[default]
+    Smooth,
 }
 
-impl Default for LimitSwitch {
-    /// [`LimitSwitch::Smooth`] with `T = 0.05 s`.
-    fn default() -> Self {
-        LimitSwitch::Smooth { time: 0.05 }
-    }
-}
+/// The default time constant of [`LimitSwitch::Smooth`] (s).
+pub const DEFAULT_LIMIT_BLEND_TIME: f64 = 0.05;
 
 /// The eq. (34) test of every joint into `approaching` (n): [`approaching_limit`].
 pub fn approach_pattern(model: &Model, q: &[f64], qd: &[f64], approaching: &mut [bool]) {

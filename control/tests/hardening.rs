@@ -191,13 +191,17 @@ fn simulate_streams_every_row_and_keeps_a_bounded_plot_copy() {
     assert!(err.contains("disk full") && err.contains("mke-damped"), "{err}");
     // The CSV columns: one header, one line per row, as many values as columns.
     let short = blasting(short).unwrap();
-    let mut writer = brace_control::timeseries::CsvWriter::new(Vec::new(), &short.model).unwrap();
+    let columns = brace_control::timeseries::Columns::new(&short, Method::Proposed).unwrap();
+    let mut writer = brace_control::timeseries::CsvWriter::new(Vec::new(), columns).unwrap();
     simulate_with(&short, Method::Proposed, |_| {}, |r| writer.write(r)).unwrap();
     let text = String::from_utf8(writer.finish().unwrap()).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 152);
     let columns = lines[0].split(',').count();
-    assert_eq!(columns, 1 + 4 * 9 + 6);
+    // t; q, qd, tau, tau_R, saturated, rate_limited of the 6 physical joints; 7 scalars;
+    // q_virtual, qd_virtual, virtual_limit_excursion of the 3 virtual joints; status.
+    assert_eq!(columns, 1 + 6 * 6 + 7 + 3 * 3 + 1);
+    assert!(lines[0].starts_with("t,q.joint1,"), "{}", lines[0]);
     assert!(lines.iter().all(|l| l.split(',').count() == columns));
 }
 

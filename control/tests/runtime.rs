@@ -68,10 +68,10 @@ fn closed_loop_reproduces_simulate_bit_for_bit() {
                 for (j, &i) in physical.iter().enumerate() {
                     assert_eq!(
                         tau[j].to_bits(),
-                        record.tau[i].to_bits(),
+                        record.outputs.tau[j].to_bits(),
                         "{name} {method} step {k} joint {i}: {} vs {}",
                         tau[j],
-                        record.tau[i]
+                        record.outputs.tau[j]
                     );
                 }
                 // The virtual joints the runtime integrated are where simulate's plant had them.
@@ -249,7 +249,7 @@ fn foreign_or_corrupt_snapshots_are_refused_and_change_nothing() {
     bad.tunables.push(("kp.x".into(), -1.0));
     assert!(matches!(rt.restore(&bad), Err(RuntimeError::Snapshot(m)) if m.contains("kp.x")));
     let mut bad = before.clone();
-    bad.q[2] = f64::NAN;
+    bad.state.q[2] = f64::NAN;
     assert!(rt.restore(&bad).is_err());
     let bytes = before.to_bytes();
     assert!(RuntimeSnapshot::from_bytes(&bytes[..bytes.len() - 5]).is_err());

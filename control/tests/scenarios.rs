@@ -183,7 +183,8 @@ fn options_beyond_the_paper_load_and_take_effect() {
     // The literal eq. (34) switch loads and changes the run; the smooth one is the default.
     let literal = load_variant(|s| short(s).replace("beta = 2.0", "beta = 2.0\nlimit_switch = \"literal\"")).unwrap();
     assert_eq!(literal.params.limit_switch, brace_control::controllers::LimitSwitch::Literal);
-    assert_eq!(plain.params.limit_switch, brace_control::controllers::LimitSwitch::Smooth { time: 0.05 });
+    assert_eq!(plain.params.limit_switch, brace_control::controllers::LimitSwitch::Smooth);
+    assert_eq!(plain.params.limit_blend_time, 0.05);
     assert_eq!(plain.params.limit_guard, None);
     let guarded = load_variant(|s| short(s).replace("beta = 2.0", "beta = 2.0\nlimit_guard_band = 0.25\nlimit_guard_speed = 1.0")).unwrap();
     assert_eq!(guarded.params.limit_guard, Some(brace_control::controllers::LimitGuard { band: 0.25, speed: 1.0 }));
@@ -192,7 +193,8 @@ fn options_beyond_the_paper_load_and_take_effect() {
     assert_eq!(integral.params.null_space_integral_gain, 25.0);
     assert_ne!(base.mean_sum_abs_tau, run(&integral).mean_sum_abs_tau, "the null-space integral changed nothing");
     let slow = load_variant(|s| short(s).replace("beta = 2.0", "beta = 2.0\nlimit_blend_time = 0.2")).unwrap();
-    assert_eq!(slow.params.limit_switch, brace_control::controllers::LimitSwitch::Smooth { time: 0.2 });
+    assert_eq!(slow.params.limit_switch, brace_control::controllers::LimitSwitch::Smooth);
+    assert_eq!(slow.params.limit_blend_time, 0.2);
     let (lit, sl) = (run(&literal), run(&slow));
     assert_ne!(base.mean_sum_abs_tau, lit.mean_sum_abs_tau, "the literal switch changed nothing");
     assert_ne!(base.mean_sum_abs_tau, sl.mean_sum_abs_tau, "the blend time changed nothing");

@@ -63,8 +63,8 @@ fn lockstep(name: &str, method: Method) {
         }
         if k % record_every == 0 || k + 1 == steps {
             let record = reference.records.iter().find(|r| (r.time - k as f64 * dt).abs() < 0.25 * dt).expect("a record at this step");
-            for (c, &i) in physical.iter().enumerate() {
-                let d = (record.tau[i] - command.effort[c]).abs();
+            for c in 0..physical.len() {
+                let d = (record.outputs.tau[c] - command.effort[c]).abs();
                 worst = worst.max(d);
                 assert!(
                     d <= 1e-9,
@@ -72,11 +72,11 @@ fn lockstep(name: &str, method: Method) {
                     record.time,
                     names[c],
                     command.effort[c],
-                    record.tau[i]
+                    record.outputs.tau[c]
                 );
-                assert!((record.tau_external[i] - command.tau_r[c]).abs() <= 1e-9);
+                assert!((record.outputs.tau_external[c] - command.tau_r[c]).abs() <= 1e-9);
             }
-            assert!((record.torque_cost - command.h).abs() <= 1e-9 * record.torque_cost.abs().max(1.0));
+            assert!((record.outputs.torque_cost - command.h).abs() <= 1e-9 * record.outputs.torque_cost.abs().max(1.0));
             compared += 1;
         }
         plant.advance(&scenario.plant_model, &tau, dt).unwrap();

@@ -499,18 +499,13 @@ impl Instance {
                 (Causality::Output, _) => {
                     return self.fail(Status::Error, &format!("{function}: '{}' is an output and cannot be set; nothing was set", v.name))
                 }
-                (Causality::Parameter, VariableKind::Parameter(p)) => {
+                (Causality::Parameter, _) => {
                     if !before_init && v.variability != Variability::Tunable {
                         return self.fail(Status::Error, &format!("{function}: '{}' is a fixed parameter: it can only be set before fmi2ExitInitializationMode (state is {}); nothing was set", v.name, self.state.name()));
                     }
-                    let (min, max) = brace_control::runtime::variables::parameter_bounds(p);
-                    let integral = !matches!(v.ty, VariableType::Real);
-                    if value < min || value > max || (integral && value.fract() != 0.0) {
-                        return self
-                            .fail(Status::Error, &format!("{function}: {} = {value} is outside [{min}, {max}]; nothing was set", v.name));
-                    }
+                    // Bounds and the controller's own checks are the runtime's (Runtime::new for
+                    // the overrides, Runtime::set_tunables after initialisation).
                     rebuild |= before_init;
-                    let _ = p;
                 }
                 _ => {}
             }
@@ -529,19 +524,27 @@ impl Instance {
                 return s;
             }
         }
+        if !rebuild {
+            // Tunables after initialisation: all of this call's at once, checked before any is applied.
+            let tunables: Vec<(String, f64)> = vrs
+                .iter()
+                .enumerate()
+                .filter_map(|(i, &vr)| {
+                    let v = self.runtime.variables().by_reference(vr)?;
+                    (v.causality == Causality::Parameter).then(|| (v.name.clone(), read(i)))
+                })
+                .collect();
+            let changes: Vec<(&str, f64)> = tunables.iter().map(|(n, x)| (n.as_str(), *x)).collect();
+            if let Err(e) = self.runtime.set_tunables(&changes) {
+                return self.fail(Status::Error, &format!("{function}: {e}; nothing was set"));
+            }
+        }
         for (i, &vr) in vrs.iter().enumerate() {
-            let value = read(i);
             let kind = self.runtime.variables().by_reference(vr).expect("checked above").kind;
-            let result = match kind {
-                VariableKind::Parameter(_) if rebuild => Ok(()),
-                VariableKind::Parameter(_) => {
-                    let name = self.runtime.variables().by_reference(vr).expect("checked above").name.clone();
-                    self.runtime.set_tunable(&name, value)
+            if !matches!(kind, VariableKind::Parameter(_)) {
+                if let Err(e) = self.runtime.set_input(vr, read(i)) {
+                    return self.fail(Status::Error, &format!("{function}: value reference {vr}: {e}"));
                 }
-                _ => self.runtime.set_input(vr, value),
-            };
-            if let Err(e) = result {
-                return self.fail(Status::Error, &format!("{function}: value reference {vr}: {e}"));
             }
         }
         self.show_last = false;

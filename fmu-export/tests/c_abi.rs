@@ -89,8 +89,8 @@ fn reproduces_simulate(duration: Option<f64>) {
             assert_eq!(records.len(), (s.duration * s.control_rate).round() as usize);
             for (k, (record, row)) in records.iter().zip(&rows).enumerate() {
                 for (j, &i) in io.physical.iter().enumerate() {
-                    let e = (record.tau[i] - row[j]).abs();
-                    assert!(e <= 1e-9, "{name} {method} step {k} joint {i}: simulate {} FMU {}", record.tau[i], row[j]);
+                    let e = (record.outputs.tau[j] - row[j]).abs();
+                    assert!(e <= 1e-9, "{name} {method} step {k} joint {i}: simulate {} FMU {}", record.outputs.tau[j], row[j]);
                     worst = worst.max(e);
                 }
             }

@@ -6,7 +6,8 @@
 //! on no input at a communication point (they are integrated state).
 
 use crate::structured_name;
-use brace_control::runtime::variables::{causality_name, variability_name, OutputKey, UNITS};
+use brace_control::runtime::declare::Access;
+use brace_control::runtime::variables::{causality_name, variability_name, InputGroup, UNITS};
 use brace_control::runtime::{Causality, Runtime, Variable, VariableKind, VariableTable, VariableType};
 use brace_control::scenario::Scenario;
 use std::fmt::Write as _;
@@ -28,36 +29,29 @@ pub fn xml_escape(s: &str) -> String {
     out
 }
 
-/// The declared type name of an enumeration (its items identify it).
-fn enumeration_type(items: &[&str]) -> &'static str {
-    if items.contains(&"proposed") {
-        "Method"
-    } else {
-        "Status"
-    }
+/// The declared type name of an enumeration: its declaration's name in CamelCase (`method` is
+/// `Method`, `limit_switch` is `LimitSwitch`).
+fn enumeration_type(v: &Variable) -> String {
+    v.declaration.name.split(['_', '.']).map(|w| w[..1].to_uppercase() + &w[1..]).collect()
 }
 
-/// Which kinds of input an output is computed from.
-fn depends_on(key: OutputKey, input: VariableKind) -> bool {
-    use VariableKind::*;
-    let (q, qd, wrench, reference) =
-        (matches!(input, Q(_)), matches!(input, Qd(_)), matches!(input, Wrench(_)), matches!(input, Reference(_)));
-    match key {
-        OutputKey::QVirtual(_) | OutputKey::QdVirtual(_) | OutputKey::VirtualLimitExcursion(_) => false,
-        OutputKey::TauExternal(_) | OutputKey::TorqueCost => q || wrench,
-        OutputKey::PositionError | OutputKey::OrientationError => q || reference,
-        OutputKey::NullSpaceVelocity => q || qd,
-        OutputKey::MinSingularValue | OutputKey::SingularityDamping => q,
-        OutputKey::Tau(_) | OutputKey::SumAbsTau | OutputKey::Status => q || qd || wrench || reference,
-    }
+/// Whether an output is computed from this input (its declaration lists the input's group).
+fn depends_on(output: &Variable, input: VariableKind) -> bool {
+    let group = match input {
+        VariableKind::Q(_) => InputGroup::Position,
+        VariableKind::Qd(_) => InputGroup::Velocity,
+        VariableKind::Wrench(_) => InputGroup::Wrench,
+        VariableKind::Reference(_) => InputGroup::Reference,
+        VariableKind::Output(_) | VariableKind::Parameter(_) => return false,
+    };
+    matches!(output.declaration.access, Access::Output { depends, .. } if depends.contains(&group))
 }
 
 fn unknowns(table: &VariableTable) -> String {
     let inputs: Vec<&Variable> = table.inputs().collect();
     let mut s = String::new();
     for v in table.outputs() {
-        let VariableKind::Output(key) = v.kind else { continue };
-        let deps: Vec<String> = inputs.iter().filter(|i| depends_on(key, i.kind)).map(|i| (i.value_reference + 1).to_string()).collect();
+        let deps: Vec<String> = inputs.iter().filter(|i| depends_on(v, i.kind)).map(|i| (i.value_reference + 1).to_string()).collect();
         let kinds = vec!["dependent"; deps.len()].join(" ");
         let _ = writeln!(
             s,
@@ -106,16 +100,17 @@ pub fn model_description(runtime: &Runtime, scenario: &Scenario, model_identifie
         let _ = writeln!(s, "    <Unit name=\"{}\">\n      <BaseUnit{base}/>\n    </Unit>", xml_escape(name));
     }
     s.push_str("  </UnitDefinitions>\n  <TypeDefinitions>\n");
-    let mut enums: Vec<&'static [&'static str]> = Vec::new();
+    let mut enums: Vec<(String, &'static [&'static str])> = Vec::new();
     for v in table.iter() {
         if let VariableType::Enumeration(items) = v.ty {
-            if !enums.contains(&items) {
-                enums.push(items);
+            let name = enumeration_type(v);
+            if !enums.iter().any(|(n, _)| *n == name) {
+                enums.push((name, items));
             }
         }
     }
-    for items in enums {
-        let _ = writeln!(s, "    <SimpleType name=\"{}\">\n      <Enumeration>", enumeration_type(items));
+    for (name, items) in enums {
+        let _ = writeln!(s, "    <SimpleType name=\"{name}\">\n      <Enumeration>");
         for (i, item) in items.iter().enumerate() {
             let _ = writeln!(s, "        <Item name=\"{}\" value=\"{}\"/>", xml_escape(item), i + 1);
         }
@@ -146,8 +141,8 @@ pub fn model_description(runtime: &Runtime, scenario: &Scenario, model_identifie
             variability_name(v.variability),
         );
         let mut attrs = String::new();
-        if let VariableType::Enumeration(items) = v.ty {
-            let _ = write!(attrs, " declaredType=\"{}\"", enumeration_type(items));
+        if let VariableType::Enumeration(_) = v.ty {
+            let _ = write!(attrs, " declaredType=\"{}\"", enumeration_type(v));
         }
         if let Some(x) = v.start {
             match v.ty {

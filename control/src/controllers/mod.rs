@@ -130,6 +130,8 @@ pub struct ControllerParams {
     /// [`LimitSwitch::Smooth`], blends it in and out over time; [`LimitSwitch::Literal`] is the
     /// paper's on/off rule, which chatters when a joint's velocity changes sign (docs/method.md).
     pub limit_switch: LimitSwitch,
+    /// Time constant `T` of the smooth switch (s, > 0; [`LimitSwitch::Smooth`]).
+    pub limit_blend_time: f64,
     /// The weight of a payload body that the controller's model carries (its inertia in `M` and
     /// `c`) while `wrench` (`F_R`) already holds that weight: `m g` at the body's centre of mass
     /// ([`crate::payload::PayloadBody::weight`]), cancelled in the torque so it is not counted
@@ -179,6 +181,7 @@ impl ControllerParams {
             null_velocity_limit: None,
             virtual_inertia: 1e-4,
             limit_switch: LimitSwitch::default(),
+            limit_blend_time: crate::weighting::DEFAULT_LIMIT_BLEND_TIME,
             carried_weight: None,
             limit_guard: None,
         }
@@ -266,9 +269,10 @@ impl ControllerParams {
         if !(self.virtual_inertia.is_finite() && self.virtual_inertia > 0.0) {
             return bad("virtual_inertia", format!("must be > 0, got {}", self.virtual_inertia));
         }
-        if let LimitSwitch::Smooth { time } = self.limit_switch {
+        if self.limit_switch == LimitSwitch::Smooth {
+            let time = self.limit_blend_time;
             if !(time.is_finite() && time > 0.0) {
-                return bad("limit_switch", format!("the blend time must be > 0 s, got {time}"));
+                return bad("limit_blend_time", format!("the blend time of limit_switch = smooth must be > 0 s, got {time}"));
             }
         }
         let d = self.singularity_damping;

@@ -152,7 +152,8 @@ impl NullSpaceCore {
         for i in 0..self.limit_pattern.len() {
             let target = if self.limit_pattern[i] { 1.0 } else { 0.0 };
             (self.limit_blend[i], self.limit_blend_rate[i]) = match c.params.limit_switch {
-                LimitSwitch::Smooth { time } if self.has_previous => {
+                LimitSwitch::Smooth if self.has_previous => {
+                    let time = c.params.limit_blend_time;
                     critically_damped_step(self.previous_limit_blend[i], self.previous_limit_blend_rate[i], target, 1.0 / time, dt)
                 }
                 _ => (target, 0.0),
@@ -213,7 +214,7 @@ impl NullSpaceCore {
         // through K_N. The smooth rule never switches W, so it always differences.
         // The -alpha2 M^-1 (c + tau_R) part of (31) enters through N_W, as in (25).
         let same_weighting =
-            matches!(c.params.limit_switch, LimitSwitch::Smooth { .. }) || self.limit_pattern == self.previous_limit_pattern;
+            c.params.limit_switch == LimitSwitch::Smooth || self.limit_pattern == self.previous_limit_pattern;
         // A repeated or much shorter step (an FMI event, a jittery service) would divide a small
         // change by a tiny dt: difference only over at least half a control period.
         let differentiate = self.has_previous && same_weighting && dt >= 0.5 * c.params.control_period;
