@@ -194,7 +194,8 @@ impl Runtime {
         };
         // Overrides first (so a bad one fails before anything is built), then the controller.
         let overrides = options.overrides.clone();
-        let (params, mut options) = params::apply_overrides(&table(&scenario.params, &options), &model, &scenario.params, &options, &overrides)?;
+        let (params, mut options) =
+            params::apply_overrides(&table(&scenario.params, &options), &model, &scenario.params, &options, &overrides)?;
         options.overrides = overrides;
         let controller = make_controller(options.method, &model, params).map_err(|e| RuntimeError::Setup(e.to_string()))?;
         let variables = table(controller.params(), &options);
@@ -333,7 +334,6 @@ impl Runtime {
         let excursions = &self.state.virtual_joints.max_excursion;
         self.virtual_names.iter().zip(excursions).filter(|(_, a)| **a > 0.0).map(|(n, a)| (n.clone(), *a)).collect()
     }
-
 }
 
 /// `[w, x, y, z]` of a rotation matrix.

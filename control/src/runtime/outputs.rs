@@ -28,6 +28,20 @@ impl Status {
         }
     }
 
+    /// The status of an item number of the `status` enumeration; anything but 1 or 2 is `Failed`.
+    pub fn from_value(value: f64) -> Status {
+        match value {
+            1.0 => Status::Ok,
+            2.0 => Status::SafetyActive,
+            _ => Status::Failed,
+        }
+    }
+
+    /// The status of an item name of the `status` enumeration.
+    pub fn from_name(name: &str) -> Option<Status> {
+        STATUS_ITEMS.iter().position(|&item| item == name).map(|i| Status::from_value(i as f64 + 1.0))
+    }
+
     /// Its name in [`STATUS_ITEMS`].
     pub fn name(self) -> &'static str {
         STATUS_ITEMS[self.value() as usize - 1]
@@ -69,7 +83,8 @@ pub struct RuntimeOutputs {
 }
 
 impl RuntimeOutputs {
-    pub(crate) fn new(physical: usize, virtual_joints: usize) -> Self {
+    /// Zero outputs (status ok) for this many physical and virtual joints.
+    pub fn new(physical: usize, virtual_joints: usize) -> Self {
         Self {
             tau: vec![0.0; physical],
             tau_external: vec![0.0; physical],
@@ -112,4 +127,3 @@ impl RuntimeOutputs {
         key.read(self)
     }
 }
-

@@ -173,6 +173,8 @@ pub enum Access {
     Output {
         /// Component value (Boolean 0/1, an enumeration its 1-based item).
         read: fn(&RuntimeOutputs, usize) -> f64,
+        /// Writes a component (what a client does when it decodes a command into outputs).
+        write: fn(&mut RuntimeOutputs, usize, f64),
         /// The inputs it depends on.
         depends: &'static [InputGroup],
     },
@@ -282,7 +284,14 @@ pub(crate) fn flag(x: bool) -> f64 {
     }
 }
 
-pub(crate) const fn input(name: &'static str, extent: Extent, unit: Unit, bounds: Option<(f64, f64)>, description: &'static str, access: Access) -> Declaration {
+pub(crate) const fn input(
+    name: &'static str,
+    extent: Extent,
+    unit: Unit,
+    bounds: Option<(f64, f64)>,
+    description: &'static str,
+    access: Access,
+) -> Declaration {
     Declaration {
         name,
         message_field: None,
@@ -304,6 +313,7 @@ pub(crate) const fn output(
     unit: Unit,
     description: &'static str,
     read: fn(&RuntimeOutputs, usize) -> f64,
+    write: fn(&mut RuntimeOutputs, usize, f64),
     depends: &'static [InputGroup],
 ) -> Declaration {
     Declaration {
@@ -317,7 +327,7 @@ pub(crate) const fn output(
         bounds: None,
         methods: ALL,
         description,
-        access: Access::Output { read, depends },
+        access: Access::Output { read, write, depends },
     }
 }
 
