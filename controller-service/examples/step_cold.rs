@@ -61,7 +61,7 @@ fn main() -> Result<(), String> {
             velocity: physical.iter().map(|&i| plant.qd[i]).collect(),
             wrench: None,
         };
-        let effort = &engine.accept(&state, false).map_err(|e| e.to_string())?.effort;
+        let effort = &engine.accept(&state, false).map_err(|e| e.to_string())?.outputs.tau;
         for (c, &i) in physical.iter().enumerate() {
             tau[i] = effort[c];
         }

@@ -32,7 +32,8 @@ use brace_control::controllers::Method;
 use brace_control::plant::Plant;
 use brace_control::runtime::RuntimeOptions;
 use brace_control::scenario::Scenario;
-use brace_service::codec::{attachment, read_attachment, Command, Format, JointState, MAX_PAYLOAD};
+use brace_service::codec::{attachment, read_attachment, Format, JointState, MAX_PAYLOAD};
+use brace_service::command::Command;
 use brace_service::engine::Engine;
 use brace_service::zconf;
 use clap::Args;
@@ -378,7 +379,7 @@ fn closed_loop(session: &Session, setup: &Setup, rate: f64, count: usize, echoes
             let at = Instant::now();
             let fmt = Format::of(Some(sample.encoding())).unwrap_or(format);
             if let Ok(c) = Command::decode(fmt, &sample.payload().to_bytes()) {
-                let _ = tx.send((c.seq, at, c.effort));
+                let _ = tx.send((c.seq, at, c.outputs.tau));
             }
         })
         .wait()

@@ -2,7 +2,8 @@
 //!
 //! * JSON (`application/json`, also `text/json` and the default `zenoh/bytes`): readable, for tools.
 //! * zenoh-ext serialization (`zenoh/serialized`): compact, the hot path; the tuple layouts are
-//!   [`STATE_TUPLE`], [`COMMAND_TUPLE`], [`REFERENCE_TUPLE`] and [`WRENCH_TUPLE`].
+//!   [`STATE_TUPLE`], [`REFERENCE_TUPLE`] and [`WRENCH_TUPLE`]; the command's is generated from the
+//!   runtime's declared outputs ([`crate::command::tuple`]).
 //!
 //! Every decoding error names the payload field. Sizes are bounded before anything is allocated:
 //! a payload of at most [`MAX_PAYLOAD`] bytes, at most [`MAX_JOINTS`] joints, names of at most
@@ -22,11 +23,6 @@ pub const MAX_NAME: usize = 256;
 /// The zenoh-ext layout of a state, as a Python type for `zenoh.ext.z_serialize`.
 pub const STATE_TUPLE: &str =
     "(Int64 stamp_ns, UInt64 seq, list[str] name, list[float] position, list[float] velocity, list[float] wrench)";
-/// The zenoh-ext layout of a command, as a Python type for `zenoh.ext.z_deserialize`.
-pub const COMMAND_TUPLE: &str = "(Int64 stamp_ns, UInt64 seq, list[str] name, list[float] effort, list[float] tau_R, float h, \
-float sum_abs_tau, float position_error, float orientation_error, float null_space_velocity, float min_singular_value, \
-float singularity_damping, list[float] q_virtual, list[str] saturated, list[str] rate_limited, list[float] qd_virtual)";
-
 /// The zenoh-ext layout of a target pose on `.../reference` (`twist`, `acceleration` empty when
 /// absent), as a Python type for `zenoh.ext.z_serialize`.
 pub const REFERENCE_TUPLE: &str =
@@ -216,115 +212,6 @@ impl JointState {
                 w.f64s(&self.velocity);
                 w.f64s(self.wrench.as_deref().unwrap_or(&[]));
                 w.bytes
-            }
-        }
-    }
-}
-
-/// A torque command: the controller's answer to one state.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Command {
-    /// The state's stamp (ns).
-    pub stamp_ns: i64,
-    /// The state's sequence number.
-    pub seq: u64,
-    /// Physical joint names, chain order.
-    pub name: Vec<String>,
-    /// Joint torques (N m or N), `name` order.
-    pub effort: Vec<f64>,
-    /// `tau_R = J^T R nu`, the part of the torque that holds the external wrench (N m), eq. (11).
-    #[serde(rename = "tau_R")]
-    pub tau_r: Vec<f64>,
-    /// Torque cost `h` (eq. 28).
-    pub h: f64,
-    /// `sum |tau_i|` (N m).
-    pub sum_abs_tau: f64,
-    /// Task position error (m).
-    pub position_error: f64,
-    /// Task orientation error (rad).
-    pub orientation_error: f64,
-    /// `|N qd|` (rad/s).
-    pub null_space_velocity: f64,
-    /// Smallest singular value of the task Jacobian (lower bound).
-    pub min_singular_value: f64,
-    /// DLS damping in use (eq. 7).
-    pub singularity_damping: f64,
-    /// Virtual joint positions (rad), in the order of the config's `virtual_joints`.
-    pub q_virtual: Vec<f64>,
-    /// Joints whose torque the safety layer clamped to the effort limit this step (empty when off).
-    pub saturated: Vec<String>,
-    /// Joints whose torque change the safety layer limited this step (empty when off).
-    pub rate_limited: Vec<String>,
-    /// Virtual joint velocities (rad/s), the controller's own state at the same instant as
-    /// `q_virtual`, same order. Last in the zenoh-ext tuple, so a reader of the earlier layout
-    /// finds every other field where it was.
-    pub qd_virtual: Vec<f64>,
-}
-
-impl Command {
-    /// Encodes into `out` (cleared first).
-    pub fn encode_into(&self, format: Format, out: &mut Vec<u8>) {
-        out.clear();
-        match format {
-            Format::Json => serde_json::to_writer(&mut *out, self).expect("a command serialises"),
-            Format::ZenohExt => {
-                let mut w = Writer { bytes: std::mem::take(out) };
-                w.i64(self.stamp_ns);
-                w.u64(self.seq);
-                w.strs(&self.name);
-                w.f64s(&self.effort);
-                w.f64s(&self.tau_r);
-                for v in [
-                    self.h,
-                    self.sum_abs_tau,
-                    self.position_error,
-                    self.orientation_error,
-                    self.null_space_velocity,
-                    self.min_singular_value,
-                    self.singularity_damping,
-                ] {
-                    w.f64(v);
-                }
-                w.f64s(&self.q_virtual);
-                w.strs(&self.saturated);
-                w.strs(&self.rate_limited);
-                w.f64s(&self.qd_virtual);
-                *out = w.bytes;
-            }
-        }
-    }
-
-    /// Decodes (for clients and tests).
-    pub fn decode(format: Format, bytes: &[u8]) -> Result<Command, FieldError> {
-        match format {
-            Format::Json => from_json(bytes),
-            Format::ZenohExt => {
-                let mut r = Reader::new(bytes);
-                let mut c = Command { stamp_ns: r.i64("stamp_ns")?, seq: r.u64("seq")?, ..Default::default() };
-                let n = r.len("name", MAX_JOINTS)?;
-                for i in 0..n {
-                    c.name.push(r.str_at("name", i, MAX_NAME)?.to_string());
-                }
-                r.f64s_into("effort", MAX_JOINTS, &mut c.effort)?;
-                r.f64s_into("tau_R", MAX_JOINTS, &mut c.tau_r)?;
-                c.h = r.f64("h")?;
-                c.sum_abs_tau = r.f64("sum_abs_tau")?;
-                c.position_error = r.f64("position_error")?;
-                c.orientation_error = r.f64("orientation_error")?;
-                c.null_space_velocity = r.f64("null_space_velocity")?;
-                c.min_singular_value = r.f64("min_singular_value")?;
-                c.singularity_damping = r.f64("singularity_damping")?;
-                r.f64s_into("q_virtual", MAX_JOINTS, &mut c.q_virtual)?;
-                for (field, list) in [("saturated", &mut c.saturated), ("rate_limited", &mut c.rate_limited)] {
-                    let n = r.len(field, MAX_JOINTS)?;
-                    for i in 0..n {
-                        list.push(r.str_at(field, i, MAX_NAME)?.to_string());
-                    }
-                }
-                r.f64s_into("qd_virtual", MAX_JOINTS, &mut c.qd_virtual)?;
-                r.finish()?;
-                Ok(c)
             }
         }
     }
@@ -533,75 +420,6 @@ mod tests {
         let s = state();
         let z = z_serialize(&(s.stamp_ns, s.seq, s.name.clone(), s.position.clone(), s.velocity.clone(), Vec::<f64>::new()));
         assert_eq!(z.to_bytes().as_ref(), s.encode(Format::ZenohExt).as_slice());
-    }
-
-    #[test]
-    fn command_zext_matches_z_serialize() {
-        let c = Command {
-            stamp_ns: 5,
-            seq: 9,
-            name: vec!["j".into()],
-            effort: vec![1.0],
-            tau_r: vec![2.0],
-            h: 3.0,
-            sum_abs_tau: 1.0,
-            position_error: 0.1,
-            orientation_error: 0.2,
-            null_space_velocity: 0.3,
-            min_singular_value: 0.4,
-            singularity_damping: 0.0,
-            q_virtual: vec![0.5, 0.6],
-            saturated: vec![],
-            rate_limited: vec!["j".into()],
-            qd_virtual: vec![-0.7, 0.8],
-        };
-        let mut bytes = Vec::new();
-        c.encode_into(Format::ZenohExt, &mut bytes);
-        let z = z_serialize(&(
-            5i64,
-            9u64,
-            vec!["j".to_string()],
-            vec![1.0f64],
-            vec![2.0f64],
-            3.0f64,
-            1.0f64,
-            0.1f64,
-            0.2f64,
-            0.3f64,
-            0.4f64,
-            0.0f64,
-            vec![0.5f64, 0.6],
-            Vec::<String>::new(),
-            vec!["j".to_string()],
-            vec![-0.7f64, 0.8],
-        ));
-        assert_eq!(bytes, z.to_bytes().as_ref());
-        assert_eq!(Command::decode(Format::ZenohExt, &bytes).unwrap(), c);
-        // qd_virtual is appended: the earlier layout is a prefix of the bytes.
-        let earlier = z_serialize(&(
-            5i64,
-            9u64,
-            vec!["j".to_string()],
-            vec![1.0f64],
-            vec![2.0f64],
-            3.0f64,
-            1.0f64,
-            0.1f64,
-            0.2f64,
-            0.3f64,
-            0.4f64,
-            0.0f64,
-            vec![0.5f64, 0.6],
-            Vec::<String>::new(),
-            vec!["j".to_string()],
-        ));
-        assert!(bytes.starts_with(earlier.to_bytes().as_ref()));
-        // A command cut before qd_virtual names it.
-        assert_eq!(Command::decode(Format::ZenohExt, earlier.to_bytes().as_ref()).unwrap_err().field, "qd_virtual");
-        c.encode_into(Format::Json, &mut bytes);
-        assert!(std::str::from_utf8(&bytes).unwrap().contains("\"tau_R\":[2.0]"));
-        assert!(std::str::from_utf8(&bytes).unwrap().contains("\"qd_virtual\":[-0.7,0.8]"));
-        assert_eq!(Command::decode(Format::Json, &bytes).unwrap(), c);
     }
 
     #[test]

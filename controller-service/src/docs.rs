@@ -18,6 +18,36 @@ fn number(v: Option<f64>) -> String {
     v.map_or("-".into(), |x| format!("{x}"))
 }
 
+/// The command's fields after `stamp_ns`, `seq` and `name`: the runtime's declared outputs.
+fn command_fields(s: &mut String) {
+    use crate::command::{fields, FieldType};
+    let _ = writeln!(s, "\n### Command fields\n");
+    let _ = writeln!(
+        s,
+        "After `stamp_ns`, `seq` and `name`, one field per output of the controller (docs/interface.md), in this order, \
+the same in JSON and zenoh-ext. A per-joint list follows the configuration reply's `joints` (physical) or \
+`virtual_joints`; a Boolean output per joint is the list of the names of the joints where it is set; an \
+enumeration is its item's name.\n"
+    );
+    let _ = writeln!(s, "| field | output | zenoh-ext | joints | description |");
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    for f in fields() {
+        let what = match f.ty {
+            FieldType::Names => "names of the joints where set: ".to_string(),
+            _ => String::new(),
+        };
+        let description = f.declaration.description.replace("{joint}", "<joint>");
+        let _ = writeln!(
+            s,
+            "| `{}` | `{}` | `{}` | {} | {what}{description} |",
+            f.name(),
+            f.declaration.name,
+            f.python_type(),
+            f.joints().unwrap_or("-")
+        );
+    }
+}
+
 /// The generated block (between [`BEGIN`] and [`END`], markers included).
 pub fn generated(scenarios: &[(&str, &Scenario)]) -> Result<String, String> {
     let mut s = String::new();
@@ -27,17 +57,19 @@ pub fn generated(scenarios: &[(&str, &Scenario)]) -> Result<String, String> {
         s,
         "Each payload is the tuple below, fields one after another (Python: `zenoh.ext.z_serialize` of a tuple of these types):\n"
     );
+    let command_tuple = crate::command::tuple();
     let _ = writeln!(s, "| key | tuple |");
     let _ = writeln!(s, "|---|---|");
     for (key, tuple) in [
         ("`.../state`, `.../step` query", crate::codec::STATE_TUPLE),
-        ("`.../command`, `.../step` reply", crate::codec::COMMAND_TUPLE),
+        ("`.../command`, `.../step` reply", command_tuple.as_str()),
         ("`.../reference`", crate::codec::REFERENCE_TUPLE),
         ("`.../wrench`", crate::codec::WRENCH_TUPLE),
         ("attachment of every command, reply and status", "(UInt64 seq, Int64 stamp_ns)"),
     ] {
         let _ = writeln!(s, "| {key} | `{tuple}` |");
     }
+    command_fields(&mut s);
     for (file, scenario) in scenarios {
         let rt = Runtime::new(scenario, RuntimeOptions::new(Method::Proposed)).map_err(|e| e.to_string())?;
         let _ = writeln!(s, "\n### `{}` ({file})\n", scenario.name);

@@ -10,7 +10,8 @@
 //! controller fails on (a non-finite torque, say) leaves the engine and the runtime as they were,
 //! and the next valid state gets the answer it would have got had the failed one never come.
 
-use crate::codec::{Command, FieldError, JointState};
+use crate::codec::{FieldError, JointState};
+use crate::command::Command;
 use brace_control::controllers::Method;
 pub use brace_control::runtime;
 use brace_control::scenario::Scenario;
@@ -71,14 +72,7 @@ impl Engine {
         let joints = runtime.physical_joints().to_vec();
         let n = joints.len();
         let nv = runtime.virtual_joints().len();
-        let command = Command {
-            name: joints.clone(),
-            effort: vec![0.0; n],
-            tau_r: vec![0.0; n],
-            q_virtual: Vec::with_capacity(nv),
-            qd_virtual: Vec::with_capacity(nv),
-            ..Default::default()
-        };
+        let command = Command::new(joints.clone(), nv);
         Ok(Engine {
             runtime,
             order: (0..n).collect(),
@@ -192,29 +186,7 @@ impl Engine {
         let c = &mut self.command;
         c.stamp_ns = state.stamp_ns;
         c.seq = state.seq;
-        c.effort.copy_from_slice(&out.tau);
-        c.tau_r.copy_from_slice(&out.tau_external);
-        c.h = out.torque_cost;
-        c.sum_abs_tau = out.sum_abs_tau;
-        c.position_error = out.position_error;
-        c.orientation_error = out.orientation_error;
-        c.null_space_velocity = out.null_space_velocity;
-        c.min_singular_value = out.min_singular_value;
-        c.singularity_damping = out.singularity_damping;
-        c.q_virtual.clear();
-        c.q_virtual.extend_from_slice(&out.q_virtual);
-        c.qd_virtual.clear();
-        c.qd_virtual.extend_from_slice(&out.qd_virtual);
-        c.saturated.clear();
-        c.rate_limited.clear();
-        for (k, name) in self.joints.iter().enumerate() {
-            if out.safety.saturated.get(k).copied().unwrap_or(false) {
-                c.saturated.push(name.clone());
-            }
-            if out.safety.rate_limited.get(k).copied().unwrap_or(false) {
-                c.rate_limited.push(name.clone());
-            }
-        }
+        c.outputs.copy_from(out);
         Ok(&self.command)
     }
 

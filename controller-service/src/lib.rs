@@ -8,6 +8,7 @@
 #![warn(missing_docs)]
 
 pub mod codec;
+pub mod command;
 pub mod docs;
 pub mod engine;
 pub mod keys;

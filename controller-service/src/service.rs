@@ -495,6 +495,7 @@ impl Worker {
             "watchdog": { "timeout_ms": self.settings.watchdog.timeout_ms, "status_period_ms": self.settings.watchdog.status_period_ms },
             "tunables": tunables,
             "variables": variables,
+            "command": crate::command::layout_json(),
             "time_ns": now_ns(),
         })
     }

@@ -70,11 +70,11 @@ fn a_failed_step_changes_nothing() {
         for k in 21..40 {
             let a = reference.accept(&case.state(k), false).unwrap().clone();
             let b = tested.accept(&case.state(k), false).unwrap().clone();
-            let d = max_diff(&a.effort, &b.effort);
+            let d = max_diff(&a.outputs.tau, &b.outputs.tau);
             assert!(d <= 1e-12, "{name} {method} step {k}: torques differ by {d:e} after a failed step");
-            assert!(max_diff(&a.q_virtual, &b.q_virtual) <= 1e-12, "{name} step {k}: virtual joints differ");
-            assert!((a.h - b.h).abs() <= 1e-12 * a.h.abs().max(1.0));
-            assert!(b.effort.iter().all(|t| t.is_finite()));
+            assert!(max_diff(&a.outputs.q_virtual, &b.outputs.q_virtual) <= 1e-12, "{name} step {k}: virtual joints differ");
+            assert!((a.outputs.torque_cost - b.outputs.torque_cost).abs() <= 1e-12 * a.outputs.torque_cost.abs().max(1.0));
+            assert!(b.outputs.tau.iter().all(|t| t.is_finite()));
         }
         // A failure right after a reset (no advance) changes nothing either.
         reference.reset();
@@ -86,7 +86,7 @@ fn a_failed_step_changes_nothing() {
         for k in 51..55 {
             let a = reference.accept(&case.state(k), false).unwrap().clone();
             let b = tested.accept(&case.state(k), false).unwrap().clone();
-            assert!(max_diff(&a.effort, &b.effort) <= 1e-12, "{name} after reset, step {k}");
+            assert!(max_diff(&a.outputs.tau, &b.outputs.tau) <= 1e-12, "{name} after reset, step {k}");
         }
     }
 }

@@ -59,24 +59,24 @@ fn lockstep(name: &str, method: Method) {
         assert_eq!(command.seq, k as u64);
         assert_eq!(command.name, names);
         for (c, &i) in physical.iter().enumerate() {
-            tau[i] = command.effort[c];
+            tau[i] = command.outputs.tau[c];
         }
         if k % record_every == 0 || k + 1 == steps {
             let record = reference.records.iter().find(|r| (r.time - k as f64 * dt).abs() < 0.25 * dt).expect("a record at this step");
             for c in 0..physical.len() {
-                let d = (record.outputs.tau[c] - command.effort[c]).abs();
+                let d = (record.outputs.tau[c] - command.outputs.tau[c]).abs();
                 worst = worst.max(d);
                 assert!(
                     d <= 1e-9,
                     "{name} {method} t = {:.3} joint {}: service {} vs simulate {}",
                     record.time,
                     names[c],
-                    command.effort[c],
+                    command.outputs.tau[c],
                     record.outputs.tau[c]
                 );
-                assert!((record.outputs.tau_external[c] - command.tau_r[c]).abs() <= 1e-9);
+                assert!((record.outputs.tau_external[c] - command.outputs.tau_external[c]).abs() <= 1e-9);
             }
-            assert!((record.outputs.torque_cost - command.h).abs() <= 1e-9 * record.outputs.torque_cost.abs().max(1.0));
+            assert!((record.outputs.torque_cost - command.outputs.torque_cost).abs() <= 1e-9 * record.outputs.torque_cost.abs().max(1.0));
             compared += 1;
         }
         plant.advance(&scenario.plant_model, &tau, dt).unwrap();

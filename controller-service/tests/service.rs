@@ -5,7 +5,8 @@ mod common;
 
 use brace_control::controllers::Method;
 use brace_control::scenario::Scenario;
-use brace_service::codec::{read_attachment, Command, Format, JointState, ReferenceMsg, WrenchMsg};
+use brace_service::codec::{read_attachment, Format, JointState, ReferenceMsg, WrenchMsg};
+use brace_service::command::Command;
 use common::{client, get_json, scenario, step, step_raw, wait_ready, Service};
 use serde_json::Value;
 use std::time::{Duration, Instant};
@@ -96,8 +97,8 @@ fn pubsub_one_command_per_state_with_matching_seq_in_both_encodings() {
         assert_eq!(c.seq, 1000 + k);
         assert_eq!(c.stamp_ns, 5_000 + *k as i64 * 1_000_000);
         assert_eq!(*f, if k % 2 == 0 { Format::Json } else { Format::ZenohExt }, "the command uses the state's encoding");
-        assert_eq!(c.effort.len(), 7);
-        assert!(c.effort.iter().all(|t| t.is_finite()));
+        assert_eq!(c.outputs.tau.len(), 7);
+        assert!(c.outputs.tau.iter().all(|t| t.is_finite()));
     }
     // The pub/sub answers are the step answers: a fresh run through `step` gives the same torques.
     get_json(&session, &format!("{PREFIX}/reset"), None).unwrap().unwrap();
@@ -107,7 +108,7 @@ fn pubsub_one_command_per_state_with_matching_seq_in_both_encodings() {
         s.seq = 1000 + k;
         s.position[0] += 1e-4 * *k as f64;
         let again = step(&session, PREFIX, &s, Format::ZenohExt).unwrap();
-        assert_eq!(again.effort, c.effort, "seq {}", c.seq);
+        assert_eq!(again.outputs.tau, c.outputs.tau, "seq {}", c.seq);
     }
     let status = get_status(&session);
     assert_eq!(status["counters"]["commands_published"], n);
@@ -229,8 +230,8 @@ fn every_bad_input_is_refused_naming_the_field_and_changes_nothing() {
     // The controller is unchanged: the next valid state gets what a fresh run gives it.
     let second = step(&session, PREFIX, &good(2_000_000, 2), Format::Json).unwrap();
     get_json(&session, &format!("{PREFIX}/reset"), None).unwrap().unwrap();
-    assert_eq!(step(&session, PREFIX, &good(1_000_000, 1), Format::Json).unwrap().effort, first.effort);
-    assert_eq!(step(&session, PREFIX, &good(2_000_000, 2), Format::Json).unwrap().effort, second.effort);
+    assert_eq!(step(&session, PREFIX, &good(1_000_000, 1), Format::Json).unwrap().outputs.tau, first.outputs.tau);
+    assert_eq!(step(&session, PREFIX, &good(2_000_000, 2), Format::Json).unwrap().outputs.tau, second.outputs.tau);
     let st = wait_status(&status_sub, Duration::from_secs(3), |v| v["state"] == "running");
     assert!(st["counters"]["states_rejected"].as_u64().unwrap() >= cases.len() as u64);
 }
@@ -281,7 +282,7 @@ fn config_get_and_atomic_validated_set() {
     set(r#"{"set": {"kp.x": 600.0}}"#).unwrap();
     step(&session, PREFIX, &s0, Format::Json).unwrap();
     let b = step(&session, PREFIX, &s1, Format::Json).unwrap();
-    assert!(a.effort.iter().zip(&b.effort).any(|(x, y)| (x - y).abs() > 1e-6), "kp.x acts");
+    assert!(a.outputs.tau.iter().zip(&b.outputs.tau).any(|(x, y)| (x - y).abs() > 1e-6), "kp.x acts");
 }
 
 #[test]
@@ -305,7 +306,7 @@ fn reset_restarts_the_clock_forgets_the_stamp_and_keeps_tunables() {
     // An earlier stamp is accepted after a reset: the clock starts again at the next state.
     let b = run(1_000);
     for (x, y) in a.iter().zip(&b) {
-        assert_eq!(x.effort, y.effort, "same torques from the restarted clock and forgotten memory");
+        assert_eq!(x.outputs.tau, y.outputs.tau, "same torques from the restarted clock and forgotten memory");
     }
     let config = get_json(&session, &format!("{PREFIX}/config"), None).unwrap().unwrap();
     assert_eq!(config["tunables"]["kd.z"], 35.0, "tunables survive a reset");
@@ -328,12 +329,12 @@ fn virtual_joints_go_back_to_their_start_on_reset() {
             .collect()
     };
     let a = run();
-    assert_ne!(a[0].q_virtual, a[39].q_virtual, "the virtual joints move");
+    assert_ne!(a[0].outputs.q_virtual, a[39].outputs.q_virtual, "the virtual joints move");
     get_json(&session, "brace/arm/reset", None).unwrap().unwrap();
     let b = run();
-    assert_eq!(a[0].q_virtual, b[0].q_virtual);
-    assert_eq!(a[39].q_virtual, b[39].q_virtual);
-    assert_eq!(a[39].effort, b[39].effort);
+    assert_eq!(a[0].outputs.q_virtual, b[0].outputs.q_virtual);
+    assert_eq!(a[39].outputs.q_virtual, b[39].outputs.q_virtual);
+    assert_eq!(a[39].outputs.tau, b[39].outputs.tau);
 }
 
 /// `qd_virtual` of the command is the runtime's own virtual-joint velocity, in both encodings: a
@@ -366,23 +367,24 @@ fn command_carries_the_runtime_virtual_velocities_in_both_encodings() {
         let out = rt.step(previous, time, &s.position, &s.velocity, None).unwrap().clone();
         assert_eq!(out.qd_virtual, rt.virtual_state().qd);
         for (format, c) in [("JSON", &json[k]), ("zenoh-ext", &zext[k])] {
-            assert_eq!(c.qd_virtual.len(), 3, "{format} step {k}");
+            assert_eq!(c.outputs.qd_virtual.len(), 3, "{format} step {k}");
             for v in 0..3 {
                 assert!(
-                    (c.qd_virtual[v] - out.qd_virtual[v]).abs() <= 1e-12,
+                    (c.outputs.qd_virtual[v] - out.qd_virtual[v]).abs() <= 1e-12,
                     "{format} step {k} joint {v}: {} vs the runtime's {}",
-                    c.qd_virtual[v],
+                    c.outputs.qd_virtual[v],
                     out.qd_virtual[v]
                 );
-                assert!((c.q_virtual[v] - out.q_virtual[v]).abs() <= 1e-12, "{format} step {k} joint {v}: q_virtual");
+                assert!((c.outputs.q_virtual[v] - out.q_virtual[v]).abs() <= 1e-12, "{format} step {k} joint {v}: q_virtual");
             }
         }
-        assert_eq!(json[k].qd_virtual, zext[k].qd_virtual, "step {k}: the two encodings carry the same numbers");
+        assert_eq!(json[k].outputs.qd_virtual, zext[k].outputs.qd_virtual, "step {k}: the two encodings carry the same numbers");
         if k > 0 {
             let dt = time - previous.unwrap();
             for v in 0..3 {
-                largest_gap = largest_gap.max((zext[k].qd_virtual[v] - (zext[k].q_virtual[v] - zext[k - 1].q_virtual[v]) / dt).abs());
-                largest_velocity = largest_velocity.max(zext[k].qd_virtual[v].abs());
+                largest_gap = largest_gap
+                    .max((zext[k].outputs.qd_virtual[v] - (zext[k].outputs.q_virtual[v] - zext[k - 1].outputs.q_virtual[v]) / dt).abs());
+                largest_velocity = largest_velocity.max(zext[k].outputs.qd_virtual[v].abs());
             }
         }
         previous = Some(time);
@@ -400,19 +402,21 @@ fn watchdog_goes_stale_publishes_nothing_and_resumes() {
     let commands = declare_and_sync(&session, &format!("{PREFIX}/command"));
     let publisher = session.declare_publisher(format!("{PREFIX}/state")).wait().unwrap();
     let period = 1_000_000i64;
-    let mut last_sent = Instant::now();
+    // When the last state was put: the service accepts it later, so its stale status (50 ms after
+    // accepting) cannot arrive sooner than 50 ms after this, however late the command reached us.
+    let mut last_sent = None;
     for k in 0..20 {
+        last_sent = Some(Instant::now());
         publisher
             .put(start_state("heavy-lift", k * period, k as u64).encode(Format::Json))
             .encoding(Encoding::APPLICATION_JSON)
             .wait()
             .unwrap();
         commands.recv_timeout(Duration::from_secs(5)).unwrap().expect("command");
-        last_sent = Instant::now();
         std::thread::sleep(Duration::from_millis(1));
     }
     let stale = wait_status(&status, Duration::from_secs(3), |v| v["state"] == "stale");
-    assert!(last_sent.elapsed() >= Duration::from_millis(40));
+    assert!(last_sent.expect("states were sent").elapsed() >= Duration::from_millis(40));
     assert_eq!(stale["counters"]["stale_events"], 1);
     assert_eq!(stale["last_seq"], 19);
     // The service's own clock: from accepting the last state to publishing `stale`.
@@ -485,9 +489,9 @@ fn two_services_two_robots_one_client() {
     for k in 0..10 {
         let ca = step(&session, "brace/sawyer", &start_state("heavy-lift", k * 1_000_000, k as u64), Format::ZenohExt).unwrap();
         let cb = step(&session, "brace/blaster", &start_state("blasting-a", k * 1_000_000, k as u64), Format::Json).unwrap();
-        assert_eq!(ca.effort.len(), 7);
-        assert_eq!(cb.effort.len(), 6);
-        assert_eq!(cb.q_virtual.len(), 3);
+        assert_eq!(ca.outputs.tau.len(), 7);
+        assert_eq!(cb.outputs.tau.len(), 6);
+        assert_eq!(cb.outputs.q_virtual.len(), 3);
     }
     // A wildcard query reaches both.
     let replies = session.get("brace/*/config").timeout(Duration::from_secs(5)).wait().unwrap();
@@ -588,17 +592,17 @@ fn external_reference_and_measured_wrench_when_switched_on_refused_when_off() {
         serde_json::json!({"stamp_ns": 1, "position": [start.position.x + 0.1, start.position.y, start.position.z], "quaternion": quaternion}),
     );
     let full = step(&session, "brace/on", &state(0), Format::Json).unwrap();
-    assert!((full.position_error - 0.1).abs() < 1e-9, "position error {}", full.position_error);
-    assert!(full.tau_r.iter().any(|t| t.abs() > 1.0), "the scenario's 60 N at first: {:?}", full.tau_r);
+    assert!((full.outputs.position_error - 0.1).abs() < 1e-9, "position error {}", full.outputs.position_error);
+    assert!(full.outputs.tau_external.iter().any(|t| t.abs() > 1.0), "the scenario's 60 N at first: {:?}", full.outputs.tau_external);
     // A measured zero wrench: tau_R vanishes.
     put("brace/on/wrench", serde_json::json!({"stamp_ns": 1, "force": [0.0, 0.0, 0.0]}));
     let c = step(&session, "brace/on", &state(1), Format::Json).unwrap();
-    assert!(c.tau_r.iter().all(|t| t.abs() < 1e-12), "{:?}", c.tau_r);
+    assert!(c.outputs.tau_external.iter().all(|t| t.abs() < 1e-12), "{:?}", c.outputs.tau_external);
     // A wrench in the state is the same input: 30 N is half the scenario's 60 N.
     let mut st = state(2);
     st.wrench = Some(vec![0.0, 0.0, 30.0, 0.0, 0.0, 0.0]);
     let half = step(&session, "brace/on", &st, Format::ZenohExt).unwrap();
-    for (h, f) in half.tau_r.iter().zip(&full.tau_r) {
+    for (h, f) in half.outputs.tau_external.iter().zip(&full.outputs.tau_external) {
         assert!((h - 0.5 * f).abs() < 1e-9, "tau_R is linear in the wrench: {h} vs {f} / 2");
     }
     let status = declare_and_sync(&session, "brace/on/status");
@@ -608,8 +612,8 @@ fn external_reference_and_measured_wrench_when_switched_on_refused_when_off() {
     put("brace/on/wrench", serde_json::json!({"stamp_ns": 1, "force": [0.0, 0.0, 1.0]}));
     wait_status(&status, Duration::from_secs(3), |v| v["last_error"]["source"] == "wrench" && v["last_error"]["field"] == "stamp_ns");
     let same = step(&session, "brace/on", &state(3), Format::Json).unwrap();
-    assert!((same.position_error - half.position_error).abs() < 0.01, "the refused reference changed nothing");
-    assert_eq!(same.tau_r, half.tau_r, "the refused wrench changed nothing (still the state's 30 N)");
+    assert!((same.outputs.position_error - half.outputs.position_error).abs() < 0.01, "the refused reference changed nothing");
+    assert_eq!(same.outputs.tau_external, half.outputs.tau_external, "the refused wrench changed nothing (still the state's 30 N)");
 
     // The same two inputs in zenoh-ext (chosen by the sample's encoding): a target 0.05 m beside
     // the start, a measured 15 N (a quarter of the scenario's 60 N) with an explicit zero moment.
@@ -625,8 +629,8 @@ fn external_reference_and_measured_wrench_when_switched_on_refused_when_off() {
     let w = WrenchMsg { stamp_ns: 2, force: vec![0.0, 0.0, 15.0], moment: Some(vec![0.0; 3]) };
     put_zext("brace/on/wrench", w.encode(Format::ZenohExt));
     let c = step(&session, "brace/on", &state(4), Format::ZenohExt).unwrap();
-    assert!((c.position_error - 0.05).abs() < 1e-9, "zenoh-ext reference: position error {}", c.position_error);
-    for (q, f) in c.tau_r.iter().zip(&full.tau_r) {
+    assert!((c.outputs.position_error - 0.05).abs() < 1e-9, "zenoh-ext reference: position error {}", c.outputs.position_error);
+    for (q, f) in c.outputs.tau_external.iter().zip(&full.outputs.tau_external) {
         assert!((q - 0.25 * f).abs() < 1e-9, "zenoh-ext wrench: tau_R {q} vs {f} / 4");
     }
     // Refused in zenoh-ext, naming the field: a force of 2 values, a cut-short reference.
@@ -638,7 +642,10 @@ fn external_reference_and_measured_wrench_when_switched_on_refused_when_off() {
         v["last_error"]["source"] == "reference" && v["last_error"]["field"] == "acceleration"
     });
     let after = step(&session, "brace/on", &state(5), Format::ZenohExt).unwrap();
-    assert!((after.position_error - 0.05).abs() < 1e-9 && after.tau_r == c.tau_r, "the refused zenoh-ext inputs changed nothing");
+    assert!(
+        (after.outputs.position_error - 0.05).abs() < 1e-9 && after.outputs.tau_external == c.outputs.tau_external,
+        "the refused zenoh-ext inputs changed nothing"
+    );
 
     // Switched off: refused, naming the input.
     let off = declare_and_sync(&session, "brace/off/status");
@@ -647,5 +654,8 @@ fn external_reference_and_measured_wrench_when_switched_on_refused_when_off() {
     put("brace/off/wrench", serde_json::json!({"stamp_ns": 1, "force": [0.0, 0.0, 0.0]}));
     wait_status(&off, Duration::from_secs(3), |v| v["last_error"]["field"] == "wrench");
     let c = step(&session, "brace/off", &state(0), Format::Json).unwrap();
-    assert!(c.position_error < 1e-6 && c.tau_r.iter().any(|t| t.abs() > 1.0), "the off controller follows the scenario");
+    assert!(
+        c.outputs.position_error < 1e-6 && c.outputs.tau_external.iter().any(|t| t.abs() > 1.0),
+        "the off controller follows the scenario"
+    );
 }

@@ -2,7 +2,8 @@
 //! is stopped by its PID when the test ends, client sessions, typed step queries.
 #![allow(dead_code)]
 
-use brace_service::codec::{read_attachment, Command, Format, JointState};
+use brace_service::codec::{read_attachment, Format, JointState};
+use brace_service::command::Command;
 use brace_service::zconf;
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
