@@ -63,11 +63,9 @@ fn main() {
             // SAFETY: valid strings and callbacks; arrays of the lengths passed below.
             let linked = unsafe { brace_fmu::fmi2Instantiate(c"linked".as_ptr(), 1, guid.as_ptr(), uri.as_ptr(), &callbacks, 0, 0) };
             assert!(!linked.is_null());
-            unsafe {
-                brace_fmu::fmi2SetupExperiment(linked, 0, 0.0, 0.0, 0, 0.0);
-                brace_fmu::fmi2EnterInitializationMode(linked);
-                brace_fmu::fmi2ExitInitializationMode(linked);
-            }
+            brace_fmu::fmi2SetupExperiment(linked, 0, 0.0, 0.0, 0, 0.0);
+            brace_fmu::fmi2EnterInitializationMode(linked);
+            brace_fmu::fmi2ExitInitializationMode(linked);
             let mut tau = vec![0.0; tau_vrs.len()];
             for (k, x) in states.iter().enumerate() {
                 let time = k as f64 * dt;
