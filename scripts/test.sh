@@ -18,6 +18,15 @@ if ! fc-list 2>/dev/null | grep -qi dejavu || ! pkg-config --exists fontconfig 2
     fi
 fi
 
+# Habits first, so a formatting slip or a lint fails in seconds rather than after the tests:
+# one format (rustfmt.toml) and no clippy warning in any target.
+if ! cargo fmt --version >/dev/null 2>&1 || ! cargo clippy --version >/dev/null 2>&1; then
+    echo "error: rustfmt and clippy are needed (rustup component add rustfmt clippy)" >&2
+    exit 1
+fi
+cargo fmt --all --check
+cargo clippy --workspace --all-targets --locked -- -D warnings
+
 # Rust: library, CLI, doc tests, property tests, bad-URDF cases, reference vectors.
 cargo test --workspace --locked
 # The benchmarks must keep compiling (they are run by hand: cargo bench -p brace-control).
