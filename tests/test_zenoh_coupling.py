@@ -29,6 +29,32 @@ def service_gone(pid: int) -> bool:
     return False
 
 
+def stop_every_thread(pid: int, within: float = 10.0) -> None:
+    """SIGSTOP `pid` and return once every one of its threads is stopped (state T in
+    /proc/<pid>/task/*/stat). kill() only queues the signal: the threads stop when they are next
+    scheduled, which on a loaded machine can be tens of milliseconds later, and until then the
+    process still answers."""
+    import signal
+    import time
+
+    os.kill(pid, signal.SIGSTOP)
+    deadline = time.monotonic() + within
+    while True:
+        running = []
+        for task in os.listdir(f"/proc/{pid}/task"):
+            try:
+                stat = Path(f"/proc/{pid}/task/{task}/stat").read_text()
+            except FileNotFoundError:
+                continue  # a thread that ended meanwhile
+            state = stat[stat.rindex(")") + 2]
+            if state != "T":
+                running.append(f"{task}:{state}")
+        if not running:
+            return
+        assert time.monotonic() < deadline, f"brace-service {pid}: threads {running} not stopped {within:.0f} s after SIGSTOP"
+        time.sleep(0.001)
+
+
 @pytest.fixture(scope="module")
 def scenarios(repo: Path, release_bin: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     if not (release_bin / "brace-service").exists():
@@ -141,8 +167,8 @@ def test_lockstep_over_pubsub_equals_lockstep_queries(repo: Path, release_bin: P
 
 
 def test_lockstep_over_pubsub_times_out_on_a_silent_service(repo: Path, release_bin: Path, tmp_path: Path) -> None:
-    """A service that stops answering (stopped with SIGSTOP) ends the pub/sub wait with a clear
-    error after the timeout, not a hang."""
+    """A service that stops answering (every thread stopped with SIGSTOP before the state is
+    published) ends the pub/sub wait with a clear error after the timeout, not a hang."""
     import signal
     import time
 
@@ -155,8 +181,8 @@ def test_lockstep_over_pubsub_times_out_on_a_silent_service(repo: Path, release_
         q0, _ = shell.start()
         out = shell.step(0, 0.0, q0, np.zeros(robot.nv))
         assert np.all(np.isfinite(out.tau))
-        shell.process.send_signal(signal.SIGSTOP)
         try:
+            stop_every_thread(shell.process.pid)
             started = time.monotonic()
             with pytest.raises(ShellError, match=r"state 1\): no command on brace/.*/command within 1 s"):
                 shell.step(1, 0.001, q0, np.zeros(robot.nv))
