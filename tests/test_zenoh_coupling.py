@@ -166,6 +166,32 @@ def test_lockstep_over_pubsub_equals_lockstep_queries(repo: Path, release_bin: P
         assert not any(t.name == "brace-harness-timeout" for t in threading.enumerate())
 
 
+def test_lockstep_over_pubsub_takes_only_the_answer_to_its_state(repo: Path, release_bin: Path, tmp_path: Path) -> None:
+    """Commands on `command` that do not answer the state just published (a repeated one of the
+    previous state, one with the awaited seq but another state's stamp) are passed over: the step
+    returns the service's answer to its own state, as the `step` query does."""
+    import zenoh
+
+    path = shortened(repo, tmp_path, "blasting-b", 2.0)
+    scenario = Scenario.load(path)
+    robot = PhysicalRobot.from_urdf(scenario.robot, scenario.base, scenario.task_frame)
+    with ZenohShell.open(scenario, robot, "proposed", None, True, release_bin, "lockstep", 20.0, tmp_path) as queries, \
+            ZenohShell.open(scenario, robot, "proposed", None, True, release_bin, "lockstep-pubsub", 20.0, tmp_path) as pubsub:
+        seen = pubsub.session.declare_subscriber(pubsub.command_key, zenoh.handlers.FifoChannel(16))
+        q0, qd = queries.start()[0], np.zeros(robot.nv)
+        assert np.array_equal(queries.step(0, 0.0, q0, qd).values, pubsub.step(0, 0.0, q0, qd).values)
+        first = seen.recv().payload.to_bytes()
+        assert int.from_bytes(first[8:16], "little") == 0
+        wrong_stamp = first[:8] + (1).to_bytes(8, "little") + first[16:]
+        for raw in (first, wrong_stamp):
+            pubsub.session.put(pubsub.command_key, raw, encoding=zenoh.Encoding.ZENOH_SERIALIZED, allowed_destination=zenoh.Locality.SESSION_LOCAL)
+        q1 = q0 + 1e-3
+        a, b = queries.step(1, 0.001, q1, qd), pubsub.step(1, 0.001, q1, qd)
+        assert not np.array_equal(a.values, pubsub._command(None, 0, 0.0, first).values), "state 1's answer differs from state 0's"
+        assert np.array_equal(a.values, b.values)
+        seen.undeclare()
+
+
 def test_lockstep_over_pubsub_times_out_on_a_silent_service(repo: Path, release_bin: Path, tmp_path: Path) -> None:
     """A service that stops answering (every thread stopped with SIGSTOP before the state is
     published) ends the pub/sub wait with a clear error after the timeout, not a hang."""

@@ -368,6 +368,7 @@ class ZenohShell(Shell):
         started = time.perf_counter()
         try:
             payload = self._state(k, q, qd)
+            stamp = STAMP0_NS + k * self.period_ns
             self.awaited = k
             sent = time.perf_counter()
             self.waiting_since = sent
@@ -386,7 +387,10 @@ class ZenohShell(Shell):
                                          "its resume rule shifts the trajectory clock, so the run is no longer lock-step")
                     alive = "" if self.process is None or self.process.poll() is None else f" (brace-service exited with status {self.process.returncode}{self._service_log()})"
                     raise ShellError(f"step at t = {t:.4f} s (state {k}): no command on {self.command_key} within {self.timeout:.0f} s{alive}")
-                if len(raw) >= 16 and int.from_bytes(raw[8:16], "little") == k:
+                # The answer to this state carries its seq and its stamp (the first 16 bytes); any
+                # other command (an earlier state's, late or repeated, or another publisher's state
+                # with the same seq) is discarded and the wait goes on.
+                if len(raw) >= 16 and int.from_bytes(raw[8:16], "little") == k and int.from_bytes(raw[:8], "little", signed=True) == stamp:
                     break
             self.waiting_since = 0.0
             received = time.perf_counter()
