@@ -315,7 +315,9 @@ class ZenohShell(Shell):
 
         self.command_key = f"{self.prefix}/command"
         self.awaited = -1
-        self.waiting_since = 0.0
+        #: (seq, perf_counter when its state was published) while a step waits for its command;
+        #: one attribute, so the timeout thread reads the seq and the start of the same wait.
+        self.waiting: tuple[int, float] | None = None
         self.stale: dict[str, Any] | None = None
         self.refused: dict[str, Any] | None = None
         self.stale_baseline: int | None = None
@@ -358,11 +360,16 @@ class ZenohShell(Shell):
             pass
 
     def _watch(self) -> None:
+        """Wakes a wait that has lasted longer than the timeout, with the seq of that wait: a wake
+        that comes after its step got its command (and the next step began) names the old seq and
+        is discarded, instead of ending the next step's wait at once. The thread writes nothing the
+        step reads; it remembers which wait it woke, to wake each one once."""
+        woken: tuple[int, float] | None = None
         while not self.watch_stop.wait(0.05):
-            since = self.waiting_since
-            if since and time.perf_counter() - since > self.timeout:
-                self.waiting_since = 0.0
-                self._wake(self.awaited)
+            waiting = self.waiting
+            if waiting is not None and waiting is not woken and time.perf_counter() - waiting[1] > self.timeout:
+                woken = waiting
+                self._wake(waiting[0])
 
     def _pubsub_step(self, k: int, t: float, q: Mat, qd: Mat) -> ShellOutput:
         started = time.perf_counter()
@@ -371,14 +378,14 @@ class ZenohShell(Shell):
             stamp = STAMP0_NS + k * self.period_ns
             self.awaited = k
             sent = time.perf_counter()
-            self.waiting_since = sent
+            self.waiting = (k, sent)
             self.publisher.put(payload)
             while True:
                 raw = self.commands.recv().payload.to_bytes()
                 if len(raw) == WAKE_LEN:
                     if int.from_bytes(raw[4:], "little", signed=True) != k:
                         continue  # a late wake-up for an earlier state
-                    self.waiting_since = 0.0
+                    self.waiting = None
                     if self.refused is not None:
                         e = self.refused
                         raise ShellError(f"step at t = {t:.4f} s (state {k}): the service refused it: field {e.get('field')}: {e.get('message')}")
@@ -392,7 +399,7 @@ class ZenohShell(Shell):
                 # with the same seq) is discarded and the wait goes on.
                 if len(raw) >= 16 and int.from_bytes(raw[8:16], "little") == k and int.from_bytes(raw[:8], "little", signed=True) == stamp:
                     break
-            self.waiting_since = 0.0
+            self.waiting = None
             received = time.perf_counter()
             if self.stale is not None:
                 raise ShellError(f"step at t = {t:.4f} s (state {k}): the service's watchdog fired: its resume rule shifts the trajectory clock, so the run is no longer lock-step")
