@@ -85,7 +85,7 @@ def test_a_run_that_blows_up_is_a_clear_error_and_stops_the_service(repo: Path, 
     scenario.write_text(text)
     done = harness(repo, release_bin, "run", str(scenario), "--via", "zenoh", "--start-service", "--plant", "mujoco", "--method", "proposed", "--out", str(tmp_path / "o"))
     assert done.returncode == 1
-    assert "brace-service exited with status 2 before answering" in done.stderr, done.stderr
+    assert "brace-service exited with status 1 before answering" in done.stderr, done.stderr
     assert "control_rate above 5000" in done.stderr, done.stderr
     assert not (tmp_path / "o" / "summary.json").exists()
     left = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout

@@ -10,6 +10,7 @@
 pub mod codec;
 pub mod docs;
 pub mod engine;
+pub mod error;
 pub mod keys;
 pub mod service;
 pub mod settings;

@@ -1,10 +1,16 @@
 //! `brace-service`: the Brace controller as a Zenoh service (docs/protocol.md).
+//!
+//! Exit codes as `brace`'s: 0 on success and after SIGINT or SIGTERM; 2 on a usage error (clap's
+//! message: an unknown or missing option, or a value that is not valid for its option); 1 on any
+//! other error (`error: ...` on stderr, naming the file or field, then each cause), for example a
+//! scenario or config file that cannot be read or used, or an endpoint already in use.
 
 use brace_control::controllers::Method;
-use brace_service::service::ControllerService;
-use brace_service::settings::{ControllerSettings, ServiceSettings, Watchdog};
+use brace_service::keys::check_prefix;
+use brace_service::service::{ControllerService, StartError};
+use brace_service::settings::{check_robot_id, ControllerSettings, ServiceSettings, SettingsError, Watchdog};
 use brace_service::zconf;
-use clap::{Args, Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use zenoh::Wait;
@@ -17,21 +23,6 @@ mod bench;
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
-    #[command(flatten)]
-    serve: ServeArgs,
-}
-
-#[derive(Subcommand, Debug)]
-enum Command {
-    /// Latency benchmark: a paced plant-like client against a service and a bare Zenoh echo.
-    Bench(bench::BenchArgs),
-    /// A bare Zenoh echo (the benchmark's floor): republishes `<prefix>/ping` on `<prefix>/pong`.
-    #[command(hide = true)]
-    Echo(bench::EchoArgs),
-}
-
-#[derive(Args, Debug)]
-struct ServeArgs {
     /// Scenario file (TOML) of the one controller, e.g. robots/scenarios/heavy-lift.toml.
     #[arg(long, conflicts_with = "config", required_unless_present = "config")]
     scenario: Option<PathBuf>,
@@ -39,19 +30,19 @@ struct ServeArgs {
     #[arg(long, conflicts_with = "config", required_unless_present = "config")]
     method: Option<Method>,
     /// Robot id; the keys are under brace/<robot-id>.
-    #[arg(long, conflicts_with = "config", required_unless_present = "config")]
+    #[arg(long, conflicts_with = "config", required_unless_present = "config", value_parser = robot_id)]
     robot_id: Option<String>,
     /// Key prefix instead of brace/<robot-id>.
-    #[arg(long, conflicts_with = "config")]
+    #[arg(long, conflicts_with = "config", value_parser = key_prefix)]
     key_prefix: Option<String>,
     /// Watchdog timeout (ms): no state for this long and the status goes to stale.
-    #[arg(long, conflicts_with = "config", default_value_t = 100)]
+    #[arg(long, conflicts_with = "config", default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..=60_000))]
     watchdog_ms: u64,
     /// Clamp every torque to its URDF effort limit (reported in each command).
     #[arg(long, conflicts_with = "config")]
     saturate_effort: bool,
     /// Limit each torque's rate of change (N m/s per joint; 1000 is libfranka's cap).
-    #[arg(long, conflicts_with = "config")]
+    #[arg(long, conflicts_with = "config", value_parser = torque_rate)]
     torque_rate_limit: Option<f64>,
     /// Service config file (TOML) with several controllers.
     #[arg(long)]
@@ -68,40 +59,93 @@ struct ServeArgs {
     bench_echo_bytes: Option<usize>,
 }
 
-fn settings(args: &ServeArgs) -> Result<ServiceSettings, String> {
-    let mut settings = match &args.config {
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Latency benchmark: a paced plant-like client against a service and a bare Zenoh echo.
+    Bench(bench::BenchArgs),
+    /// A bare Zenoh echo (the benchmark's floor): republishes `<prefix>/ping` on `<prefix>/pong`.
+    #[command(hide = true)]
+    Echo(bench::EchoArgs),
+}
+
+fn robot_id(text: &str) -> Result<String, String> {
+    check_robot_id(text).map(|()| text.to_string())
+}
+
+fn key_prefix(text: &str) -> Result<String, String> {
+    check_prefix(text).map(|()| text.to_string())
+}
+
+fn torque_rate(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(r) if r.is_finite() && r > 0.0 => Ok(r),
+        _ => Err(format!("{text:?}: expected a positive number (N m/s)")),
+    }
+}
+
+/// Why the service could not run (exit code 1). Each keeps its cause, printed after it.
+#[derive(Debug, thiserror::Error)]
+enum Error {
+    /// The service config file (`--config`).
+    #[error(transparent)]
+    Settings(#[from] SettingsError),
+    /// The settings as a whole (a `--config` file's are checked when it is read).
+    #[error("{0}")]
+    Check(String),
+    /// The Zenoh config (the file or `--listen`).
+    #[error(transparent)]
+    ZenohConfig(#[from] zconf::ConfigError),
+    /// Zenoh refused the session (for example an endpoint in use).
+    #[error("cannot open the Zenoh session")]
+    Session(#[source] zenoh::Error),
+    /// A controller (its scenario, its runtime, its Zenoh declarations).
+    #[error(transparent)]
+    Start(#[from] StartError),
+    /// The signal handlers could not be installed.
+    #[error("cannot wait for SIGINT and SIGTERM")]
+    Signal(#[source] std::io::Error),
+    /// The benchmark or its echo.
+    #[error("{0}")]
+    Bench(String),
+}
+
+fn settings(cli: &Cli) -> Result<ServiceSettings, Error> {
+    let mut settings = match &cli.config {
         Some(file) => ServiceSettings::load(file)?,
         None => {
-            let (Some(scenario), Some(method), Some(robot)) = (&args.scenario, args.method, &args.robot_id) else {
-                return Err("give --scenario, --method and --robot-id, or --config FILE".into());
+            let (Some(scenario), Some(method), Some(robot)) = (&cli.scenario, cli.method, &cli.robot_id) else {
+                // clap requires the three without --config; a usage error all the same.
+                Cli::command()
+                    .error(clap::error::ErrorKind::MissingRequiredArgument, "give --scenario, --method and --robot-id, or --config FILE")
+                    .exit()
             };
             let mut c = ControllerSettings::new(robot, scenario.clone(), method);
-            if let Some(p) = &args.key_prefix {
+            if let Some(p) = &cli.key_prefix {
                 c.key_prefix = p.clone();
             }
-            c.watchdog = Watchdog { timeout_ms: args.watchdog_ms, ..Watchdog::default() };
-            c.saturate_effort = args.saturate_effort;
-            c.torque_rate_limit = args.torque_rate_limit;
+            c.watchdog = Watchdog { timeout_ms: cli.watchdog_ms, ..Watchdog::default() };
+            c.saturate_effort = cli.saturate_effort;
+            c.torque_rate_limit = cli.torque_rate_limit;
             ServiceSettings { controllers: vec![c], zenoh_config: None, listen: Vec::new() }
         }
     };
-    if args.zenoh_config.is_some() {
-        settings.zenoh_config = args.zenoh_config.clone();
+    if cli.zenoh_config.is_some() {
+        settings.zenoh_config = cli.zenoh_config.clone();
     }
-    if !args.listen.is_empty() {
-        settings.listen = args.listen.clone();
+    if !cli.listen.is_empty() {
+        settings.listen = cli.listen.clone();
     }
-    settings.check()?;
+    settings.check().map_err(Error::Check)?;
     Ok(settings)
 }
 
 /// Waits for SIGINT or SIGTERM.
-fn wait_for_signal() -> Result<(), String> {
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(|e| format!("signal runtime: {e}"))?;
+fn wait_for_signal() -> Result<(), Error> {
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(Error::Signal)?;
     rt.block_on(async {
         use tokio::signal::unix::{signal, SignalKind};
-        let mut term = signal(SignalKind::terminate()).map_err(|e| format!("SIGTERM handler: {e}"))?;
-        let mut int = signal(SignalKind::interrupt()).map_err(|e| format!("SIGINT handler: {e}"))?;
+        let mut term = signal(SignalKind::terminate()).map_err(Error::Signal)?;
+        let mut int = signal(SignalKind::interrupt()).map_err(Error::Signal)?;
         tokio::select! {
             _ = term.recv() => tracing::info!("SIGTERM"),
             _ = int.recv() => tracing::info!("SIGINT"),
@@ -110,12 +154,12 @@ fn wait_for_signal() -> Result<(), String> {
     })
 }
 
-fn serve(args: &ServeArgs) -> Result<(), String> {
-    let settings = settings(args)?;
-    let config = zconf::service(settings.zenoh_config.as_deref(), &settings.listen).map_err(|e| e.to_string())?;
+fn serve(cli: &Cli) -> Result<(), Error> {
+    let settings = settings(cli)?;
+    let config = zconf::service(settings.zenoh_config.as_deref(), &settings.listen)?;
     let endpoints = zconf::listen_endpoints(&config);
-    let session = zenoh::open(config).wait().map_err(|e| format!("cannot open the Zenoh session: {e}"))?;
-    let echo = args.bench_echo_bytes.map(|bytes| bench::declare_echo(&session, "bench/echo-in", bytes)).transpose()?;
+    let session = zenoh::open(config).wait().map_err(Error::Session)?;
+    let echo = cli.bench_echo_bytes.map(|bytes| bench::declare_echo(&session, "bench/echo-in", bytes)).transpose().map_err(Error::Bench)?;
     let mut services = Vec::new();
     for c in &settings.controllers {
         services.push(ControllerService::start(&session, c.clone())?);
@@ -142,6 +186,21 @@ fn serve(args: &ServeArgs) -> Result<(), String> {
     waited
 }
 
+/// `error`, then each of its causes not already in the text: `X: Y: Z`.
+fn chain(error: &dyn std::error::Error) -> String {
+    let mut text = error.to_string();
+    let mut cause = error.source();
+    while let Some(e) = cause {
+        let more = e.to_string();
+        if !text.contains(&more) {
+            text.push_str(": ");
+            text.push_str(&more);
+        }
+        cause = e.source();
+    }
+    text
+}
+
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
@@ -150,17 +209,18 @@ fn main() -> ExitCode {
         )
         .with_writer(std::io::stderr)
         .init();
+    // Usage errors: clap's message and exit code 2; --help and --version: stdout, exit code 0.
     let cli = Cli::parse();
     let result = match &cli.command {
-        Some(Command::Bench(args)) => bench::run(args),
-        Some(Command::Echo(args)) => bench::echo(args),
-        None => serve(&cli.serve),
+        Some(Command::Bench(args)) => bench::run(args).map_err(Error::Bench),
+        Some(Command::Echo(args)) => bench::echo(args).map_err(Error::Bench),
+        None => serve(&cli),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(2)
+            eprintln!("error: {}", chain(&e));
+            ExitCode::FAILURE
         }
     }
 }

@@ -14,6 +14,7 @@
 use crate::codec::{attachment, from_json, FieldError, Format, JointState, ReferenceMsg, WrenchMsg};
 use crate::engine::runtime::{Causality, RuntimeOptions, Variability, VariableType};
 use crate::engine::{Engine, EngineError};
+pub use crate::error::StartError;
 use crate::keys::Keys;
 use crate::settings::ControllerSettings;
 use crate::status::{now_ns, Counters, LastError, LatencyRing, LatencyStats, State, Status};
@@ -74,17 +75,18 @@ fn reply_error(query: &Query, source: &str, e: &FieldError, seq: Option<u64>) {
 
 impl ControllerService {
     /// Loads the scenario, builds the controller and declares everything on `session`.
-    pub fn start(session: &Session, settings: ControllerSettings) -> Result<ControllerService, String> {
-        let scenario = Scenario::load(&settings.scenario).map_err(|e| e.to_string())?;
+    pub fn start(session: &Session, settings: ControllerSettings) -> Result<ControllerService, StartError> {
+        let robot = || settings.robot_id.clone();
+        let scenario = Scenario::load(&settings.scenario).map_err(|source| StartError::Scenario { robot: robot(), source })?;
         let mut options = RuntimeOptions::new(settings.method);
         options.overrides = settings.overrides.clone();
         options.external_reference = settings.external_reference;
         options.external_wrench = settings.external_wrench;
         options.safety.saturate_effort = settings.saturate_effort;
         options.safety.torque_rate_limit = settings.torque_rate_limit;
-        let engine = Engine::new(&scenario, options).map_err(|e| format!("robot {}: {e}", settings.robot_id))?;
+        let engine = Engine::new(&scenario, options).map_err(|message| StartError::Controller { robot: robot(), message })?;
         let keys = Keys::new(&settings.key_prefix);
-        let zerr = |what: &str, e: zenoh::Error| format!("robot {}: cannot declare {what}: {e}", settings.robot_id);
+        let zerr = |what: &'static str, source: zenoh::Error| StartError::Declare { robot: robot(), what, source };
         let command = session
             .declare_publisher(keys.command.clone())
             .congestion_control(CongestionControl::Drop)
@@ -161,7 +163,7 @@ impl ControllerService {
                 }
             }
         };
-        let sub = |key: &String, what: &str, wrap: fn(Sample, Instant) -> Event| {
+        let sub = |key: &String, what: &'static str, wrap: fn(Sample, Instant) -> Event| {
             session.declare_subscriber(key.clone()).callback(on_sample(wrap)).wait().map_err(|e| zerr(what, e))
         };
         let subscribers = vec![
@@ -169,7 +171,7 @@ impl ControllerService {
             sub(&keys.reference, "the reference subscriber", |s, _| Event::Reference(s))?,
             sub(&keys.wrench, "the wrench subscriber", |s, _| Event::Wrench(s))?,
         ];
-        let queryable = |key: &String, what: &str, wrap: fn(Query, Instant) -> Event| {
+        let queryable = |key: &String, what: &'static str, wrap: fn(Query, Instant) -> Event| {
             session.declare_queryable(key.clone()).callback(on_query(wrap)).wait().map_err(|e| zerr(what, e))
         };
         let queryables = vec![
@@ -181,7 +183,7 @@ impl ControllerService {
         let thread = std::thread::Builder::new()
             .name(format!("brace-{}", settings.robot_id))
             .spawn(move || run_timer(&timer, &status, rx))
-            .map_err(|e| format!("cannot start the worker thread: {e}"))?;
+            .map_err(|source| StartError::Thread { robot: robot(), source })?;
         Ok(ControllerService { settings, keys, tx, thread: Some(thread), _subscribers: subscribers, _queryables: queryables })
     }
 

@@ -143,6 +143,22 @@ pub struct ServiceSettings {
     pub listen: Vec<String>,
 }
 
+/// A service config file that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum SettingsError {
+    /// The file could not be read.
+    #[error("{}: cannot read", file.display())]
+    Read {
+        /// The file.
+        file: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// Its contents: the message names the file and the field.
+    #[error("{0}")]
+    Invalid(String),
+}
+
 /// Checks a robot id: 1 to 64 characters of `[A-Za-z0-9_-]`.
 pub fn check_robot_id(id: &str) -> Result<(), String> {
     if id.is_empty() || id.len() > 64 || !id.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
@@ -202,9 +218,9 @@ impl ServiceSettings {
     }
 
     /// Reads a service config file.
-    pub fn load(path: &Path) -> Result<ServiceSettings, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-        Self::parse(&text, path)
+    pub fn load(path: &Path) -> Result<ServiceSettings, SettingsError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SettingsError::Read { file: path.to_path_buf(), source })?;
+        Self::parse(&text, path).map_err(SettingsError::Invalid)
     }
 
     /// Parses service config text; `path` locates relative files and labels errors.

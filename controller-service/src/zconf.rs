@@ -7,7 +7,7 @@
 //! stays loopback-only), so a file that only switches on access control keeps the safe endpoints.
 
 use serde_json::Value;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use zenoh::Config;
 
 /// The default endpoint.
@@ -23,8 +23,20 @@ pub const DEFAULT_CONFIG: &str = r#"{
 
 /// A configuration that cannot be used.
 #[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct ConfigError(pub String);
+pub enum ConfigError {
+    /// The json5 file could not be read.
+    #[error("{}: cannot read", file.display())]
+    Read {
+        /// The file.
+        file: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// Its contents, `--listen` or a built-in config: the message names the file or option and
+    /// the key.
+    #[error("{0}")]
+    Invalid(String),
+}
 
 fn leaves(prefix: &str, value: &Value, out: &mut Vec<(String, String)>) {
     match value {
@@ -40,14 +52,14 @@ fn leaves(prefix: &str, value: &Value, out: &mut Vec<(String, String)>) {
 
 /// Applies json5 `text` on top of `config`, leaf by leaf. `origin` labels errors.
 pub fn overlay(config: &mut Config, text: &str, origin: &str) -> Result<(), ConfigError> {
-    let value: Value = json5::from_str(text).map_err(|e| ConfigError(format!("{origin}: not json5: {e}")))?;
+    let value: Value = json5::from_str(text).map_err(|e| ConfigError::Invalid(format!("{origin}: not json5: {e}")))?;
     if !value.is_object() {
-        return Err(ConfigError(format!("{origin}: expected a json5 object")));
+        return Err(ConfigError::Invalid(format!("{origin}: expected a json5 object")));
     }
     let mut list = Vec::new();
     leaves("", &value, &mut list);
     for (key, json) in list {
-        config.insert_json5(&key, &json).map_err(|e| ConfigError(format!("{origin}: key `{key}`: {e}")))?;
+        config.insert_json5(&key, &json).map_err(|e| ConfigError::Invalid(format!("{origin}: key `{key}`: {e}")))?;
     }
     Ok(())
 }
@@ -55,14 +67,14 @@ pub fn overlay(config: &mut Config, text: &str, origin: &str) -> Result<(), Conf
 /// The service's configuration: the embedded default, then `file` (json5) if given, then `listen`
 /// endpoints if given.
 pub fn service(file: Option<&Path>, listen: &[String]) -> Result<Config, ConfigError> {
-    let mut config = Config::from_json5(DEFAULT_CONFIG).map_err(|e| ConfigError(format!("embedded default config: {e}")))?;
+    let mut config = Config::from_json5(DEFAULT_CONFIG).map_err(|e| ConfigError::Invalid(format!("embedded default config: {e}")))?;
     if let Some(path) = file {
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError(format!("{}: cannot read: {e}", path.display())))?;
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { file: path.to_path_buf(), source })?;
         overlay(&mut config, &text, &path.display().to_string())?;
     }
     if !listen.is_empty() {
         let json = serde_json::to_string(listen).expect("strings serialise");
-        config.insert_json5("listen/endpoints", &json).map_err(|e| ConfigError(format!("--listen: {e}")))?;
+        config.insert_json5("listen/endpoints", &json).map_err(|e| ConfigError::Invalid(format!("--listen: {e}")))?;
     }
     Ok(config)
 }
@@ -90,7 +102,7 @@ pub fn client(port: u16, extra: Option<&str>) -> Result<Config, ConfigError> {
         r#"{{ mode: "peer", listen: {{ endpoints: [] }}, connect: {{ endpoints: ["tcp/127.0.0.1:{port}"] }},
              scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }} }}"#
     );
-    let mut config = Config::from_json5(&text).map_err(|e| ConfigError(format!("client config: {e}")))?;
+    let mut config = Config::from_json5(&text).map_err(|e| ConfigError::Invalid(format!("client config: {e}")))?;
     if let Some(extra) = extra {
         overlay(&mut config, extra, "client config")?;
     }
@@ -114,7 +126,7 @@ mod tests {
         assert_eq!(c.get_json("scouting/multicast/enabled").unwrap(), "false", "untouched leaves keep the default");
         assert_eq!(c.get_json("mode").unwrap(), "\"router\"");
         let e = overlay(&mut c, "{ scouting: { multicast: { enabled: 'yes' } } }", "f.json5").unwrap_err();
-        assert!(e.0.contains("scouting/multicast/enabled"), "{e}");
+        assert!(e.to_string().contains("scouting/multicast/enabled"), "{e}");
         assert!(overlay(&mut c, "[1]", "f.json5").is_err());
     }
 }

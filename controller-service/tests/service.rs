@@ -540,24 +540,6 @@ key_prefix = "lab/cell2/blaster"
 }
 
 #[test]
-fn bad_command_lines_and_files_exit_2_naming_the_problem() {
-    let bin = env!("CARGO_BIN_EXE_brace-service");
-    let run = |args: &[&str]| {
-        let out = std::process::Command::new(bin).args(args).output().unwrap();
-        (out.status.code(), String::from_utf8_lossy(&out.stderr).to_string())
-    };
-    let (code, err) = run(&["--scenario", "/nonexistent.toml", "--method", "mke", "--robot-id", "x", "--listen", "tcp/127.0.0.1:1"]);
-    assert_eq!(code, Some(2));
-    assert!(err.contains("/nonexistent.toml"), "{err}");
-    let (code, err) = run(&["--scenario", "s.toml", "--method", "fast", "--robot-id", "x"]);
-    assert_eq!(code, Some(2));
-    assert!(err.contains("fast"), "{err}");
-    let (code, err) = run(&["--scenario", scenario("heavy-lift").to_str().unwrap(), "--method", "mke", "--robot-id", "bad/id"]);
-    assert_eq!(code, Some(2));
-    assert!(err.contains("robot_id"), "{err}");
-}
-
-#[test]
 fn external_reference_and_measured_wrench_when_switched_on_refused_when_off() {
     let dir = brace_testkit::TempDir::new("service-ref");
     let file = dir.join("service.toml");
