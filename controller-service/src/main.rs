@@ -10,19 +10,15 @@ use brace_service::keys::check_prefix;
 use brace_service::service::{ControllerService, StartError};
 use brace_service::settings::{check_robot_id, ControllerSettings, ServiceSettings, SettingsError, Watchdog};
 use brace_service::zconf;
-use clap::{CommandFactory, Parser, Subcommand};
+use clap::{CommandFactory, Parser};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use zenoh::Wait;
 
-mod bench;
-
 /// The Brace controller as a Zenoh service: joint states in, one torque command per state out.
 #[derive(Parser, Debug)]
-#[command(version, args_conflicts_with_subcommands = true)]
+#[command(version)]
 struct Cli {
-    #[command(subcommand)]
-    command: Option<Command>,
     /// Scenario file (TOML) of the one controller, e.g. robots/scenarios/heavy-lift.toml.
     #[arg(long, conflicts_with = "config", required_unless_present = "config")]
     scenario: Option<PathBuf>,
@@ -53,19 +49,6 @@ struct Cli {
     /// Zenoh config (json5), applied key by key on top of the embedded loopback-only default.
     #[arg(long)]
     zenoh_config: Option<PathBuf>,
-    /// Also serve a bare echo on this session, `bench/echo-in/ping` back on `bench/echo-in/pong`
-    /// with pongs of this many bytes: `brace-service bench`'s same-process floor.
-    #[arg(long, hide = true)]
-    bench_echo_bytes: Option<usize>,
-}
-
-#[derive(Subcommand, Debug)]
-enum Command {
-    /// Latency benchmark: a paced plant-like client against a service and a bare Zenoh echo.
-    Bench(bench::BenchArgs),
-    /// A bare Zenoh echo (the benchmark's floor): republishes `<prefix>/ping` on `<prefix>/pong`.
-    #[command(hide = true)]
-    Echo(bench::EchoArgs),
 }
 
 fn robot_id(text: &str) -> Result<String, String> {
@@ -104,9 +87,6 @@ enum Error {
     /// The signal handlers could not be installed.
     #[error("cannot wait for SIGINT and SIGTERM")]
     Signal(#[source] std::io::Error),
-    /// The benchmark or its echo.
-    #[error("{0}")]
-    Bench(String),
 }
 
 fn settings(cli: &Cli) -> Result<ServiceSettings, Error> {
@@ -159,7 +139,6 @@ fn serve(cli: &Cli) -> Result<(), Error> {
     let config = zconf::service(settings.zenoh_config.as_deref(), &settings.listen)?;
     let endpoints = zconf::listen_endpoints(&config);
     let session = zenoh::open(config).wait().map_err(Error::Session)?;
-    let echo = cli.bench_echo_bytes.map(|bytes| bench::declare_echo(&session, "bench/echo-in", bytes)).transpose().map_err(Error::Bench)?;
     let mut services = Vec::new();
     for c in &settings.controllers {
         services.push(ControllerService::start(&session, c.clone())?);
@@ -178,7 +157,6 @@ fn serve(cli: &Cli) -> Result<(), Error> {
     for s in services {
         s.stop();
     }
-    drop(echo);
     if let Err(e) = session.close().wait() {
         tracing::warn!("closing the session: {e}");
     }
@@ -211,12 +189,7 @@ fn main() -> ExitCode {
         .init();
     // Usage errors: clap's message and exit code 2; --help and --version: stdout, exit code 0.
     let cli = Cli::parse();
-    let result = match &cli.command {
-        Some(Command::Bench(args)) => bench::run(args).map_err(Error::Bench),
-        Some(Command::Echo(args)) => bench::echo(args).map_err(Error::Bench),
-        None => serve(&cli),
-    };
-    match result {
+    match serve(&cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {}", chain(&e));

@@ -1,6 +1,6 @@
 //! `brace-service`'s command line and exit codes, as `brace`'s: 2 on a usage error (clap's message),
-//! 1 on any other error (`error: ...` naming the file), 0 on `--help`. Every process is stopped by
-//! its PID after at most 30 s.
+//! 1 on any other error (`error: ...` naming the file), 0 on `--help`. The shipped program has no
+//! benchmark: that is the example `bench`. Every process is stopped by its PID after at most 30 s.
 
 mod common;
 
@@ -112,4 +112,21 @@ fn a_config_file_that_cannot_be_used_is_an_error_naming_the_file_and_field() {
     let (code, _, err) = run(&["--config", file.to_str().unwrap(), "--listen", &listen()]);
     assert_eq!(code, Some(1), "{err}");
     assert!(err.contains(file.to_str().unwrap()) && err.contains("controller[0].method"), "{err}");
+}
+
+#[test]
+fn help_mentions_no_benchmark_and_no_echo() {
+    let (code, out, err) = run(&["--help"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.contains("--scenario"), "{out}");
+    let lower = out.to_lowercase();
+    assert!(!lower.contains("bench") && !lower.contains("echo"), "{out}");
+}
+
+#[test]
+fn bench_and_echo_are_not_commands_of_the_shipped_program() {
+    for args in [vec!["bench"], vec!["bench", "--duration", "1"], vec!["echo"], vec!["--bench-echo-bytes", "10"]] {
+        let (code, _, err) = run(&args);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+    }
 }

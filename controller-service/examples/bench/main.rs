@@ -1,0 +1,391 @@
+//! The service's latency benchmark: state-to-command latency of the controller service under a
+//! paced, plant-like client, against bare Zenoh echoes measured in the same run with the same
+//! session config and payload sizes.
+//!
+//! ```sh
+//! cargo run --release -p brace-service --example bench -- --duration 60
+//! ```
+//!
+//! The benchmark starts two child processes on free loopback ports, and one client session
+//! connects to both:
+//! - the service: this example's `serve` subcommand, the library's `ControllerService` on one
+//!   Zenoh session as `brace-service` runs it, with a bare echo on that same session
+//!   (`bench/echo-in/ping` -> `bench/echo-in/pong`); with `--no-session-echo`, the shipped
+//!   `brace-service` program instead (the one beside this example's directory,
+//!   `target/release/brace-service` for `target/release/examples/bench`, so build it first:
+//!   `cargo build --release -p brace-service --bins --examples`), or the one `--service-exe`
+//!   names, for A/B runs of two builds under the same client and echo;
+//! - a bare echo in its own process, this example's `echo` subcommand (`bench/echo/ping` ->
+//!   `bench/echo/pong`).
+//!
+//! Phases, in this order, in one run:
+//! 1. closed loop at `--rate` for `--duration` s: the built-in plant publishes its state, the
+//!    service answers, the plant holds the latest command for one period (zero-order hold; a
+//!    command not there at the next tick is waited for, at most 50 ms);
+//!    latency = command received - state sent (same process, same monotonic clock). A third and
+//!    two thirds of a period after each state (a half with `--no-session-echo`) the same bytes go
+//!    to the echoes, which answer each with a payload of a command's size, so the floors are
+//!    measured at the same rate, with the same payload sizes both ways, QoS (priority `RealTime`,
+//!    express, `Drop`), encoding and session config (`--zenoh-config` applies to every session),
+//!    interleaved. The echo in the service's session shares the service's process, Zenoh runtime
+//!    and threads: the overhead above it is what the service's callback adds; the echo in its own
+//!    process is the floor of a second, idle process;
+//! 2. rate search: the states of phase 1 replayed open loop at increasing rates for
+//!    `--search-duration` s each; the highest rate at which every state got its command.
+//!
+//! A state counts as lost when no command (or pong) with its sequence number arrived by the end of
+//! a 500 ms drain after the last send. The controller step (`Engine::accept`: checks, advance and
+//! outputs) is timed three ways for the comparison "overhead above the echo": in this process back
+//! to back on the same states, in this process one per period with the thread asleep in between,
+//! and inside the service during phase 1 (its status, once a second: the callback time and the
+//! step within it). A paced step is slower than a back-to-back one (caches and branch predictors
+//! cold after a millisecond of other work, the CPU clock): the paced figure is the honest one.
+
+mod command;
+mod echo;
+mod measure;
+mod process;
+
+use brace_control::controllers::Method;
+use brace_control::scenario::Scenario;
+use brace_service::codec::Format;
+use brace_service::zconf;
+use clap::{Args, Parser, Subcommand};
+use measure::{closed_loop, replay, step_time, Figures, ServiceSide, Setup};
+use process::{free_port, ChildProcess};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+/// Arguments of the benchmark.
+#[derive(Args, Debug)]
+struct BenchArgs {
+    /// Scenario of the controller under test.
+    #[arg(long, default_value = "robots/scenarios/heavy-lift.toml")]
+    scenario: PathBuf,
+    /// Controller.
+    #[arg(long, default_value = "proposed-descent")]
+    method: Method,
+    /// State rate (Hz) of the echo and closed-loop phases.
+    #[arg(long, default_value_t = 1000.0)]
+    rate: f64,
+    /// Length of the echo and closed-loop phases (s); 60 for the figures, a few for CI.
+    #[arg(long, default_value_t = 60.0)]
+    duration: f64,
+    /// Rates (Hz) tried by the loss-free search, comma-separated, in order ("" or "none": no search).
+    #[arg(long, value_parser = parse_rates, default_value = "1000,2000,5000,10000,20000")]
+    search_rates: Rates,
+    /// Length of each rate in the search (s).
+    #[arg(long, default_value_t = 3.0)]
+    search_duration: f64,
+    /// Payload encoding of states and commands: zenoh-ext (the hot path) or json.
+    #[arg(long, default_value = "zenoh-ext")]
+    encoding: String,
+    /// Also write the figures as JSON here.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// A json5 Zenoh config applied on top of the defaults of all three sessions (service, echo,
+    /// client), e.g. controller-service/config/lowlatency.json5; the comparison stays fair.
+    #[arg(long)]
+    zenoh_config: Option<PathBuf>,
+    /// Measure the shipped `brace-service` program, without the echo on the service's session:
+    /// the one beside this example's directory (e.g. target/release/brace-service).
+    #[arg(long)]
+    no_session_echo: bool,
+    /// Measure this service program instead (implies --no-session-echo), for A/B runs of two
+    /// builds under the same client and echo.
+    #[arg(long)]
+    service_exe: Option<PathBuf>,
+}
+
+/// The service's latency benchmark: a paced, plant-like client against the controller service
+/// and bare Zenoh echoes (the method: controller-service/examples/bench/main.rs), and the child
+/// processes it starts.
+#[derive(Parser, Debug)]
+#[command(name = "bench", args_conflicts_with_subcommands = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Mode>,
+    #[command(flatten)]
+    bench: BenchArgs,
+}
+
+#[derive(Subcommand, Debug)]
+enum Mode {
+    /// A bare Zenoh echo (the benchmark's floor): republishes `bench/echo/ping` on `bench/echo/pong`.
+    Echo(echo::EchoArgs),
+    /// One controller as `brace-service` runs it, with an echo on its session.
+    Serve(echo::ServeArgs),
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| "warn,zenoh::net::routing::hat=error,brace_service=info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        None => run(&cli.bench),
+        Some(Mode::Echo(args)) => echo::echo(args),
+        Some(Mode::Serve(args)) => echo::serve(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// The rates of `--search-rates`.
+#[derive(Clone, Debug)]
+struct Rates(Vec<f64>);
+
+fn parse_rates(text: &str) -> Result<Rates, String> {
+    let text = text.trim();
+    if text.is_empty() || text == "none" {
+        return Ok(Rates(Vec::new()));
+    }
+    text.split(',')
+        .map(|r| r.trim().parse::<f64>().map_err(|e| format!("{r:?} is not a rate in Hz ({e})")))
+        .collect::<Result<_, _>>()
+        .map(Rates)
+}
+
+/// Runs the benchmark.
+fn run(args: &BenchArgs) -> Result<(), String> {
+    if !(args.rate.is_finite() && args.rate > 0.0 && args.rate <= 100_000.0) {
+        return Err(format!("--rate {}: expected 0 < rate <= 100000 Hz", args.rate));
+    }
+    if !(args.duration > 0.0 && args.duration <= 3600.0 && args.search_duration > 0.0 && args.search_duration <= 600.0) {
+        return Err("--duration must be in (0, 3600] s and --search-duration in (0, 600] s".into());
+    }
+    let format = match args.encoding.as_str() {
+        "zenoh-ext" => Format::ZenohExt,
+        "json" => Format::Json,
+        other => return Err(format!("--encoding {other}: expected zenoh-ext or json")),
+    };
+    let scenario = Scenario::load(&args.scenario).map_err(|e| e.to_string())?;
+    let setup = Setup::new(scenario, format);
+    let command_bytes = setup.command_bytes(args.method)?;
+    let me = std::env::current_exe().map_err(|e| format!("current_exe: {e}"))?;
+    // The program under test and its first arguments: this example's `serve` with the echo on the
+    // service's session, or the shipped service without it.
+    let session_echo = !args.no_session_echo && args.service_exe.is_none();
+    let (service_exe, service_first): (PathBuf, Vec<String>) = if session_echo {
+        (me.clone(), vec!["serve".into(), "--echo-bytes".into(), command_bytes.to_string()])
+    } else {
+        (process::service_exe(args.service_exe.as_deref())?, Vec::new())
+    };
+    let service_label = if session_echo {
+        "the library's ControllerService, an echo on its session (this example's serve)".to_string()
+    } else {
+        service_exe.display().to_string()
+    };
+    let (p_service, p_echo) = (free_port()?, free_port()?);
+    let scenario_arg = args.scenario.display().to_string();
+    let config_arg: Vec<String> = match &args.zenoh_config {
+        Some(path) => vec!["--zenoh-config".into(), path.display().to_string()],
+        None => Vec::new(),
+    };
+    // Watchdog 5 s: longer than the in-process step timing between the phases (the service would
+    // otherwise go stale there, harmless but noisy).
+    let service_args: Vec<String> = service_first
+        .into_iter()
+        .chain(
+            [
+                "--scenario",
+                &scenario_arg,
+                "--method",
+                args.method.name(),
+                "--robot-id",
+                "bench",
+                "--watchdog-ms",
+                "5000",
+                "--listen",
+                &format!("tcp/127.0.0.1:{p_service}"),
+            ]
+            .map(String::from),
+        )
+        .chain(config_arg.iter().cloned())
+        .collect();
+    let _service = ChildProcess::start(&service_exe, &service_args, "the service")?;
+    let echo_args: Vec<String> =
+        ["echo".to_string(), "--listen".into(), format!("tcp/127.0.0.1:{p_echo}"), "--reply-bytes".into(), command_bytes.to_string()]
+            .into_iter()
+            .chain(config_arg.iter().cloned())
+            .collect();
+    let _echo = ChildProcess::start(&me, &echo_args, "the echo")?;
+    let extra = format!("{{ connect: {{ endpoints: [\"tcp/127.0.0.1:{p_service}\", \"tcp/127.0.0.1:{p_echo}\"] }} }}");
+    let mut client = zconf::client(p_service, Some(&extra)).map_err(|e| e.to_string())?;
+    if let Some(path) = &args.zenoh_config {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        zconf::overlay(&mut client, &text, &path.display().to_string()).map_err(|e| e.to_string())?;
+    }
+    let session = zenoh::open(client).wait().map_err(|e| format!("client session: {e}"))?;
+    // Wait until the service answers.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let replies = session.get("brace/bench/config").timeout(Duration::from_secs(1)).wait().map_err(|e| e.to_string())?;
+        if replies.recv().is_ok_and(|r| r.result().is_ok()) {
+            break;
+        }
+        if Instant::now() > deadline {
+            return Err("the service did not answer within 20 s".into());
+        }
+    }
+
+    let count = (args.duration * args.rate).round().max(1.0) as usize;
+    println!(
+        "service bench: {} {}, {} Hz for {} s, {} payloads; one client session, loopback TCP, child processes",
+        setup.scenario.name, args.method, args.rate, args.duration, args.encoding
+    );
+    println!("service measured: {service_label}");
+    // The service's own figures (status, once a second): time in its callback, paced step.
+    let (status_tx, status_rx) = mpsc::channel::<serde_json::Value>();
+    let status_sub = session
+        .declare_subscriber("brace/bench/status")
+        .callback(move |sample| {
+            if let Ok(v) = serde_json::from_slice::<serde_json::Value>(&sample.payload().to_bytes()) {
+                let _ = status_tx.send(v);
+            }
+        })
+        .wait()
+        .map_err(|e| format!("status subscriber: {e}"))?;
+    // Phase 2 first produces the states; the echo then sends the same bytes.
+    let mut echoes = vec![("bench/echo", "zenoh echo, own process")];
+    if session_echo {
+        echoes.push(("bench/echo-in", "zenoh echo, service's session"));
+    }
+    let (service, floors, states) = closed_loop(&session, &setup, args.rate, count, &echoes)?;
+    let echo = floors[0].clone();
+    let session_floor = floors.get(1).cloned();
+    drop(status_sub);
+    let inside = ServiceSide::from_statuses(status_rx.try_iter());
+    let state_bytes = states.first().map_or(0, Vec::len);
+    let (step_median, step_p99) = step_time(&setup, args.method, &states, None, usize::MAX)?;
+    let (slept_median, slept_p99) = step_time(&setup, args.method, &states, Some(Duration::from_secs_f64(1.0 / args.rate)), 2000)?;
+    let mut search = Vec::new();
+    let mut stamp0 = (count as i64 + 10) * (1e9 / args.rate).round() as i64;
+    let mut seq0 = count as u64 + 10;
+    for &rate in &args.search_rates.0 {
+        if !(rate > 0.0 && rate <= 100_000.0) {
+            return Err(format!("--search-rates: {rate} Hz is outside (0, 100000]"));
+        }
+        // A reset first: the clock restarts, so the replayed stamps start after nothing.
+        let replies = session.get("brace/bench/reset").timeout(Duration::from_secs(5)).wait().map_err(|e| e.to_string())?;
+        let _ = replies.recv();
+        let n = (args.search_duration * rate).round().max(1.0) as usize;
+        let f = replay(&session, &setup, &states, rate, n, stamp0, seq0)?;
+        stamp0 += n as i64 * (1e9 / rate).round().max(1.0) as i64 + 1_000_000;
+        seq0 += n as u64 + 10;
+        let lost = f.lost;
+        search.push(f);
+        if lost > 0 {
+            break;
+        }
+    }
+
+    println!("latency = answer received (first thing in the receiving callback) - state (or ping) sent (just before the put), one process, one clock");
+    println!("{:<28} {:>8} {:>8} {:>6} {:>10} {:>10} {:>10}", "path", "sent", "received", "lost", "median_us", "p99_us", "max_us");
+    for f in floors.iter().chain([&service]).chain(search.iter()) {
+        let label = if f.path == "service open loop" { format!("{} {} Hz", f.path, f.rate_hz) } else { f.path.clone() };
+        println!("{:<28} {:>8} {:>8} {:>6} {:>10.1} {:>10.1} {:>10.1}", label, f.sent, f.received, f.lost, f.median_us, f.p99_us, f.max_us);
+    }
+    println!("state payload {state_bytes} bytes, command {command_bytes} bytes; the echo answers each ping with {command_bytes} bytes");
+    println!("controller step in-process, back to back (Engine::accept): median {step_median:.1} us, p99 {step_p99:.1} us");
+    println!(
+        "controller step in-process, one per period, asleep in between (2000 steps): median {slept_median:.1} us, p99 {slept_p99:.1} us"
+    );
+    println!(
+        "inside the service, paced (status, {} windows of 1024): callback median {:.1} us (p99 {:.1}), controller step median {:.1} us (p99 {:.1})",
+        inside.windows, inside.callback_median_us, inside.callback_p99_us, inside.step_median_us, inside.step_p99_us
+    );
+    println!(
+        "target: median overhead <= controller step + 20 us = {:.1} us with the back-to-back step, {:.1} us with the service's paced step; p99 {:.1} us (target <= 1000 us)",
+        step_median + 20.0,
+        inside.step_median_us + 20.0,
+        service.p99_us
+    );
+    for f in &floors {
+        let over = service.median_us - f.median_us;
+        let verdict = |limit: f64| if over <= limit { "met" } else { "missed" };
+        println!(
+            "overhead above the {}: median {over:.1} us ({} with the back-to-back step, {} with the paced step)",
+            f.path,
+            verdict(step_median + 20.0),
+            verdict(inside.step_median_us + 20.0)
+        );
+    }
+    let best = search.iter().filter(|f| f.lost == 0).map(|f| f.rate_hz).reduce(f64::max);
+    let best = best.map_or("none of the rates tried".to_string(), |r| format!("{r} Hz"));
+    match search.iter().find(|f| f.lost > 0) {
+        Some(f) => println!("highest loss-free rate: {best} ({} Hz lost {} of {})", f.rate_hz, f.lost, f.sent),
+        None if !search.is_empty() => println!("highest loss-free rate: {best} (the highest tried)"),
+        None => {}
+    }
+    if let Some(path) = &args.json {
+        #[derive(Serialize)]
+        struct Out<'a> {
+            scenario: &'a str,
+            service_program: &'a str,
+            method: &'a str,
+            encoding: &'a str,
+            state_bytes: usize,
+            echo: &'a Figures,
+            session_echo: Option<&'a Figures>,
+            service: &'a Figures,
+            command_bytes: usize,
+            step_median_us: f64,
+            step_p99_us: f64,
+            paced_step_median_us: f64,
+            paced_step_p99_us: f64,
+            inside: &'a ServiceSide,
+            search: &'a [Figures],
+        }
+        let out = Out {
+            scenario: &setup.scenario.name,
+            service_program: &service_label,
+            method: args.method.name(),
+            encoding: &args.encoding,
+            state_bytes,
+            echo: &echo,
+            session_echo: session_floor.as_ref(),
+            service: &service,
+            command_bytes,
+            step_median_us: step_median,
+            step_p99_us: step_p99,
+            paced_step_median_us: slept_median,
+            paced_step_p99_us: slept_p99,
+            inside: &inside,
+            search: &search,
+        };
+        std::fs::write(path, serde_json::to_string_pretty(&out).expect("figures serialise"))
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    if let Err(e) = session.close().wait() {
+        tracing::warn!("closing: {e}");
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_rates;
+
+    #[test]
+    fn search_rates_parse_lists_none_and_refuse_junk() {
+        assert_eq!(parse_rates("1000, 2000,5000").unwrap().0, vec![1000.0, 2000.0, 5000.0]);
+        assert!(parse_rates("").unwrap().0.is_empty());
+        assert!(parse_rates("none").unwrap().0.is_empty());
+        let e = parse_rates("1000,fast").unwrap_err();
+        assert!(e.contains("\"fast\""), "{e}");
+    }
+}

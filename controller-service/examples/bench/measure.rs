@@ -1,0 +1,402 @@
+//! The measurements: latency figures, the paced closed loop against the service and the echoes,
+//! the open-loop replay of the rate search, and the in-process controller step.
+
+use crate::command;
+use brace_control::controllers::Method;
+use brace_control::plant::Plant;
+use brace_control::runtime::RuntimeOptions;
+use brace_control::scenario::Scenario;
+use brace_service::codec::{attachment, read_attachment, Format, JointState};
+use brace_service::engine::Engine;
+use nalgebra::DVector;
+use serde::Serialize;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::{Session, Wait};
+
+/// Latency figures of one phase.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Figures {
+    /// What was measured.
+    pub path: String,
+    /// Rate (Hz).
+    pub rate_hz: f64,
+    /// Samples sent.
+    pub sent: usize,
+    /// Answers received.
+    pub received: usize,
+    /// Sent without an answer.
+    pub lost: usize,
+    /// Median (us).
+    pub median_us: f64,
+    /// 99th percentile (us).
+    pub p99_us: f64,
+    /// Largest (us).
+    pub max_us: f64,
+}
+
+fn figures(path: &str, rate: f64, sent: &[Option<Instant>], got: &[Option<Instant>]) -> Figures {
+    let mut lat: Vec<f64> = sent
+        .iter()
+        .zip(got)
+        .filter_map(|(s, g)| match (s, g) {
+            (Some(s), Some(g)) => Some(g.saturating_duration_since(*s).as_secs_f64() * 1e6),
+            _ => None,
+        })
+        .collect();
+    lat.sort_by(f64::total_cmp);
+    let n = lat.len();
+    let at = |q: f64| if n == 0 { f64::NAN } else { lat[((q * (n - 1) as f64).round() as usize).min(n - 1)] };
+    let sent_n = sent.iter().filter(|s| s.is_some()).count();
+    Figures {
+        path: path.into(),
+        rate_hz: rate,
+        sent: sent_n,
+        received: n,
+        lost: sent_n - n,
+        median_us: at(0.5),
+        p99_us: at(0.99),
+        max_us: at(1.0),
+    }
+}
+
+/// What the service reports about itself during the closed loop (its status, once a second):
+/// medians over the status windows of their medians and p99s.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ServiceSide {
+    /// Status windows used.
+    pub windows: usize,
+    /// State arrival in the service's callback to command handed to Zenoh (us).
+    pub callback_median_us: f64,
+    /// Its p99 (us).
+    pub callback_p99_us: f64,
+    /// The controller step inside that, paced by the loop (us).
+    pub step_median_us: f64,
+    /// Its p99 (us).
+    pub step_p99_us: f64,
+}
+
+impl ServiceSide {
+    pub fn from_statuses(statuses: impl Iterator<Item = serde_json::Value>) -> ServiceSide {
+        let mut cols: [Vec<f64>; 4] = Default::default();
+        let mut windows = 0;
+        for v in statuses.filter(|v| v["state"] == "running" && v["latency"]["window"].as_u64().unwrap_or(0) > 0) {
+            let get = |a: &str, b: &str| v[a][b].as_f64().unwrap_or(f64::NAN);
+            for (col, x) in cols.iter_mut().zip([
+                get("latency", "median_us"),
+                get("latency", "p99_us"),
+                get("step", "median_us"),
+                get("step", "p99_us"),
+            ]) {
+                col.push(x);
+            }
+            windows += 1;
+        }
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+        };
+        let [a, b, c, d] = &mut cols;
+        ServiceSide {
+            windows,
+            callback_median_us: median(a),
+            callback_p99_us: median(b),
+            step_median_us: median(c),
+            step_p99_us: median(d),
+        }
+    }
+}
+
+/// Sleeps until `deadline`: the OS sleep for all but the last 200 us, then a yielding spin.
+pub fn pace(deadline: Instant) {
+    loop {
+        let now = Instant::now();
+        if now >= deadline {
+            return;
+        }
+        let left = deadline - now;
+        if left > Duration::from_micros(200) {
+            std::thread::sleep(left - Duration::from_micros(200));
+        } else {
+            std::thread::yield_now();
+        }
+    }
+}
+
+/// A subscriber and the (sequence number, receive instant) pairs its callback sends.
+type Collector = (zenoh::pubsub::Subscriber<()>, mpsc::Receiver<(u64, Instant)>);
+
+/// Receive instants by sequence number, filled from a Zenoh callback.
+fn collector(session: &Session, key: &str) -> Result<Collector, String> {
+    let (tx, rx) = mpsc::channel::<(u64, Instant)>();
+    let sub = session
+        .declare_subscriber(key.to_string())
+        .callback(move |sample| {
+            let at = Instant::now();
+            if let Some(Ok((seq, _))) = sample.attachment().map(|a| read_attachment(&a.to_bytes())) {
+                let _ = tx.send((seq, at));
+            }
+        })
+        .wait()
+        .map_err(|e| format!("subscriber {key}: {e}"))?;
+    Ok((sub, rx))
+}
+
+fn drain(rx: &mpsc::Receiver<(u64, Instant)>, got: &mut [Option<Instant>], base: u64) {
+    while let Ok((seq, at)) = rx.try_recv() {
+        if let Some(slot) = seq.checked_sub(base).and_then(|i| got.get_mut(i as usize)) {
+            slot.get_or_insert(at);
+        }
+    }
+}
+
+pub struct Setup {
+    /// The scenario of the controller under test (and of the plant).
+    pub scenario: Scenario,
+    /// Model indices of the physical joints, chain order.
+    physical: Vec<usize>,
+    /// Their names.
+    names: Vec<String>,
+    /// Payload encoding of states and commands.
+    pub format: Format,
+}
+
+impl Setup {
+    /// The states' joints are the scenario model's physical ones.
+    pub fn new(scenario: Scenario, format: Format) -> Setup {
+        let model = &scenario.model;
+        let physical: Vec<usize> = (0..model.nv()).filter(|&i| !model.joints[i].is_virtual).collect();
+        let names = physical.iter().map(|&i| model.joints[i].name.clone()).collect();
+        Setup { scenario, physical, names, format }
+    }
+
+    /// The size of the controller's command to the scenario's initial state (bytes): what the
+    /// echoes answer each ping with.
+    pub fn command_bytes(&self, method: Method) -> Result<usize, String> {
+        let mut engine = Engine::new(&self.scenario, RuntimeOptions::new(method))?;
+        let q0 = DVector::from_column_slice(&self.scenario.q0);
+        let first = self.state(&q0, &DVector::zeros(q0.len()), 0, 0);
+        Ok(command::encoded_len(engine.accept(&first, false).map_err(|e| e.to_string())?, self.format))
+    }
+
+    fn state(&self, plant_q: &DVector<f64>, plant_qd: &DVector<f64>, stamp_ns: i64, seq: u64) -> JointState {
+        JointState {
+            stamp_ns,
+            seq,
+            name: self.names.clone(),
+            position: self.physical.iter().map(|&i| plant_q[i]).collect(),
+            velocity: self.physical.iter().map(|&i| plant_qd[i]).collect(),
+            wrench: None,
+        }
+    }
+}
+
+/// A publisher with the service's command QoS (`RealTime`, express, `Drop`).
+pub fn publisher(session: &Session, key: &str) -> Result<zenoh::pubsub::Publisher<'static>, String> {
+    session
+        .declare_publisher(key.to_string())
+        .congestion_control(CongestionControl::Drop)
+        .priority(Priority::RealTime)
+        .express(true)
+        .wait()
+        .map_err(|e| format!("publisher {key}: {e}"))
+}
+
+/// One echo the closed loop pings: its key prefix, what the figures call it, and its samples.
+struct EchoProbe {
+    label: &'static str,
+    ping: zenoh::pubsub::Publisher<'static>,
+    pong: Collector,
+    sent: Vec<Option<Instant>>,
+    got: Vec<Option<Instant>>,
+}
+
+/// Sequence numbers of echo pings start here (far from the states').
+const ECHO_BASE: u64 = 1 << 40;
+
+impl EchoProbe {
+    fn new(session: &Session, prefix: &str, label: &'static str, count: usize) -> Result<Self, String> {
+        let ping = publisher(session, &format!("{prefix}/ping"))?;
+        Ok(EchoProbe { label, ping, pong: collector(session, &format!("{prefix}/pong"))?, sent: vec![None; count], got: vec![None; count] })
+    }
+
+    fn ping(&mut self, k: usize, bytes: &[u8], format: Format) -> Result<(), String> {
+        self.sent[k] = Some(Instant::now());
+        self.ping
+            .put(bytes.to_vec())
+            .encoding(format.encoding())
+            .attachment(attachment(ECHO_BASE + k as u64, 0))
+            .wait()
+            .map_err(|e| e.to_string())
+    }
+
+    fn drain(&mut self) {
+        drain(&self.pong.1, &mut self.got, ECHO_BASE);
+    }
+
+    fn figures(&self, rate: f64) -> Figures {
+        figures(self.label, rate, &self.sent, &self.got)
+    }
+}
+
+/// What [`closed_loop`] measured: the service's figures, each echo's, the states sent (encoded).
+pub type ClosedLoop = (Figures, Vec<Figures>, Vec<Vec<u8>>);
+
+/// The closed loop, with each echo of `echoes` interleaved: with m echoes, echo j is pinged
+/// (j + 1) / (m + 1) of a period after each state, with that state's bytes. Returns the service's
+/// figures, each echo's and the states sent (encoded).
+pub fn closed_loop(
+    session: &Session,
+    setup: &Setup,
+    rate: f64,
+    count: usize,
+    echoes: &[(&str, &'static str)],
+) -> Result<ClosedLoop, String> {
+    let s = &setup.scenario;
+    let model = &s.model;
+    let n = model.nv();
+    let (tx, rx) = mpsc::channel::<(u64, Instant, Vec<f64>)>();
+    let format = setup.format;
+    let _sub = session
+        .declare_subscriber("brace/bench/command")
+        .callback(move |sample| {
+            let at = Instant::now();
+            let fmt = Format::of(Some(sample.encoding())).unwrap_or(format);
+            if let Some((seq, effort)) = command::seq_and_effort(fmt, &sample.payload().to_bytes()) {
+                let _ = tx.send((seq, at, effort));
+            }
+        })
+        .wait()
+        .map_err(|e| format!("command subscriber: {e}"))?;
+    let states_pub = publisher(session, "brace/bench/state")?;
+    let mut probes = echoes.iter().map(|&(prefix, label)| EchoProbe::new(session, prefix, label, count)).collect::<Result<Vec<_>, _>>()?;
+    let slots = probes.len() as u32 + 1;
+    std::thread::sleep(Duration::from_millis(300));
+    let mut plant =
+        Plant::new(&s.plant_model, &s.q0, &vec![0.0; n], s.plant_wrench, s.integrator, s.plant_rate).map_err(|e| e.to_string())?;
+    let period_s = 1.0 / rate;
+    let period = Duration::from_secs_f64(period_s);
+    let period_ns = (1e9 / rate).round() as i64;
+    let mut tau = DVector::zeros(n);
+    let mut sent = vec![None; count];
+    let mut got = vec![None; count];
+    let mut encoded: Vec<Vec<u8>> = Vec::with_capacity(count);
+    let mut newest = 0u64;
+    let start = Instant::now() + Duration::from_millis(10);
+    // The echoes between state k - 1 and state k: same payload, same rate, same conditions.
+    let ping_all = |probes: &mut [EchoProbe], k: usize, bytes: &[u8]| -> Result<(), String> {
+        for (j, probe) in probes.iter_mut().enumerate() {
+            pace(start + period * k as u32 + period * (j as u32 + 1) / slots);
+            probe.ping(k, bytes, format)?;
+            if k % 64 == 63 {
+                probe.drain();
+            }
+        }
+        Ok(())
+    };
+    for k in 0..count {
+        if k > 0 {
+            ping_all(&mut probes, k - 1, &encoded[k - 1])?;
+        }
+        pace(start + period * k as u32);
+        // Zero-order hold of the freshest command. The previous state's command is waited for (at
+        // most 50 ms; a late answer only delays this send, which the latency then shows): a plant
+        // integrating with stale torques on a stalled machine would diverge, not measure.
+        let wait_until = Instant::now() + Duration::from_millis(50);
+        loop {
+            let answered = k == 0 || got[k - 1].is_some();
+            let next =
+                if answered { rx.try_recv().ok() } else { rx.recv_timeout(wait_until.saturating_duration_since(Instant::now())).ok() };
+            let Some((seq, at, effort)) = next else { break };
+            if let Some(slot) = got.get_mut(seq as usize) {
+                slot.get_or_insert(at);
+            }
+            if seq >= newest && effort.len() == setup.physical.len() {
+                newest = seq;
+                for (c, &i) in setup.physical.iter().enumerate() {
+                    tau[i] = effort[c];
+                }
+            }
+        }
+        if k > 0 {
+            plant.advance(&s.plant_model, &tau, period_s).map_err(|e| format!("plant: {e}"))?;
+        }
+        let bytes = setup.state(&plant.q, &plant.qd, k as i64 * period_ns, k as u64).encode(format);
+        sent[k] = Some(Instant::now());
+        states_pub.put(bytes.clone()).encoding(format.encoding()).wait().map_err(|e| e.to_string())?;
+        encoded.push(bytes);
+    }
+    if let Some(last) = encoded.last() {
+        ping_all(&mut probes, count - 1, last)?;
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    while let Ok((seq, at, _)) = rx.try_recv() {
+        if let Some(slot) = got.get_mut(seq as usize) {
+            slot.get_or_insert(at);
+        }
+    }
+    for p in &mut probes {
+        p.drain();
+    }
+    Ok((figures("service state -> command", rate, &sent, &got), probes.iter().map(|p| p.figures(rate)).collect(), encoded))
+}
+
+/// Phase 3: open-loop replay at `rate` (states re-stamped after the last accepted stamp).
+pub fn replay(
+    session: &Session,
+    setup: &Setup,
+    states: &[Vec<u8>],
+    rate: f64,
+    count: usize,
+    stamp0: i64,
+    seq0: u64,
+) -> Result<Figures, String> {
+    let (_sub, rx) = collector(session, "brace/bench/command")?;
+    let states_pub = publisher(session, "brace/bench/state")?;
+    std::thread::sleep(Duration::from_millis(200));
+    let period = Duration::from_secs_f64(1.0 / rate);
+    let period_ns = (1e9 / rate).round().max(1.0) as i64;
+    let mut sent = vec![None; count];
+    let mut got = vec![None; count];
+    let mut state = JointState::default();
+    let start = Instant::now() + Duration::from_millis(10);
+    for k in 0..count {
+        pace(start + period * k as u32);
+        state.decode_into(setup.format, &states[k % states.len()]).map_err(|e| e.to_string())?;
+        state.stamp_ns = stamp0 + k as i64 * period_ns;
+        state.seq = seq0 + k as u64;
+        let bytes = state.encode(setup.format);
+        sent[k] = Some(Instant::now());
+        states_pub.put(bytes).encoding(setup.format.encoding()).wait().map_err(|e| e.to_string())?;
+        if k % 64 == 0 {
+            drain(&rx, &mut got, seq0);
+        }
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    drain(&rx, &mut got, seq0);
+    Ok(figures("service open loop", rate, &sent, &got))
+}
+
+/// In-process controller step (`Engine::accept`) on the same states: median and p99 (us). Back
+/// to back when `period` is `None`; else one step per period, the thread asleep in between (as the
+/// service's thread waits for the next state), at most `limit` steps.
+pub fn step_time(setup: &Setup, method: Method, states: &[Vec<u8>], period: Option<Duration>, limit: usize) -> Result<(f64, f64), String> {
+    let mut engine = Engine::new(&setup.scenario, RuntimeOptions::new(method))?;
+    let mut state = JointState::default();
+    let mut times = Vec::with_capacity(states.len());
+    let start = Instant::now();
+    for (k, bytes) in states.iter().take(limit).enumerate() {
+        state.decode_into(setup.format, bytes).map_err(|e| e.to_string())?;
+        if let Some(p) = period {
+            let at = start + p * k as u32;
+            std::thread::sleep(at.saturating_duration_since(Instant::now()));
+        }
+        let t = Instant::now();
+        engine.accept(&state, false).map_err(|e| e.to_string())?;
+        times.push(t.elapsed().as_secs_f64() * 1e6);
+    }
+    times.sort_by(f64::total_cmp);
+    let n = times.len().max(1);
+    Ok((times[n / 2], times[((0.99 * (n - 1) as f64).round() as usize).min(times.len() - 1)]))
+}
