@@ -37,11 +37,11 @@ cargo build --locked --benches -p brace-control
 # service's lock-step test over the whole case studies (the debug run above covers 2 s of each).
 # All in one --workspace invocation, so that features unify as in the build and nothing (zenoh,
 # nalgebra) is compiled twice in release.
-cargo build --release --locked --workspace
+cargo build --release --locked --workspace --bins --example bench
 cargo test --release --locked --workspace --test case_studies --test c_abi --test lockstep
 # A short run of the service's latency benchmark (figures printed, nothing asserted; 60 s runs by
-# hand: brace-service bench).
-"${CARGO_TARGET_DIR:-target}/release/brace-service" bench --duration 3 --search-rates 1000,5000 --search-duration 1
+# hand: cargo run --release -p brace-service --example bench -- --duration 60).
+"${CARGO_TARGET_DIR:-target}/release/examples/bench" --duration 3 --search-rates 1000,5000 --search-duration 1
 
 # Python: the cross-language tests under tests/ (FMU through fmpy, the service through
 # eclipse-zenoh, the MuJoCo and exudyn harness), in the venv that scripts/venv.sh pins.

@@ -11,6 +11,7 @@ pub mod codec;
 pub mod command;
 pub mod docs;
 pub mod engine;
+pub mod error;
 pub mod keys;
 pub mod service;
 pub mod settings;
