@@ -37,7 +37,7 @@ def run_coupled(scenario: Scenario, plant: Plant, shell: Shell, method: str, dur
     total = timing.duration if duration is None else (duration if extend else min(duration, timing.duration))
     steps = int(round(total * timing.control_rate))
     record_every = max(1, int(round(timing.control_rate / timing.record_rate)))
-    recorder = Recorder(plant.robot, method, timing.control_rate, record_every, steps)
+    recorder = Recorder(plant.robot, method, timing.control_rate, record_every, steps, shell.outputs)
     q0, qv0 = shell.start()
     bar = tqdm(total=steps, desc=label or f"{shell.kind} x {plant.kind} {method}", unit="step", disable=not sys.stderr.isatty(), leave=False, mininterval=0.5)
 

@@ -46,6 +46,14 @@ def sum_abs_tau(path: Path, title: str, runs: list[tuple[str, Series]]) -> None:
     plt.close(fig)
 
 
+def series_column(quantity: str, joint: str, virtual: bool) -> str | None:
+    """The timeseries column of a joint's angle or torque: `q.<joint>` (physical) or
+    `q_virtual.<joint>` (virtual); `tau.<joint>`, none for a virtual joint (it carries no torque)."""
+    if quantity == "q":
+        return f"q_virtual.{joint}" if virtual else f"q.{joint}"
+    return None if virtual else f"{quantity}.{joint}"
+
+
 def per_joint(path: Path, title: str, robot: PhysicalRobot, runs: list[tuple[str, Series]], quantity: str) -> None:
     plt = _pyplot()
     chain = robot.chain()
@@ -58,8 +66,9 @@ def per_joint(path: Path, title: str, robot: PhysicalRobot, runs: list[tuple[str
         ax = axes[i // cols][i % cols]
         j = urdf_joints[name]
         virtual = name in robot.virtual_joints
+        column = series_column(quantity, name, virtual)
         for label, s in runs:
-            ax.plot(s["t"], s[f"{quantity}_{name}"], label=label, linewidth=1.2)
+            ax.plot(s["t"], s[column] if column else np.zeros_like(s["t"]), label=label, linewidth=1.2)
         if quantity == "tau" and not virtual and math.isfinite(j.effort) and j.effort > 0:
             limits = [-j.effort, j.effort]
         elif quantity == "q" and math.isfinite(j.lower):

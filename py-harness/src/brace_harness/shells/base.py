@@ -5,7 +5,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from types import TracebackType
 
-from ..results import ShellOutput
+from ..outputs import OutputLayout, ShellOutput
 from ..spatial import Mat
 
 
@@ -15,6 +15,9 @@ class ShellError(RuntimeError):
 
 class Shell(ABC):
     kind: str = ""
+    #: The names of the shell's outputs, in the order of each step's output vector (set by the
+    #: shell once it has read them from the FMU or the service).
+    outputs: OutputLayout
 
     def __init__(self) -> None:
         #: Seconds spent in the shell's calls (for the benchmark).

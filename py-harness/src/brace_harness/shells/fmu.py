@@ -1,12 +1,14 @@
 """The FMU coupling: our FMI 2.0 co-simulation FMU (packed by `brace fmu`) through fmpy's
 `FMU2Slave`, in the call order of docs/fmu.md, the zero-delay loop of `brace simulate`:
 
-    at t_k:  setReal(q, qd)  ->  getReal(tau, ...)  ->  plant steps over [t_k, t_k + dt]  ->  doStep(t_k, dt)
+    at t_k:  setReal(q, qd)  ->  get every output  ->  plant steps over [t_k, t_k + dt]  ->  doStep(t_k, dt)
 
 The plant calls `step(k, t, q, qd)` at each control instant; the `doStep` of the previous period
 is made there, after the plant has stepped. The start configuration is the FMU's: the `start`
 attributes of the `q.<joint>` inputs (the scenario's start, solved by the shell's IK), and the
-virtual joints' `q_virtual.<joint>` outputs after initialisation.
+virtual joints' `q_virtual.<joint>` outputs after initialisation. Each step's output vector is
+every output variable of modelDescription.xml in its order (shells/fmu_outputs.py), so the
+recorded columns are the FMU's names, those `brace simulate` writes.
 """
 
 from __future__ import annotations
@@ -18,13 +20,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..results import ShellOutput
+from ..outputs import OutputLayout, OutputLayoutError, ShellOutput
 from ..robot import PhysicalRobot
 from ..spatial import Mat
 from .base import Shell, ShellError
+from .fmu_outputs import FmuOutputs, UnreadableOutput, output_variables
 
 STATUS_NAMES = {0: "fmi2OK", 1: "fmi2Warning", 2: "fmi2Discard", 3: "fmi2Error", 4: "fmi2Fatal", 5: "fmi2Pending"}
-SCALARS = ("h", "sum_abs_tau", "position_error", "orientation_error", "null_space_velocity", "min_singular_value")
+#: The `status` enumeration's item "failed" (1 ok, 2 safety_active, 3 failed).
+STATUS_FAILED = 3
 
 
 class FmuShell(Shell):
@@ -57,10 +61,13 @@ class FmuShell(Shell):
 
         phys, virt = robot.joint_names, robot.virtual_joints
         self.vr_inputs = [vr(f"q.{j}") for j in phys] + [vr(f"qd.{j}") for j in phys]
-        self.vr_tau = [vr(f"tau.{j}") for j in phys]
-        self.vr_outputs = self.vr_tau + [vr(f"tau_R.{j}") for j in phys] + [vr(s) for s in SCALARS] + [vr(f"q_virtual.{j}") for j in virt] + [vr(f"qd_virtual.{j}") for j in virt] + [vr(f"virtual_limit_excursion.{j}") for j in virt]
-        self.vr_status = vr("status")
-        self.n, self.nv_ = len(phys), len(virt)
+        self.output_variables = output_variables(md)
+        try:
+            self.outputs = OutputLayout([v.name for v in self.output_variables], phys, virt)
+        except OutputLayoutError as e:
+            raise ShellError(f"{self.fmu_path}: {e} (is it the FMU of this scenario? it was built for '{md.modelName}')") from None
+        self._status_at = self.outputs.names.index("status") if "status" in self.outputs.names else None
+        self.n = len(phys)
         try:
             q0 = [float(variables[f"q.{j}"].start) for j in phys]
         except (TypeError, ValueError):
@@ -82,34 +89,33 @@ class FmuShell(Shell):
             self.fmu.setInteger([int(method_var.valueReference)], [items[method]])
             self.fmu.enterInitializationMode()
             self.fmu.exitInitializationMode()
-            outputs = self.fmu.getReal(self.vr_outputs)
+            # The per-step path: preallocated ctypes buffers (and numpy views of them), and the
+            # FMU's own fmi2 functions (the ctypes function pointers fmpy loaded, argument types
+            # set) called directly: fmpy's setReal/getReal build ctypes arrays from Python lists
+            # at every call, and its fmi2* methods add a Python wrapper (call logging, status
+            # check) per call.
+            functions = self.fmu._functions
+            self._reader = FmuOutputs(self.output_variables, functions)
+            status, function = self._reader.read(self.fmu.component)
+            if status > 1:
+                raise ShellError(f"{self.fmu_path}: {function} returned {STATUS_NAMES.get(status, str(status))} after initialisation")
         except ShellError:
             self.close()
             raise
+        except UnreadableOutput as e:
+            self.close()
+            raise ShellError(f"{self.fmu_path}: {e}") from None
         except Exception as e:
             self.close()
             raise ShellError(f"{self.fmu_path}: FMI call failed while instantiating and initialising: {e}") from None
-        base = 2 * self.n + len(SCALARS)
-        self._start_virtual = np.array(outputs[base : base + self.nv_])
-        # The per-step path: preallocated ctypes buffers (and numpy views of them), and the FMU's
-        # own fmi2 functions (the ctypes function pointers fmpy loaded, argument types set) called
-        # directly: fmpy's setReal/getReal build ctypes arrays from Python lists at every call, and
-        # its fmi2* methods add a Python wrapper (call logging, status check) per call.
-        from fmpy.fmi2 import fmi2Integer, fmi2Real, fmi2ValueReference
+        self._start_virtual = self._reader.values[self.outputs.q_virtual].copy()
+        from fmpy.fmi2 import fmi2Real, fmi2ValueReference
 
         self._in_vr = (fmi2ValueReference * len(self.vr_inputs))(*self.vr_inputs)
         self._in = (fmi2Real * len(self.vr_inputs))()
         self._in_np = np.ctypeslib.as_array(self._in)
-        self._out_vr = (fmi2ValueReference * len(self.vr_outputs))(*self.vr_outputs)
-        self._out = (fmi2Real * len(self.vr_outputs))()
-        self._out_np = np.ctypeslib.as_array(self._out)
-        self._status_vr = (fmi2ValueReference * 1)(self.vr_status)
-        self._status = (fmi2Integer * 1)()
-        functions = self.fmu._functions
         self._do_step = functions["fmi2DoStep"]
         self._set_real = functions["fmi2SetReal"]
-        self._get_real = functions["fmi2GetReal"]
-        self._get_integer = functions["fmi2GetInteger"]
 
     def start(self) -> tuple[Mat, Mat]:
         return self._start.copy(), self._start_virtual.copy()
@@ -133,19 +139,17 @@ class FmuShell(Shell):
             s = self._set_real(c, self._in_vr, len(self._in_vr), self._in)
             if s > 1:
                 raise self._failed("fmi2SetReal", s, k, t)
-            s = self._get_real(c, self._out_vr, len(self._out_vr), self._out)
-            if s:
-                if s > 1:
-                    raise self._failed("fmi2GetReal", s, k, t)
-                # fmi2Warning: our FMU's answer to "the last step failed" (docs/fmu.md: after a
-                # failure fmi2GetReal returns fmi2Warning with the last good outputs and
-                # status = failed); with fmi2OK the status is not failed, so it is read only here.
-                if self._get_integer(c, self._status_vr, 1, self._status) > 1 or self._status[0] == 3:
-                    raise ShellError(f"FMU at t = {t:.4f} s (step {k}): status 'failed' (the controller refused the step; see the FMU's log)")
-            values = self._out_np.copy()
+            s, function = self._reader.read(c)
+            if s > 1:
+                raise self._failed(function, s, k, t)
+            values = self._reader.values.copy()
+            # After a failed step our FMU answers with fmi2Warning, the last good outputs and
+            # status = failed (docs/fmu.md): no torque to apply.
+            if self._status_at is not None and values[self._status_at] == STATUS_FAILED:
+                raise ShellError(f"FMU at t = {t:.4f} s (step {k}): status 'failed' (the controller refused the step; see the FMU's log)")
         finally:
             self.shell_seconds += time.perf_counter() - started
-        return ShellOutput(values, n, self.nv_)
+        return ShellOutput(values, self.outputs)
 
     def finish(self, steps: int) -> None:
         if self.fmu is not None and steps > 0:
