@@ -44,12 +44,13 @@ from typing import Any
 import numpy as np
 
 from ..binaries import find
-from ..results import ShellOutput
+from ..outputs import OutputLayout, OutputLayoutError, ShellOutput
 from ..robot import PhysicalRobot
 from ..scenario import Scenario
 from ..spatial import Mat
 from .base import Shell, ShellError
-from .zenoh_codec import CommandLayoutError, LockstepCodec
+from .command_spec import CommandSpec, CommandSpecError
+from .zenoh_codec import CommandDecodeError, CommandDecoder, CommandLayoutError, StateEncoder, decode_generic
 
 STAMP0_NS = 1_000_000_000
 MODES = ("lockstep", "lockstep-pubsub", "free")
@@ -218,12 +219,16 @@ class ZenohShell(Shell):
         except (KeyError, TypeError, ValueError):
             raise ShellError("the service's config reply carries no start values for q.<joint>") from None
         self._start_virtual = np.array([float(starts.get(f"q_virtual.{j}") or 0.0) for j in virtual])
-        urdf = {j.name: j for j in self.robot.urdf.joints} if self.robot.urdf else {}
-        self.v_lower = np.array([urdf[j].lower for j in virtual]) if virtual else np.zeros(0)
-        self.v_upper = np.array([urdf[j].upper for j in virtual]) if virtual else np.zeros(0)
-        self.codec = LockstepCodec(self.robot.joint_names, len(virtual))
-        self.n_, self.nv_ = len(joints), len(virtual)
-        self.v_bounds = list(zip(self.v_lower.tolist(), self.v_upper.tolist(), strict=True))
+        try:
+            self.command_spec = CommandSpec.from_config(config)
+            self.outputs = OutputLayout(self.command_spec.output_names, joints, virtual)
+        except (CommandSpecError, OutputLayoutError) as e:
+            raise ShellError(f"the service at {self.endpoint}: its command message: {e}") from None
+        self.encoder = StateEncoder(joints)
+        try:
+            self.decoder: CommandDecoder | None = CommandDecoder(self.command_spec)
+        except CommandLayoutError:
+            self.decoder = None  # a field type without a fast decoder: zenoh.ext's for every command
         self._serialized = zenoh.Encoding.ZENOH_SERIALIZED
         self.period_ns = round(self.dt * 1e9)
         # One queryable answers each step with one reply: no consolidation, so the reply is handed
@@ -252,40 +257,22 @@ class ZenohShell(Shell):
 
     # -- payloads --------------------------------------------------------------------------
     def _state(self, k: int, q: Mat, qd: Mat) -> bytes:
-        return self.codec.state(STAMP0_NS + k * self.period_ns, k, q, qd)
+        return self.encoder.state(STAMP0_NS + k * self.period_ns, k, q, qd)
 
     def _command(self, payload: Any, k: int, t: float, raw: bytes | None = None) -> ShellOutput:
+        data = payload.to_bytes() if raw is None else raw
         try:
-            _, seq, head = self.codec.command(payload.to_bytes() if raw is None else raw)
+            if self.decoder is None:
+                raise CommandLayoutError("no fast decoder")
+            _, seq, values = self.decoder.command(data)
         except CommandLayoutError:
-            seq, head = self._command_generic(payload if raw is None else raw, t)
+            try:
+                _, seq, values = decode_generic(self.command_spec, data)
+            except CommandDecodeError as e:
+                raise ShellError(f"step at t = {t:.4f} s: cannot decode the command: {e}") from None
         if seq != k:
             raise ShellError(f"step at t = {t:.4f} s: the command answers state {seq}, not {k}")
-        # The virtual joints' limit excursions (the FMU computes them; the service does not send them).
-        nv = self.nv_
-        qv = head[len(head) - 2 * nv : len(head) - nv]
-        excursion = tuple(max(0.0, lo - x, x - hi) for x, (lo, hi) in zip(qv, self.v_bounds, strict=True))
-        return ShellOutput(np.array(head + excursion), self.n_, nv)
-
-    def _command_generic(self, payload: Any, t: float) -> tuple[int, tuple[float, ...]]:
-        """zenoh.ext's decoder: for a command the fast codec does not recognise, to name what differs."""
-        from zenoh import ZBytes
-        from zenoh.ext import Int64, UInt64, z_deserialize
-
-        if isinstance(payload, (bytes, bytearray)):
-            payload = ZBytes(bytes(payload))
-        layout = tuple[Int64, UInt64, list[str], list[float], list[float], float, float, float, float, float, float, float, list[float],
-                       list[str], list[str], list[float]]
-        try:
-            (_, seq, names, effort, tau_r, h, s, pos, ori, null, sigma, _damping, qv, _saturated, _rate_limited, qdv) = z_deserialize(layout, payload)
-        except Exception as e:
-            raise ShellError(f"step at t = {t:.4f} s: cannot decode the command (docs/protocol.md's layout, qd_virtual last): {e}") from None
-        if list(names) != self.robot.joint_names:
-            raise ShellError(f"step at t = {t:.4f} s: the command names joints {names}")
-        if len(effort) != len(names) or len(tau_r) != len(names) or len(qv) != len(self.v_lower) or len(qdv) != len(self.v_lower):
-            raise ShellError(f"step at t = {t:.4f} s: the command carries {len(effort)} efforts, {len(tau_r)} tau_R, {len(qv)} q_virtual "
-                             f"and {len(qdv)} qd_virtual for {len(names)} joints and {len(self.v_lower)} virtual joints")
-        return int(seq), tuple(float(v) for v in (*effort, *tau_r, h, s, pos, ori, null, sigma, *qv, *qdv))
+        return ShellOutput(np.array(values, dtype=float), self.outputs)
 
     # -- lock-step -------------------------------------------------------------------------
     def step(self, k: int, t: float, q: Mat, qd: Mat) -> ShellOutput:
