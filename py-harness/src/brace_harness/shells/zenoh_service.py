@@ -1,8 +1,10 @@
 """The Zenoh coupling: `brace-service` through the eclipse-zenoh client (docs/protocol.md).
 
 Keys under the controller's prefix (default `brace/<robot id>`): `config` (JSON queryable: joints,
-virtual joints, the variable table with start values), `step` (lock-step queryable: one state in,
-one command out), `state` (states in) and `command` (commands out).
+virtual joints, the variable table with start values, the command message's fields), `step`
+(lock-step queryable: one state in, one command out), `state` (states in) and `command` (commands
+out). The command's fields are the controller's outputs in the FMU's order (command_spec.py): the
+shell's output names, so a run through the service records the FMU's columns.
 
 - Lock-step (`mode="lockstep"`): one `step` query per control period with the state at `t_k`,
   stamped `k * dt` in integer nanoseconds (the service's trajectory clock is the stamp); the
