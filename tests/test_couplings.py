@@ -64,10 +64,10 @@ def assert_matches_builtin(result: RunResult, ref: dict[str, Any], ref_series: d
     rows = np.array(result.recorder.rows)
     assert header == list(ref_series), f"{what}: timeseries columns differ from brace simulate's"
     assert rows.shape == (len(ref_series["t"]), len(header))
-    pos = rows[:, header.index("position_error_m")]
-    ori = rows[:, header.index("orientation_error_rad")]
-    assert np.max(np.abs(pos - ref_series["position_error_m"])) < 1e-3, what
-    assert np.degrees(np.max(np.abs(ori - ref_series["orientation_error_rad"]))) < 0.5, what
+    pos = rows[:, header.index("position_error")]
+    ori = rows[:, header.index("orientation_error")]
+    assert np.max(np.abs(pos - ref_series["position_error"])) < 1e-3, what
+    assert np.degrees(np.max(np.abs(ori - ref_series["orientation_error"]))) < 0.5, what
 
 
 @pytest.fixture(scope="module")
@@ -98,7 +98,7 @@ def test_fmu_on_plant_matches_builtin(cases: dict[str, Any], release_bin: Path, 
             result = run_coupled(scenario, plant, shell, method)
         ref, series = case["refs"][method]
         first = series["t"] == 0.0
-        start = np.array([series[f"q_{j}"][first][0] for j in plant.joint_names])
+        start = np.array([series[f"q.{j}"][first][0] for j in plant.joint_names])
         assert np.allclose(q0, start, atol=1e-12), "the FMU's start values are the built-in run's start"
         assert_matches_builtin(result, ref, series, f"{name} {method} fmu x {plant_kind}")
         if plant_kind == "mujoco":  # MuJoCo's Euler is the built-in plant's scheme: the same run
@@ -129,9 +129,9 @@ def test_payload_body_through_the_fmu_matches_builtin(repo: Path, release_bin: P
 @pytest.mark.parametrize("coupling", ["fmu", "zenoh"])
 def test_virtual_joint_columns_are_the_shells_and_equal_builtin(repo: Path, release_bin: Path, tmp_path: Path, coupling: str) -> None:
     """blasting-b (three virtual joints), `proposed`, 1.5 s on MuJoCo (the built-in plant's scheme):
-    the harness's `q_<virtual>` and `qd_<virtual>` columns (from the shell's `q_virtual` and
-    `qd_virtual` outputs, in the written timeseries.csv) equal `brace simulate`'s to 1e-12, and
-    `qd_<virtual>` is not the backward difference of `q_<virtual>` that the harness used to write."""
+    the harness's `q_virtual.<joint>` and `qd_virtual.<joint>` columns (the shell's outputs, in the
+    written timeseries.csv) equal `brace simulate`'s to 1e-12, and `qd_virtual` is the
+    controller's own velocity, not the backward difference of `q_virtual`."""
     from brace_harness.coupling import write_run
     from brace_harness.shells.fmu import FmuShell
     from brace_harness.shells.zenoh_service import ZenohShell
@@ -159,13 +159,14 @@ def test_virtual_joint_columns_are_the_shells_and_equal_builtin(repo: Path, rele
     rows = result.recorder.rows
     dt = 1.0 / scenario.timing.control_rate
     for j in virtual:
-        for column in (f"q_{j}", f"qd_{j}"):
+        for column in (f"q_virtual.{j}", f"qd_virtual.{j}"):
             worst = float(np.max(np.abs(ours[column] - series[column])))
             assert worst <= 1e-12, f"{coupling}: {column} differs from brace simulate's by {worst:.3e}"
-        # Every control step (the CSV is decimated): the shell's velocity against the difference.
-        i = result.recorder.header().index(f"qd_{j}")
-        assert np.array_equal(rows[:, i], ours[f"qd_{j}"])
-    qv, qdv = result.recorder.qv[: result.recorder.taken], result.recorder.qdv[: result.recorder.taken]
+        i = result.recorder.header().index(f"qd_virtual.{j}")
+        assert np.array_equal(rows[:, i], ours[f"qd_virtual.{j}"])
+    # Every control step (the CSV is decimated): the shell's velocity against the difference.
+    layout = result.recorder.layout
+    qv, qdv = result.recorder.column(layout.q_virtual), result.recorder.column(layout.qd_virtual)
     assert np.max(np.abs(qdv)) > 1e-3, "the virtual joints move"
     backward = (qv[1:] - qv[:-1]) / dt
-    assert np.max(np.abs(qdv[1:] - backward)) > 1e-6, "qd_<virtual> is not the backward difference of q_<virtual>"
+    assert np.max(np.abs(qdv[1:] - backward)) > 1e-6, "qd_virtual is not the backward difference of q_virtual"

@@ -19,6 +19,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from importlib.metadata import version
 from pathlib import Path
+from typing import Any
 
 import pytest
 import zenoh
@@ -67,8 +68,8 @@ def recorded(release_bin: Path, repo: Path, tmp_path_factory: pytest.TempPathFac
     with open(out / "run" / "timeseries.csv") as f:
         rows = list(csv.reader(f))
     header, data = rows[0], rows[1:]
-    joints = [h[2:] for h in header if h.startswith("q_")]
-    physical = [j for j in joints if not j.startswith("virtual_")]
+    # The inputs are the physical joints only: `q.<joint>`, `qd.<joint>`.
+    physical = [h[2:] for h in header if h.startswith("q.")]
     col = {h: i for i, h in enumerate(header)}
     runs = []
     for row in data:
@@ -76,9 +77,9 @@ def recorded(release_bin: Path, repo: Path, tmp_path_factory: pytest.TempPathFac
         runs.append(Run(
             stamp_ns=round(t * 1e9),
             names=physical,
-            position=[float(row[col[f"q_{j}"]]) for j in physical],
-            velocity=[float(row[col[f"qd_{j}"]]) for j in physical],
-            tau=[float(row[col[f"tau_{j}"]]) for j in physical],
+            position=[float(row[col[f"q.{j}"]]) for j in physical],
+            velocity=[float(row[col[f"qd.{j}"]]) for j in physical],
+            tau=[float(row[col[f"tau.{j}"]]) for j in physical],
         ))
     assert len(runs) == round(DURATION_S * 1000)
     return runs
@@ -126,15 +127,42 @@ def state_zext(run: Run, seq: int) -> zenoh.ZBytes:
     return zext.z_serialize((zext.Int64(run.stamp_ns), zext.UInt64(seq), run.names, run.position, run.velocity, []))
 
 
-COMMAND_TYPE = tuple[zext.Int64, zext.UInt64, list[str], list[float], list[float], float, float, float, float, float,
-                     float, float, list[float], list[str], list[str], list[float]]
+#: zenoh.ext's Python type of each type name a command field may have.
+ZENOH_TYPES: dict[str, Any] = {"Int64": zext.Int64, "UInt64": zext.UInt64, "float": float, "bool": bool, "str": str,
+                               "list[float]": list[float], "list[str]": list[str]}
 
 
-def effort_of(sample: zenoh.Sample) -> tuple[int, list[float]]:
+def config_of(session: zenoh.Session) -> dict[str, Any]:
+    reply = next(r for r in session.get(f"{PREFIX}/config", timeout=5.0))
+    assert reply.ok is not None, reply.err.payload.to_bytes()
+    return json.loads(reply.ok.payload.to_bytes())
+
+
+@dataclass
+class CommandLayout:
+    """The command message as the service's config reply describes it (key `command`)."""
+
+    fields: list[dict[str, Any]]
+
+    @property
+    def names(self) -> list[str]:
+        return [f["name"] for f in self.fields]
+
+    @property
+    def zenoh_type(self) -> Any:
+        return tuple[tuple(ZENOH_TYPES[f["type"]] for f in self.fields)]  # type: ignore[misc]
+
+
+@pytest.fixture
+def layout(session: zenoh.Session) -> CommandLayout:
+    return CommandLayout(config_of(session)["command"]["fields"])
+
+
+def effort_of(sample: zenoh.Sample, layout: CommandLayout) -> tuple[int, list[float]]:
     """(seq, effort) of a command in either encoding."""
     if sample.encoding == zenoh.Encoding.ZENOH_SERIALIZED:
-        fields = zext.z_deserialize(COMMAND_TYPE, sample.payload)
-        return int(fields[1]), list(fields[3])
+        fields = zext.z_deserialize(layout.zenoh_type, sample.payload)
+        return int(fields[1]), list(fields[layout.names.index("effort")])
     assert sample.encoding == zenoh.Encoding.APPLICATION_JSON, str(sample.encoding)
     command = json.loads(sample.payload.to_bytes())
     return command["seq"], command["effort"]
@@ -151,7 +179,7 @@ def test_client_version_matches_the_crate() -> None:
     assert version("eclipse-zenoh").startswith("1.10.")
 
 
-def test_step_in_both_encodings_gives_the_library_torques(recorded: list[Run], session: zenoh.Session) -> None:
+def test_step_in_both_encodings_gives_the_library_torques(recorded: list[Run], session: zenoh.Session, layout: CommandLayout) -> None:
     for seq, run in enumerate(recorded):
         use_zext = seq % 2 == 1
         payload = state_zext(run, seq) if use_zext else state_json(run, seq)
@@ -163,11 +191,11 @@ def test_step_in_both_encodings_gives_the_library_torques(recorded: list[Run], s
         assert (sample.encoding == zenoh.Encoding.ZENOH_SERIALIZED) == use_zext, "the reply uses the query's encoding"
         seq_att, stamp_att = zext.z_deserialize(tuple[zext.UInt64, zext.Int64], sample.attachment)
         assert (int(seq_att), int(stamp_att)) == (seq, run.stamp_ns)
-        got_seq, effort = effort_of(sample)
+        got_seq, effort = effort_of(sample, layout)
         check(run, seq, got_seq, effort)
 
 
-def test_pubsub_in_both_encodings_gives_the_library_torques(recorded: list[Run], session: zenoh.Session) -> None:
+def test_pubsub_in_both_encodings_gives_the_library_torques(recorded: list[Run], session: zenoh.Session, layout: CommandLayout) -> None:
     commands: queue.Queue[zenoh.Sample] = queue.Queue()
     sub = session.declare_subscriber(f"{PREFIX}/command", lambda s: commands.put(s))
     # A round trip after declaring: the service knows the subscriber when the reply is back.
@@ -180,11 +208,31 @@ def test_pubsub_in_both_encodings_gives_the_library_torques(recorded: list[Run],
         else:
             pub.put(state_zext(run, seq), encoding=zenoh.Encoding.ZENOH_SERIALIZED)
         sample = commands.get(timeout=5.0)
-        got_seq, effort = effort_of(sample)
+        got_seq, effort = effort_of(sample, layout)
         check(run, seq, got_seq, effort)
     time.sleep(0.2)
     assert commands.empty(), "exactly one command per state"
     sub.undeclare()
+
+
+def test_command_description_matches_both_encodings(recorded: list[Run], session: zenoh.Session) -> None:
+    """The config's `command` description: its tuple text lists the fields, the JSON command has
+    exactly the fields' names, and the zenoh-ext command decodes as the described tuple with no
+    byte left over (z_deserialize refuses trailing bytes)."""
+    command = config_of(session)["command"]
+    layout = CommandLayout(command["fields"])
+    assert command["tuple"] == "(" + ", ".join(f"{f['type']} {f['name']}" for f in layout.fields) + ")"
+    assert layout.names[:4] == ["stamp_ns", "seq", "name", "effort"]
+    run = recorded[0]
+    reply = next(iter(session.get(f"{PREFIX}/step", payload=state_json(run, 0), encoding=zenoh.Encoding.APPLICATION_JSON, timeout=5.0)))
+    assert reply.ok is not None, reply.err.payload.to_bytes()
+    keys = list(json.loads(reply.ok.payload.to_bytes()))
+    assert sorted(keys) == sorted(layout.names), "the JSON command has the described fields"
+    reply = next(iter(session.get(f"{PREFIX}/step", payload=state_zext(run, 1), encoding=zenoh.Encoding.ZENOH_SERIALIZED, timeout=5.0)))
+    assert reply.ok is not None, reply.err.payload.to_bytes()
+    decoded = zext.z_deserialize(layout.zenoh_type, reply.ok.payload)
+    by_name = dict(zip(layout.names, decoded, strict=True))
+    assert by_name["name"] == run.names and by_name["status"] in ("ok", "safety_active", "failed")
 
 
 def test_bad_state_gets_an_error_reply_naming_the_field(recorded: list[Run], session: zenoh.Session) -> None:

@@ -53,7 +53,7 @@ def test_lockstep_on_mujoco_matches_builtin(scenarios: dict[str, Any], release_b
             result = run_coupled(scenario, plant, shell, method)
         assert service_gone(pid), "brace-service is stopped by the PID the harness started"
         ref, series = scenarios[name]["refs"][method]
-        start = np.array([series[f"q_{j}"][0] for j in plant.joint_names])
+        start = np.array([series[f"q.{j}"][0] for j in plant.joint_names])
         assert np.allclose(q0, start, atol=1e-12), "the service's config start values are the built-in run's start"
         assert_matches_builtin(result, ref, series, f"{name} {method} zenoh lock-step x mujoco")
         # Started by the harness: both sessions use the low-latency preset.
@@ -62,8 +62,8 @@ def test_lockstep_on_mujoco_matches_builtin(scenarios: dict[str, Any], release_b
 
 
 def test_fmu_and_service_give_equal_torques(repo: Path, release_bin: Path, tmp_path: Path) -> None:
-    """The same state sequence (a recorded closed-loop run) into the FMU and into the service:
-    every output equal to 1e-12."""
+    """The same state sequence (a closed-loop run) into the FMU and into the service: the same
+    output names, every output equal to 1e-12."""
     from brace_harness.shells.fmu import FmuShell
 
     path = shortened(repo, tmp_path, "blasting-b", 2.0)  # 1 s hold, then the first side
@@ -77,14 +77,14 @@ def test_fmu_and_service_give_equal_torques(repo: Path, release_bin: Path, tmp_p
         with FmuShell(fmu, robot, method, scenario.timing.control_rate, scenario.timing.duration) as f, \
                 ZenohShell.open(scenario, robot, method, None, True, release_bin, "lockstep", 20.0, tmp_path) as z:
             assert np.array_equal(f.start()[0], z.start()[0])
+            assert f.outputs.names == z.outputs.names, "the service's command carries the FMU's outputs, in its order"
+            names = f.outputs.names
 
             def both(k: int, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
                 a, b = f.step(k, t, q, qd), z.step(k, t, q, qd)
-                for field in ("tau", "tau_R", "q_virtual", "qd_virtual"):
-                    x, y = getattr(a, field), getattr(b, field)
-                    assert np.max(np.abs(x - y), initial=0.0) <= 1e-12, (method, k, field, x, y)
-                for field in ("h", "sum_abs_tau", "position_error", "orientation_error", "null_space_velocity", "min_singular_value"):
-                    assert abs(getattr(a, field) - getattr(b, field)) <= 1e-12 * max(1.0, abs(getattr(a, field))), (method, k, field)
+                # Every output: Booleans and status exactly, numbers to 1e-12 (relative above 1).
+                differ = np.abs(a.values - b.values) > 1e-12 * np.maximum(1.0, np.abs(a.values))
+                assert not differ.any(), (method, k, [(n, x, y) for n, x, y, d in zip(names, a.values, b.values, differ, strict=True) if d])
                 states.append((q, qd))
                 return a.tau
 
