@@ -27,14 +27,19 @@ pub enum Integrator {
     Rk4,
 }
 
+impl Integrator {
+    /// Every integrator and its name (scenario files, `FromStr`).
+    pub const NAMES: [(&'static str, Integrator); 2] = [("semi-implicit-euler", Integrator::SemiImplicitEuler), ("rk4", Integrator::Rk4)];
+}
+
 impl std::str::FromStr for Integrator {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "semi-implicit-euler" => Ok(Integrator::SemiImplicitEuler),
-            "rk4" => Ok(Integrator::Rk4),
-            other => Err(format!("unknown integrator '{other}'; expected 'semi-implicit-euler' or 'rk4'")),
-        }
+        Integrator::NAMES
+            .iter()
+            .find(|(name, _)| *name == s)
+            .map(|&(_, integrator)| integrator)
+            .ok_or_else(|| format!("unknown integrator \"{s}\", expected \"semi-implicit-euler\" or \"rk4\""))
     }
 }
 

@@ -59,7 +59,7 @@ fn bad_scenarios_name_the_field_and_the_expected_form() {
         (Box::new(|s| s.replace("plant_rate = 2000.0", "plant_rate = 1500.0")), "field `timing.plant_rate`: expected a whole multiple"),
         (
             Box::new(|s| s.replace("integrator = \"semi-implicit-euler\"", "integrator = \"euler\"")),
-            "expected 'semi-implicit-euler' or 'rk4'",
+            "field `timing.integrator`: unknown value \"euler\", expected \"semi-implicit-euler\" or \"rk4\"",
         ),
         (Box::new(|s| s.replace("axes = \"frame6\"", "axes = \"frame66\"")), "field `wrench.axes`: no frame named 'frame66'"),
         (
@@ -73,9 +73,12 @@ fn bad_scenarios_name_the_field_and_the_expected_form() {
         (Box::new(|s| s.replace("offset = [0.0, 0.30, 0.0]", "offset = [0.0, 0.30]")), "field `waypoints[1].offset`: expected 3 numbers"),
         (
             Box::new(|s| s.replace("torque_weight = \"identity\"", "torque_weight = \"heavy\"")),
-            "expected \"identity\", \"capacity\" or a list",
+            "field `controller.torque_weight`: unknown value \"heavy\", expected \"identity\", \"capacity\" or a list of one weight per joint",
         ),
-        (Box::new(|s| s.replace("torque_weight = \"identity\"", "torque_weight = 3.0")), "torque_weight"),
+        (
+            Box::new(|s| s.replace("torque_weight = \"identity\"", "torque_weight = 3.0")),
+            "expected \"identity\", \"capacity\" or a list of one weight per joint (at `torque_weight = 3.0`)",
+        ),
         (
             Box::new(|s| s.replace("torque_weight = \"identity\"", "torque_weight = [1.0, 2.0]")),
             "field `controller.torque_weight`: expected 9 weights (one per joint), got 2",
@@ -103,7 +106,11 @@ fn bad_scenarios_name_the_field_and_the_expected_form() {
         (Box::new(|s| s.replace("joint_limit_gamma = 1.0", "joint_limit_gamma = 0.0")), "joint_limit_gamma"),
         (
             Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_switch = \"soft\"")),
-            "field `controller.limit_switch`: expected \"smooth\" or \"literal\"",
+            "field `controller.limit_switch`: unknown value \"soft\", expected \"smooth\" or \"literal\"",
+        ),
+        (
+            Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_switch = 1")),
+            "invalid type: integer `1`, expected \"smooth\" or \"literal\" (at `limit_switch = 1`)",
         ),
         (
             Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_blend_time = 0.0")),
@@ -123,7 +130,10 @@ fn bad_scenarios_name_the_field_and_the_expected_form() {
             Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\nlimit_guard_band = 0.2\nlimit_guard_speed = 0.0")),
             "field `controller.limit_guard_speed`: expected a finite number > 0, got 0",
         ),
-        (Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\npayload_model = \"mass\"")), "field `controller.payload_model`"),
+        (
+            Box::new(|s| s.replace("beta = 2.0", "beta = 2.0\npayload_model = \"mass\"")),
+            "field `controller.payload_model`: unknown value \"mass\", expected \"wrench\" or \"inertia\"",
+        ),
         (
             Box::new(|s| s.replace("[start]", "[payload]\nframe = \"frame6\"\nmass = 1.0\ninertia = [0.01, 0.01]\n\n[start]")),
             "field `payload.inertia`: expected 6 numbers",

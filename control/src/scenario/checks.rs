@@ -11,10 +11,10 @@ use crate::plant::Integrator;
 use crate::Data;
 
 /// `[timing]`: duration and rates positive, plant rate a whole multiple of the control rate, the
-/// run within [`limits::run_size`]'s bounds; the integrator by name.
-pub(super) fn timing(f: Fields, t: &TimingSpec) -> Result<Integrator, ScenarioError> {
+/// run within [`limits::run_size`]'s bounds.
+pub(super) fn timing(f: Fields, t: &TimingSpec) -> Result<(), ScenarioError> {
     limits::run_size(t.duration, t.control_rate, t.plant_rate, t.record_rate).map_err(|e| f.error(e.field, e.problem))?;
-    t.integrator.parse().map_err(|e: String| f.error("timing.integrator", super::short(&e)))
+    Ok(())
 }
 
 /// The sampled task loop: under a zero-order hold of period `T`, the tracking law makes each task

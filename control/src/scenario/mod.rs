@@ -11,7 +11,10 @@ mod spec;
 mod task;
 
 pub use checks::{check_control_rate, check_integrator, RK4_STABILITY_LIMIT, RK4_STEP_LIMIT};
-pub use spec::{ControllerSpec, PayloadSpec, ScenarioFile, StartSpec, TimingSpec, TorqueWeightSpec, WaypointSpec, WrenchSpec};
+pub use spec::{
+    ControllerSpec, PayloadModel, PayloadSpec, ScenarioFile, StartSpec, TimingSpec, TorqueWeightSpec, WaypointSpec, WrenchAxesSpec,
+    WrenchSpec,
+};
 
 use crate::controllers::ControllerParams;
 use crate::limits;
@@ -196,17 +199,17 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
     let f = Fields { file: path };
     let t = &spec.timing;
     // Timing first: it needs no robot, and a run that cannot be done is refused before any work.
-    let integrator = checks::timing(f, t)?;
+    checks::timing(f, t)?;
     let model = robot::robot(f, &spec, dir)?;
     let wrench = robot::wrench(f, &model, &spec.wrench)?;
     let mut params = params::controller_params(f, &model, &spec.controller, wrench, t.control_rate)?;
     // A payload body: in the plant always, in the controller's model on request.
     let payload = robot::payload(f, &model, spec.payload.as_ref())?;
-    let carriers = robot::carriers(f, &model, payload.as_ref(), &spec.controller.payload_model, wrench)?;
+    let carriers = robot::carriers(f, &model, payload.as_ref(), spec.controller.payload_model, wrench)?;
     params.carried_weight = carriers.carried_weight;
     let q0 = task::start_configuration(f, &model, &spec.start)?;
     let trajectory = task::trajectory(f, &model, &q0, &spec.waypoints, t.duration)?;
-    check_integrator(&model, &q0, integrator, t.plant_rate).map_err(|problem| f.error("timing.integrator", problem))?;
+    check_integrator(&model, &q0, t.integrator, t.plant_rate).map_err(|problem| f.error("timing.integrator", problem))?;
     task::check_reach(f, &model, &trajectory)?;
     Ok(Scenario {
         name: spec.name,
@@ -223,7 +226,7 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
         duration: t.duration,
         control_rate: t.control_rate,
         plant_rate: t.plant_rate,
-        integrator,
+        integrator: t.integrator,
         record_rate: t.record_rate,
     })
 }

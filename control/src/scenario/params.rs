@@ -3,8 +3,8 @@
 
 use super::checks::check_control_rate;
 use super::spec::{ControllerSpec, TorqueWeightSpec};
-use super::{short, Fields, ScenarioError};
-use crate::controllers::{ControllerParams, LimitGuard, LimitSwitch};
+use super::{Fields, ScenarioError};
+use crate::controllers::{ControllerParams, LimitGuard};
 use crate::linalg::Damping;
 use crate::model::Model;
 use crate::wrench::{ExternalWrench, TorqueWeight};
@@ -42,7 +42,7 @@ pub(super) fn controller_params(
     };
     params.limit_guard = limit_guard(f, c)?;
     params.limit_blend_time = f.at_least("controller.limit_blend_time", c.limit_blend_time, 0.0, true)?;
-    params.limit_switch = limit_switch(f, c)?;
+    params.limit_switch = c.limit_switch;
     // Every field was checked by name above; this is the library's own check of the whole table.
     params.validate(model).map_err(|e| f.error("controller", e.to_string()))?;
     check_control_rate(&params, control_rate).map_err(|problem| f.error("timing.control_rate", problem))?;
@@ -94,35 +94,24 @@ fn torque_weight(f: Fields, model: &Model, spec: &TorqueWeightSpec) -> Result<To
             }
             TorqueWeight::diagonal(DVector::from_column_slice(a)).map_err(|e| f.error("controller.torque_weight", e.to_string()))?
         }
-        TorqueWeightSpec::Name(name) => match name.as_str() {
-            "identity" => TorqueWeight::Identity,
-            "capacity" => {
-                if let Some(j) = model
-                    .joints
-                    .iter()
-                    .find(|j| !j.is_virtual && (j.limits.effort.is_nan() || j.limits.effort <= 0.0 || j.limits.effort.is_infinite()))
-                {
-                    return Err(f.error(
-                        "controller.torque_weight",
-                        format!(
-                            "\"capacity\" needs a finite effort limit > 0 on every real joint; joint '{}' has {}",
-                            j.name, j.limits.effort
-                        ),
-                    ));
-                }
-                TorqueWeight::diagonal(DVector::from_iterator(
-                    n,
-                    model.joints.iter().map(|j| if j.is_virtual { 1.0 } else { 1.0 / (j.limits.effort * j.limits.effort) }),
-                ))
-                .map_err(|e| f.error("controller.torque_weight", e.to_string()))?
-            }
-            other => {
+        TorqueWeightSpec::Identity => TorqueWeight::Identity,
+        TorqueWeightSpec::Capacity => {
+            if let Some(j) = model
+                .joints
+                .iter()
+                .find(|j| !j.is_virtual && (j.limits.effort.is_nan() || j.limits.effort <= 0.0 || j.limits.effort.is_infinite()))
+            {
                 return Err(f.error(
                     "controller.torque_weight",
-                    format!("expected \"identity\", \"capacity\" or a list of per-joint weights, got \"{}\"", short(other)),
-                ))
+                    format!("\"capacity\" needs a finite effort limit > 0 on every real joint; joint '{}' has {}", j.name, j.limits.effort),
+                ));
             }
-        },
+            TorqueWeight::diagonal(DVector::from_iterator(
+                n,
+                model.joints.iter().map(|j| if j.is_virtual { 1.0 } else { 1.0 / (j.limits.effort * j.limits.effort) }),
+            ))
+            .map_err(|e| f.error("controller.torque_weight", e.to_string()))?
+        }
     })
 }
 
@@ -141,15 +130,5 @@ fn limit_guard(f: Fields, c: &ControllerSpec) -> Result<Option<LimitGuard>, Scen
         (None, Some(_)) => {
             Err(f.error("controller.limit_guard_band", "missing: limit_guard_speed is given, so the guard needs its band too".into()))
         }
-    }
-}
-
-/// How the eq. (34) test switches the limit terms of `W`: blended over `limit_blend_time`, or the
-/// paper's on/off rule.
-fn limit_switch(f: Fields, c: &ControllerSpec) -> Result<LimitSwitch, ScenarioError> {
-    match c.limit_switch.as_str() {
-        "smooth" => Ok(LimitSwitch::Smooth),
-        "literal" => Ok(LimitSwitch::Literal),
-        other => Err(f.error("controller.limit_switch", format!("expected \"smooth\" or \"literal\", got \"{}\"", short(other)))),
     }
 }

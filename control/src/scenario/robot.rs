@@ -1,7 +1,7 @@
 //! The robot and what acts on it: the model of the chain, the wrench it must exert (eqs. 35 and
 //! 38), a payload body, and which model (the plant's, the controller's) carries that body.
 
-use super::spec::{PayloadSpec, ScenarioFile, WrenchSpec};
+use super::spec::{PayloadModel, PayloadSpec, ScenarioFile, WrenchAxesSpec, WrenchSpec};
 use super::{short, Fields, ScenarioError};
 use crate::model::{FrameId, Model};
 use crate::payload::PayloadBody;
@@ -31,7 +31,10 @@ fn frame(f: Fields, model: &Model, name: &str, key: &str) -> Result<FrameId, Sce
 /// `[wrench]`: where the wrench acts, the axes of its force and moment, and their values.
 pub(super) fn wrench(f: Fields, model: &Model, w: &WrenchSpec) -> Result<ExternalWrench, ScenarioError> {
     let at = frame(f, model, &w.frame, "wrench.frame")?;
-    let axes = if w.axes == "base" { WrenchAxes::Base } else { WrenchAxes::Frame(frame(f, model, &w.axes, "wrench.axes")?) };
+    let axes = match &w.axes {
+        WrenchAxesSpec::Base => WrenchAxes::Base,
+        WrenchAxesSpec::Frame(name) => WrenchAxes::Frame(frame(f, model, name, "wrench.axes")?),
+    };
     let wrench = ExternalWrench {
         at,
         offset: Vector3::zeros(),
@@ -81,7 +84,7 @@ pub(super) fn carriers(
     f: Fields,
     model: &Model,
     payload: Option<&PayloadBody>,
-    payload_model: &str,
+    payload_model: PayloadModel,
     wrench: ExternalWrench,
 ) -> Result<Carriers, ScenarioError> {
     let plant_model = match payload {
@@ -91,10 +94,9 @@ pub(super) fn carriers(
     let plant_wrench =
         if payload.is_some() { ExternalWrench { force: Vector3::zeros(), moment: Vector3::zeros(), ..wrench } } else { wrench };
     let (controller_model, carried_weight) = match (payload_model, payload) {
-        ("wrench", _) => (model.clone(), None),
-        ("inertia", Some(body)) => (plant_model.clone(), Some(body.weight(model))),
-        ("inertia", None) => return Err(f.error("controller.payload_model", "\"inertia\" needs a [payload] section".into())),
-        (other, _) => return Err(f.error("controller.payload_model", format!("expected \"wrench\" or \"inertia\", got \"{other}\""))),
+        (PayloadModel::Wrench, _) => (model.clone(), None),
+        (PayloadModel::Inertia, Some(body)) => (plant_model.clone(), Some(body.weight(model))),
+        (PayloadModel::Inertia, None) => return Err(f.error("controller.payload_model", "\"inertia\" needs a [payload] section".into())),
     };
     Ok(Carriers { plant_model, plant_wrench, controller_model, carried_weight })
 }

@@ -1,7 +1,13 @@
-//! The scenario file as written: one type per section, unknown keys rejected. Values are checked
-//! when the file is resolved ([`super::Scenario`]), except the shape TOML gives.
+//! The scenario file as written: one type per section, unknown keys rejected. A key that takes one
+//! of a few names is read into an enum here (an unknown name is refused with the key and every
+//! accepted name); the other values are checked when the file is resolved ([`super::Scenario`]).
 
+use crate::controllers::LimitSwitch;
+use crate::plant::Integrator;
+use serde::de::{self, Deserializer, SeqAccess, Visitor};
 use serde::Deserialize;
+use std::fmt;
+use std::marker::PhantomData;
 
 /// `[wrench]`: what the robot must exert, eqs. (35) and (38).
 #[derive(Clone, Debug, Deserialize)]
@@ -10,7 +16,7 @@ pub struct WrenchSpec {
     /// Frame (link) the wrench acts at.
     pub frame: String,
     /// `"base"` or the name of the frame whose axes `force` and `moment` are given in.
-    pub axes: String,
+    pub axes: WrenchAxesSpec,
     /// Force (N).
     pub force: Vec<f64>,
     /// Moment (N m).
@@ -91,7 +97,7 @@ pub struct ControllerSpec {
     pub dls_max: f64,
     /// `A` of eq. (28): `"identity"` (Tables 2, 4), `"capacity"` (A = diag(1 / tau_max^2)) or a
     /// list of one positive weight per joint (A = diag(list)).
-    #[serde(default = "default_weight")]
+    #[serde(default)]
     pub torque_weight: TorqueWeightSpec,
     /// Sec. 7.1 adaptive alphas.
     #[serde(default)]
@@ -107,8 +113,8 @@ pub struct ControllerSpec {
     pub virtual_inertia: f64,
     /// How the eq. (34) test switches the limit terms of `W`: `"smooth"` (default, blended in time)
     /// or `"literal"` (the paper's on/off rule).
-    #[serde(default = "default_limit_switch")]
-    pub limit_switch: String,
+    #[serde(default, deserialize_with = "choice")]
+    pub limit_switch: LimitSwitch,
     /// Time constant of the smooth blend (s).
     #[serde(default = "default_limit_blend_time")]
     pub limit_blend_time: f64,
@@ -121,34 +127,15 @@ pub struct ControllerSpec {
     pub limit_guard_speed: Option<f64>,
     /// The controller's model of a `[payload]`: `"wrench"` (default, the paper: only `F_R`) or
     /// `"inertia"` (also the body's inertia in `M` and `c`; its weight stays in `F_R`).
-    #[serde(default = "default_payload_model")]
-    pub payload_model: String,
+    #[serde(default, deserialize_with = "choice")]
+    pub payload_model: PayloadModel,
 }
 
-/// `controller.torque_weight`: a name or one weight per joint.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(untagged)]
-pub enum TorqueWeightSpec {
-    /// `"identity"` or `"capacity"`.
-    Name(String),
-    /// `A = diag(list)`.
-    Diagonal(Vec<f64>),
-}
-
-fn default_weight() -> TorqueWeightSpec {
-    TorqueWeightSpec::Name("identity".into())
-}
 fn default_true() -> bool {
     true
 }
 fn default_virtual_inertia() -> f64 {
     1e-4
-}
-fn default_payload_model() -> String {
-    "wrench".into()
-}
-fn default_limit_switch() -> String {
-    "smooth".into()
 }
 fn default_limit_blend_time() -> f64 {
     crate::weighting::DEFAULT_LIMIT_BLEND_TIME
@@ -165,7 +152,8 @@ pub struct TimingSpec {
     /// Plant integration rate (Hz), a multiple of the control rate.
     pub plant_rate: f64,
     /// `"semi-implicit-euler"` or `"rk4"`.
-    pub integrator: String,
+    #[serde(deserialize_with = "choice")]
+    pub integrator: Integrator,
     /// Rate of the rows written to timeseries.csv (Hz).
     pub record_rate: f64,
 }
@@ -197,4 +185,134 @@ pub struct ScenarioFile {
     pub waypoints: Vec<WaypointSpec>,
     /// Gains.
     pub controller: ControllerSpec,
+}
+
+/// `wrench.axes`: the base's axes, or those of a frame named in the file (checked on resolving).
+#[derive(Clone, Debug, PartialEq, Eq, Deserialize)]
+#[serde(from = "String")]
+pub enum WrenchAxesSpec {
+    /// `"base"`.
+    Base,
+    /// Any other name: a frame.
+    Frame(String),
+}
+
+impl From<String> for WrenchAxesSpec {
+    fn from(name: String) -> Self {
+        if name == "base" {
+            WrenchAxesSpec::Base
+        } else {
+            WrenchAxesSpec::Frame(name)
+        }
+    }
+}
+
+/// `controller.torque_weight`: a name or one weight per joint.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum TorqueWeightSpec {
+    /// `"identity"` (the default): `A = I`.
+    #[default]
+    Identity,
+    /// `"capacity"`: `A = diag(1 / tau_max^2)`.
+    Capacity,
+    /// A list: `A = diag(list)`.
+    Diagonal(Vec<f64>),
+}
+
+/// `controller.payload_model`: what the controller knows of a `[payload]` body.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum PayloadModel {
+    /// `"wrench"` (the default, the paper): only its weight, in `F_R`.
+    #[default]
+    Wrench,
+    /// `"inertia"`: also its inertia, in `M` and `c`.
+    Inertia,
+}
+
+/// A key that takes one of a closed set of names, each read into a value.
+trait Choice: Sized + Clone + 'static {
+    /// The key, dotted, as errors name it.
+    const FIELD: &'static str;
+    /// Every accepted name and its value.
+    const NAMES: &'static [(&'static str, Self)];
+}
+
+impl Choice for Integrator {
+    const FIELD: &'static str = "timing.integrator";
+    const NAMES: &'static [(&'static str, Self)] = &Integrator::NAMES;
+}
+
+impl Choice for LimitSwitch {
+    const FIELD: &'static str = "controller.limit_switch";
+    const NAMES: &'static [(&'static str, Self)] = &[("smooth", LimitSwitch::Smooth), ("literal", LimitSwitch::Literal)];
+}
+
+impl Choice for PayloadModel {
+    const FIELD: &'static str = "controller.payload_model";
+    const NAMES: &'static [(&'static str, Self)] = &[("wrench", PayloadModel::Wrench), ("inertia", PayloadModel::Inertia)];
+}
+
+impl Choice for TorqueWeightSpec {
+    const FIELD: &'static str = "controller.torque_weight";
+    const NAMES: &'static [(&'static str, Self)] = &[("identity", TorqueWeightSpec::Identity), ("capacity", TorqueWeightSpec::Capacity)];
+}
+
+/// The accepted names of `T`, quoted, then `more`: `"a" or "b"`, `"a", "b" or more`.
+fn expected<T: Choice>(more: Option<&str>) -> String {
+    let mut items: Vec<String> = T::NAMES.iter().map(|(name, _)| format!("\"{name}\"")).collect();
+    items.extend(more.map(str::to_string));
+    match items.split_last() {
+        Some((last, [])) => last.clone(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+        None => String::new(),
+    }
+}
+
+/// The value `T` names `name`, or an error naming the key, the value and every accepted name.
+fn pick<T: Choice, E: de::Error>(name: &str, more: Option<&str>) -> Result<T, E> {
+    T::NAMES.iter().find(|(n, _)| *n == name).map(|(_, value)| value.clone()).ok_or_else(|| {
+        E::custom(format_args!("field `{}`: unknown value \"{}\", expected {}", T::FIELD, super::short(name), expected::<T>(more)))
+    })
+}
+
+/// Reads a [`Choice`] from its name (`deserialize_with`); a value that is no string is refused
+/// with the accepted names.
+fn choice<'de, D: Deserializer<'de>, T: Choice>(d: D) -> Result<T, D::Error> {
+    struct Name<T>(PhantomData<T>);
+    impl<T: Choice> Visitor<'_> for Name<T> {
+        type Value = T;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str(&expected::<T>(None))
+        }
+        fn visit_str<E: de::Error>(self, name: &str) -> Result<T, E> {
+            pick(name, None)
+        }
+    }
+    d.deserialize_str(Name(PhantomData))
+}
+
+/// What `torque_weight` takes besides the names.
+const PER_JOINT: &str = "a list of one weight per joint";
+
+impl<'de> Deserialize<'de> for TorqueWeightSpec {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct NameOrList;
+        impl<'de> Visitor<'de> for NameOrList {
+            type Value = TorqueWeightSpec;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str(&expected::<TorqueWeightSpec>(Some(PER_JOINT)))
+            }
+            fn visit_str<E: de::Error>(self, name: &str) -> Result<TorqueWeightSpec, E> {
+                pick(name, Some(PER_JOINT))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<TorqueWeightSpec, A::Error> {
+                let mut weights = Vec::new();
+                while let Some(w) = seq.next_element::<f64>()? {
+                    weights.push(w);
+                }
+                Ok(TorqueWeightSpec::Diagonal(weights))
+            }
+        }
+        d.deserialize_any(NameOrList)
+    }
 }
