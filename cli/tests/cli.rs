@@ -229,9 +229,17 @@ fn simulate_writes_timeseries_summary_and_plots() {
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert_eq!(header[0], "t");
-    for column in
-        ["q.joint1", "qd_virtual.virtual_joint9", "tau.joint6", "tau_R.joint2", "h", "sum_abs_tau", "position_error", "orientation_error", "status"]
-    {
+    for column in [
+        "q.joint1",
+        "qd_virtual.virtual_joint9",
+        "tau.joint6",
+        "tau_R.joint2",
+        "h",
+        "sum_abs_tau",
+        "position_error",
+        "orientation_error",
+        "status",
+    ] {
         assert!(header.contains(&column), "timeseries.csv lacks {column}");
     }
     let rows: Vec<&str> = lines.collect();

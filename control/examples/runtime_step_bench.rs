@@ -20,7 +20,7 @@ fn main() {
         Scenario::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/scenarios/heavy-lift.toml")).expect("heavy-lift scenario");
     let mut fields = Vec::new();
     for method in [Method::Proposed, Method::Mke] {
-        let mut rt = Runtime::new(&scenario, RuntimeOptions::new(method)).expect("runtime");
+        let mut rt = Runtime::new(&scenario.controller_setup(), RuntimeOptions::new(method)).expect("runtime");
         let q0 = rt.start_q().to_vec();
         // A smooth motion around the start, one state per millisecond, made outside the timing.
         let states: Vec<(Vec<f64>, Vec<f64>)> = (0..BATCH)

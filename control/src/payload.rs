@@ -26,6 +26,37 @@ pub struct PayloadError {
     pub problem: String,
 }
 
+/// What a controller knows of a carried [`PayloadBody`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum PayloadModel {
+    /// Only its weight, in `F_R` (the paper, eq. 35). The default.
+    #[default]
+    Wrench,
+    /// Also its inertia, in `M` and `c`: the model carries the body
+    /// ([`PayloadBody::attach`]) and the body's weight is cancelled there
+    /// ([`PayloadBody::weight`]), since `F_R` already holds it.
+    Inertia,
+}
+
+impl PayloadModel {
+    /// Every model, with its name as scenario files and runtime parameters spell it.
+    pub const NAMES: [(&'static str, PayloadModel); 2] = [("wrench", PayloadModel::Wrench), ("inertia", PayloadModel::Inertia)];
+
+    /// The controller's model of `robot` carrying `body` under this choice, and the weight it
+    /// must cancel (`ControllerParams::carried_weight`): the robot itself and none for
+    /// [`PayloadModel::Wrench`] (or without a body), the robot carrying the body and its weight
+    /// for [`PayloadModel::Inertia`]. `Inertia` without a body is refused (field `payload_model`).
+    pub fn controller_model(self, robot: &Model, body: Option<&PayloadBody>) -> Result<(Model, Option<ExternalWrench>), PayloadError> {
+        match (self, body) {
+            (PayloadModel::Wrench, _) => Ok((robot.clone(), None)),
+            (PayloadModel::Inertia, Some(body)) => Ok((body.attach(robot)?, Some(body.weight(robot)))),
+            (PayloadModel::Inertia, None) => {
+                Err(PayloadError { field: "payload_model", problem: "\"inertia\" needs a payload body".into() })
+            }
+        }
+    }
+}
+
 /// A rigid body carried at a frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PayloadBody {

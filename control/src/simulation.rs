@@ -279,15 +279,14 @@ pub fn simulate_with<E: std::fmt::Display>(
 ) -> Result<SimulationResult, SimulationError> {
     let started = Instant::now();
     let model = &scenario.model;
-    // The controller's and the plant's models differ when a payload body is attached.
-    let (controller_model, plant_model) = (&scenario.controller_model, &scenario.plant_model);
+    // The plant's model carries the payload body; the controller's does on request (the runtime
+    // builds it from the setup's `payload_model`).
+    let plant_model = &scenario.plant_model;
     let n = model.nv();
     let size = limits::run_size(scenario.duration, scenario.control_rate, scenario.plant_rate, scenario.record_rate)
         .map_err(|e| SimulationError::Limits { field: e.field, problem: e.problem })?;
     let zeros = vec![0.0; n];
-    // The runtime runs the controller on `controller_model` (scenario.controller_model).
-    let _ = controller_model;
-    let mut runtime = Runtime::new(scenario, RuntimeOptions::new(method)).map_err(|e| match e {
+    let mut runtime = Runtime::new(&scenario.controller_setup(), RuntimeOptions::new(method)).map_err(|e| match e {
         RuntimeError::Control { source, .. } => SimulationError::Control { method, step: 0, time: 0.0, source, diagnosis: String::new() },
         other => SimulationError::Runtime { method, step: 0, time: 0.0, source: other },
     })?;

@@ -45,7 +45,7 @@ impl Columns {
 
     /// The columns of `brace simulate` for this scenario and method.
     pub fn new(scenario: &Scenario, method: Method) -> Result<Self, RuntimeError> {
-        let runtime = Runtime::new(scenario, RuntimeOptions::new(method))?;
+        let runtime = Runtime::new(&scenario.controller_setup(), RuntimeOptions::new(method))?;
         Ok(Self::of_table(runtime.variables(), runtime.physical_indices()))
     }
 

@@ -75,6 +75,11 @@ pub enum LimitSwitch {
     Smooth,
 }
 
+impl LimitSwitch {
+    /// Every rule, with its name as scenario files and runtime parameters spell it.
+    pub const NAMES: [(&'static str, LimitSwitch); 2] = [("smooth", LimitSwitch::Smooth), ("literal", LimitSwitch::Literal)];
+}
+
 /// The default time constant of [`LimitSwitch::Smooth`] (s).
 pub const DEFAULT_LIMIT_BLEND_TIME: f64 = 0.05;
 

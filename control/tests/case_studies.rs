@@ -349,8 +349,9 @@ fn the_short_lift_needs_the_capacity_weighted_torque_cost() {
     let identity = ("torque_weight = [1.0, 1.0, 4.0, 4.0, 1.0, 1.0, 1.0]", "torque_weight = \"identity\"");
     let ratios = |s: &Scenario| {
         let (base, best) = (simulate(s, Method::MkeDamped, |_| {}).unwrap(), simulate(s, Method::ProposedDescent, |_| {}).unwrap());
-        let mean_cost =
-            |records: &[brace_control::simulation::Record]| records.iter().map(|r| r.outputs.torque_cost).sum::<f64>() / records.len() as f64;
+        let mean_cost = |records: &[brace_control::simulation::Record]| {
+            records.iter().map(|r| r.outputs.torque_cost).sum::<f64>() / records.len() as f64
+        };
         (best.summary.mean_sum_abs_tau / base.summary.mean_sum_abs_tau, mean_cost(&best.records) / mean_cost(&base.records))
     };
     let (short_identity_tau, short_identity_h) = ratios(&variant("heavy-lift", &[lower[0], lower[1], identity]));

@@ -155,7 +155,7 @@ fn runtime_steps_allocate_nothing() {
                 options.external_reference = external;
                 options.external_wrench = external;
                 options.safety = SafetyOptions { saturate_effort: true, torque_rate_limit: Some(1000.0) };
-                let mut rt = Runtime::new(&scenario, options).unwrap();
+                let mut rt = Runtime::new(&scenario.controller_setup(), options).unwrap();
                 let mut q = rt.start_q().to_vec();
                 let qd: Vec<f64> = (0..q.len()).map(|i| 0.01 * i as f64).collect();
                 let reference = scenario.trajectory.sample(0.0);

@@ -195,3 +195,50 @@ fn payload_scenario_puts_the_body_in_the_plant_and_not_the_wrench() {
     let e = Scenario::from_str(&text.replace("mass = 6.1", "mass = -1.0"), std::path::Path::new(&path)).unwrap_err().to_string();
     assert!(e.contains("payload.mass"), "{e}");
 }
+
+/// `payload_model` is a fixed parameter of the runtime: overriding it gives the runtime the
+/// scenario would give with that choice in its file, and `inertia` without a body is refused
+/// naming the parameter.
+#[test]
+fn payload_model_is_a_runtime_parameter() {
+    use brace_control::runtime::{Runtime, RuntimeError, RuntimeOptions};
+    let path = format!("{}/../robots/scenarios/heavy-lift-payload.toml", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    let wrench = Scenario::from_str(&text, std::path::Path::new(&path)).unwrap();
+    let inertia_text = text.replace("payload_model = \"wrench\"", "payload_model = \"inertia\"");
+    let inertia = Scenario::from_str(&inertia_text, std::path::Path::new(&path)).unwrap();
+    let method = Method::ProposedDescent;
+    let rt = Runtime::new(&wrench.controller_setup(), RuntimeOptions::new(method)).unwrap();
+    assert_eq!(rt.tunable("payload_model"), Some(1.0));
+    assert_eq!(rt.variables().get("payload_model").unwrap().start, Some(1.0));
+
+    let mut options = RuntimeOptions::new(method);
+    options.overrides = vec![("payload_model".into(), 2.0)];
+    let mut overridden = Runtime::new(&wrench.controller_setup(), options).unwrap();
+    let mut from_file = Runtime::new(&inertia.controller_setup(), RuntimeOptions::new(method)).unwrap();
+    assert_eq!(from_file.tunable("payload_model"), Some(2.0));
+    assert!((overridden.model().total_mass() - inertia.plant_model.total_mass()).abs() < 1e-12);
+    assert_eq!(overridden.params().carried_weight, inertia.params.carried_weight);
+    let (q, qd) = (from_file.start_q().to_vec(), vec![0.0; from_file.start_q().len()]);
+    for rt in [&mut overridden, &mut from_file] {
+        rt.set_state(&q, &qd).unwrap();
+    }
+    assert_eq!(overridden.outputs(0.0).unwrap().tau, from_file.outputs(0.0).unwrap().tau);
+
+    // Back to the paper's model: the robot alone, nothing cancelled.
+    let mut options = RuntimeOptions::new(method);
+    options.overrides = vec![("payload_model".into(), 1.0)];
+    let back = Runtime::new(&inertia.controller_setup(), options).unwrap();
+    assert!((back.model().total_mass() - inertia.model.total_mass()).abs() < 1e-12);
+    assert!(back.params().carried_weight.is_none());
+
+    // No body to model: refused, naming the parameter.
+    let mut setup = wrench.controller_setup();
+    setup.payload = None;
+    let mut options = RuntimeOptions::new(method);
+    options.overrides = vec![("payload_model".into(), 2.0)];
+    match Runtime::new(&setup, options) {
+        Err(e @ RuntimeError::BadParameter { .. }) => assert!(e.to_string().contains("payload_model"), "{e}"),
+        other => panic!("expected a refusal naming payload_model, got {other:?}"),
+    }
+}

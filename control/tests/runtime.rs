@@ -7,7 +7,7 @@ use brace_control::runtime::{
     interface_markdown, rotation_to_quaternion, Causality, ExternalReference, Runtime, RuntimeError, RuntimeOptions, RuntimeSnapshot,
     SafetyOptions, Status, Variability,
 };
-use brace_control::scenario::Scenario;
+use brace_control::scenario::{ControllerSetup, Scenario};
 use brace_control::simulation::simulate;
 use nalgebra::DVector;
 
@@ -60,7 +60,7 @@ fn closed_loop_reproduces_simulate_bit_for_bit() {
         let s = short(name, 0.25);
         for method in Method::ALL {
             let reference = simulate(&s, method, |_| {}).unwrap();
-            let mut rt = Runtime::new(&s, RuntimeOptions::new(method)).unwrap();
+            let mut rt = Runtime::new(&s.controller_setup(), RuntimeOptions::new(method)).unwrap();
             let rows = runtime_loop(&s, &mut rt, reference.records.len());
             let virtual_index = rt.virtual_indices().to_vec();
             let physical = rt.physical_indices().to_vec();
@@ -96,7 +96,7 @@ fn qd_virtual_is_the_runtime_virtual_velocity_that_simulate_records() {
         let s = short(name, 0.25);
         for method in Method::ALL {
             let reference = simulate(&s, method, |_| {}).unwrap();
-            let mut rt = Runtime::new(&s, RuntimeOptions::new(method)).unwrap();
+            let mut rt = Runtime::new(&s.controller_setup(), RuntimeOptions::new(method)).unwrap();
             let virtual_index = rt.virtual_indices().to_vec();
             assert!(!virtual_index.is_empty(), "{name} has virtual joints");
             let physical = rt.physical_indices().to_vec();
@@ -163,8 +163,8 @@ fn qd_virtual_is_the_runtime_virtual_velocity_that_simulate_records() {
 fn outputs_are_idempotent_and_only_advance_commits() {
     let s = short("blasting-b", 0.05);
     for method in Method::ALL {
-        let mut a = Runtime::new(&s, RuntimeOptions::new(method)).unwrap();
-        let mut b = Runtime::new(&s, RuntimeOptions::new(method)).unwrap();
+        let mut a = Runtime::new(&s.controller_setup(), RuntimeOptions::new(method)).unwrap();
+        let mut b = Runtime::new(&s.controller_setup(), RuntimeOptions::new(method)).unwrap();
         let q = a.start_q().to_vec();
         let qd: Vec<f64> = (0..q.len()).map(|i| 0.02 * (i as f64 - 2.0)).collect();
         for k in 0..20 {
@@ -194,14 +194,14 @@ fn outputs_are_idempotent_and_only_advance_commits() {
 fn snapshot_restore_and_reset_give_identical_continuations() {
     let s = short("blasting-b", 0.1);
     for method in Method::ALL {
-        let mut rt = Runtime::new(&s, RuntimeOptions::new(method)).unwrap();
+        let mut rt = Runtime::new(&s.controller_setup(), RuntimeOptions::new(method)).unwrap();
         let first_run = runtime_loop(&s, &mut rt, 30);
         rt.reset();
         let second_run = runtime_loop(&s, &mut rt, 30);
         assert_eq!(first_run, second_run, "{method}: reset is not a fresh start");
 
         // Snapshot mid-run (through bytes), continue, restore, continue again: identical.
-        let mut rt = Runtime::new(&s, RuntimeOptions::new(method)).unwrap();
+        let mut rt = Runtime::new(&s.controller_setup(), RuntimeOptions::new(method)).unwrap();
         let q = rt.start_q().to_vec();
         let qd = vec![0.01; q.len()];
         let continuation = |rt: &mut Runtime, from: usize| -> Vec<Vec<f64>> {
@@ -227,7 +227,7 @@ fn snapshot_restore_and_reset_give_identical_continuations() {
         assert_eq!(rt.tunable("kp.x"), Some(350.0));
         assert_eq!(continuation(&mut rt, 10), after, "{method}: restore is not the saved state");
         // Into a fresh runtime too.
-        let mut fresh = Runtime::new(&s, RuntimeOptions::new(method)).unwrap();
+        let mut fresh = Runtime::new(&s.controller_setup(), RuntimeOptions::new(method)).unwrap();
         fresh.restore(&snapshot).unwrap();
         assert_eq!(continuation(&mut fresh, 10), after, "{method}: restore into a new runtime");
     }
@@ -236,14 +236,14 @@ fn snapshot_restore_and_reset_give_identical_continuations() {
 #[test]
 fn foreign_or_corrupt_snapshots_are_refused_and_change_nothing() {
     let s = short("heavy-lift", 0.01);
-    let mut rt = Runtime::new(&s, RuntimeOptions::new(Method::Proposed)).unwrap();
+    let mut rt = Runtime::new(&s.controller_setup(), RuntimeOptions::new(Method::Proposed)).unwrap();
     let q = rt.start_q().to_vec();
     rt.set_state(&q, &vec![0.0; q.len()]).unwrap();
     rt.advance(0.0, 1e-3).unwrap();
     let before = rt.snapshot();
-    let other = Runtime::new(&s, RuntimeOptions::new(Method::Mke)).unwrap().snapshot();
+    let other = Runtime::new(&s.controller_setup(), RuntimeOptions::new(Method::Mke)).unwrap().snapshot();
     assert!(matches!(rt.restore(&other), Err(RuntimeError::Snapshot(m)) if m.contains("mke")));
-    let blast = Runtime::new(&short("blasting-b", 0.01), RuntimeOptions::new(Method::Proposed)).unwrap().snapshot();
+    let blast = Runtime::new(&short("blasting-b", 0.01).controller_setup(), RuntimeOptions::new(Method::Proposed)).unwrap().snapshot();
     assert!(rt.restore(&blast).is_err());
     let mut bad = before.clone();
     bad.tunables.push(("kp.x".into(), -1.0));
@@ -263,7 +263,7 @@ fn foreign_or_corrupt_snapshots_are_refused_and_change_nothing() {
 #[test]
 fn tunables_are_bounded_atomic_and_take_effect() {
     let s = short("heavy-lift", 0.01);
-    let mut rt = Runtime::new(&s, RuntimeOptions::new(Method::ProposedDescent)).unwrap();
+    let mut rt = Runtime::new(&s.controller_setup(), RuntimeOptions::new(Method::ProposedDescent)).unwrap();
     let q: Vec<f64> = rt.start_q().iter().map(|x| x + 0.01).collect();
     let qd = vec![0.0; q.len()];
     rt.set_state(&q, &qd).unwrap();
@@ -287,10 +287,10 @@ fn tunables_are_bounded_atomic_and_take_effect() {
     // Overrides at construction go through the same bounds.
     let mut options = RuntimeOptions::new(Method::Proposed);
     options.overrides = vec![("beta".into(), -3.0)];
-    assert!(matches!(Runtime::new(&s, options), Err(RuntimeError::OutOfBounds { .. })));
+    assert!(matches!(Runtime::new(&s.controller_setup(), options), Err(RuntimeError::OutOfBounds { .. })));
     let mut options = RuntimeOptions::new(Method::Proposed);
     options.overrides = vec![("method".into(), 1.0), ("kp.y".into(), 123.0), ("safety.torque_rate_limit".into(), 1000.0)];
-    let rt = Runtime::new(&s, options).unwrap();
+    let rt = Runtime::new(&s.controller_setup(), options).unwrap();
     assert_eq!(rt.method(), Method::Mke);
     assert_eq!(rt.tunable("kp.y"), Some(123.0));
     assert_eq!(rt.options().safety.torque_rate_limit, Some(1000.0));
@@ -299,7 +299,7 @@ fn tunables_are_bounded_atomic_and_take_effect() {
 #[test]
 fn bad_inputs_name_the_joint_and_change_nothing() {
     let s = short("heavy-lift", 0.01);
-    let mut rt = Runtime::new(&s, RuntimeOptions::new(Method::Proposed)).unwrap();
+    let mut rt = Runtime::new(&s.controller_setup(), RuntimeOptions::new(Method::Proposed)).unwrap();
     let q = rt.start_q().to_vec();
     let qd = vec![0.0; q.len()];
     rt.set_state(&q, &qd).unwrap();
@@ -327,7 +327,7 @@ fn bad_inputs_name_the_joint_and_change_nothing() {
     // A reference quaternion set component by component is checked when used.
     let mut options = RuntimeOptions::new(Method::Proposed);
     options.external_reference = true;
-    let mut rt = Runtime::new(&s, options).unwrap();
+    let mut rt = Runtime::new(&s.controller_setup(), options).unwrap();
     let w = rt.variables().get("reference.orientation.w").unwrap().value_reference;
     rt.set_input(w, 0.2).unwrap();
     let err = rt.outputs(0.0).unwrap_err();
@@ -342,11 +342,11 @@ fn external_reference_and_wrench_switches() {
     let s = short("heavy-lift", 0.01);
     let q: Vec<f64> = scenario("heavy-lift").q0.iter().map(|x| x + 0.02).collect();
     let qd = vec![0.05; q.len()];
-    let mut internal = Runtime::new(&s, RuntimeOptions::new(Method::Proposed)).unwrap();
+    let mut internal = Runtime::new(&s.controller_setup(), RuntimeOptions::new(Method::Proposed)).unwrap();
     let mut options = RuntimeOptions::new(Method::Proposed);
     options.external_reference = true;
     options.external_wrench = true;
-    let mut external = Runtime::new(&s, options).unwrap();
+    let mut external = Runtime::new(&s.controller_setup(), options).unwrap();
     let t = 0.6;
     let r = s.trajectory.sample(t);
     let reference = ExternalReference {
@@ -381,18 +381,19 @@ fn external_reference_and_wrench_switches() {
 
 #[test]
 fn safety_layer_is_off_by_default_and_reports_when_it_acts() {
-    let mut s = short("heavy-lift", 0.5);
+    let s = short("heavy-lift", 0.5);
     let q0: Vec<f64> = s.q0.clone();
     let qd = vec![0.0; q0.len()];
-    let mut plain = Runtime::new(&s, RuntimeOptions::new(Method::ProposedDescent)).unwrap();
+    let mut plain = Runtime::new(&s.controller_setup(), RuntimeOptions::new(Method::ProposedDescent)).unwrap();
     plain.set_state(&q0, &qd).unwrap();
     let start_tau = plain.outputs(0.0).unwrap().tau.clone();
     // Give right_j1 an effort limit of half its holding torque: off by default, nothing is clipped.
     let j1 = plain.physical_joints().iter().position(|j| j == "right_j1").unwrap();
     let limit = 0.5 * start_tau[j1].abs();
-    // The runtime runs the controller's model.
-    s.controller_model.joints[plain.physical_indices()[j1]].limits.effort = limit;
-    let mut plain = Runtime::new(&s, RuntimeOptions::new(Method::ProposedDescent)).unwrap();
+    // The runtime runs the setup's model.
+    let mut setup = s.controller_setup();
+    setup.model.joints[plain.physical_indices()[j1]].limits.effort = limit;
+    let mut plain = Runtime::new(&setup, RuntimeOptions::new(Method::ProposedDescent)).unwrap();
     plain.set_state(&q0, &qd).unwrap();
     let out = plain.outputs(0.0).unwrap();
     assert_eq!(out.tau, start_tau);
@@ -401,7 +402,7 @@ fn safety_layer_is_off_by_default_and_reports_when_it_acts() {
 
     let mut options = RuntimeOptions::new(Method::ProposedDescent);
     options.safety = SafetyOptions { saturate_effort: true, torque_rate_limit: Some(1000.0) };
-    let mut safe = Runtime::new(&s, options).unwrap();
+    let mut safe = Runtime::new(&setup, options).unwrap();
     let mut previous: Option<Vec<f64>> = None;
     let (mut saturated, mut rate_limited) = (0, 0);
     for k in 0..40 {
@@ -411,7 +412,7 @@ fn safety_layer_is_off_by_default_and_reports_when_it_acts() {
         safe.set_state(&q, &qd).unwrap();
         let out = safe.outputs(t).unwrap().clone();
         for (i, &tau) in out.tau.iter().enumerate() {
-            let e = s.controller_model.joints[safe.physical_indices()[i]].limits.effort;
+            let e = setup.model.joints[safe.physical_indices()[i]].limits.effort;
             assert!(tau.abs() <= e, "joint {i}: {tau} past {e}");
             if let Some(p) = &previous {
                 assert!((tau - p[i]).abs() <= 1.0 + 1e-9, "joint {i} changed by {} in 1 ms", tau - p[i]);
@@ -432,7 +433,7 @@ fn safety_layer_is_off_by_default_and_reports_when_it_acts() {
 fn variable_table_is_complete_and_consistent() {
     for name in SCENARIOS {
         let s = scenario(name);
-        let rt = Runtime::new(&s, RuntimeOptions::new(Method::Proposed)).unwrap();
+        let rt = Runtime::new(&s.controller_setup(), RuntimeOptions::new(Method::Proposed)).unwrap();
         let t = rt.variables();
         for (i, v) in t.iter().enumerate() {
             assert_eq!(v.value_reference as usize, i);
@@ -495,8 +496,9 @@ fn variable_table_is_complete_and_consistent() {
 
 #[test]
 fn interface_page() {
-    let scenarios: Vec<(String, Scenario)> = SCENARIOS.iter().map(|n| (format!("robots/scenarios/{n}.toml"), scenario(n))).collect();
-    let refs: Vec<(&str, &Scenario)> = scenarios.iter().map(|(f, s)| (f.as_str(), s)).collect();
+    let setups: Vec<(String, ControllerSetup)> =
+        SCENARIOS.iter().map(|n| (format!("robots/scenarios/{n}.toml"), scenario(n).controller_setup())).collect();
+    let refs: Vec<(&str, &ControllerSetup)> = setups.iter().map(|(f, s)| (f.as_str(), s)).collect();
     let page = interface_markdown(&refs).unwrap();
     let path = format!("{}/../docs/interface.md", env!("CARGO_MANIFEST_DIR"));
     if std::env::var_os("BRACE_WRITE_DOCS").is_some() {
@@ -517,8 +519,10 @@ fn a_failed_transactional_step_is_rolled_back() {
     for name in SCENARIOS {
         let s = scenario(name);
         for method in [Method::Proposed, Method::MkeDamped] {
-            let (mut a, mut b) =
-                (Runtime::new(&s, RuntimeOptions::new(method)).unwrap(), Runtime::new(&s, RuntimeOptions::new(method)).unwrap());
+            let (mut a, mut b) = (
+                Runtime::new(&s.controller_setup(), RuntimeOptions::new(method)).unwrap(),
+                Runtime::new(&s.controller_setup(), RuntimeOptions::new(method)).unwrap(),
+            );
             let q0 = a.start_q().to_vec();
             let t = |k: usize| k as f64 * 1e-3;
             let state = |k: usize| -> (Vec<f64>, Vec<f64>) {
@@ -572,7 +576,7 @@ fn a_failed_step_undoes_the_controller_commit_for_every_method() {
                 let make = || {
                     let mut options = RuntimeOptions::new(method);
                     options.external_wrench = external;
-                    Runtime::new(&s, options).unwrap()
+                    Runtime::new(&s.controller_setup(), options).unwrap()
                 };
                 let (mut a, mut b) = (make(), make());
                 let q0 = a.start_q().to_vec();

@@ -43,13 +43,14 @@ fn main() -> Result<(), String> {
     let physical: Vec<usize> = (0..n).filter(|&i| !model.joints[i].is_virtual).collect();
     let names: Vec<String> = physical.iter().map(|&i| model.joints[i].name.clone()).collect();
     let options = || RuntimeOptions::new(Method::ProposedDescent);
+    let setup = s.controller_setup();
 
     // The states of a closed loop with the built-in plant, 1 ms apart.
     let dt = 1e-3;
     let count = (s.duration / dt).floor() as usize;
     let mut plant =
         Plant::new(&s.plant_model, &s.q0, &vec![0.0; n], s.plant_wrench, s.integrator, s.plant_rate).map_err(|e| e.to_string())?;
-    let mut engine = Engine::new(s, options())?;
+    let mut engine = Engine::new(&setup, options())?;
     let mut tau = DVector::zeros(n);
     let mut states = Vec::with_capacity(count);
     for k in 0..count {
@@ -72,8 +73,8 @@ fn main() -> Result<(), String> {
     let per_share = states.len() / (rounds * CONDITIONS.len());
     let mut times: Vec<Vec<f64>> = vec![Vec::with_capacity(rounds * per_share); CONDITIONS.len()];
     let mut evict = vec![0u8; 4 << 20];
-    let mut engine = Engine::new(s, options())?;
-    let mut warm = Engine::new(s, options())?;
+    let mut engine = Engine::new(&setup, options())?;
+    let mut warm = Engine::new(&setup, options())?;
     let mut k = 0;
     for _ in 0..rounds {
         for (c, time) in times.iter_mut().enumerate() {

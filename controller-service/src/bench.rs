@@ -496,7 +496,7 @@ fn replay(
 /// to back when `period` is `None`; else one step per period, the thread asleep in between (as the
 /// service's thread waits for the next state), at most `limit` steps.
 fn step_time(setup: &Setup, method: Method, states: &[Vec<u8>], period: Option<Duration>, limit: usize) -> Result<(f64, f64), String> {
-    let mut engine = Engine::new(&setup.scenario, RuntimeOptions::new(method))?;
+    let mut engine = Engine::new(&setup.scenario.controller_setup(), RuntimeOptions::new(method))?;
     let mut state = JointState::default();
     let mut times = Vec::with_capacity(states.len());
     let start = Instant::now();
@@ -551,7 +551,7 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
 
     // The size of a command, for the echo's pongs.
     let command_bytes = {
-        let mut engine = Engine::new(&setup.scenario, RuntimeOptions::new(args.method))?;
+        let mut engine = Engine::new(&setup.scenario.controller_setup(), RuntimeOptions::new(args.method))?;
         let q0 = DVector::from_column_slice(&setup.scenario.q0);
         let first = setup.state(&q0, &DVector::zeros(q0.len()), 0, 0);
         let mut out = Vec::new();

@@ -6,7 +6,7 @@
 
 use crate::engine::runtime::{Causality, Runtime, RuntimeOptions, Variability};
 use brace_control::controllers::Method;
-use brace_control::scenario::Scenario;
+use brace_control::scenario::ControllerSetup;
 use std::fmt::Write as _;
 
 /// Start of the generated block in docs/protocol.md.
@@ -18,8 +18,9 @@ fn number(v: Option<f64>) -> String {
     v.map_or("-".into(), |x| format!("{x}"))
 }
 
-/// The generated block (between [`BEGIN`] and [`END`], markers included).
-pub fn generated(scenarios: &[(&str, &Scenario)]) -> Result<String, String> {
+/// The generated block (between [`BEGIN`] and [`END`], markers included), one section per
+/// scenario file and the controller setup it resolves to.
+pub fn generated(setups: &[(&str, &ControllerSetup)]) -> Result<String, String> {
     let mut s = String::new();
     let _ = writeln!(s, "{BEGIN}");
     let _ = writeln!(s, "\n### zenoh-ext layouts (`zenoh/serialized`)\n");
@@ -38,9 +39,9 @@ pub fn generated(scenarios: &[(&str, &Scenario)]) -> Result<String, String> {
     ] {
         let _ = writeln!(s, "| {key} | `{tuple}` |");
     }
-    for (file, scenario) in scenarios {
-        let rt = Runtime::new(scenario, RuntimeOptions::new(Method::Proposed)).map_err(|e| e.to_string())?;
-        let _ = writeln!(s, "\n### `{}` ({file})\n", scenario.name);
+    for (file, setup) in setups {
+        let rt = Runtime::new(setup, RuntimeOptions::new(Method::Proposed)).map_err(|e| e.to_string())?;
+        let _ = writeln!(s, "\n### `{}` ({file})\n", setup.name);
         let _ = writeln!(
             s,
             "- `name` of `.../state` and `.../command`, chain order: {}",
@@ -55,7 +56,7 @@ pub fn generated(scenarios: &[(&str, &Scenario)]) -> Result<String, String> {
                 rt.virtual_joints().iter().map(|j| format!("`{j}`")).collect::<Vec<_>>().join(", ")
             }
         );
-        let _ = writeln!(s, "- control rate {} Hz (the watchdog's resume rule uses this period)\n", scenario.control_rate);
+        let _ = writeln!(s, "- control rate {} Hz (the watchdog's resume rule uses this period)\n", setup.control_rate);
         let _ = writeln!(s, "Parameters a `.../config` set may change (tunable; start values are the scenario's):\n");
         let _ = writeln!(s, "| name | unit | start | min | max | methods | description |");
         let _ = writeln!(s, "|---|---|---|---|---|---|---|");

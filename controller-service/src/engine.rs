@@ -13,7 +13,7 @@
 use crate::codec::{Command, FieldError, JointState};
 use brace_control::controllers::Method;
 pub use brace_control::runtime;
-use brace_control::scenario::Scenario;
+use brace_control::scenario::ControllerSetup;
 use runtime::{ExternalReference, Runtime, RuntimeOptions, Variability};
 
 /// Why a state or a change was refused.
@@ -65,9 +65,9 @@ pub struct Engine {
 }
 
 impl Engine {
-    /// A controller for `scenario`.
-    pub fn new(scenario: &Scenario, options: RuntimeOptions) -> Result<Engine, String> {
-        let runtime = Runtime::new(scenario, options).map_err(|e| e.to_string())?;
+    /// A controller built from a scenario's `setup`.
+    pub fn new(setup: &ControllerSetup, options: RuntimeOptions) -> Result<Engine, String> {
+        let runtime = Runtime::new(setup, options).map_err(|e| e.to_string())?;
         let joints = runtime.physical_joints().to_vec();
         let n = joints.len();
         let nv = runtime.virtual_joints().len();
@@ -87,7 +87,7 @@ impl Engine {
             qd: vec![0.0; n],
             joints,
             clock: Clock::default(),
-            period_ns: (1e9 / scenario.control_rate).round() as i64,
+            period_ns: (1e9 / setup.control_rate).round() as i64,
             reference_stamp: None,
             wrench_stamp: None,
             command,

@@ -17,7 +17,7 @@ use crate::engine::{Engine, EngineError};
 use crate::keys::Keys;
 use crate::settings::ControllerSettings;
 use crate::status::{now_ns, Counters, LastError, LatencyRing, LatencyStats, State, Status};
-use brace_control::scenario::Scenario;
+use brace_control::scenario::{ControllerSetup, Scenario};
 use serde::Deserialize;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
@@ -75,14 +75,15 @@ fn reply_error(query: &Query, source: &str, e: &FieldError, seq: Option<u64>) {
 impl ControllerService {
     /// Loads the scenario, builds the controller and declares everything on `session`.
     pub fn start(session: &Session, settings: ControllerSettings) -> Result<ControllerService, String> {
-        let scenario = Scenario::load(&settings.scenario).map_err(|e| e.to_string())?;
+        // The controller's part only: the service runs no plant.
+        let setup = Scenario::load(&settings.scenario).map_err(|e| e.to_string())?.controller_setup();
         let mut options = RuntimeOptions::new(settings.method);
         options.overrides = settings.overrides.clone();
         options.external_reference = settings.external_reference;
         options.external_wrench = settings.external_wrench;
         options.safety.saturate_effort = settings.saturate_effort;
         options.safety.torque_rate_limit = settings.torque_rate_limit;
-        let engine = Engine::new(&scenario, options).map_err(|e| format!("robot {}: {e}", settings.robot_id))?;
+        let engine = Engine::new(&setup, options).map_err(|e| format!("robot {}: {e}", settings.robot_id))?;
         let keys = Keys::new(&settings.key_prefix);
         let zerr = |what: &str, e: zenoh::Error| format!("robot {}: cannot declare {what}: {e}", settings.robot_id);
         let command = session
@@ -120,7 +121,7 @@ impl ControllerService {
                 step: Default::default(),
             },
             settings: settings.clone(),
-            scenario,
+            setup,
             keys: keys.clone(),
             engine,
             state: JointState::default(),
@@ -268,7 +269,7 @@ impl StatusOut {
 
 struct Worker {
     settings: ControllerSettings,
-    scenario: Scenario,
+    setup: ControllerSetup,
     keys: Keys,
     engine: Engine,
     state: JointState,
@@ -483,12 +484,12 @@ impl Worker {
         json!({
             "robot_id": self.settings.robot_id,
             "key_prefix": self.settings.key_prefix,
-            "scenario": self.scenario.name,
+            "scenario": self.setup.name,
             "scenario_file": self.settings.scenario.display().to_string(),
             "method": self.settings.method.name(),
             "joints": self.engine.joints(),
             "virtual_joints": rt.virtual_joints(),
-            "control_rate_hz": self.scenario.control_rate,
+            "control_rate_hz": self.setup.control_rate,
             "use_external_reference": self.settings.external_reference,
             "use_measured_wrench": self.settings.external_wrench,
             "safety": { "saturate_effort": self.settings.saturate_effort, "torque_rate_limit": self.settings.torque_rate_limit },

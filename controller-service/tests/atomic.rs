@@ -50,8 +50,8 @@ fn max_diff(a: &[f64], b: &[f64]) -> f64 {
 fn a_failed_step_changes_nothing() {
     for (name, method) in [("heavy-lift", Method::ProposedDescent), ("blasting-b", Method::Proposed), ("blasting-a", Method::MkeDamped)] {
         let case = Case::new(name);
-        let mut reference = Engine::new(&case.scenario, RuntimeOptions::new(method)).unwrap();
-        let mut tested = Engine::new(&case.scenario, RuntimeOptions::new(method)).unwrap();
+        let mut reference = Engine::new(&case.scenario.controller_setup(), RuntimeOptions::new(method)).unwrap();
+        let mut tested = Engine::new(&case.scenario.controller_setup(), RuntimeOptions::new(method)).unwrap();
         for k in 0..20 {
             reference.accept(&case.state(k), false).unwrap();
             tested.accept(&case.state(k), false).unwrap();

@@ -17,7 +17,7 @@ static GLOBAL: brace_testkit::Counting = brace_testkit::Counting;
 fn decode_accept_encode_allocates_nothing() {
     for (name, method) in [("heavy-lift", Method::ProposedDescent), ("blasting-b", Method::Proposed), ("blasting-a", Method::MkeDamped)] {
         let scenario = Scenario::load(common::scenario(name)).unwrap();
-        let mut engine = Engine::new(&scenario, RuntimeOptions::new(method)).unwrap();
+        let mut engine = Engine::new(&scenario.controller_setup(), RuntimeOptions::new(method)).unwrap();
         let m = &scenario.model;
         let physical: Vec<usize> = (0..m.nv()).filter(|&i| !m.joints[i].is_virtual).collect();
         let mut names: Vec<String> = physical.iter().map(|&i| m.joints[i].name.clone()).collect();

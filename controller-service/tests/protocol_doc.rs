@@ -2,16 +2,16 @@
 
 mod common;
 
-use brace_control::scenario::Scenario;
+use brace_control::scenario::{ControllerSetup, Scenario};
 use brace_service::docs::{generated, BEGIN, END};
 use common::{repo, scenario};
 
 #[test]
 fn protocol_page_is_current() {
     let names = ["heavy-lift", "blasting-a", "blasting-b"];
-    let loaded: Vec<Scenario> = names.iter().map(|n| Scenario::load(scenario(n)).unwrap()).collect();
+    let setups: Vec<ControllerSetup> = names.iter().map(|n| Scenario::load(scenario(n)).unwrap().controller_setup()).collect();
     let files: Vec<String> = names.iter().map(|n| format!("robots/scenarios/{n}.toml")).collect();
-    let list: Vec<(&str, &Scenario)> = files.iter().map(String::as_str).zip(loaded.iter()).collect();
+    let list: Vec<(&str, &ControllerSetup)> = files.iter().map(String::as_str).zip(setups.iter()).collect();
     let block = generated(&list).unwrap();
     let path = repo().join("docs/protocol.md");
     let page = std::fs::read_to_string(&path).unwrap();

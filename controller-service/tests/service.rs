@@ -358,7 +358,7 @@ fn command_carries_the_runtime_virtual_velocities_in_both_encodings() {
     let json = run(Format::Json);
     get_json(&session, "brace/arm/reset", None).unwrap().unwrap();
     let zext = run(Format::ZenohExt);
-    let mut rt = Runtime::new(&Scenario::load(&path).unwrap(), RuntimeOptions::new(Method::Proposed)).unwrap();
+    let mut rt = Runtime::new(&Scenario::load(&path).unwrap().controller_setup(), RuntimeOptions::new(Method::Proposed)).unwrap();
     let (mut largest_gap, mut largest_velocity) = (0.0f64, 0.0f64);
     let mut previous: Option<f64> = None;
     for (k, s) in states.iter().enumerate() {

@@ -57,7 +57,7 @@ fn main() {
         };
         let (guid, uri) = (CString::new(fmu.contents.guid.clone()).unwrap(), CString::new(fmu.resource_uri()).unwrap());
         for round in 0..ROUNDS {
-            let mut rt = Runtime::new(s, RuntimeOptions::new(method)).unwrap();
+            let mut rt = Runtime::new(&s.controller_setup(), RuntimeOptions::new(method)).unwrap();
             let loaded = Instance::new(&fmi, &fmu, "bench");
             loaded.initialise(0.0);
             // SAFETY: valid strings and callbacks; arrays of the lengths passed below.

@@ -14,6 +14,7 @@ use crate::ffi::{self, Status};
 use brace_control::runtime::{
     Causality, Param, Runtime, RuntimeOptions, RuntimeSnapshot, Variability, Variable, VariableKind, VariableType,
 };
+use brace_control::scenario::ControllerSetup;
 use brace_fmu_package::{FmuContents, LOG_CATEGORIES};
 use serde::{Deserialize, Serialize};
 use std::ffi::CString;
@@ -241,7 +242,11 @@ pub struct Instance {
     categories: u8,
     /// Machine state.
     pub state: State,
-    contents: FmuContents,
+    /// The GUID of the FMU it was instantiated from.
+    guid: String,
+    /// What every runtime of this instance is built from (instantiation, reset, fixed parameters,
+    /// a restored state): the controller's part of the packaged scenario.
+    setup: ControllerSetup,
     method: brace_control::controllers::Method,
     overrides: Vec<(String, f64)>,
     runtime: Runtime,
@@ -266,7 +271,8 @@ impl Instance {
     /// Builds an instance from checked contents.
     pub fn new(name: CString, callbacks: ffi::CallbackFunctions, logging_on: bool, contents: FmuContents) -> Result<Instance, String> {
         let method = contents.method;
-        let runtime = Runtime::new(&contents.scenario, RuntimeOptions::new(method)).map_err(|e| e.to_string())?;
+        let setup = contents.scenario.controller_setup();
+        let runtime = Runtime::new(&setup, RuntimeOptions::new(method)).map_err(|e| e.to_string())?;
         Ok(Instance {
             magic: MAGIC,
             name,
@@ -274,7 +280,8 @@ impl Instance {
             logging_on,
             categories: CAT_ALL & !CAT_CALLS,
             state: State::Instantiated,
-            contents,
+            guid: contents.guid,
+            setup,
             method,
             overrides: Vec::new(),
             runtime,
@@ -289,7 +296,7 @@ impl Instance {
 
     /// The FMU's GUID.
     pub fn guid(&self) -> &str {
-        &self.contents.guid
+        &self.guid
     }
 
     /// Sends a message to the importer's logger when logging and the category are on.
@@ -407,7 +414,7 @@ impl Instance {
 
     /// `fmi2Reset`: as after `fmi2Instantiate` (parameters back to their start values).
     pub fn reset(&mut self) -> Status {
-        match Runtime::new(&self.contents.scenario, RuntimeOptions::new(self.method)) {
+        match Runtime::new(&self.setup, RuntimeOptions::new(self.method)) {
             Ok(rt) => {
                 self.runtime = rt;
                 self.overrides.clear();
@@ -555,8 +562,8 @@ impl Instance {
     fn rebuild(&mut self, function: &str, overrides: Vec<(String, f64)>) -> Result<(), Status> {
         let mut options = RuntimeOptions::new(self.method);
         options.overrides = overrides.clone();
-        let mut rt = Runtime::new(&self.contents.scenario, options)
-            .map_err(|e| self.fail(Status::Error, &format!("{function}: {e}; nothing was set")))?;
+        let mut rt =
+            Runtime::new(&self.setup, options).map_err(|e| self.fail(Status::Error, &format!("{function}: {e}; nothing was set")))?;
         let inputs: Vec<u32> = self.runtime.variables().inputs().map(|v| v.value_reference).collect();
         for vr in inputs {
             if let Some(x) = self.runtime.value(vr) {
@@ -622,7 +629,7 @@ impl Instance {
     /// The saved state of `fmi2GetFMUstate`.
     pub fn save(&self) -> SavedState {
         SavedState {
-            guid: self.contents.guid.clone(),
+            guid: self.guid.clone(),
             state: self.state,
             start_time: self.start_time,
             stop_time: self.stop_time,
@@ -636,15 +643,15 @@ impl Instance {
 
     /// `fmi2SetFMUstate`: checked in full; on error nothing changes.
     pub fn restore(&mut self, s: &SavedState) -> Status {
-        if s.guid != self.contents.guid {
+        if s.guid != self.guid {
             return self.fail(
                 Status::Error,
-                &format!("fmi2SetFMUstate: the state belongs to FMU {}, this is {}; the instance is unchanged", s.guid, self.contents.guid),
+                &format!("fmi2SetFMUstate: the state belongs to FMU {}, this is {}; the instance is unchanged", s.guid, self.guid),
             );
         }
         let mut options = RuntimeOptions::new(self.method);
         options.overrides = s.overrides.clone();
-        let mut rt = match Runtime::new(&self.contents.scenario, options) {
+        let mut rt = match Runtime::new(&self.setup, options) {
             Ok(rt) => rt,
             Err(e) => return self.fail(Status::Error, &format!("fmi2SetFMUstate: {e}; the instance is unchanged")),
         };

@@ -175,7 +175,7 @@ fn assemble(scenario: Scenario, config: FmuConfig, resources: Vec<(String, Vec<u
         .method
         .parse()
         .map_err(|e: String| PackageError::Bad { file: CONFIG_FILE.into(), problem: format!("field `method`: {e}") })?;
-    let runtime = Runtime::new(&scenario, RuntimeOptions::new(method))?;
+    let runtime = Runtime::new(&scenario.controller_setup(), RuntimeOptions::new(method))?;
     let template = model_description(&runtime, &scenario, &config.model_identifier, "");
     let guid = guid(&template, &resources);
     let model_description = model_description(&runtime, &scenario, &config.model_identifier, &guid);

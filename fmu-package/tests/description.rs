@@ -13,7 +13,7 @@ fn scenario_path(name: &str) -> std::path::PathBuf {
 fn description_matches_the_variable_table() {
     for name in ["heavy-lift", "blasting-b"] {
         let c = stage(&scenario_path(name), Method::ProposedDescent).unwrap();
-        let rt = Runtime::new(&c.scenario, RuntimeOptions::new(Method::ProposedDescent)).unwrap();
+        let rt = Runtime::new(&c.scenario.controller_setup(), RuntimeOptions::new(Method::ProposedDescent)).unwrap();
         let doc = roxmltree::Document::parse(&c.model_description).unwrap();
         let root = doc.root_element();
         assert_eq!(root.attribute("fmiVersion"), Some("2.0"));

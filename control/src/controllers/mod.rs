@@ -24,6 +24,7 @@ pub use proposed::{Proposed, ProposedDescent};
 use crate::error::ModelError;
 use crate::linalg::Damping;
 use crate::model::{FrameId, Model};
+use crate::payload::PayloadModel;
 use crate::trajectory::TaskReference;
 pub use crate::weighting::LimitSwitch;
 use crate::wrench::{ExternalWrench, TorqueWeight};
@@ -137,6 +138,11 @@ pub struct ControllerParams {
     /// ([`crate::payload::PayloadBody::weight`]), cancelled in the torque so it is not counted
     /// twice. `None` (the default, the paper's model): the model has no payload body.
     pub carried_weight: Option<ExternalWrench>,
+    /// Which model of a carried payload body the controller's model is: the robot alone (the
+    /// default) or the robot carrying the body. The controllers step whatever model they are given;
+    /// the runtime builds that model and `carried_weight` from this choice
+    /// ([`crate::payload::PayloadModel::controller_model`]).
+    pub payload_model: PayloadModel,
     /// A joint-limit guard on the joints' actual positions (proposed methods; beyond the paper,
     /// docs/method.md): within `band` of a limit, a null-space velocity pushes the joint back.
     /// `None` (the default) leaves eq. (24) as the paper has it.
@@ -183,6 +189,7 @@ impl ControllerParams {
             limit_switch: LimitSwitch::default(),
             limit_blend_time: crate::weighting::DEFAULT_LIMIT_BLEND_TIME,
             carried_weight: None,
+            payload_model: PayloadModel::Wrench,
             limit_guard: None,
         }
     }

@@ -213,8 +213,7 @@ impl NullSpaceCore {
         // from a limit, eq. 34), where the difference would be an impulse; e_N then absorbs the step
         // through K_N. The smooth rule never switches W, so it always differences.
         // The -alpha2 M^-1 (c + tau_R) part of (31) enters through N_W, as in (25).
-        let same_weighting =
-            c.params.limit_switch == LimitSwitch::Smooth || self.limit_pattern == self.previous_limit_pattern;
+        let same_weighting = c.params.limit_switch == LimitSwitch::Smooth || self.limit_pattern == self.previous_limit_pattern;
         // A repeated or much shorter step (an FMI event, a jittery service) would divide a small
         // change by a tiny dt: difference only over at least half a control period.
         let differentiate = self.has_previous && same_weighting && dt >= 0.5 * c.params.control_period;

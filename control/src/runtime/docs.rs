@@ -2,10 +2,11 @@
 
 use super::{Runtime, RuntimeError, RuntimeOptions};
 use crate::controllers::Method;
-use crate::scenario::Scenario;
+use crate::scenario::ControllerSetup;
 
-/// The Markdown reference page of the runtime's variables (`docs/interface.md`), one table per scenario.
-pub fn interface_markdown(scenarios: &[(&str, &Scenario)]) -> Result<String, RuntimeError> {
+/// The Markdown reference page of the runtime's variables (`docs/interface.md`), one table per
+/// scenario file and the controller setup it resolves to.
+pub fn interface_markdown(setups: &[(&str, &ControllerSetup)]) -> Result<String, RuntimeError> {
     use std::fmt::Write as _;
     let mut s = String::from(
         "# Controller interface\n\n\
@@ -27,13 +28,13 @@ pub fn interface_markdown(scenarios: &[(&str, &Scenario)]) -> Result<String, Run
            Boolean outputs per joint (`saturated`, `rate_limited`) as lists of the joint names that are set.\n",
     );
     s.push_str(RENAMES);
-    for (file, scenario) in scenarios {
-        let rt = Runtime::new(scenario, RuntimeOptions::new(Method::Proposed))?;
+    for (file, setup) in setups {
+        let rt = Runtime::new(setup, RuntimeOptions::new(Method::Proposed))?;
         let _ = write!(
             s,
             "\n## `{}` ({file})\n\n{}\n\nPhysical joints: {}. Virtual joints: {}. Start values are the scenario's (method `proposed`).\n\n",
-            scenario.name,
-            scenario.description,
+            setup.name,
+            setup.description,
             rt.physical_joints().join(", "),
             if rt.virtual_joints().is_empty() { "none".to_string() } else { rt.virtual_joints().join(", ") },
         );

@@ -91,4 +91,3 @@ pub enum RuntimeError {
     #[error("snapshot: {0}")]
     Snapshot(String),
 }
-

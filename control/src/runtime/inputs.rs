@@ -8,7 +8,8 @@ use crate::trajectory::TaskReference;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
-const WRENCH_NAMES: [&str; 6] = ["wrench.force.x", "wrench.force.y", "wrench.force.z", "wrench.moment.x", "wrench.moment.y", "wrench.moment.z"];
+const WRENCH_NAMES: [&str; 6] =
+    ["wrench.force.x", "wrench.force.y", "wrench.force.z", "wrench.moment.x", "wrench.moment.y", "wrench.moment.z"];
 
 /// A reference pose given from outside.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -41,7 +41,7 @@
 //! use brace_control::controllers::Method;
 //! use brace_control::scenario::Scenario;
 //! let s = Scenario::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/scenarios/heavy-lift.toml")).unwrap();
-//! let mut rt = Runtime::new(&s, RuntimeOptions::new(Method::Proposed)).unwrap();
+//! let mut rt = Runtime::new(&s.controller_setup(), RuntimeOptions::new(Method::Proposed)).unwrap();
 //! let q = rt.start_q().to_vec();
 //! let qd = vec![0.0; q.len()];
 //! rt.set_state(&q, &qd).unwrap();
@@ -73,10 +73,10 @@ pub use state::RunState;
 pub use variables::{Causality, OutputKey, Param, Variability, Variable, VariableKind, VariableTable, VariableType};
 pub use virtual_joints::VirtualJointState;
 
-use crate::controllers::{make_controller, ControlOutput, Controller, ControllerParams, Method};
+use crate::controllers::{make_controller, ControlError, ControlOutput, Controller, ControllerParams, Method};
 use crate::model::{JointKind, Model};
 use crate::plant::Integrator;
-use crate::scenario::Scenario;
+use crate::scenario::ControllerSetup;
 use crate::trajectory::{TaskReference, Trajectory};
 use declare::StartValues;
 use nalgebra::{Rotation3, UnitQuaternion};
@@ -153,27 +153,26 @@ impl std::fmt::Debug for Runtime {
 pub const MAX_SUB_STEPS: f64 = 1e7;
 
 impl Runtime {
-    /// Builds the runtime for `scenario`, applying `options.overrides` through the variable table.
-    pub fn new(scenario: &Scenario, options: RuntimeOptions) -> Result<Runtime, RuntimeError> {
-        // The controller's model: the robot, carrying a payload body's inertia when the scenario
-        // asks (`payload_model = "inertia"`); same joints as `scenario.model`.
-        let model = scenario.controller_model.clone();
-        let n = model.nv();
-        let physical: Vec<usize> = (0..n).filter(|&i| !model.joints[i].is_virtual).collect();
-        let virtual_index: Vec<usize> = (0..n).filter(|&i| model.joints[i].is_virtual).collect();
-        let physical_names: Vec<String> = physical.iter().map(|&i| model.joints[i].name.clone()).collect();
-        let virtual_names: Vec<String> = virtual_index.iter().map(|&i| model.joints[i].name.clone()).collect();
-        let all_names: Vec<String> = model.joints.iter().map(|j| j.name.clone()).collect();
-        let prismatic: Vec<bool> = physical.iter().map(|&i| model.joints[i].kind == JointKind::Prismatic).collect();
-        let start_q: Vec<f64> = physical.iter().map(|&i| scenario.q0[i]).collect();
-        let start_q_virtual: Vec<f64> = virtual_index.iter().map(|&i| scenario.q0[i]).collect();
+    /// Builds the runtime from a scenario's controller `setup`, applying `options.overrides`
+    /// through the variable table.
+    pub fn new(setup: &ControllerSetup, options: RuntimeOptions) -> Result<Runtime, RuntimeError> {
+        let robot = &setup.model;
+        let n = robot.nv();
+        let physical: Vec<usize> = (0..n).filter(|&i| !robot.joints[i].is_virtual).collect();
+        let virtual_index: Vec<usize> = (0..n).filter(|&i| robot.joints[i].is_virtual).collect();
+        let physical_names: Vec<String> = physical.iter().map(|&i| robot.joints[i].name.clone()).collect();
+        let virtual_names: Vec<String> = virtual_index.iter().map(|&i| robot.joints[i].name.clone()).collect();
+        let all_names: Vec<String> = robot.joints.iter().map(|j| j.name.clone()).collect();
+        let prismatic: Vec<bool> = physical.iter().map(|&i| robot.joints[i].kind == JointKind::Prismatic).collect();
+        let start_q: Vec<f64> = physical.iter().map(|&i| setup.q0[i]).collect();
+        let start_q_virtual: Vec<f64> = virtual_index.iter().map(|&i| setup.q0[i]).collect();
         if let Some(r) = options.safety.torque_rate_limit {
             if !(r.is_finite() && r > 0.0) {
                 return Err(RuntimeError::Setup(format!("safety torque_rate_limit must be > 0 N m/s, got {r}")));
             }
         }
-        let start_reference = scenario.trajectory.sample(0.0);
-        let w = &scenario.params.wrench;
+        let start_reference = setup.trajectory.sample(0.0);
+        let w = &setup.params.wrench;
         let wrench = [w.force.x, w.force.y, w.force.z, w.moment.x, w.moment.y, w.moment.z];
         let values = StartValues {
             q: &start_q,
@@ -194,12 +193,21 @@ impl Runtime {
         };
         // Overrides first (so a bad one fails before anything is built), then the controller.
         let overrides = options.overrides.clone();
-        let (params, mut options) = params::apply_overrides(&table(&scenario.params, &options), &model, &scenario.params, &options, &overrides)?;
+        let (mut params, mut options) =
+            params::apply_overrides(&table(&setup.params, &options), robot, &setup.params, &options, &overrides)?;
         options.overrides = overrides;
+        // The controller's model: the robot, carrying the payload body when `payload_model` asks
+        // (its weight then cancelled, `F_R` holds it); the same joints either way.
+        let (model, carried_weight) =
+            params.payload_model.controller_model(robot, setup.payload.as_ref()).map_err(|e| RuntimeError::BadParameter {
+                name: "payload_model".into(),
+                source: ControlError::BadParameter { field: "payload_model", problem: e.to_string() },
+            })?;
+        params.carried_weight = carried_weight;
         let controller = make_controller(options.method, &model, params).map_err(|e| RuntimeError::Setup(e.to_string()))?;
         let variables = table(controller.params(), &options);
         let kinds = variables.iter().map(|v| (v.kind, v.ty)).collect();
-        let mut q = scenario.q0.clone();
+        let mut q = setup.q0.clone();
         for (v, &i) in virtual_index.iter().enumerate() {
             q[i] = start_q_virtual[v];
         }
@@ -222,15 +230,15 @@ impl Runtime {
         // Built here, outside the hot path: buffers with the sizes of this controller's memory.
         let undo = StepUndo { state: start.clone(), controller: controller.memory(), qdd: vec![0.0; n], pending: false };
         let mut runtime = Runtime {
-            scenario_name: scenario.name.clone(),
-            trajectory: scenario.trajectory.clone(),
+            scenario_name: setup.name.clone(),
+            trajectory: setup.trajectory.clone(),
             controller,
             options,
             variables,
             kinds,
             effort,
-            integrator: scenario.integrator,
-            plant_step: 1.0 / scenario.plant_rate,
+            integrator: setup.virtual_integrator,
+            plant_step: 1.0 / setup.virtual_rate,
             virtual_scratch: start.virtual_joints.clone(),
             state: start.clone(),
             start,
@@ -333,7 +341,6 @@ impl Runtime {
         let excursions = &self.state.virtual_joints.max_excursion;
         self.virtual_names.iter().zip(excursions).filter(|(_, a)| **a > 0.0).map(|(n, a)| (n.clone(), *a)).collect()
     }
-
 }
 
 /// `[w, x, y, z]` of a rotation matrix.

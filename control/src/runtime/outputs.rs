@@ -112,4 +112,3 @@ impl RuntimeOutputs {
         key.read(self)
     }
 }
-

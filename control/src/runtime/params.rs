@@ -65,9 +65,7 @@ impl Runtime {
             p.check(name, value)?;
             p.set(&mut params, &mut options, value);
         }
-        self.controller
-            .set_params(&self.model, params)
-            .map_err(|source| bad_parameter(changes.iter().map(|(n, _)| *n), source))?;
+        self.controller.set_params(&self.model, params).map_err(|source| bad_parameter(changes.iter().map(|(n, _)| *n), source))?;
         self.state.outputs_valid = false;
         self.pending = false;
         Ok(())

@@ -9,11 +9,11 @@
 //!
 //! Nothing here knows FMI: it is a list of typed, bounded, documented variables.
 
+use super::declare::{self, Access, InputSlot, StartValues};
 pub use super::declare::{
     method_from_value, method_value, Causality, Declaration, Extent, InputGroup, ReferencePart, Variability, VariableType,
     LIMIT_SWITCH_ITEMS, METHOD_ITEMS, STATUS_ITEMS, UNITS,
 };
-use super::declare::{self, Access, InputSlot, StartValues};
 use super::outputs::RuntimeOutputs;
 use super::RuntimeOptions;
 use crate::controllers::{ControllerParams, Method};

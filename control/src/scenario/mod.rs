@@ -2,18 +2,21 @@
 //!
 //! A scenario is read into [`ScenarioFile`] (the file's exact shape, unknown keys rejected) and
 //! resolved into a [`Scenario`] (a loaded model, a trajectory, controller parameters). Every error
-//! names the field and the expected form. Paths are relative to the scenario file.
+//! names the field and the expected form. Paths are relative to the scenario file. A controller is
+//! built from the scenario's [`ControllerSetup`] ([`Scenario::controller_setup`]); the rest is the
+//! plant's and the run's.
 
 mod checks;
 mod params;
 mod robot;
+mod setup;
 mod spec;
 mod task;
 
 pub use checks::{check_control_rate, check_integrator, RK4_STABILITY_LIMIT, RK4_STEP_LIMIT};
+pub use setup::ControllerSetup;
 pub use spec::{
-    ControllerSpec, PayloadModel, PayloadSpec, ScenarioFile, StartSpec, TimingSpec, TorqueWeightSpec, WaypointSpec, WrenchAxesSpec,
-    WrenchSpec,
+    ControllerSpec, PayloadSpec, ScenarioFile, StartSpec, TimingSpec, TorqueWeightSpec, WaypointSpec, WrenchAxesSpec, WrenchSpec,
 };
 
 use crate::controllers::ControllerParams;
@@ -207,6 +210,7 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
     let payload = robot::payload(f, &model, spec.payload.as_ref())?;
     let carriers = robot::carriers(f, &model, payload.as_ref(), spec.controller.payload_model, wrench)?;
     params.carried_weight = carriers.carried_weight;
+    params.payload_model = spec.controller.payload_model;
     let q0 = task::start_configuration(f, &model, &spec.start)?;
     let trajectory = task::trajectory(f, &model, &q0, &spec.waypoints, t.duration)?;
     check_integrator(&model, &q0, t.integrator, t.plant_rate).map_err(|problem| f.error("timing.integrator", problem))?;

@@ -1,10 +1,10 @@
 //! The robot and what acts on it: the model of the chain, the wrench it must exert (eqs. 35 and
 //! 38), a payload body, and which model (the plant's, the controller's) carries that body.
 
-use super::spec::{PayloadModel, PayloadSpec, ScenarioFile, WrenchAxesSpec, WrenchSpec};
+use super::spec::{PayloadSpec, ScenarioFile, WrenchAxesSpec, WrenchSpec};
 use super::{short, Fields, ScenarioError};
 use crate::model::{FrameId, Model};
-use crate::payload::PayloadBody;
+use crate::payload::{PayloadBody, PayloadModel};
 use crate::wrench::{ExternalWrench, WrenchAxes};
 use nalgebra::{Matrix3, Vector3};
 use std::path::Path;
@@ -93,10 +93,10 @@ pub(super) fn carriers(
     };
     let plant_wrench =
         if payload.is_some() { ExternalWrench { force: Vector3::zeros(), moment: Vector3::zeros(), ..wrench } } else { wrench };
-    let (controller_model, carried_weight) = match (payload_model, payload) {
-        (PayloadModel::Wrench, _) => (model.clone(), None),
-        (PayloadModel::Inertia, Some(body)) => (plant_model.clone(), Some(body.weight(model))),
-        (PayloadModel::Inertia, None) => return Err(f.error("controller.payload_model", "\"inertia\" needs a [payload] section".into())),
-    };
+    if payload_model == PayloadModel::Inertia && payload.is_none() {
+        return Err(f.error("controller.payload_model", "\"inertia\" needs a [payload] section".into()));
+    }
+    let (controller_model, carried_weight) =
+        payload_model.controller_model(model, payload).map_err(|e| f.error(&format!("payload.{}", e.field), e.problem))?;
     Ok(Carriers { plant_model, plant_wrench, controller_model, carried_weight })
 }

@@ -3,6 +3,7 @@
 //! accepted name); the other values are checked when the file is resolved ([`super::Scenario`]).
 
 use crate::controllers::LimitSwitch;
+use crate::payload::PayloadModel;
 use crate::plant::Integrator;
 use serde::de::{self, Deserializer, SeqAccess, Visitor};
 use serde::Deserialize;
@@ -219,16 +220,6 @@ pub enum TorqueWeightSpec {
     Diagonal(Vec<f64>),
 }
 
-/// `controller.payload_model`: what the controller knows of a `[payload]` body.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum PayloadModel {
-    /// `"wrench"` (the default, the paper): only its weight, in `F_R`.
-    #[default]
-    Wrench,
-    /// `"inertia"`: also its inertia, in `M` and `c`.
-    Inertia,
-}
-
 /// A key that takes one of a closed set of names, each read into a value.
 trait Choice: Sized + Clone + 'static {
     /// The key, dotted, as errors name it.
@@ -244,12 +235,12 @@ impl Choice for Integrator {
 
 impl Choice for LimitSwitch {
     const FIELD: &'static str = "controller.limit_switch";
-    const NAMES: &'static [(&'static str, Self)] = &[("smooth", LimitSwitch::Smooth), ("literal", LimitSwitch::Literal)];
+    const NAMES: &'static [(&'static str, Self)] = &LimitSwitch::NAMES;
 }
 
 impl Choice for PayloadModel {
     const FIELD: &'static str = "controller.payload_model";
-    const NAMES: &'static [(&'static str, Self)] = &[("wrench", PayloadModel::Wrench), ("inertia", PayloadModel::Inertia)];
+    const NAMES: &'static [(&'static str, Self)] = &PayloadModel::NAMES;
 }
 
 impl Choice for TorqueWeightSpec {

@@ -58,9 +58,11 @@ impl Unpacked {
         file_uri(&self.dir.path().join("resources"))
     }
     pub fn vr(&self, name: &str) -> u32 {
-        let rt =
-            brace_control::runtime::Runtime::new(&self.contents.scenario, brace_control::runtime::RuntimeOptions::new(Method::Proposed))
-                .unwrap();
+        let rt = brace_control::runtime::Runtime::new(
+            &self.contents.scenario.controller_setup(),
+            brace_control::runtime::RuntimeOptions::new(Method::Proposed),
+        )
+        .unwrap();
         rt.variables().get(name).unwrap_or_else(|| panic!("no variable {name}")).value_reference
     }
 }

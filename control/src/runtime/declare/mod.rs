@@ -21,7 +21,8 @@ pub use parameters::{method_from_value, method_value};
 
 use super::outputs::RuntimeOutputs;
 use super::RuntimeOptions;
-use crate::controllers::{ControllerParams, Method};
+use crate::controllers::{ControllerParams, LimitSwitch, Method};
+use crate::payload::PayloadModel;
 
 /// What a variable is to the caller.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -246,8 +247,10 @@ impl Declaration {
 pub const METHOD_ITEMS: &[&str] = &["mke", "mke-damped", "proposed", "proposed-descent"];
 /// The items of the `status` enumeration.
 pub const STATUS_ITEMS: &[&str] = &["ok", "safety_active", "failed"];
-/// The items of the `limit_switch` enumeration.
-pub const LIMIT_SWITCH_ITEMS: &[&str] = &["smooth", "literal"];
+/// The items of the `limit_switch` enumeration, in the order of [`LimitSwitch::NAMES`].
+pub const LIMIT_SWITCH_ITEMS: &[&str] = &[LimitSwitch::NAMES[0].0, LimitSwitch::NAMES[1].0];
+/// The items of the `payload_model` enumeration, in the order of [`PayloadModel::NAMES`].
+pub const PAYLOAD_MODEL_ITEMS: &[&str] = &[PayloadModel::NAMES[0].0, PayloadModel::NAMES[1].0];
 
 /// Every unit the table uses, with its SI base-unit exponents `(kg, m, s, rad)` for unit definitions.
 pub const UNITS: &[(&str, [i32; 4])] = &[
@@ -282,7 +285,14 @@ pub(crate) fn flag(x: bool) -> f64 {
     }
 }
 
-pub(crate) const fn input(name: &'static str, extent: Extent, unit: Unit, bounds: Option<(f64, f64)>, description: &'static str, access: Access) -> Declaration {
+pub(crate) const fn input(
+    name: &'static str,
+    extent: Extent,
+    unit: Unit,
+    bounds: Option<(f64, f64)>,
+    description: &'static str,
+    access: Access,
+) -> Declaration {
     Declaration {
         name,
         message_field: None,

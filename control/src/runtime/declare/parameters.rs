@@ -215,6 +215,18 @@ pub static PARAMETERS: &[Declaration] = &[
         |p, _, _, _, v| p.limit_blend_time = v,
     ),
     parameter(
+        "payload_model",
+        Extent::Scalar,
+        VariableType::Enumeration(PAYLOAD_MODEL_ITEMS),
+        Unit::None,
+        Variability::Fixed,
+        (1.0, PAYLOAD_MODEL_ITEMS.len() as f64),
+        ALL,
+        "the controller's model of the scenario's payload body: wrench (its weight in F_R only, the paper) or inertia (also its inertia in M and c; needs a payload body)",
+        |p, _, _| payload_model_value(p.payload_model),
+        |p, _, _, _, v| p.payload_model = payload_model_from_value(v).unwrap_or(p.payload_model),
+    ),
+    parameter(
         "virtual_inertia",
         Extent::Scalar,
         VariableType::Real,
@@ -311,6 +323,19 @@ fn set_guard(p: &mut ControllerParams, band: Option<f64>, speed: Option<f64>) {
     let (b0, s0) = p.limit_guard.map_or((0.0, 0.0), |g| (g.band, g.speed));
     let (b, s) = (band.unwrap_or(b0), speed.unwrap_or(s0));
     p.limit_guard = (b != 0.0 || s != 0.0).then_some(LimitGuard { band: b, speed: s });
+}
+
+/// The enumeration value (1-based) of a payload model.
+fn payload_model_value(model: PayloadModel) -> f64 {
+    PayloadModel::NAMES.iter().position(|(_, m)| *m == model).map_or(0.0, |i| i as f64 + 1.0)
+}
+
+/// The payload model of an enumeration value (1-based).
+fn payload_model_from_value(value: f64) -> Option<PayloadModel> {
+    if value.fract() != 0.0 || !(1.0..=PayloadModel::NAMES.len() as f64).contains(&value) {
+        return None;
+    }
+    Some(PayloadModel::NAMES[value as usize - 1].1)
 }
 
 /// The enumeration value (1-based) of a method.
