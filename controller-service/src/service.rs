@@ -18,7 +18,7 @@ pub use crate::error::StartError;
 use crate::keys::Keys;
 use crate::settings::ControllerSettings;
 use crate::status::{now_ns, Counters, LastError, LatencyRing, LatencyStats, State, Status};
-use brace_control::scenario::Scenario;
+use brace_control::scenario::{ControllerSetup, Scenario};
 use serde::Deserialize;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
@@ -77,14 +77,16 @@ impl ControllerService {
     /// Loads the scenario, builds the controller and declares everything on `session`.
     pub fn start(session: &Session, settings: ControllerSettings) -> Result<ControllerService, StartError> {
         let robot = || settings.robot_id.clone();
-        let scenario = Scenario::load(&settings.scenario).map_err(|source| StartError::Scenario { robot: robot(), source })?;
+        // The controller's part only: the service runs no plant.
+        let setup =
+            Scenario::load(&settings.scenario).map_err(|source| StartError::Scenario { robot: robot(), source })?.controller_setup();
         let mut options = RuntimeOptions::new(settings.method);
         options.overrides = settings.overrides.clone();
         options.external_reference = settings.external_reference;
         options.external_wrench = settings.external_wrench;
         options.safety.saturate_effort = settings.saturate_effort;
         options.safety.torque_rate_limit = settings.torque_rate_limit;
-        let engine = Engine::new(&scenario, options).map_err(|message| StartError::Controller { robot: robot(), message })?;
+        let engine = Engine::new(&setup, options).map_err(|message| StartError::Controller { robot: robot(), message })?;
         let keys = Keys::new(&settings.key_prefix);
         let zerr = |what: &'static str, source: zenoh::Error| StartError::Declare { robot: robot(), what, source };
         let command = session
@@ -122,7 +124,7 @@ impl ControllerService {
                 step: Default::default(),
             },
             settings: settings.clone(),
-            scenario,
+            setup,
             keys: keys.clone(),
             engine,
             state: JointState::default(),
@@ -270,7 +272,7 @@ impl StatusOut {
 
 struct Worker {
     settings: ControllerSettings,
-    scenario: Scenario,
+    setup: ControllerSetup,
     keys: Keys,
     engine: Engine,
     state: JointState,
@@ -485,12 +487,12 @@ impl Worker {
         json!({
             "robot_id": self.settings.robot_id,
             "key_prefix": self.settings.key_prefix,
-            "scenario": self.scenario.name,
+            "scenario": self.setup.name,
             "scenario_file": self.settings.scenario.display().to_string(),
             "method": self.settings.method.name(),
             "joints": self.engine.joints(),
             "virtual_joints": rt.virtual_joints(),
-            "control_rate_hz": self.scenario.control_rate,
+            "control_rate_hz": self.setup.control_rate,
             "use_external_reference": self.settings.external_reference,
             "use_measured_wrench": self.settings.external_wrench,
             "safety": { "saturate_effort": self.settings.saturate_effort, "torque_rate_limit": self.settings.torque_rate_limit },

@@ -62,7 +62,7 @@ fn every_declared_output_is_in_every_shell_under_its_name() {
     let command_tuple = tuple();
     for name in ["heavy-lift", "blasting-b"] {
         let s = Scenario::load(scenario(name)).unwrap();
-        let runtime = Runtime::new(&s, RuntimeOptions::new(Method::Proposed)).unwrap();
+        let runtime = Runtime::new(&s.controller_setup(), RuntimeOptions::new(Method::Proposed)).unwrap();
         let table: Vec<String> = runtime.variables().outputs().map(|v| v.name.clone()).collect();
         assert!(table.len() > 20, "{name}: {table:?}");
 

@@ -174,7 +174,7 @@ impl Setup {
     /// The size of the controller's command to the scenario's initial state (bytes): what the
     /// echoes answer each ping with.
     pub fn command_bytes(&self, method: Method) -> Result<usize, String> {
-        let mut engine = Engine::new(&self.scenario, RuntimeOptions::new(method))?;
+        let mut engine = Engine::new(&self.scenario.controller_setup(), RuntimeOptions::new(method))?;
         let q0 = DVector::from_column_slice(&self.scenario.q0);
         let first = self.state(&q0, &DVector::zeros(q0.len()), 0, 0);
         Ok(command::encoded_len(engine.accept(&first, false).map_err(|e| e.to_string())?, self.format))
@@ -382,7 +382,7 @@ pub fn replay(
 /// to back when `period` is `None`; else one step per period, the thread asleep in between (as the
 /// service's thread waits for the next state), at most `limit` steps.
 pub fn step_time(setup: &Setup, method: Method, states: &[Vec<u8>], period: Option<Duration>, limit: usize) -> Result<(f64, f64), String> {
-    let mut engine = Engine::new(&setup.scenario, RuntimeOptions::new(method))?;
+    let mut engine = Engine::new(&setup.scenario.controller_setup(), RuntimeOptions::new(method))?;
     let mut state = JointState::default();
     let mut times = Vec::with_capacity(states.len());
     let start = Instant::now();
