@@ -37,7 +37,7 @@ cargo build --locked --benches -p brace-control
 # service's lock-step test over the whole case studies (the debug run above covers 2 s of each).
 # All in one --workspace invocation, so that features unify as in the build and nothing (zenoh,
 # nalgebra) is compiled twice in release.
-cargo build --release --locked --workspace --bins --example bench
+cargo build --release --locked --workspace --lib --bins --example bench
 cargo test --release --locked --workspace --test case_studies --test c_abi --test lockstep
 # A short run of the service's latency benchmark (figures printed, nothing asserted; 60 s runs by
 # hand: cargo run --release -p brace-service --example bench -- --duration 60).
