@@ -25,7 +25,8 @@ from test_couplings import shortened
 
 SCENARIOS = {"blasting-b": 3, "heavy-lift": 0}  # name: virtual joints
 METHOD = "proposed"
-SECONDS = 0.2
+# Past the first waypoint (1 s in both): a run must reach the moving part of its task.
+SECONDS = 1.1
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +59,10 @@ def test_csv_header_is_the_fmus_variables(packed: dict[str, dict[str, Any]], nam
     outputs = [v.name for v in variables if v.causality == "output"]
     header = case["header"]
     assert set(outputs) <= set(header), f"outputs missing from timeseries.csv: {sorted(set(outputs) - set(header))}"
-    assert header == ["t", *inputs, *outputs]
+    # The recorded state is the measured one (q, qd); the wrench and reference inputs are the
+    # scenario's in a simulated run, so they are not columns.
+    state = [n for n in inputs if n.startswith(("q.", "qd."))]
+    assert header == ["t", *state, *outputs]
     assert sum(h.startswith("q_virtual.") for h in header) == SCENARIOS[name]
     assert "status" in header and any(h.startswith("saturated.") for h in header)
 

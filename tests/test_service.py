@@ -223,11 +223,13 @@ def test_command_description_matches_both_encodings(recorded: list[Run], session
     layout = CommandLayout(command["fields"])
     assert command["tuple"] == "(" + ", ".join(f"{f['type']} {f['name']}" for f in layout.fields) + ")"
     assert layout.names[:4] == ["stamp_ns", "seq", "name", "effort"]
-    run = recorded[0]
-    reply = next(iter(session.get(f"{PREFIX}/step", payload=state_json(run, 0), encoding=zenoh.Encoding.APPLICATION_JSON, timeout=5.0)))
+    # A fresh clock (other tests step the same service), then two states with increasing stamps.
+    assert all(r.ok is not None for r in session.get(f"{PREFIX}/reset", timeout=5.0))
+    reply = next(iter(session.get(f"{PREFIX}/step", payload=state_json(recorded[0], 0), encoding=zenoh.Encoding.APPLICATION_JSON, timeout=5.0)))
     assert reply.ok is not None, reply.err.payload.to_bytes()
     keys = list(json.loads(reply.ok.payload.to_bytes()))
     assert sorted(keys) == sorted(layout.names), "the JSON command has the described fields"
+    run = recorded[1]
     reply = next(iter(session.get(f"{PREFIX}/step", payload=state_zext(run, 1), encoding=zenoh.Encoding.ZENOH_SERIALIZED, timeout=5.0)))
     assert reply.ok is not None, reply.err.payload.to_bytes()
     decoded = zext.z_deserialize(layout.zenoh_type, reply.ok.payload)
