@@ -145,7 +145,7 @@ fn table(scenario: &Scenario, summaries: &[&Summary]) -> String {
     }
     outln!(
         out,
-        "{:<17} {:>10} {:>8} {:>10} {:>10} {:>9} {:>9} {:>9} {:>13} {:<24} {:<24} {:<24}",
+        "{:<17} {:>10} {:>8} {:>10} {:>10} {:>9} {:>9} {:>9} {:>13} {:<24} {:<24} {:<24} {:<24}",
         "method",
         "mean|tau|",
         "ratio",
@@ -157,7 +157,8 @@ fn table(scenario: &Scenario, summaries: &[&Summary]) -> String {
         "dtau/dt N m/s",
         "at (joint, s)",
         "joint-limit violations",
-        "torque-limit violations"
+        "torque-limit violations",
+        "plant clamped (s)"
     );
     for s in summaries {
         let ratio = baseline.map_or("-".to_string(), |b| format!("{:.3}", s.mean_sum_abs_tau / b));
@@ -168,13 +169,18 @@ fn table(scenario: &Scenario, summaries: &[&Summary]) -> String {
                 v.iter().map(|x| format!("{} {:.3}", x.joint, x.amount)).collect::<Vec<_>>().join(", ")
             }
         };
+        let clamped = if s.plant_saturation.is_empty() {
+            "none".to_string()
+        } else {
+            s.plant_saturation.iter().map(|x| format!("{} {:.3}", x.joint, x.seconds)).collect::<Vec<_>>().join(", ")
+        };
         let rate_at = match (&s.max_torque_rate_joint, s.max_torque_rate_time) {
             (Some(joint), Some(time)) => format!("{joint} {time:.3}"),
             _ => "-".to_string(),
         };
         outln!(
             out,
-            "{:<17} {:>10.3} {:>8} {:>10.3} {:>10.3} {:>9.4} {:>9.4} {:>9.3} {:>13.1} {:<24} {:<24} {:<24}",
+            "{:<17} {:>10.3} {:>8} {:>10.3} {:>10.3} {:>9.4} {:>9.4} {:>9.3} {:>13.1} {:<24} {:<24} {:<24} {:<24}",
             s.method,
             s.mean_sum_abs_tau,
             ratio,
@@ -186,7 +192,8 @@ fn table(scenario: &Scenario, summaries: &[&Summary]) -> String {
             s.max_torque_rate,
             rate_at,
             list(&s.joint_limit_violations),
-            list(&s.torque_limit_violations)
+            list(&s.torque_limit_violations),
+            clamped
         );
     }
     out

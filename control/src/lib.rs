@@ -22,6 +22,7 @@
 
 #![warn(missing_docs)]
 
+pub mod actuators;
 pub mod controllers;
 mod data;
 mod dynamics;

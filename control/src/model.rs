@@ -77,6 +77,10 @@ pub struct Joint {
     pub damping: f64,
     /// Coulomb friction (N m or N) from `<dynamics friction>`, 0 when absent.
     pub friction: f64,
+    /// Armature: the reflected rotor inertia of the joint's actuator (kg m^2 or kg), added to the
+    /// joint's diagonal entry of `M(q)` (as Pinocchio's `model.armature`). URDF has no such field:
+    /// 0 unless a scenario's `[actuators]` declares it.
+    pub armature: f64,
     /// Virtual joint: massless and torque-free (see the module docs).
     pub is_virtual: bool,
     /// Name of the URDF link this joint moves.

@@ -6,8 +6,15 @@
 //! state, integrated by the controller runtime ([`crate::runtime::virtual_joints`]). The plant
 //! holds them still where [`Plant::set_virtual_positions`] puts them (their links are massless, so
 //! where they are changes no real joint's motion). The plant records joint-limit (real joints;
-//! the runtime reports the virtual ones) and torque-limit violations; it never clips a position or
-//! a torque.
+//! the runtime reports the virtual ones) and torque-limit violations; it never clips a position.
+//!
+//! Its actuators ([`PlantActuation`]): `M` holds each joint's armature (the model's), `D` its
+//! damping; optionally the applied torque is clamped at each joint's effort limit, as a motor
+//! does (the time each joint spends clamped is recorded), and Coulomb friction acts with
+//! stiction: a velocity-level friction impulse per joint, bounded by `h F_c`, solved for all
+//! joints together by projected Gauss-Seidel on `(M + h D)^-1` (the friction cone of a joint is
+//! the interval `[-h F_c, h F_c]`). A joint whose torque is within its friction stays at rest
+//! (to rounding), as with MuJoCo's `frictionloss` (semi-implicit Euler only).
 
 use crate::data::Data;
 use crate::dynamics::{crba, rnea_with_wrench};
@@ -43,6 +50,18 @@ impl std::str::FromStr for Integrator {
     }
 }
 
+/// How the plant's actuators apply the commanded torque (see the module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PlantActuation {
+    /// Coulomb friction of each joint (the model's `friction`), with stiction.
+    pub friction: bool,
+    /// The applied torque is clamped at each joint's effort limit.
+    pub clamp_effort: bool,
+}
+
+/// Projected Gauss-Seidel sweeps of the friction impulses per plant step.
+const FRICTION_SWEEPS: usize = 30;
+
 /// The largest excursion past a limit seen for one joint.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Violation {
@@ -68,6 +87,9 @@ pub struct Plant {
     dynamics: ForwardDynamics,
     joint_excess: Vec<f64>,
     torque_excess: Vec<f64>,
+    actuation: PlantActuation,
+    saturated_time: Vec<f64>,
+    applied: DVector<f64>,
     // RK4 stages.
     k_q: [DVector<f64>; 4],
     k_qd: [DVector<f64>; 4],
@@ -85,6 +107,10 @@ struct ForwardDynamics {
     bias_acceleration: DVector<f64>,
     rhs: DVector<f64>,
     qdd: DVector<f64>,
+    // Friction: (M + h D)^-1 of the real joints, the impulses, a column.
+    mobility: DMatrix<f64>,
+    impulse: DVector<f64>,
+    column: DVector<f64>,
 }
 
 impl Plant {
@@ -128,14 +154,30 @@ impl Plant {
                 bias_acceleration: zeros(),
                 rhs: DVector::zeros(nr),
                 qdd: zeros(),
+                mobility: DMatrix::zeros(nr, nr),
+                impulse: DVector::zeros(nr),
+                column: DVector::zeros(nr),
             },
             joint_excess: vec![0.0; n],
             torque_excess: vec![0.0; n],
+            actuation: PlantActuation::default(),
+            saturated_time: vec![0.0; n],
+            applied: zeros(),
             k_q: [zeros(), zeros(), zeros(), zeros()],
             k_qd: [zeros(), zeros(), zeros(), zeros()],
             q_stage: zeros(),
             qd_stage: zeros(),
         })
+    }
+
+    /// The same plant with these actuators. Friction needs the semi-implicit Euler integrator
+    /// (stiction is a velocity-level constraint).
+    pub fn with_actuation(mut self, actuation: PlantActuation) -> Result<Self, &'static str> {
+        if actuation.friction && self.integrator != Integrator::SemiImplicitEuler {
+            return Err("plant Coulomb friction needs the semi-implicit-euler integrator (stiction is a velocity-level constraint)");
+        }
+        self.actuation = actuation;
+        Ok(self)
     }
 
     /// Puts the virtual joints (in chain order) where the controller has them; they stay there
@@ -158,15 +200,29 @@ impl Plant {
     /// Advances by `duration` (s) under constant `tau` (zero-order hold); virtual joints stay where
     /// they are. Records violations.
     pub fn advance(&mut self, model: &Model, tau: &DVector<f64>, duration: f64) -> Result<(), ModelError> {
+        if !(duration.is_finite() && duration > 0.0) {
+            return Err(ModelError::NonFinite { what: "plant advance duration (must be > 0)", index: 0, value: duration });
+        }
+        model.check_vector("tau", tau.as_slice())?;
+        self.applied.copy_from(tau);
         for (i, joint) in model.joints.iter().enumerate() {
             if !joint.is_virtual && joint.limits.effort > 0.0 {
                 let excess = tau[i].abs() - joint.limits.effort;
                 self.torque_excess[i] = self.torque_excess[i].max(excess);
+                if self.actuation.clamp_effort && excess > 0.0 {
+                    self.applied[i] = tau[i].clamp(-joint.limits.effort, joint.limits.effort);
+                    self.saturated_time[i] += duration;
+                }
             }
         }
-        if !(duration.is_finite() && duration > 0.0) {
-            return Err(ModelError::NonFinite { what: "plant advance duration (must be > 0)", index: 0, value: duration });
-        }
+        // Moved out and back (no allocation) so the integration can borrow the plant mutably.
+        let applied = std::mem::replace(&mut self.applied, DVector::zeros(0));
+        let result = self.integrate(model, &applied, duration);
+        self.applied = applied;
+        result
+    }
+
+    fn integrate(&mut self, model: &Model, tau: &DVector<f64>, duration: f64) -> Result<(), ModelError> {
         let substeps = (duration / self.step).round();
         if substeps > crate::limits::MAX_PLANT_STEPS as f64 {
             return Err(ModelError::TooLarge {
@@ -182,6 +238,9 @@ impl Plant {
                 Integrator::SemiImplicitEuler => {
                     self.dynamics.accelerations(model, &self.wrench, &self.q, &self.qd, tau, h)?;
                     self.qd.axpy(h, &self.dynamics.qdd, 1.0);
+                    if self.actuation.friction {
+                        self.dynamics.friction_impulses(model, &mut self.qd, h);
+                    }
                     self.q.axpy(h, &self.qd, 1.0);
                 }
                 Integrator::Rk4 => self.rk4_step(model, tau, h)?,
@@ -231,6 +290,12 @@ impl Plant {
     pub fn torque_limit_violations(&self) -> Vec<Violation> {
         violations(&self.torque_excess)
     }
+
+    /// Time (s) each joint's applied torque was clamped at its effort limit (every joint, chain
+    /// order; zeros without [`PlantActuation::clamp_effort`]).
+    pub fn saturated_time(&self) -> &[f64] {
+        &self.saturated_time
+    }
 }
 
 impl ForwardDynamics {
@@ -265,6 +330,42 @@ impl ForwardDynamics {
             self.qdd[i] = self.rhs[r];
         }
         Ok(())
+    }
+}
+
+impl ForwardDynamics {
+    /// Coulomb friction with stiction on the velocities `qd` just integrated: impulses
+    /// `lambda_r` in `[-h F_r, h F_r]` that bring each joint's velocity towards zero, coupled
+    /// through `(M + h D)^-1` (the factor of the last [`ForwardDynamics::accelerations`]), by
+    /// projected Gauss-Seidel. Each sweep lowers the kinetic energy, so it converges; a fixed
+    /// number of sweeps bounds the time.
+    fn friction_impulses(&mut self, model: &Model, qd: &mut DVector<f64>, h: f64) {
+        let nr = self.real.len();
+        for c in 0..nr {
+            self.column.fill(0.0);
+            self.column[c] = 1.0;
+            self.factor.solve_mut(&mut self.column);
+            self.mobility.set_column(c, &self.column);
+        }
+        self.impulse.fill(0.0);
+        for _ in 0..FRICTION_SWEEPS {
+            for r in 0..nr {
+                let i = self.real[r];
+                let bound = h * model.joints[i].friction;
+                let a = self.mobility[(r, r)];
+                if bound <= 0.0 || a.is_nan() || a <= 0.0 {
+                    continue;
+                }
+                let new = (self.impulse[r] - qd[i] / a).clamp(-bound, bound);
+                let change = new - self.impulse[r];
+                if change != 0.0 {
+                    self.impulse[r] = new;
+                    for (c, &j) in self.real.iter().enumerate() {
+                        qd[j] += self.mobility[(c, r)] * change;
+                    }
+                }
+            }
+        }
     }
 }
 

@@ -39,6 +39,15 @@ pub struct NamedViolation {
     pub amount: f64,
 }
 
+/// A joint and a time (s).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct NamedDuration {
+    /// Joint name.
+    pub joint: String,
+    /// Seconds.
+    pub seconds: f64,
+}
+
 /// The figures of one run (`summary.json`).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Summary {
@@ -58,6 +67,9 @@ pub struct Summary {
     pub torque_limit_violations: Vec<NamedViolation>,
     /// Joints that went past a position limit, with the largest excursion (rad).
     pub joint_limit_violations: Vec<NamedViolation>,
+    /// Joints whose applied torque the plant clamped at the effort limit (`[plant] clamp_effort`),
+    /// with the time clamped (s); empty without the clamp.
+    pub plant_saturation: Vec<NamedDuration>,
     /// Largest task position error (m).
     pub max_position_error_m: f64,
     /// Largest task orientation error (rad).
@@ -297,7 +309,9 @@ pub fn simulate_with<E: std::fmt::Display>(
     };
     let virtual_index = runtime.virtual_indices().to_vec();
     let mut plant = Plant::new(plant_model, &scenario.q0, &zeros, scenario.plant_wrench, scenario.integrator, scenario.plant_rate)
-        .map_err(|source| SimulationError::Plant { method, step: 0, time: 0.0, source, diagnosis: String::new() })?;
+        .map_err(|source| SimulationError::Plant { method, step: 0, time: 0.0, source, diagnosis: String::new() })?
+        .with_actuation(scenario.plant_actuation)
+        .map_err(|problem| SimulationError::Limits { field: "plant.friction", problem: problem.into() })?;
     let dt = 1.0 / scenario.control_rate;
     let steps = size.control_steps as usize;
     let record_every = size.record_every as usize;
@@ -313,6 +327,7 @@ pub fn simulate_with<E: std::fmt::Display>(
         final_sum_abs_tau: 0.0,
         peak_abs_tau: vec![0.0; n],
         torque_limit_violations: Vec::new(),
+        plant_saturation: Vec::new(),
         joint_limit_violations: Vec::new(),
         max_position_error_m: 0.0,
         max_orientation_error_rad: 0.0,
@@ -435,6 +450,13 @@ pub fn simulate_with<E: std::fmt::Display>(
     summary.mean_sum_abs_tau /= steps.max(1) as f64;
     let name = |v: crate::plant::Violation| NamedViolation { joint: model.joints[v.joint].name.clone(), amount: v.amount };
     summary.torque_limit_violations = plant.torque_limit_violations().into_iter().map(name).collect();
+    summary.plant_saturation = plant
+        .saturated_time()
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| **t > 0.0)
+        .map(|(i, &seconds)| NamedDuration { joint: model.joints[i].name.clone(), seconds })
+        .collect();
     // Real joints from the plant, virtual joints from the runtime (their integrator), in joint order.
     let mut joint_limits = plant.joint_limit_violations();
     let excursions = &runtime.virtual_state().max_excursion;

@@ -534,6 +534,7 @@ fn make_joint(joint: &urdf_rs::Joint, src: &Source, parent: Option<usize>, place
         limits: JointLimits { effort: if is_virtual { 0.0 } else { limits.effort }, ..limits },
         damping,
         friction,
+        armature: 0.0,
         is_virtual,
         child_link: joint.child.link.clone(),
     })

@@ -473,3 +473,27 @@ fn table_2_null_space_gain_loses_the_arm_under_a_payload_model_error() {
         s.max_torque_rate
     );
 }
+
+/// The heavy lift at the Sawyer's rated 4 kg on a plant with the actuators the controller is told
+/// (armature, damping, friction with stiction, torques clamped at the force ranges): the MKE
+/// methods, which compensate the armature, damping and friction, track to 2 mm and 1 degree within
+/// every limit and the torque rate of a real arm; every method finishes.
+#[test]
+#[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
+fn heavy_lift_real_on_matched_actuators() {
+    let s = scenario("heavy-lift-real");
+    assert_eq!(s.model.joints[4].armature, 1.0);
+    assert!(s.plant_actuation.clamp_effort && s.plant_actuation.friction);
+    let results = run_all(&s);
+    for (m, r) in &results {
+        assert!(r.mean_sum_abs_tau.is_finite() && r.steps == 13_000, "{m}: {r:?}");
+        assert!(r.joint_limit_violations.is_empty(), "{m}: {:?}", r.joint_limit_violations);
+    }
+    for m in [Method::Mke, Method::MkeDamped] {
+        let r = &results[&m];
+        assert!(r.max_position_error_m < 2e-3, "{m}: {} m", r.max_position_error_m);
+        assert!(r.max_orientation_error_rad < 1f64.to_radians(), "{m}: {} rad", r.max_orientation_error_rad);
+        assert!(r.torque_limit_violations.is_empty() && r.plant_saturation.is_empty(), "{m}: {:?}", r.torque_limit_violations);
+        assert!(r.max_torque_rate < TORQUE_RATE_LIMIT, "{m}: {} N m/s", r.max_torque_rate);
+    }
+}

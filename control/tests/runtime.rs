@@ -390,9 +390,13 @@ fn safety_layer_is_off_by_default_and_reports_when_it_acts() {
     // Give right_j1 an effort limit of half its holding torque: off by default, nothing is clipped.
     let j1 = plain.physical_joints().iter().position(|j| j == "right_j1").unwrap();
     let limit = 0.5 * start_tau[j1].abs();
-    // The runtime runs the setup's model.
+    // The runtime runs the setup's model with the actuator facts of its parameters: both must
+    // agree, and a setup where they differ is refused naming the joint.
     let mut setup = s.controller_setup();
     setup.model.joints[plain.physical_indices()[j1]].limits.effort = limit;
+    let e = Runtime::new(&setup, RuntimeOptions::new(Method::ProposedDescent)).unwrap_err().to_string();
+    assert!(e.contains("right_j1") && e.contains("actuators"), "{e}");
+    setup.params.actuators[j1].effort = limit;
     let mut plain = Runtime::new(&setup, RuntimeOptions::new(Method::ProposedDescent)).unwrap();
     plain.set_state(&q0, &qd).unwrap();
     let out = plain.outputs(0.0).unwrap();

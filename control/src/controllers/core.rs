@@ -2,6 +2,7 @@
 //! the task-space acceleration command, `J^+` and the final torque.
 
 use super::{ControlError, ControlInput, ControlOutput, ControllerParams};
+use crate::actuators::smooth_coulomb;
 use crate::data::Data;
 use crate::dynamics::{coriolis, crba, rnea, rnea_with_wrench};
 use crate::error::ModelError;
@@ -171,7 +172,8 @@ impl Core {
         Ok(())
     }
 
-    /// `tau = M qdd + c + g + tau_R (+ D (qd + qdd T/2))` (eq. 8) into `out.tau`, `qdd` taken from
+    /// `tau = M qdd + c + g + tau_R (+ D v + F_c tanh(v / v_s), v = qd + qdd T/2)` (eq. 8 with
+    /// the actuator terms of [`crate::actuators`]; `M` holds the armature) into `out.tau`, `qdd` taken from
     /// `out.qdd`; `M qdd + c + g` in one RNEA pass. Refuses non-finite results.
     pub fn finish(&mut self, model: &Model, q: &[f64], qd: &[f64], out: &mut ControlOutput) -> Result<(), ControlError> {
         if let Some(joint) = out.qdd.iter().position(|v| !v.is_finite()) {
@@ -184,12 +186,19 @@ impl Core {
         };
         out.tau.copy_from(&self.data.tau);
         out.tau += &self.tau_external;
+        // The torque is held for one period while the velocity changes by about qdd T: damping
+        // and friction use the mid-period velocity, else light joints with strong damping see an
+        // error of D qdd T / M_ii.
+        let half = 0.5 * self.params.control_period;
         if self.params.compensate_damping {
-            // The torque is held for one period while the velocity changes by about qdd T: use the
-            // mid-period velocity, else light joints with strong damping see an error of D qdd T / M_ii.
-            let half = 0.5 * self.params.control_period;
             for (i, joint) in model.joints.iter().enumerate() {
                 out.tau[i] += joint.damping * (qd[i] + half * out.qdd[i]);
+            }
+        }
+        if self.params.compensate_friction {
+            let smoothing = self.params.friction_velocity;
+            for (i, joint) in model.joints.iter().enumerate() {
+                out.tau[i] += smooth_coulomb(joint.friction, qd[i] + half * out.qdd[i], smoothing);
             }
         }
         if let Some(joint) = out.tau.iter().position(|v| !v.is_finite()) {

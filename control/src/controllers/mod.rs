@@ -21,6 +21,7 @@ mod proposed;
 pub use mke::{Mke, MkeDamped};
 pub use proposed::{Proposed, ProposedDescent};
 
+use crate::actuators::{actuators_of, Actuator};
 use crate::error::ModelError;
 use crate::linalg::Damping;
 use crate::model::{FrameId, Model};
@@ -118,6 +119,18 @@ pub struct ControllerParams {
     /// Add the model's joint damping to the torque, `D (qd + qdd T/2)`: the velocity expected at the
     /// middle of the control period `T` over which the torque is held. On by default: the plant has it.
     pub compensate_damping: bool,
+    /// The actuator facts of each physical joint (chain order) the controller's model is built
+    /// with: armature in `M`, damping and friction compensated, effort limits
+    /// ([`crate::actuators`]). They must equal the model's ([`ControllerParams::validate`]); the
+    /// runtime writes them into its model.
+    pub actuators: Vec<Actuator>,
+    /// Add the model's Coulomb friction, smoothed, `F_c tanh(v / v_s)` with the mid-period
+    /// velocity `v = qd + qdd T/2` ([`crate::actuators::smooth_coulomb`]). Off by default: a URDF's
+    /// `<dynamics friction>` is often a guess, and the built-in plant applies friction only when
+    /// its scenario asks.
+    pub compensate_friction: bool,
+    /// `v_s` of the smooth Coulomb friction (rad/s or m/s, > 0).
+    pub friction_velocity: f64,
     /// Control period `T` (s): the time a torque is held (zero-order hold) before the next step.
     pub control_period: f64,
     /// Bound on the null-space desired velocity `N_W ydot` (eq. 24) as a fraction of each joint's
@@ -148,6 +161,11 @@ pub struct ControllerParams {
     /// `None` (the default) leaves eq. (24) as the paper has it.
     pub limit_guard: Option<LimitGuard>,
 }
+
+/// `v_s` of the smooth Coulomb friction by default (rad/s): `tanh` is within 1 % of the sign
+/// beyond 0.027 rad/s, slow against the motions of a task, fast against the noise of a velocity
+/// estimate at rest.
+pub const DEFAULT_FRICTION_VELOCITY: f64 = 0.01;
 
 /// The joint-limit guard of [`ControllerParams::limit_guard`]: the null-space velocity
 /// `N_W g` is added to eq. (24), with `g_i = -speed qd_max_i (S(x_up) - S(x_low))`, where
@@ -183,6 +201,9 @@ impl ControllerParams {
             torque_weight: TorqueWeight::Identity,
             adaptive_alphas: false,
             compensate_damping: true,
+            actuators: actuators_of(model),
+            compensate_friction: false,
+            friction_velocity: DEFAULT_FRICTION_VELOCITY,
             control_period: 1e-3,
             null_velocity_limit: None,
             virtual_inertia: 1e-4,
@@ -280,6 +301,25 @@ impl ControllerParams {
             let time = self.limit_blend_time;
             if !(time.is_finite() && time > 0.0) {
                 return bad("limit_blend_time", format!("the blend time of limit_switch = smooth must be > 0 s, got {time}"));
+            }
+        }
+        if !(self.friction_velocity.is_finite() && self.friction_velocity > 0.0) {
+            return bad("friction_velocity", format!("must be > 0 (rad/s or m/s), got {}", self.friction_velocity));
+        }
+        let physical: Vec<usize> = (0..model.nv()).filter(|&i| !model.joints[i].is_virtual).collect();
+        if self.actuators.len() != physical.len() {
+            return bad("actuators", format!("{} given for {} physical joints", self.actuators.len(), physical.len()));
+        }
+        for (&i, a) in physical.iter().zip(&self.actuators) {
+            let name = &model.joints[i].name;
+            if let Some((field, value, range)) = a.invalid() {
+                return bad("actuators", format!("joint '{name}': {field} must be a finite number {range}, got {value}"));
+            }
+            if *a != Actuator::of(model, i) {
+                return bad(
+                    "actuators",
+                    format!("joint '{name}': the facts differ from the model's; build the model with them (actuators::with_actuators)"),
+                );
             }
         }
         let d = self.singularity_damping;

@@ -14,7 +14,8 @@ use nalgebra::DMatrix;
 /// inertias `oYc_i = oY_i + sum of the children's oYc` (plain sums, no transforms, since all share
 /// one frame), joint motion axes `oS_j`, and then `M_ij = oS_j . (oYc_i oS_i)` for every `j` that
 /// moves body `i` (Featherstone's CRBA with all quantities in one frame, as Pinocchio does).
-/// Rows and columns of virtual joints are zero. Runs [`forward_kinematics`] (cached per q).
+/// Each joint's armature (reflected rotor inertia) is added to its diagonal entry. Rows and
+/// columns of virtual joints are zero. Runs [`forward_kinematics`] (cached per q).
 ///
 /// ```
 /// use brace_control::{Data, Model, crba};
@@ -51,7 +52,8 @@ pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DMat
     for i in 0..n {
         let axis_i = data.body_velocity[i];
         let force = data.composite_inertia[i].mul_motion(&axis_i);
-        mass[i + i * n] = force.dot(&axis_i);
+        let armature = model.joints[i].armature;
+        mass[i + i * n] = if armature != 0.0 { force.dot(&axis_i) + armature } else { force.dot(&axis_i) };
         let mut j = i;
         while let Some(p) = model.joints[j].parent {
             j = p;

@@ -69,7 +69,16 @@ fn passes(model: &Model, data: &mut Data, terms: Terms<'_>, extra: Option<(usize
     };
     for i in (0..n).rev() {
         let f = data.body_force[i];
-        out[i] = f.dot(&motion_subspace(model, i));
+        // The actuator's rotor turns with the joint: its reflected inertia needs armature * qdd.
+        let armature = model.joints[i].armature;
+        let rotor = match terms.qdd {
+            Some(qdd) if armature != 0.0 => Some(armature * qdd[i]),
+            _ => None,
+        };
+        out[i] = match rotor {
+            Some(r) => f.dot(&motion_subspace(model, i)) + r,
+            None => f.dot(&motion_subspace(model, i)),
+        };
         if let Some(p) = model.joints[i].parent {
             let fp = data.parent_from_body[i].act_force(&f);
             data.body_force[p] = data.body_force[p].add(&fp);
@@ -77,7 +86,8 @@ fn passes(model: &Model, data: &mut Data, terms: Terms<'_>, extra: Option<(usize
     }
 }
 
-/// Inverse dynamics `tau = M(q) qdd + c(q, qd) + g(q)` (eq. 8 without `tau_R`).
+/// Inverse dynamics `tau = M(q) qdd + c(q, qd) + g(q)` (eq. 8 without `tau_R`), `M` with each
+/// joint's armature on its diagonal ([`crate::crba`]).
 ///
 /// Stored in `data.tau` and returned. Virtual joints get zero torque because their bodies are
 /// massless. No damping, friction or external load.

@@ -73,6 +73,7 @@ pub use state::RunState;
 pub use variables::{Causality, OutputKey, Param, Variability, Variable, VariableKind, VariableTable, VariableType};
 pub use virtual_joints::VirtualJointState;
 
+use crate::actuators::Actuator;
 use crate::controllers::{make_controller, ControlError, ControlOutput, Controller, ControllerParams, Method};
 use crate::model::{JointKind, Model};
 use crate::plant::Integrator;
@@ -191,15 +192,24 @@ impl Runtime {
                 options,
             })
         };
+        // The setup's parameters carry the actuator facts its model was built with.
+        if let Some(k) = (0..physical.len()).find(|&k| setup.params.actuators.get(k) != Some(&Actuator::of(robot, physical[k]))) {
+            return Err(RuntimeError::Setup(format!(
+                "the setup's params.actuators differ from its model at joint '{}' (params {:?}, model {:?}); set both, or override the actuator parameters",
+                physical_names[k],
+                setup.params.actuators.get(k),
+                Actuator::of(robot, physical[k])
+            )));
+        }
         // Overrides first (so a bad one fails before anything is built), then the controller.
         let overrides = options.overrides.clone();
-        let (mut params, mut options) =
+        let (mut params, mut options, robot) =
             params::apply_overrides(&table(&setup.params, &options), robot, &setup.params, &options, &overrides)?;
         options.overrides = overrides;
         // The controller's model: the robot, carrying the payload body when `payload_model` asks
         // (its weight then cancelled, `F_R` holds it); the same joints either way.
         let (model, carried_weight) =
-            params.payload_model.controller_model(robot, setup.payload.as_ref()).map_err(|e| RuntimeError::BadParameter {
+            params.payload_model.controller_model(&robot, setup.payload.as_ref()).map_err(|e| RuntimeError::BadParameter {
                 name: "payload_model".into(),
                 source: ControlError::BadParameter { field: "payload_model", problem: e.to_string() },
             })?;

@@ -5,26 +5,32 @@
 use super::error::RuntimeError;
 use super::variables::{Param, Variability, VariableKind, VariableTable};
 use super::{Runtime, RuntimeOptions};
+use crate::actuators::with_actuators;
 use crate::controllers::{ControlError, ControllerParams};
 use crate::model::Model;
 
 /// Applies `overrides` (name and value, as in the table) to copies of the settings: each value is
-/// checked against its bounds, then the whole set by the controller. Returns the new settings.
+/// checked against its bounds, then the whole set by the controller. Returns the new settings and
+/// `model` with the actuator facts among them written in (the controller's model).
 pub(crate) fn apply_overrides(
     table: &VariableTable,
     model: &Model,
     params: &ControllerParams,
     options: &RuntimeOptions,
     overrides: &[(String, f64)],
-) -> Result<(ControllerParams, RuntimeOptions), RuntimeError> {
+) -> Result<(ControllerParams, RuntimeOptions, Model), RuntimeError> {
     let (mut params, mut options) = (params.clone(), options.clone());
     for (name, value) in overrides {
         let param = parameter(table, name, "only parameters can be overridden")?;
         param.check(name, *value)?;
         param.set(&mut params, &mut options, *value);
     }
-    params.validate(model).map_err(|source| bad_parameter(overrides.iter().map(|(n, _)| n.as_str()), source))?;
-    Ok((params, options))
+    let names = || overrides.iter().map(|(n, _)| n.as_str());
+    // The actuator parameters are facts of the controller's model: it is rebuilt with them.
+    let model = with_actuators(model, &params.actuators)
+        .map_err(|(field, problem)| bad_parameter(names(), ControlError::BadParameter { field, problem }))?;
+    params.validate(&model).map_err(|source| bad_parameter(names(), source))?;
+    Ok((params, options, model))
 }
 
 fn parameter(table: &VariableTable, name: &str, why: &'static str) -> Result<Param, RuntimeError> {

@@ -16,14 +16,15 @@ mod task;
 pub use checks::{check_control_rate, check_integrator, RK4_STABILITY_LIMIT, RK4_STEP_LIMIT};
 pub use setup::ControllerSetup;
 pub use spec::{
-    ControllerSpec, PayloadSpec, ScenarioFile, StartSpec, TimingSpec, TorqueWeightSpec, WaypointSpec, WrenchAxesSpec, WrenchSpec,
+    ActuatorSpec, ControllerSpec, PayloadSpec, PlantSpec, ScenarioFile, StartSpec, TimingSpec, TorqueWeightSpec, WaypointSpec,
+    WrenchAxesSpec, WrenchSpec,
 };
 
 use crate::controllers::ControllerParams;
 use crate::limits;
 use crate::model::Model;
 use crate::payload::PayloadBody;
-use crate::plant::Integrator;
+use crate::plant::{Integrator, PlantActuation};
 use crate::trajectory::Trajectory;
 use crate::wrench::ExternalWrench;
 use std::path::{Path, PathBuf};
@@ -80,8 +81,11 @@ pub struct Scenario {
     pub model: Model,
     /// The payload body, if the scenario has one.
     pub payload: Option<PayloadBody>,
-    /// The plant's model: `model` carrying the payload body, or `model` itself.
+    /// The plant's model: `model` carrying the payload body, or `model` itself, with the
+    /// actuator facts `[plant]` scales.
     pub plant_model: Model,
+    /// How the plant applies torque (Coulomb friction, the effort clamp), from `[plant]`.
+    pub plant_actuation: PlantActuation,
     /// The wrench the plant applies: `params.wrench`, or none (zero) when the payload body is in
     /// `plant_model` (its weight must not count twice).
     pub plant_wrench: ExternalWrench,
@@ -203,7 +207,7 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
     let t = &spec.timing;
     // Timing first: it needs no robot, and a run that cannot be done is refused before any work.
     checks::timing(f, t)?;
-    let model = robot::robot(f, &spec, dir)?;
+    let model = robot::actuators(f, robot::robot(f, &spec, dir)?, &spec.actuators)?;
     let wrench = robot::wrench(f, &model, &spec.wrench)?;
     let mut params = params::controller_params(f, &model, &spec.controller, wrench, t.control_rate)?;
     // A payload body: in the plant always, in the controller's model on request.
@@ -211,6 +215,11 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
     let carriers = robot::carriers(f, &model, payload.as_ref(), spec.controller.payload_model, wrench)?;
     params.carried_weight = carriers.carried_weight;
     params.payload_model = spec.controller.payload_model;
+    let (plant_model, plant_actuation) = robot::plant_actuators(f, &carriers.plant_model, &spec.plant, t.integrator)?;
+    let wrench_scale = f.at_least("plant.wrench_scale", spec.plant.wrench_scale, 0.0, false)?;
+    let mut plant_wrench = carriers.plant_wrench;
+    plant_wrench.force *= wrench_scale;
+    plant_wrench.moment *= wrench_scale;
     let q0 = task::start_configuration(f, &model, &spec.start)?;
     let trajectory = task::trajectory(f, &model, &q0, &spec.waypoints, t.duration)?;
     check_integrator(&model, &q0, t.integrator, t.plant_rate).map_err(|problem| f.error("timing.integrator", problem))?;
@@ -221,8 +230,9 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
         file: path.to_path_buf(),
         model,
         payload,
-        plant_model: carriers.plant_model,
-        plant_wrench: carriers.plant_wrench,
+        plant_model,
+        plant_actuation,
+        plant_wrench,
         controller_model: carriers.controller_model,
         params,
         trajectory,

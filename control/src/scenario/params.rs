@@ -34,6 +34,8 @@ pub(super) fn controller_params(
     params.torque_weight = torque_weight(f, model, &c.torque_weight)?;
     params.adaptive_alphas = c.adaptive_alphas;
     params.compensate_damping = c.compensate_damping;
+    params.compensate_friction = c.compensate_friction;
+    params.friction_velocity = f.at_least("controller.friction_velocity", c.friction_velocity, 0.0, true)?;
     params.control_period = 1.0 / control_rate;
     params.virtual_inertia = f.at_least("controller.virtual_inertia", c.virtual_inertia, 0.0, true)?;
     params.null_velocity_limit = match c.null_velocity_limit {

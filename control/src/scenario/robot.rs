@@ -1,12 +1,15 @@
 //! The robot and what acts on it: the model of the chain, the wrench it must exert (eqs. 35 and
 //! 38), a payload body, and which model (the plant's, the controller's) carries that body.
 
-use super::spec::{PayloadSpec, ScenarioFile, WrenchAxesSpec, WrenchSpec};
+use super::spec::{ActuatorSpec, PayloadSpec, PlantSpec, ScenarioFile, WrenchAxesSpec, WrenchSpec};
 use super::{short, Fields, ScenarioError};
+use crate::actuators::{actuators_of, with_actuators};
 use crate::model::{FrameId, Model};
 use crate::payload::{PayloadBody, PayloadModel};
+use crate::plant::PlantActuation;
 use crate::wrench::{ExternalWrench, WrenchAxes};
 use nalgebra::{Matrix3, Vector3};
+use std::collections::BTreeMap;
 use std::path::Path;
 
 /// `robot`, `base` and `task_frame`: the chain from the base to the task frame of the URDF file
@@ -21,6 +24,67 @@ pub(super) fn robot(f: Fields, spec: &ScenarioFile, dir: &Path) -> Result<Model,
         ));
     }
     Ok(model)
+}
+
+/// `[actuators.<joint>]`: `model` with each named physical joint's facts replaced by those given
+/// (the others keep the URDF's). An unknown or virtual joint, or a value out of range, is refused
+/// naming `actuators.<joint>.<key>`.
+pub(super) fn actuators(f: Fields, model: Model, specs: &BTreeMap<String, ActuatorSpec>) -> Result<Model, ScenarioError> {
+    if specs.is_empty() {
+        return Ok(model);
+    }
+    let physical: Vec<usize> = (0..model.nv()).filter(|&i| !model.joints[i].is_virtual).collect();
+    let mut facts = actuators_of(&model);
+    for (name, spec) in specs {
+        let field = format!("actuators.{}", short(name));
+        let Some(k) = physical.iter().position(|&i| model.joints[i].name == *name) else {
+            let names: Vec<&str> = physical.iter().map(|&i| model.joints[i].name.as_str()).collect();
+            let problem = if model.joints.iter().any(|j| j.is_virtual && j.name == *name) {
+                "is a virtual joint: it has no actuator (Sec. 6.2)".to_string()
+            } else {
+                format!("no physical joint of that name; expected one of {}", names.join(", "))
+            };
+            return Err(f.error(&field, problem));
+        };
+        let a = &mut facts[k];
+        for (key, given, slot) in [
+            ("armature", spec.armature, &mut a.armature),
+            ("damping", spec.damping, &mut a.damping),
+            ("friction", spec.friction, &mut a.friction),
+            ("effort", spec.effort, &mut a.effort),
+        ] {
+            if let Some(v) = given {
+                *slot = f.at_least(&format!("{field}.{key}"), v, 0.0, key == "effort")?;
+            }
+        }
+    }
+    with_actuators(&model, &facts).map_err(|(_, problem)| f.error("actuators", problem))
+}
+
+/// `[plant]`: the plant's actuators from the model's (scaled) and how it applies torque.
+pub(super) fn plant_actuators(
+    f: Fields,
+    plant_model: &Model,
+    p: &PlantSpec,
+    integrator: crate::plant::Integrator,
+) -> Result<(Model, PlantActuation), ScenarioError> {
+    if p.friction && integrator != crate::plant::Integrator::SemiImplicitEuler {
+        return Err(f.error(
+            "plant.friction",
+            "needs timing.integrator = \"semi-implicit-euler\" (stiction is a velocity-level constraint)".into(),
+        ));
+    }
+    let mut facts = actuators_of(plant_model);
+    let armature = f.at_least("plant.armature_scale", p.armature_scale, 0.0, false)?;
+    let damping = f.at_least("plant.damping_scale", p.damping_scale, 0.0, false)?;
+    let friction = f.at_least("plant.friction_scale", p.friction_scale, 0.0, false)?;
+    for a in &mut facts {
+        a.armature *= armature;
+        a.damping *= damping;
+        a.friction *= friction;
+    }
+    let model = with_actuators(plant_model, &facts).map_err(|(_, problem)| f.error("plant", problem))?;
+    Ok((model, PlantActuation { friction: p.friction, clamp_effort: p.clamp_effort }))
 }
 
 /// The frame `name` of `model`, or an error naming the field `key` and the frames there are.

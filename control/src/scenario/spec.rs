@@ -106,6 +106,12 @@ pub struct ControllerSpec {
     /// Compensate the model's joint damping.
     #[serde(default = "default_true")]
     pub compensate_damping: bool,
+    /// Compensate the model's Coulomb friction, smoothed (off by default).
+    #[serde(default)]
+    pub compensate_friction: bool,
+    /// `v_s` of the smooth Coulomb friction (rad/s or m/s).
+    #[serde(default = "default_friction_velocity")]
+    pub friction_velocity: f64,
     /// Bound on the null-space desired velocity, as a fraction of the joint velocity limits (off when absent).
     #[serde(default)]
     pub null_velocity_limit: Option<f64>,
@@ -135,11 +141,64 @@ pub struct ControllerSpec {
 fn default_true() -> bool {
     true
 }
+fn default_friction_velocity() -> f64 {
+    crate::controllers::DEFAULT_FRICTION_VELOCITY
+}
+fn default_one() -> f64 {
+    1.0
+}
 fn default_virtual_inertia() -> f64 {
     1e-4
 }
 fn default_limit_blend_time() -> f64 {
     crate::weighting::DEFAULT_LIMIT_BLEND_TIME
+}
+
+/// `[actuators.<joint>]`: the actuator facts of one physical joint, each overriding the URDF's
+/// (damping, friction, effort) or adding to it (armature). Absent keys keep the URDF's value.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActuatorSpec {
+    /// Reflected rotor inertia (kg m^2 or kg), >= 0.
+    pub armature: Option<f64>,
+    /// Viscous damping (N m s/rad or N s/m), >= 0.
+    pub damping: Option<f64>,
+    /// Coulomb friction (N m or N), >= 0.
+    pub friction: Option<f64>,
+    /// Effort limit (N m or N), > 0.
+    pub effort: Option<f64>,
+}
+
+/// `[plant]`: how the built-in plant's actuators differ from the controller's model (the plant
+/// only; a controller built from the scenario never reads it). Every key is optional: by default
+/// the plant has the model's armature and damping, no Coulomb friction and no torque clamp.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantSpec {
+    /// Apply each joint's Coulomb friction (stiction included).
+    #[serde(default)]
+    pub friction: bool,
+    /// Clamp the applied torque at each joint's effort limit, as a motor does.
+    #[serde(default)]
+    pub clamp_effort: bool,
+    /// The plant's armature is the model's times this (>= 0).
+    #[serde(default = "default_one")]
+    pub armature_scale: f64,
+    /// The plant's damping is the model's times this (>= 0).
+    #[serde(default = "default_one")]
+    pub damping_scale: f64,
+    /// The plant's Coulomb friction is the model's times this (>= 0).
+    #[serde(default = "default_one")]
+    pub friction_scale: f64,
+    /// The plant's wrench (the payload's weight) is the scenario's times this (>= 0).
+    #[serde(default = "default_one")]
+    pub wrench_scale: f64,
+}
+
+impl Default for PlantSpec {
+    fn default() -> Self {
+        PlantSpec { friction: false, clamp_effort: false, armature_scale: 1.0, damping_scale: 1.0, friction_scale: 1.0, wrench_scale: 1.0 }
+    }
 }
 
 /// `[timing]`.
@@ -186,6 +245,12 @@ pub struct ScenarioFile {
     pub waypoints: Vec<WaypointSpec>,
     /// Gains.
     pub controller: ControllerSpec,
+    /// Actuator facts by joint name (optional).
+    #[serde(default)]
+    pub actuators: std::collections::BTreeMap<String, ActuatorSpec>,
+    /// The built-in plant's actuators (optional).
+    #[serde(default)]
+    pub plant: PlantSpec,
 }
 
 /// `wrench.axes`: the base's axes, or those of a frame named in the file (checked on resolving).

@@ -87,6 +87,10 @@ pub enum Unit {
     JointVelocity,
     /// `N.m` or `N`.
     JointEffort,
+    /// `kg.m2` or `kg` (an armature).
+    JointInertia,
+    /// `N.m.s/rad` or `N.s/m` (a viscous damping).
+    JointDamping,
 }
 
 impl Unit {
@@ -98,6 +102,8 @@ impl Unit {
             Unit::JointPosition => Some(if prismatic { "m" } else { "rad" }),
             Unit::JointVelocity => Some(if prismatic { "m/s" } else { "rad/s" }),
             Unit::JointEffort => Some(if prismatic { "N" } else { "N.m" }),
+            Unit::JointInertia => Some(if prismatic { "kg" } else { "kg.m2" }),
+            Unit::JointDamping => Some(if prismatic { "N.s/m" } else { "N.m.s/rad" }),
         }
     }
 }
@@ -269,6 +275,9 @@ pub const UNITS: &[(&str, [i32; 4])] = &[
     ("1/s2", [0, 0, -2, 0]),
     ("N.m/s", [1, 2, -3, 0]),
     ("kg.m2", [1, 2, 0, 0]),
+    ("kg", [1, 0, 0, 0]),
+    ("N.m.s/rad", [1, 2, -1, -1]),
+    ("N.s/m", [1, 0, -1, 0]),
 ];
 
 pub(crate) const PROPOSED: &[Method] = &[Method::Proposed, Method::ProposedDescent];
