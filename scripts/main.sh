@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The main job: build brace in release mode and compare every controller on both case studies and
-# on the heavy lift with a payload body (tables on stdout; comparison.json, per-method timeseries and
+# on the heavy lift with a payload body and with real actuators (tables on stdout; comparison.json, per-method timeseries and
 # the paper's plots under out/), then blasting-b through the FMU and the Zenoh service on MuJoCo and
 # exudyn plants (out/harness/).
 set -euo pipefail
@@ -12,7 +12,7 @@ if ! fc-list 2>/dev/null | grep -qi dejavu || ! pkg-config --exists fontconfig 2
 fi
 target=${CARGO_TARGET_DIR:-target}
 cargo build --release --locked -p brace-cli
-for scenario in blasting-b blasting-a heavy-lift heavy-lift-payload; do
+for scenario in blasting-b blasting-a heavy-lift heavy-lift-payload heavy-lift-real; do
     "$target/release/brace" compare "robots/scenarios/$scenario.toml" --out "out/$scenario"
     echo
 done
