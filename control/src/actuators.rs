@@ -32,8 +32,9 @@ pub struct Actuator {
     pub damping: f64,
     /// Coulomb friction `F_c` (>= 0).
     pub friction: f64,
-    /// Effort limit (>= 0): the largest torque or force the actuator gives; 0 when none is given
-    /// (as URDF allows; then no limit is enforced or reported).
+    /// Effort limit (>= 0): the largest torque or force the actuator gives; 0 or `+inf` when none
+    /// is given (URDF's `effort="0"`, a continuous joint without `<limit>`): then no limit is
+    /// enforced or reported.
     pub effort: f64,
 }
 
@@ -54,13 +55,24 @@ impl Actuator {
             ("armature", self.armature, nonneg(self.armature), ">= 0"),
             ("damping", self.damping, nonneg(self.damping), ">= 0"),
             ("friction", self.friction, nonneg(self.friction), ">= 0"),
-            ("effort", self.effort, nonneg(self.effort), ">= 0"),
+            ("effort", self.effort, !self.effort.is_nan() && self.effort >= 0.0, ">= 0 (or +inf, no limit)"),
         ]
         .into_iter()
         .find(|(_, _, ok, _)| !ok)
         .map(|(name, value, _, range)| (name, value, range))
     }
 }
+
+/// Largest armature a scenario or a runtime parameter accepts (kg m^2 or kg).
+pub const MAX_ARMATURE: f64 = 1e4;
+/// Largest viscous damping accepted (N m s/rad or N s/m).
+pub const MAX_DAMPING: f64 = 1e6;
+/// Largest Coulomb friction accepted (N m or N).
+pub const MAX_FRICTION: f64 = 1e6;
+/// Largest effort limit accepted (N m or N).
+pub const MAX_EFFORT: f64 = 1e7;
+/// Range of the smooth-friction velocity `v_s` (rad/s or m/s).
+pub const FRICTION_VELOCITY_RANGE: (f64, f64) = (1e-6, 10.0);
 
 /// The facts of every physical joint of `model`, chain order.
 pub fn actuators_of(model: &Model) -> Vec<Actuator> {

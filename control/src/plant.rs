@@ -14,7 +14,7 @@
 //! stiction: a velocity-level friction impulse per joint, bounded by `h F_c`, solved for all
 //! joints together by projected Gauss-Seidel on `(M + h D)^-1` (the friction cone of a joint is
 //! the interval `[-h F_c, h F_c]`). A joint whose torque is within its friction stays at rest
-//! (to rounding), as with MuJoCo's `frictionloss` (semi-implicit Euler only).
+//! (to the convergence of the sweeps), as with MuJoCo's `frictionloss` (semi-implicit Euler only).
 
 use crate::data::Data;
 use crate::dynamics::{crba, rnea_with_wrench};

@@ -109,6 +109,8 @@ fn a_bad_actuator_entry_is_refused_naming_the_joint_and_key() {
         ("[actuators.right_j4]\ninertia = 1.0\n", &["inertia", "armature"]),
         ("[plant]\narmature_scale = -0.5\n", &["plant.armature_scale", ">= 0"]),
         ("[plant]\nclamp = true\n", &["clamp", "clamp_effort"]),
+        ("[actuators.right_j4]\narmature = 1e5\n", &["actuators.right_j4.armature", "at most"]),
+        ("friction_velocity = 20.0\n", &["controller.friction_velocity", "at most"]),
     ];
     for (extra, words) in cases {
         let e = heavy_lift_with(&format!("\n{extra}")).expect_err(extra);
@@ -123,6 +125,14 @@ fn a_bad_actuator_entry_is_refused_naming_the_joint_and_key() {
         + "\n[plant]\nfriction = true\n";
     let e = Scenario::from_str(&text, Path::new(&format!("{}/heavy-lift.toml", scenario_dir()))).unwrap_err().to_string();
     assert!(e.contains("plant.friction") && e.contains("semi-implicit-euler"), "{e}");
+}
+
+#[test]
+fn a_wrench_scale_with_a_payload_body_is_refused() {
+    let path = format!("{}/heavy-lift-payload.toml", scenario_dir());
+    let text = std::fs::read_to_string(&path).unwrap() + "\n[plant]\nwrench_scale = 1.1\n";
+    let e = Scenario::from_str(&text, Path::new(&path)).unwrap_err().to_string();
+    assert!(e.contains("plant.wrench_scale") && e.contains("payload"), "{e}");
 }
 
 #[test]

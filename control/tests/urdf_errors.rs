@@ -626,6 +626,11 @@ fn continuous_joint_has_infinite_position_limits() {
     assert_eq!(j2.limits.upper, f64::INFINITY);
     assert!(j2.limits.velocity > 0.0);
     assert!(model.limit_excursions(&[0.0, 1e6]).is_empty());
+    // No effort limit (+inf) is a valid actuator: a controller can be built on the model.
+    assert_eq!(j2.limits.effort, f64::INFINITY);
+    let wrench = brace_control::ExternalWrench::force_at(model.tip, brace_control::WrenchAxes::Base, nalgebra::Vector3::zeros());
+    let params = brace_control::controllers::ControllerParams::new(&model, wrench);
+    params.validate(&model).unwrap();
 }
 
 #[test]

@@ -197,7 +197,8 @@ impl Core {
         }
         if self.params.compensate_friction {
             let smoothing = self.params.friction_velocity;
-            for (i, joint) in model.joints.iter().enumerate() {
+            // Virtual joints have no actuator (Sec. 6.2).
+            for (i, joint) in model.joints.iter().enumerate().filter(|(_, j)| !j.is_virtual) {
                 out.tau[i] += smooth_coulomb(joint.friction, qd[i] + half * out.qdd[i], smoothing);
             }
         }

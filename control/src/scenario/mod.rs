@@ -217,12 +217,19 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
     params.payload_model = spec.controller.payload_model;
     let (plant_model, plant_actuation) = robot::plant_actuators(f, &carriers.plant_model, &spec.plant, t.integrator)?;
     let wrench_scale = f.at_least("plant.wrench_scale", spec.plant.wrench_scale, 0.0, false)?;
+    if wrench_scale != 1.0 && payload.is_some() {
+        return Err(f.error(
+            "plant.wrench_scale",
+            "scales the [wrench] the plant applies, but with a [payload] body the plant carries the body instead; change payload.mass"
+                .into(),
+        ));
+    }
     let mut plant_wrench = carriers.plant_wrench;
     plant_wrench.force *= wrench_scale;
     plant_wrench.moment *= wrench_scale;
     let q0 = task::start_configuration(f, &model, &spec.start)?;
     let trajectory = task::trajectory(f, &model, &q0, &spec.waypoints, t.duration)?;
-    check_integrator(&model, &q0, t.integrator, t.plant_rate).map_err(|problem| f.error("timing.integrator", problem))?;
+    check_integrator(&plant_model, &q0, t.integrator, t.plant_rate).map_err(|problem| f.error("timing.integrator", problem))?;
     task::check_reach(f, &model, &trajectory)?;
     Ok(Scenario {
         name: spec.name,

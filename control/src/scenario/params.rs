@@ -35,7 +35,13 @@ pub(super) fn controller_params(
     params.adaptive_alphas = c.adaptive_alphas;
     params.compensate_damping = c.compensate_damping;
     params.compensate_friction = c.compensate_friction;
-    params.friction_velocity = f.at_least("controller.friction_velocity", c.friction_velocity, 0.0, true)?;
+    let (v_min, v_max) = crate::actuators::FRICTION_VELOCITY_RANGE;
+    params.friction_velocity = f.at_least("controller.friction_velocity", c.friction_velocity, v_min, false)?;
+    if c.friction_velocity > v_max {
+        return Err(
+            f.error("controller.friction_velocity", format!("expected at most {v_max} (rad/s or m/s), got {}", c.friction_velocity))
+        );
+    }
     params.control_period = 1.0 / control_rate;
     params.virtual_inertia = f.at_least("controller.virtual_inertia", c.virtual_inertia, 0.0, true)?;
     params.null_velocity_limit = match c.null_velocity_limit {

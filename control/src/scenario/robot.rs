@@ -3,7 +3,7 @@
 
 use super::spec::{ActuatorSpec, PayloadSpec, PlantSpec, ScenarioFile, WrenchAxesSpec, WrenchSpec};
 use super::{short, Fields, ScenarioError};
-use crate::actuators::{actuators_of, with_actuators};
+use crate::actuators::{actuators_of, with_actuators, MAX_ARMATURE, MAX_DAMPING, MAX_EFFORT, MAX_FRICTION};
 use crate::model::{FrameId, Model};
 use crate::payload::{PayloadBody, PayloadModel};
 use crate::plant::PlantActuation;
@@ -47,14 +47,18 @@ pub(super) fn actuators(f: Fields, model: Model, specs: &BTreeMap<String, Actuat
             return Err(f.error(&field, problem));
         };
         let a = &mut facts[k];
-        for (key, given, slot) in [
-            ("armature", spec.armature, &mut a.armature),
-            ("damping", spec.damping, &mut a.damping),
-            ("friction", spec.friction, &mut a.friction),
-            ("effort", spec.effort, &mut a.effort),
+        for (key, given, slot, max) in [
+            ("armature", spec.armature, &mut a.armature, MAX_ARMATURE),
+            ("damping", spec.damping, &mut a.damping, MAX_DAMPING),
+            ("friction", spec.friction, &mut a.friction, MAX_FRICTION),
+            ("effort", spec.effort, &mut a.effort, MAX_EFFORT),
         ] {
             if let Some(v) = given {
-                *slot = f.at_least(&format!("{field}.{key}"), v, 0.0, key == "effort")?;
+                let key = format!("{field}.{key}");
+                *slot = f.at_least(&key, v, 0.0, key.ends_with(".effort"))?;
+                if v > max {
+                    return Err(f.error(&key, format!("expected at most {max:e}, got {v}")));
+                }
             }
         }
     }

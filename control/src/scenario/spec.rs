@@ -190,7 +190,8 @@ pub struct PlantSpec {
     /// The plant's Coulomb friction is the model's times this (>= 0).
     #[serde(default = "default_one")]
     pub friction_scale: f64,
-    /// The plant's wrench (the payload's weight) is the scenario's times this (>= 0).
+    /// The `[wrench]` the plant applies (the payload's weight) is the scenario's times this (>= 0;
+    /// not with a `[payload]` body, which the plant carries instead).
     #[serde(default = "default_one")]
     pub wrench_scale: f64,
 }

@@ -116,6 +116,9 @@ class Recorder:
             "peak_abs_tau": peak.tolist(),
             "torque_limit_violations": torque,
             "joint_limit_violations": joints,
+            # Joints whose applied torque the plant clamped, with the time: these plants apply
+            # the commanded torque as it is (no clamp), so none.
+            "plant_saturation": [],
             "max_position_error_m": float(self.column(lay.position_error).max()) if k else 0.0,
             "max_orientation_error_rad": float(self.column(lay.orientation_error).max()) if k else 0.0,
             "max_null_space_velocity": float(self.column(lay.null_space_velocity).max()) if k else 0.0,

@@ -1,6 +1,7 @@
 //! The parameters: every controller setting of a scenario, fixed or tunable.
 
 use super::*;
+use crate::actuators::{FRICTION_VELOCITY_RANGE, MAX_ARMATURE, MAX_DAMPING, MAX_EFFORT, MAX_FRICTION};
 use crate::controllers::{LimitGuard, LimitSwitch};
 use crate::runtime::safety::SafetyOptions;
 use crate::wrench::TorqueWeight;
@@ -262,7 +263,7 @@ pub static PARAMETERS: &[Declaration] = &[
         VariableType::Real,
         Unit::Fixed("rad/s"),
         Variability::Fixed,
-        (1e-6, 10.0),
+        FRICTION_VELOCITY_RANGE,
         ALL,
         "v_s of the smooth Coulomb friction F_c tanh(v / v_s) (m/s on a prismatic joint)",
         |p, _, _| p.friction_velocity,
@@ -274,7 +275,7 @@ pub static PARAMETERS: &[Declaration] = &[
         VariableType::Real,
         Unit::JointInertia,
         Variability::Fixed,
-        (0.0, 1e4),
+        (0.0, MAX_ARMATURE),
         ALL,
         "reflected rotor inertia of joint {joint}'s actuator, added to its diagonal of M",
         |p, _, i| p.actuators[i].armature,
@@ -286,7 +287,7 @@ pub static PARAMETERS: &[Declaration] = &[
         VariableType::Real,
         Unit::JointDamping,
         Variability::Fixed,
-        (0.0, 1e6),
+        (0.0, MAX_DAMPING),
         ALL,
         "viscous damping D of joint {joint} (compensated with compensate_damping)",
         |p, _, i| p.actuators[i].damping,
@@ -298,7 +299,7 @@ pub static PARAMETERS: &[Declaration] = &[
         VariableType::Real,
         Unit::JointEffort,
         Variability::Fixed,
-        (0.0, 1e6),
+        (0.0, MAX_FRICTION),
         ALL,
         "Coulomb friction F_c of joint {joint} (compensated with compensate_friction)",
         |p, _, i| p.actuators[i].friction,
@@ -310,10 +311,11 @@ pub static PARAMETERS: &[Declaration] = &[
         VariableType::Real,
         Unit::JointEffort,
         Variability::Fixed,
-        (0.0, 1e7),
+        (0.0, MAX_EFFORT),
         ALL,
         "effort limit of joint {joint}'s actuator (0 = none given)",
-        |p, _, i| p.actuators[i].effort,
+        // A joint without a limit (+inf) reads as 0, "none given", within the bounds.
+        |p, _, i| if p.actuators[i].effort.is_finite() { p.actuators[i].effort } else { 0.0 },
         |p, _, i, _, v| p.actuators[i].effort = v,
     ),
     switch(
