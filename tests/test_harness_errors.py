@@ -21,6 +21,14 @@ def harness(repo: Path, release_bin: Path, *args: str, timeout: float = 120) -> 
     )
 
 
+def test_a_scenario_with_actuators_is_refused(repo: Path, release_bin: Path, tmp_path: Path) -> None:
+    done = harness(repo, release_bin, "run", "robots/scenarios/heavy-lift-real.toml", "--via", "fmu", "--plant", "mujoco",
+                   "--method", "proposed", "--out", str(tmp_path / "o"))
+    assert done.returncode == 1, done.stderr
+    assert "section `[actuators]`" in done.stderr and "brace simulate" in done.stderr, done.stderr
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
 def test_missing_fmu(repo: Path, release_bin: Path, tmp_path: Path) -> None:
     done = harness(repo, release_bin, "run", HEAVY, "--via", "fmu", "--plant", "mujoco", "--method", "proposed", "--out", str(tmp_path / "o"), "--fmu", str(tmp_path / "none.fmu"))
     assert done.returncode == 1

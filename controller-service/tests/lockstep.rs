@@ -31,6 +31,8 @@ fn lockstep(name: &str, method: Method) {
     let names: Vec<String> = physical.iter().map(|&i| model.joints[i].name.clone()).collect();
     let mut plant =
         Plant::new(&scenario.plant_model, &scenario.q0, &vec![0.0; n], scenario.plant_wrench, scenario.integrator, scenario.plant_rate)
+            .unwrap()
+            .with_actuation(scenario.plant_actuation)
             .unwrap();
     let dt = 1.0 / scenario.control_rate;
     let period_ns = (1e9 / scenario.control_rate).round() as i64;
@@ -98,6 +100,20 @@ fn methods(debug: Method) -> Vec<Method> {
 fn heavy_lift() {
     for m in methods(Method::ProposedDescent) {
         lockstep("heavy-lift", m);
+    }
+}
+
+/// The heavy lift on real actuators: the service started from the scenario has its actuator
+/// facts; the plant clamps and sticks as `brace simulate`'s does. The MKE methods only: the
+/// service's time comes from nanosecond stamps, so its torques differ from simulate's by about
+/// 1e-12 N m, and under the proposed methods a wrist joint that sticks and breaks away turns that
+/// into millimetres (stiction is a threshold); the FMU, whose time is simulate's, matches all four
+/// to the last bit (fmu-export/tests/c_abi.rs).
+#[test]
+fn heavy_lift_real() {
+    let methods = if cfg!(debug_assertions) { vec![Method::MkeDamped] } else { vec![Method::Mke, Method::MkeDamped] };
+    for m in methods {
+        lockstep("heavy-lift-real", m);
     }
 }
 

@@ -12,7 +12,9 @@ use common::*;
 use nalgebra::DVector;
 use std::ffi::{c_int, CString};
 
-const SCENARIOS: [&str; 3] = ["heavy-lift", "blasting-a", "blasting-b"];
+/// The case studies, and the heavy lift on real actuators (its FMU carries the actuator facts as
+/// parameter start values; the plant clamps and sticks as `brace simulate`'s does).
+const SCENARIOS: [&str; 4] = ["heavy-lift", "blasting-a", "blasting-b", "heavy-lift-real"];
 
 /// The value references of q.*, qd.* and tau.* of the physical joints.
 struct Io {
@@ -36,7 +38,10 @@ fn io(fmu: &Unpacked) -> Io {
 fn fmu_loop(inst: &Instance, io: &Io, s: &Scenario, start: f64, steps: usize) -> Vec<Vec<f64>> {
     let n = s.model.nv();
     let zeros = vec![0.0; n];
-    let mut plant = Plant::new(&s.plant_model, &s.q0, &zeros, s.plant_wrench, s.integrator, s.plant_rate).unwrap();
+    let mut plant = Plant::new(&s.plant_model, &s.q0, &zeros, s.plant_wrench, s.integrator, s.plant_rate)
+        .unwrap()
+        .with_actuation(s.plant_actuation)
+        .unwrap();
     let dt = 1.0 / s.control_rate;
     let mut tau = DVector::zeros(n);
     let mut rows = Vec::with_capacity(steps);

@@ -141,6 +141,12 @@ def read_scenario(file: Path) -> Scenario:
         raise ScenarioError(f"{file}: cannot read scenario: {e}") from None
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"{file}: {e}") from None
+    # The harness's plants apply the URDF's dynamics only: a scenario whose actuators (armature,
+    # friction, effort clamp) differ from them would run on a different robot without a word.
+    for section in ("actuators", "plant"):
+        if section in doc:
+            raise ScenarioError(f"{file}: section `[{section}]`: the MuJoCo and exudyn plants do not model actuators; "
+                                "run this scenario with `brace simulate` or `brace compare` (the built-in plant)")
     robot = file.parent / _str(file, doc, "robot")
     t = _table(file, doc, "timing")
     timing = Timing(
