@@ -268,3 +268,30 @@ fn the_plant_clamps_at_the_effort_limit_and_times_it() {
     assert!((saturated[6] - 0.2).abs() < 1e-9, "{saturated:?}");
     assert!(saturated[..6].iter().all(|t| *t == 0.0), "{saturated:?}");
 }
+
+#[test]
+fn the_scenarios_safety_layer_is_the_runtimes_start_and_a_shell_can_only_tighten_it() {
+    use brace_control::runtime::SafetyOptions;
+    let s = heavy_lift_with("\n[safety]\nsaturate_effort = true\ntorque_rate_limit = 1000.0\n").unwrap();
+    assert_eq!(s.safety, SafetyOptions { saturate_effort: true, torque_rate_limit: Some(1000.0) });
+    let rt = runtime(&s, Method::Mke, &[]);
+    assert_eq!(rt.options().safety, s.safety);
+    let value = |rt: &Runtime, name: &str| rt.value(rt.variables().get(name).unwrap().value_reference).unwrap();
+    assert_eq!(value(&rt, "safety.saturate_effort"), 1.0);
+    assert_eq!(value(&rt, "safety.torque_rate_limit"), 1000.0);
+    // A caller's stricter rate wins; a looser one does not loosen the scenario's.
+    for (asked, got) in [(500.0, 500.0), (5000.0, 1000.0)] {
+        let mut options = RuntimeOptions::new(Method::Mke);
+        options.safety.torque_rate_limit = Some(asked);
+        assert_eq!(Runtime::new(&s.controller_setup(), options).unwrap().options().safety.torque_rate_limit, Some(got));
+    }
+    // An override sets it outright (0 = off).
+    let rt = runtime(&s, Method::Mke, &[("safety.torque_rate_limit", 0.0), ("safety.saturate_effort", 0.0)]);
+    assert_eq!(rt.options().safety, SafetyOptions::default());
+    // A bad value is refused naming the key; none is off.
+    let e = heavy_lift_with("\n[safety]\ntorque_rate_limit = -1.0\n").unwrap_err();
+    assert!(e.contains("safety.torque_rate_limit"), "{e}");
+    let e = heavy_lift_with("\n[safety]\nclamp = true\n").unwrap_err();
+    assert!(e.contains("clamp") && e.contains("saturate_effort"), "{e}");
+    assert_eq!(heavy_lift_with("").unwrap().safety, SafetyOptions::default());
+}

@@ -475,25 +475,27 @@ fn table_2_null_space_gain_loses_the_arm_under_a_payload_model_error() {
 }
 
 /// The heavy lift at the Sawyer's rated 4 kg on a plant with the actuators the controller is told
-/// (armature, damping, friction with stiction, torques clamped at the force ranges): the MKE
-/// methods, which compensate the armature, damping and friction, track to 2 mm and 1 degree within
-/// every limit and the torque rate of a real arm; every method finishes.
+/// (armature, damping, friction with stiction, torques clamped at the force ranges), with the
+/// scenario's safety layer on: no method commands more than an effort limit or changes a torque
+/// faster than 1000 N m/s at any step, so the plant never clamps; the MKE methods, which
+/// compensate the armature, damping and friction, track to 2 mm and 1 degree, the proposed ones
+/// to 4 mm and 1 degree (docs/method.md, "Actuators").
 #[test]
 #[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
 fn heavy_lift_real_on_matched_actuators() {
     let s = scenario("heavy-lift-real");
     assert_eq!(s.model.joints[4].armature, 1.0);
     assert!(s.plant_actuation.clamp_effort && s.plant_actuation.friction);
+    assert!(s.safety.saturate_effort && s.safety.torque_rate_limit == Some(1000.0));
     let results = run_all(&s);
     for (m, r) in &results {
         assert!(r.mean_sum_abs_tau.is_finite() && r.steps == 13_000, "{m}: {r:?}");
         assert!(r.joint_limit_violations.is_empty(), "{m}: {:?}", r.joint_limit_violations);
-    }
-    for m in [Method::Mke, Method::MkeDamped] {
-        let r = &results[&m];
-        assert!(r.max_position_error_m < 2e-3, "{m}: {} m", r.max_position_error_m);
-        assert!(r.max_orientation_error_rad < 1f64.to_radians(), "{m}: {} rad", r.max_orientation_error_rad);
         assert!(r.torque_limit_violations.is_empty() && r.plant_saturation.is_empty(), "{m}: {:?}", r.torque_limit_violations);
-        assert!(r.max_torque_rate < TORQUE_RATE_LIMIT, "{m}: {} N m/s", r.max_torque_rate);
+        assert!(r.max_torque_rate <= TORQUE_RATE_LIMIT * (1.0 + 1e-9), "{m}: {} N m/s", r.max_torque_rate);
+        let (pos, ori) = if matches!(m, Method::Mke | Method::MkeDamped) { (2e-3, 1.0) } else { (4e-3, 1.0) };
+        assert!(r.max_position_error_m < pos, "{m}: {} m", r.max_position_error_m);
+        assert!(r.max_orientation_error_rad < f64::to_radians(ori), "{m}: {} rad", r.max_orientation_error_rad);
     }
+    assert!(ratio(&results, Method::ProposedDescent) < 0.9, "{}", ratio(&results, Method::ProposedDescent));
 }

@@ -95,7 +95,8 @@ pub struct RuntimeOptions {
     pub external_reference: bool,
     /// Use [`Runtime::set_wrench`] (a measured wrench); `alpha1` stays the scenario's.
     pub external_wrench: bool,
-    /// Safety layer, off by default.
+    /// Safety layer, off by default; merged with the setup's (the stricter of the two) and then
+    /// with the `safety.*` overrides.
     pub safety: SafetyOptions,
 }
 
@@ -157,6 +158,8 @@ impl Runtime {
     /// Builds the runtime from a scenario's controller `setup`, applying `options.overrides`
     /// through the variable table.
     pub fn new(setup: &ControllerSetup, options: RuntimeOptions) -> Result<Runtime, RuntimeError> {
+        // The scenario's safety layer, tightened by the caller's; `safety.*` overrides set it.
+        let options = RuntimeOptions { safety: options.safety.stricter(setup.safety), ..options };
         let robot = &setup.model;
         let n = robot.nv();
         let physical: Vec<usize> = (0..n).filter(|&i| !robot.joints[i].is_virtual).collect();

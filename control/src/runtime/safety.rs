@@ -16,10 +16,23 @@ use serde::{Deserialize, Serialize};
 /// Which safety functions are on.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SafetyOptions {
-    /// Clamp each torque to its URDF effort limit (joints without a positive finite limit are left alone).
+    /// Clamp each torque to its effort limit (joints without a positive finite limit are left alone).
     pub saturate_effort: bool,
     /// Largest torque change per second per joint (N m/s), e.g. 1000 as libfranka applies.
     pub torque_rate_limit: Option<f64>,
+}
+
+impl SafetyOptions {
+    /// Both sets at once: saturation if either saturates, the lower rate limit of the two.
+    pub fn stricter(self, other: SafetyOptions) -> SafetyOptions {
+        SafetyOptions {
+            saturate_effort: self.saturate_effort || other.saturate_effort,
+            torque_rate_limit: match (self.torque_rate_limit, other.torque_rate_limit) {
+                (Some(a), Some(b)) => Some(a.min(b)),
+                (a, b) => a.or(b),
+            },
+        }
+    }
 }
 
 /// What the safety layer did this step, per physical joint.

@@ -16,7 +16,7 @@ mod task;
 pub use checks::{check_control_rate, check_integrator, RK4_STABILITY_LIMIT, RK4_STEP_LIMIT};
 pub use setup::ControllerSetup;
 pub use spec::{
-    ActuatorSpec, ControllerSpec, PayloadSpec, PlantSpec, ScenarioFile, StartSpec, TimingSpec, TorqueWeightSpec, WaypointSpec,
+    ActuatorSpec, ControllerSpec, PayloadSpec, PlantSpec, SafetySpec, ScenarioFile, StartSpec, TimingSpec, TorqueWeightSpec, WaypointSpec,
     WrenchAxesSpec, WrenchSpec,
 };
 
@@ -25,6 +25,7 @@ use crate::limits;
 use crate::model::Model;
 use crate::payload::PayloadBody;
 use crate::plant::{Integrator, PlantActuation};
+use crate::runtime::SafetyOptions;
 use crate::trajectory::Trajectory;
 use crate::wrench::ExternalWrench;
 use std::path::{Path, PathBuf};
@@ -94,6 +95,8 @@ pub struct Scenario {
     pub controller_model: Model,
     /// Controller parameters shared by every method.
     pub params: ControllerParams,
+    /// The safety layer the controllers start with (`[safety]`).
+    pub safety: SafetyOptions,
     /// Task trajectory.
     pub trajectory: Trajectory,
     /// Start configuration.
@@ -227,6 +230,13 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
     let mut plant_wrench = carriers.plant_wrench;
     plant_wrench.force *= wrench_scale;
     plant_wrench.moment *= wrench_scale;
+    let safety = SafetyOptions {
+        saturate_effort: spec.safety.saturate_effort,
+        torque_rate_limit: match spec.safety.torque_rate_limit {
+            Some(r) => Some(f.at_least("safety.torque_rate_limit", r, 0.0, true)?),
+            None => None,
+        },
+    };
     let q0 = task::start_configuration(f, &model, &spec.start)?;
     let trajectory = task::trajectory(f, &model, &q0, &spec.waypoints, t.duration)?;
     check_integrator(&plant_model, &q0, t.integrator, t.plant_rate).map_err(|problem| f.error("timing.integrator", problem))?;
@@ -242,6 +252,7 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
         plant_wrench,
         controller_model: carriers.controller_model,
         params,
+        safety,
         trajectory,
         q0,
         duration: t.duration,

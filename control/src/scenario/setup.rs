@@ -5,6 +5,7 @@ use crate::controllers::ControllerParams;
 use crate::model::Model;
 use crate::payload::PayloadBody;
 use crate::plant::Integrator;
+use crate::runtime::SafetyOptions;
 use crate::trajectory::Trajectory;
 
 /// Everything a controller runtime ([`crate::runtime::Runtime::new`]) reads of a scenario: the
@@ -24,6 +25,10 @@ pub struct ControllerSetup {
     pub payload: Option<PayloadBody>,
     /// Controller parameters shared by every method; `params.wrench` is `F_R`.
     pub params: ControllerParams,
+    /// The safety layer the runtime starts with: merged with the caller's
+    /// [`crate::runtime::RuntimeOptions::safety`], the stricter of the two
+    /// ([`crate::runtime::SafetyOptions::stricter`]).
+    pub safety: SafetyOptions,
     /// Task trajectory.
     pub trajectory: Trajectory,
     /// Start configuration, every joint (virtual ones included).
@@ -47,6 +52,7 @@ impl Scenario {
             model: self.model.clone(),
             payload: self.payload,
             params: self.params.clone(),
+            safety: self.safety,
             trajectory: self.trajectory.clone(),
             q0: self.q0.clone(),
             control_rate: self.control_rate,

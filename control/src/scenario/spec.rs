@@ -202,6 +202,19 @@ impl Default for PlantSpec {
     }
 }
 
+/// `[safety]`: the runtime's safety layer as this scenario's controllers start with it (a shell
+/// may tighten it; an override of `safety.*` sets it).
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SafetySpec {
+    /// Saturate every commanded torque at its joint's effort limit (an exact clamp, last).
+    #[serde(default)]
+    pub saturate_effort: bool,
+    /// Largest torque change per second per joint (N m/s, > 0), e.g. 1000 as libfranka allows.
+    #[serde(default)]
+    pub torque_rate_limit: Option<f64>,
+}
+
 /// `[timing]`.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -252,6 +265,9 @@ pub struct ScenarioFile {
     /// The built-in plant's actuators (optional).
     #[serde(default)]
     pub plant: PlantSpec,
+    /// The safety layer (optional; off when absent).
+    #[serde(default)]
+    pub safety: SafetySpec,
 }
 
 /// `wrench.axes`: the base's axes, or those of a frame named in the file (checked on resolving).
