@@ -45,9 +45,6 @@ impl Actuator {
         Actuator { armature: j.armature, damping: j.damping, friction: j.friction, effort: j.limits.effort }
     }
 
-    /// Each fact by name, for errors and docs.
-    pub const FIELDS: [&'static str; 4] = ["armature", "damping", "friction", "effort"];
-
     /// The first fact that is not a finite number in its range, with its name and the range.
     pub fn invalid(&self) -> Option<(&'static str, f64, &'static str)> {
         let nonneg = |v: f64| v.is_finite() && v >= 0.0;
@@ -76,14 +73,14 @@ pub const FRICTION_VELOCITY_RANGE: (f64, f64) = (1e-6, 10.0);
 
 /// The facts of every physical joint of `model`, chain order.
 pub fn actuators_of(model: &Model) -> Vec<Actuator> {
-    (0..model.nv()).filter(|&i| !model.joints[i].is_virtual).map(|i| Actuator::of(model, i)).collect()
+    model.physical_joints().into_iter().map(|i| Actuator::of(model, i)).collect()
 }
 
 /// `model` with `actuators` (one per physical joint, chain order) written into its joints.
 /// Refuses a list of the wrong length or a fact out of its range: the error is the fact's name
 /// (`"actuators"` for the length) and a message naming the joint.
 pub fn with_actuators(model: &Model, actuators: &[Actuator]) -> Result<Model, (&'static str, String)> {
-    let physical: Vec<usize> = (0..model.nv()).filter(|&i| !model.joints[i].is_virtual).collect();
+    let physical = model.physical_joints();
     if actuators.len() != physical.len() {
         return Err(("actuators", format!("{} actuators for {} physical joints", actuators.len(), physical.len())));
     }

@@ -184,6 +184,11 @@ impl Model {
         self.joints.iter().any(|j| j.is_virtual)
     }
 
+    /// Indices of the physical (not virtual) joints, chain order.
+    pub fn physical_joints(&self) -> Vec<usize> {
+        (0..self.nv()).filter(|&i| !self.joints[i].is_virtual).collect()
+    }
+
     /// The same model with another gravity vector (base coordinates, m/s^2).
     pub fn with_gravity(mut self, gravity: Vector3<f64>) -> Self {
         self.gravity = gravity;

@@ -130,7 +130,7 @@ impl Plant {
             return Err(ModelError::NonFinite { what: "plant rate", index: 0, value: rate });
         }
         let n = model.nv();
-        let real: Vec<usize> = (0..n).filter(|&i| !model.joints[i].is_virtual).collect();
+        let real = model.physical_joints();
         let nr = real.len();
         let zeros = || DVector::zeros(n);
         let mut qd = DVector::from_column_slice(qd0);

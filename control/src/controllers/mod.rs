@@ -306,7 +306,7 @@ impl ControllerParams {
         if !(self.friction_velocity.is_finite() && self.friction_velocity > 0.0) {
             return bad("friction_velocity", format!("must be > 0 (rad/s or m/s), got {}", self.friction_velocity));
         }
-        let physical: Vec<usize> = (0..model.nv()).filter(|&i| !model.joints[i].is_virtual).collect();
+        let physical = model.physical_joints();
         if self.actuators.len() != physical.len() {
             return bad("actuators", format!("{} given for {} physical joints", self.actuators.len(), physical.len()));
         }

@@ -73,7 +73,6 @@ pub use state::RunState;
 pub use variables::{Causality, OutputKey, Param, Variability, Variable, VariableKind, VariableTable, VariableType};
 pub use virtual_joints::VirtualJointState;
 
-use crate::actuators::Actuator;
 use crate::controllers::{make_controller, ControlError, ControlOutput, Controller, ControllerParams, Method};
 use crate::model::{JointKind, Model};
 use crate::plant::Integrator;
@@ -162,7 +161,7 @@ impl Runtime {
         let options = RuntimeOptions { safety: options.safety.stricter(setup.safety), ..options };
         let robot = &setup.model;
         let n = robot.nv();
-        let physical: Vec<usize> = (0..n).filter(|&i| !robot.joints[i].is_virtual).collect();
+        let physical = robot.physical_joints();
         let virtual_index: Vec<usize> = (0..n).filter(|&i| robot.joints[i].is_virtual).collect();
         let physical_names: Vec<String> = physical.iter().map(|&i| robot.joints[i].name.clone()).collect();
         let virtual_names: Vec<String> = virtual_index.iter().map(|&i| robot.joints[i].name.clone()).collect();
@@ -195,15 +194,9 @@ impl Runtime {
                 options,
             })
         };
-        // The setup's parameters carry the actuator facts its model was built with.
-        if let Some(k) = (0..physical.len()).find(|&k| setup.params.actuators.get(k) != Some(&Actuator::of(robot, physical[k]))) {
-            return Err(RuntimeError::Setup(format!(
-                "the setup's params.actuators differ from its model at joint '{}' (params {:?}, model {:?}); set both, or override the actuator parameters",
-                physical_names[k],
-                setup.params.actuators.get(k),
-                Actuator::of(robot, physical[k])
-            )));
-        }
+        // The setup's parameters must fit its model (the actuator facts among them: an override
+        // below would otherwise hide a setup whose model and parameters disagree).
+        setup.params.validate(robot).map_err(|e| RuntimeError::Setup(format!("the setup's parameters do not fit its model: {e}")))?;
         // Overrides first (so a bad one fails before anything is built), then the controller.
         let overrides = options.overrides.clone();
         let (mut params, mut options, robot) =

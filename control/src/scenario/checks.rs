@@ -55,7 +55,7 @@ pub fn check_integrator(model: &Model, q0: &[f64], integrator: Integrator, plant
     if integrator != Integrator::Rk4 {
         return Ok(());
     }
-    let real: Vec<usize> = (0..model.nv()).filter(|&i| !model.joints[i].is_virtual).collect();
+    let real = model.physical_joints();
     if real.iter().all(|&i| model.joints[i].damping == 0.0) {
         return Ok(());
     }

@@ -33,7 +33,7 @@ pub(super) fn actuators(f: Fields, model: Model, specs: &BTreeMap<String, Actuat
     if specs.is_empty() {
         return Ok(model);
     }
-    let physical: Vec<usize> = (0..model.nv()).filter(|&i| !model.joints[i].is_virtual).collect();
+    let physical = model.physical_joints();
     let mut facts = actuators_of(&model);
     for (name, spec) in specs {
         let field = format!("actuators.{}", short(name));
