@@ -17,4 +17,16 @@ pub mod service;
 pub mod settings;
 pub mod status;
 pub mod zconf;
+
+/// Logging to stderr, filtered by `RUST_LOG` (default: warnings, and the service's own info
+/// lines); the same for `brace-service` and the benchmark that runs it.
+pub fn init_logging() {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| "warn,zenoh::net::routing::hat=error,brace_service=info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+}
 pub mod zext;

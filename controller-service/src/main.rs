@@ -180,13 +180,7 @@ fn chain(error: &dyn std::error::Error) -> String {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| "warn,zenoh::net::routing::hat=error,brace_service=info".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    brace_service::init_logging();
     // Usage errors: clap's message and exit code 2; --help and --version: stdout, exit code 0.
     let cli = Cli::parse();
     match serve(&cli) {

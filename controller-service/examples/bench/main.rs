@@ -122,13 +122,7 @@ enum Mode {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| "warn,zenoh::net::routing::hat=error,brace_service=info".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    brace_service::init_logging();
     let cli = Cli::parse();
     let result = match &cli.command {
         None => run(&cli.bench),
