@@ -72,5 +72,33 @@ fn control_steps(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, kernels, control_steps);
+/// Null-space saturation of the torque bounds: one joint over its bound (the task kept), three
+/// (the orientation gives way), and none (the check alone).
+fn saturation(c: &mut Criterion) {
+    use brace_control::saturation::NullSpaceSaturation;
+    let (model, states, _) = fixture();
+    let n = model.nv();
+    let mut data = Data::new(&model);
+    forward_kinematics(&model, &mut data, &states[3]).unwrap();
+    let jacobian = frame_jacobian(&model, &mut data, model.tip, &Vector3::zeros()).clone();
+    let mass = crba(&model, &mut data, &states[3]).unwrap().clone();
+    let tau: Vec<f64> = (0..n).map(|i| 10.0 * ((i + 1) as f64).sin()).collect();
+    let qdd: Vec<f64> = (0..n).map(|i| (i as f64).cos()).collect();
+    let mut sns = NullSpaceSaturation::new(n);
+    let (mut t, mut a) = (tau.clone(), qdd.clone());
+    // tau_i = 10 sin(i + 1): joint 4 asks -9.6, joints 4-6 all pass 1.
+    for (name, bound, first) in [("none", 100.0, n), ("one", 9.3, n - 3), ("three", 1.0, n - 3)] {
+        let upper: Vec<f64> = (0..n).map(|i| if i >= first && (name == "three" || i == first) { bound } else { 100.0 }).collect();
+        let lower: Vec<f64> = upper.iter().map(|u| -u).collect();
+        c.bench_function(&format!("null_space_saturation_{name}"), |b| {
+            b.iter(|| {
+                t.copy_from_slice(&tau);
+                a.copy_from_slice(&qdd);
+                black_box(sns.apply(&jacobian, &mass, &lower, &upper, black_box(&mut t), &mut a).saturated)
+            })
+        });
+    }
+}
+
+criterion_group!(benches, kernels, control_steps, saturation);
 criterion_main!(benches);

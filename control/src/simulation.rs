@@ -8,7 +8,7 @@
 use crate::controllers::{ControlError, Method};
 use crate::limits;
 use crate::plant::Plant;
-use crate::runtime::{Runtime, RuntimeError, RuntimeOptions, RuntimeOutputs};
+use crate::runtime::{Runtime, RuntimeError, RuntimeOptions, RuntimeOutputs, Status};
 use crate::scenario::Scenario;
 use crate::torque_rate::TorqueRateMeter;
 use crate::trajectory::orientation_error;
@@ -87,6 +87,19 @@ pub struct Summary {
     pub peak_torque_rate: Vec<f64>,
     /// Control steps with a joint over 1000 N m/s ([`crate::torque_rate::TORQUE_RATE_LIMIT`]).
     pub torque_rate_steps_over_limit: usize,
+    /// Time the safety layer held a torque on a bound or clamped one (s), whatever the status.
+    pub safety_active_s: f64,
+    /// Time the status said `task_degraded`: the bounds left part of the task unmet (s).
+    pub task_degraded_s: f64,
+    /// Largest linear task acceleration given up to the bounds (m/s^2).
+    pub max_position_shortfall: f64,
+    /// Largest angular task acceleration given up to the bounds (rad/s^2).
+    pub max_orientation_shortfall: f64,
+    /// Time the status said `observer_limited`: an observer estimate on its bound (s).
+    pub observer_limited_s: f64,
+    /// Largest |disturbance estimate| per joint (N m; zero for virtual joints and without the
+    /// observer).
+    pub peak_disturbance: Vec<f64>,
     /// Control steps taken.
     pub steps: usize,
     /// Wall-clock time of the run (s).
@@ -337,6 +350,12 @@ pub fn simulate_with<E: std::fmt::Display>(
         max_torque_rate_time: None,
         peak_torque_rate: vec![0.0; n],
         torque_rate_steps_over_limit: 0,
+        safety_active_s: 0.0,
+        task_degraded_s: 0.0,
+        max_position_shortfall: 0.0,
+        max_orientation_shortfall: 0.0,
+        observer_limited_s: 0.0,
+        peak_disturbance: vec![0.0; n],
         steps,
         wall_time_s: 0.0,
     };
@@ -386,6 +405,19 @@ pub fn simulate_with<E: std::fmt::Display>(
         summary.max_position_error_m = summary.max_position_error_m.max(out.position_error);
         summary.max_orientation_error_rad = summary.max_orientation_error_rad.max(out.orientation_error);
         summary.max_null_space_velocity = summary.max_null_space_velocity.max(out.null_space_velocity);
+        summary.max_position_shortfall = summary.max_position_shortfall.max(out.position_shortfall);
+        summary.max_orientation_shortfall = summary.max_orientation_shortfall.max(out.orientation_shortfall);
+        if out.safety.acted() {
+            summary.safety_active_s += dt;
+        }
+        match out.status {
+            Status::TaskDegraded => summary.task_degraded_s += dt,
+            Status::ObserverLimited => summary.observer_limited_s += dt,
+            _ => {}
+        }
+        for (j, &i) in physical.iter().enumerate() {
+            summary.peak_disturbance[i] = summary.peak_disturbance[i].max(out.disturbance[j].abs());
+        }
         // The physical state from the plant, the virtual joints from the runtime.
         let virtual_state = runtime.virtual_state();
         let row = &mut last.row;

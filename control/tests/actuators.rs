@@ -273,7 +273,7 @@ fn the_plant_clamps_at_the_effort_limit_and_times_it() {
 fn the_scenarios_safety_layer_is_the_runtimes_start_and_a_shell_can_only_tighten_it() {
     use brace_control::runtime::SafetyOptions;
     let s = heavy_lift_with("\n[safety]\nsaturate_effort = true\ntorque_rate_limit = 1000.0\n").unwrap();
-    assert_eq!(s.safety, SafetyOptions { saturate_effort: true, torque_rate_limit: Some(1000.0) });
+    assert_eq!(s.safety, SafetyOptions { saturate_effort: true, torque_rate_limit: Some(1000.0), null_space_saturation: false });
     let rt = runtime(&s, Method::Mke, &[]);
     assert_eq!(rt.options().safety, s.safety);
     let value = |rt: &Runtime, name: &str| rt.value(rt.variables().get(name).unwrap().value_reference).unwrap();

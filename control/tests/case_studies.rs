@@ -5,7 +5,7 @@
 use brace_control::controllers::Method;
 use brace_control::ik::inverse_kinematics;
 use brace_control::scenario::Scenario;
-use brace_control::simulation::{simulate, Summary};
+use brace_control::simulation::{simulate, simulate_with, Summary};
 use brace_control::torque_rate::TORQUE_RATE_LIMIT;
 use brace_control::{forward_kinematics, frame_pose, Data};
 use std::collections::HashMap;
@@ -474,28 +474,128 @@ fn table_2_null_space_gain_loses_the_arm_under_a_payload_model_error() {
     );
 }
 
+/// What every run of heavy-lift-real must give: 13 s finished, no command above an effort limit
+/// at any step (peak |tau| over every step), none changing faster than 1000 N m/s, so the
+/// clamping plant never clamps; no joint past a limit; tracked within `pos` m and `ori` degrees;
+/// `proposed-descent` at or below 0.9 x `mke-damped`.
+fn check_real(name: &str, s: &Scenario, pos: f64, ori: f64) {
+    let results = run_all(s);
+    let effort: Vec<f64> = s.model.joints.iter().map(|j| j.limits.effort).collect();
+    for (m, r) in &results {
+        assert!(r.mean_sum_abs_tau.is_finite() && r.steps == 13_000, "{name} {m}: {r:?}");
+        assert!(r.joint_limit_violations.is_empty(), "{name} {m}: {:?}", r.joint_limit_violations);
+        for (j, (peak, e)) in r.peak_abs_tau.iter().zip(&effort).enumerate() {
+            assert!(peak <= e, "{name} {m}: joint {j} commanded {peak} N m, limit {e}");
+        }
+        assert!(r.torque_limit_violations.is_empty() && r.plant_saturation.is_empty(), "{name} {m}: {:?}", r.torque_limit_violations);
+        assert!(r.max_torque_rate <= TORQUE_RATE_LIMIT && r.torque_rate_steps_over_limit == 0, "{name} {m}: {} N m/s", r.max_torque_rate);
+        assert!(r.max_position_error_m < pos, "{name} {m}: {} m", r.max_position_error_m);
+        assert!(r.max_orientation_error_rad < f64::to_radians(ori), "{name} {m}: {} rad", r.max_orientation_error_rad);
+        assert!(r.task_degraded_s == 0.0, "{name} {m}: the task gave way for {} s", r.task_degraded_s);
+    }
+    assert!(ratio(&results, Method::ProposedDescent) <= 0.9, "{name}: {}", ratio(&results, Method::ProposedDescent));
+}
+
 /// The heavy lift at the Sawyer's rated 4 kg on a plant with the actuators the controller is told
 /// (armature, damping, friction with stiction, torques clamped at the force ranges), with the
-/// scenario's safety layer on: no method commands more than an effort limit or changes a torque
-/// faster than 1000 N m/s at any step, so the plant never clamps; the MKE methods, which
-/// compensate the armature, damping and friction, track to 2 mm and 1 degree, the proposed ones
-/// to 4 mm and 1 degree (docs/method.md, "Actuators").
+/// scenario's torque bounds (met through the null space, then clamped), rate limit and
+/// disturbance observer on: every method within 2 mm and 1 degree (docs/method.md, "Actuators").
 #[test]
 #[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
 fn heavy_lift_real_on_matched_actuators() {
     let s = scenario("heavy-lift-real");
     assert_eq!(s.model.joints[4].armature, 1.0);
     assert!(s.plant_actuation.clamp_effort && s.plant_actuation.friction);
-    assert!(s.safety.saturate_effort && s.safety.torque_rate_limit == Some(1000.0));
-    let results = run_all(&s);
-    for (m, r) in &results {
-        assert!(r.mean_sum_abs_tau.is_finite() && r.steps == 13_000, "{m}: {r:?}");
-        assert!(r.joint_limit_violations.is_empty(), "{m}: {:?}", r.joint_limit_violations);
-        assert!(r.torque_limit_violations.is_empty() && r.plant_saturation.is_empty(), "{m}: {:?}", r.torque_limit_violations);
-        assert!(r.max_torque_rate <= TORQUE_RATE_LIMIT * (1.0 + 1e-9), "{m}: {} N m/s", r.max_torque_rate);
-        let (pos, ori) = if matches!(m, Method::Mke | Method::MkeDamped) { (2e-3, 1.0) } else { (4e-3, 1.0) };
-        assert!(r.max_position_error_m < pos, "{m}: {} m", r.max_position_error_m);
-        assert!(r.max_orientation_error_rad < f64::to_radians(ori), "{m}: {} rad", r.max_orientation_error_rad);
+    assert!(s.safety.saturate_effort && s.safety.null_space_saturation && s.safety.torque_rate_limit == Some(1000.0));
+    assert!(s.observer.gain > 0.0);
+    check_real("matched", &s, 2e-3, 1.0);
+}
+
+/// heavy-lift-real on plants that differ from what the controller is told, in combination:
+/// within 5 mm and 2 degrees, within the limits at every step.
+#[test]
+#[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
+fn heavy_lift_real_on_plants_the_controller_does_not_know() {
+    for (name, plant) in [
+        ("armature 0.8x, friction 2x, damping 3x", "armature_scale = 0.8\nfriction_scale = 2.0\ndamping_scale = 3.0"),
+        ("armature 1.25x, friction 0.5x", "armature_scale = 1.25\nfriction_scale = 0.5"),
+        ("payload 10 % heavier", "wrench_scale = 1.1"),
+    ] {
+        let path = format!("{}/../robots/scenarios/heavy-lift-real.toml", env!("CARGO_MANIFEST_DIR"));
+        let text = std::fs::read_to_string(&path).unwrap().replace("[plant]\n", &format!("[plant]\n{plant}\n"));
+        let s = Scenario::from_str(&text, std::path::Path::new(&path)).unwrap();
+        check_real(name, &s, 5e-3, 2.0);
     }
-    assert!(ratio(&results, Method::ProposedDescent) < 0.9, "{}", ratio(&results, Method::ProposedDescent));
+}
+
+/// The paper's 60 N on the same Sawyer: right_j4 needs about 10.35 sin(q5) N m of its 9 with the
+/// tool down, so from our start (q5 = 0.39) the wrist must pass the band 1.05 < q5 < 2.09 with
+/// right_j4 held on its limit. Every method finishes with every command within the force ranges
+/// and 1000 N m/s, reporting the saturation in `status`. The torque-minimising methods use the
+/// null space to carry the wrist across while the task is kept (far inside TSID's 21.5 mm /
+/// 3.1 degrees), with no joint past a limit, and track within 2 mm and 1 degree over the last
+/// 1.5 s, recorded at every control step. The MKE baselines have no torque objective to steer
+/// the self-motion a held joint forces, so their bounds are met by the clamp alone: the task
+/// gives way, reported as `task_degraded` with its shortfall, by what a clamped computed-torque
+/// controller loses (docs/method.md, "Torque bounds through the redundancy").
+#[test]
+#[cfg_attr(debug_assertions, ignore = "slow in debug builds; scripts/test.sh runs it with --release")]
+fn heavy_lift_overload_degrades_within_the_limits() {
+    let path = format!("{}/../robots/scenarios/heavy-lift-overload.toml", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap().replace("record_rate = 100.0", "record_rate = 1000.0");
+    let s = Scenario::from_str(&text, std::path::Path::new(&path)).unwrap();
+    assert_eq!(s.params.wrench.force.z, 60.0);
+    let effort: Vec<f64> = s.model.joints.iter().map(|j| j.limits.effort).collect();
+    for m in Method::ALL {
+        let mut tail = (0.0f64, 0.0f64);
+        let mut degraded_steps = 0usize;
+        let r = simulate_with(
+            &s,
+            m,
+            |_| {},
+            |rec| {
+                if rec.time >= s.duration - 1.5 {
+                    tail = (tail.0.max(rec.outputs.position_error), tail.1.max(rec.outputs.orientation_error));
+                }
+                degraded_steps += usize::from(rec.outputs.status == brace_control::runtime::Status::TaskDegraded);
+                Ok::<(), String>(())
+            },
+        )
+        .unwrap()
+        .summary;
+        assert!(r.mean_sum_abs_tau.is_finite() && r.steps == 13_000, "{m}: {r:?}");
+        for (j, (peak, e)) in r.peak_abs_tau.iter().zip(&effort).enumerate() {
+            assert!(peak <= e, "{m}: joint {j} commanded {peak} N m, limit {e}");
+        }
+        assert!(r.torque_limit_violations.is_empty() && r.plant_saturation.is_empty(), "{m}: {:?}", r.torque_limit_violations);
+        assert!(r.max_torque_rate <= TORQUE_RATE_LIMIT && r.torque_rate_steps_over_limit == 0, "{m}: {} N m/s", r.max_torque_rate);
+        // The wrist is over its limit for seconds: the safety layer says so.
+        assert!(r.safety_active_s > 1.0, "{m}: {} s", r.safety_active_s);
+        assert!((degraded_steps as f64 * 1e-3 - r.task_degraded_s).abs() < 2e-3, "{m}: {degraded_steps} vs {} s", r.task_degraded_s);
+        if matches!(m, Method::Proposed | Method::ProposedDescent) {
+            assert!(r.joint_limit_violations.is_empty(), "{m}: {:?}", r.joint_limit_violations);
+            assert!(
+                r.max_position_error_m < 2e-3 && r.max_orientation_error_rad < 1f64.to_radians(),
+                "{m}: {} m, {} rad",
+                r.max_position_error_m,
+                r.max_orientation_error_rad
+            );
+            assert!(tail.0 < 2e-3 && tail.1 < 1f64.to_radians(), "{m}: last 1.5 s {tail:?}");
+        } else {
+            // Clamped, as a computed-torque controller would be: the task gives way (reported)
+            // by tens of millimetres, not more.
+            assert!(
+                r.task_degraded_s > 0.5 && r.max_position_shortfall > 0.1,
+                "{m}: {} s, {} m/s^2",
+                r.task_degraded_s,
+                r.max_position_shortfall
+            );
+            assert!(
+                r.max_position_error_m < 0.04 && r.max_orientation_error_rad < 15f64.to_radians(),
+                "{m}: {} m, {} rad",
+                r.max_position_error_m,
+                r.max_orientation_error_rad
+            );
+        }
+    }
 }

@@ -198,9 +198,10 @@ fn simulate_streams_every_row_and_keeps_a_bounded_plot_copy() {
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 152);
     let columns = lines[0].split(',').count();
-    // t; q, qd, tau, tau_R, saturated, rate_limited of the 6 physical joints; 7 scalars;
-    // q_virtual, qd_virtual, virtual_limit_excursion of the 3 virtual joints; status.
-    assert_eq!(columns, 1 + 6 * 6 + 7 + 3 * 3 + 1);
+    // t; q, qd, tau, tau_R, disturbance, saturated, rate_limited of the 6 physical joints; 9
+    // scalars (h ... singularity_damping, the two shortfalls); q_virtual, qd_virtual,
+    // virtual_limit_excursion of the 3 virtual joints; status.
+    assert_eq!(columns, 1 + 7 * 6 + 9 + 3 * 3 + 1);
     assert!(lines[0].starts_with("t,q.joint1,"), "{}", lines[0]);
     assert!(lines.iter().all(|l| l.split(',').count() == columns));
 }

@@ -147,14 +147,14 @@ fn runtime_steps_allocate_nothing() {
     use brace_control::controllers::Method;
     use brace_control::runtime::{ExternalReference, Runtime, RuntimeError, RuntimeOptions, SafetyOptions};
     use brace_control::scenario::Scenario;
-    for file in ["heavy-lift", "blasting-b"] {
+    for file in ["heavy-lift", "blasting-b", "heavy-lift-overload"] {
         let scenario = Scenario::load(format!("{}/../robots/scenarios/{file}.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
         for method in Method::ALL {
             for external in [false, true] {
                 let mut options = RuntimeOptions::new(method);
                 options.external_reference = external;
                 options.external_wrench = external;
-                options.safety = SafetyOptions { saturate_effort: true, torque_rate_limit: Some(1000.0) };
+                options.safety = SafetyOptions { saturate_effort: true, torque_rate_limit: Some(1000.0), null_space_saturation: true };
                 let mut rt = Runtime::new(&scenario.controller_setup(), options).unwrap();
                 let mut q = rt.start_q().to_vec();
                 let qd: Vec<f64> = (0..q.len()).map(|i| 0.01 * i as f64).collect();

@@ -405,7 +405,7 @@ fn safety_layer_is_off_by_default_and_reports_when_it_acts() {
     assert!(!out.safety.acted());
 
     let mut options = RuntimeOptions::new(Method::ProposedDescent);
-    options.safety = SafetyOptions { saturate_effort: true, torque_rate_limit: Some(1000.0) };
+    options.safety = SafetyOptions { saturate_effort: true, torque_rate_limit: Some(1000.0), ..Default::default() };
     let mut safe = Runtime::new(&setup, options).unwrap();
     let mut previous: Option<Vec<f64>> = None;
     let (mut saturated, mut rate_limited) = (0, 0);

@@ -421,6 +421,8 @@ mod tests {
         o.q_virtual.copy_from_slice(&[0.5, -0.5]);
         o.qd_virtual.copy_from_slice(&[0.25, 0.0]);
         o.virtual_limit_excursion[1] = 0.01;
+        o.position_shortfall = 0.125;
+        o.disturbance.copy_from_slice(&[0.5, 0.0, -1.0]);
         o.safety.saturated[1] = true;
         o.safety.rate_limited[0] = true;
         o.safety.rate_limited[2] = true;
@@ -449,7 +451,7 @@ mod tests {
         let z = zenoh_ext::z_serialize(&(
             (-5i64, 9u64, names(&["a", "b\"q", "c"])),
             (vec![1.5f64, -2.25, 1e-300], vec![0.1f64, 0.2, 0.3], 4.0f64, 0.0f64, 1e-9f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64),
-            (vec![0.5f64, -0.5], vec![0.25f64, 0.0], vec![0.0f64, 0.01]),
+            (vec![0.5f64, -0.5], vec![0.25f64, 0.0], vec![0.0f64, 0.01], 0.125f64, 0.0f64, vec![0.5f64, 0.0, -1.0]),
             (names(&["b\"q"]), names(&["a", "c"]), "safety_active".to_string()),
         ));
         assert_eq!(bytes, z.to_bytes().as_ref());

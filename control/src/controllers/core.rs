@@ -186,6 +186,8 @@ impl Core {
         };
         out.tau.copy_from(&self.data.tau);
         out.tau += &self.tau_external;
+        out.jacobian.copy_from(&self.jacobian);
+        out.torque_slope.copy_from(&self.mass);
         // The torque is held for one period while the velocity changes by about qdd T: damping
         // and friction use the mid-period velocity, else light joints with strong damping see an
         // error of D qdd T / M_ii.
@@ -193,13 +195,20 @@ impl Core {
         if self.params.compensate_damping {
             for (i, joint) in model.joints.iter().enumerate() {
                 out.tau[i] += joint.damping * (qd[i] + half * out.qdd[i]);
+                out.torque_slope[(i, i)] += joint.damping * half;
             }
         }
         if self.params.compensate_friction {
             let smoothing = self.params.friction_velocity;
             // Virtual joints have no actuator (Sec. 6.2).
             for (i, joint) in model.joints.iter().enumerate().filter(|(_, j)| !j.is_virtual) {
-                out.tau[i] += smooth_coulomb(joint.friction, qd[i] + half * out.qdd[i], smoothing);
+                let v = qd[i] + half * out.qdd[i];
+                out.tau[i] += smooth_coulomb(joint.friction, v, smoothing);
+                if joint.friction != 0.0 {
+                    // d/dqdd of F tanh(v / v_s): F T / (2 v_s) sech^2(v / v_s).
+                    let t = (v / smoothing).tanh();
+                    out.torque_slope[(i, i)] += joint.friction * half / smoothing * (1.0 - t * t);
+                }
             }
         }
         if let Some(joint) = out.tau.iter().position(|v| !v.is_finite()) {

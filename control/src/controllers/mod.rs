@@ -29,7 +29,7 @@ use crate::payload::PayloadModel;
 use crate::trajectory::TaskReference;
 pub use crate::weighting::LimitSwitch;
 use crate::wrench::{ExternalWrench, TorqueWeight};
-use nalgebra::{DVector, Vector3, Vector6};
+use nalgebra::{DMatrix, DVector, Matrix6xX, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 /// The controllers we ship.
@@ -61,6 +61,15 @@ impl Method {
             Method::Proposed => "proposed",
             Method::ProposedDescent => "proposed-descent",
         }
+    }
+
+    /// Whether the method's null-space law descends the torque cost (eqs. 17-18): the proposed
+    /// methods. Only they steer the self-motion that a joint held on a torque bound forces
+    /// towards postures where the load fits; the runtime meets the bounds through the null
+    /// space for them and by the exact clamp alone for the MKE baselines (docs/method.md,
+    /// "Torque bounds through the redundancy").
+    pub fn minimises_torque(self) -> bool {
+        matches!(self, Method::Proposed | Method::ProposedDescent)
     }
 }
 
@@ -367,6 +376,12 @@ pub struct ControlOutput {
     pub min_singular_value: f64,
     /// DLS damping applied to `J^+` (eq. 7).
     pub singularity_damping: f64,
+    /// The task Jacobian `J` of this step (6 x n).
+    pub jacobian: Matrix6xX<f64>,
+    /// `d tau / d qdd` of this step's torque (n x n): `M` with the armature, plus on the diagonal
+    /// `D T/2` and the smoothed friction's slope when they are compensated
+    /// ([`crate::saturation`] moves the torque along it).
+    pub torque_slope: DMatrix<f64>,
 }
 
 impl ControlOutput {
@@ -382,6 +397,8 @@ impl ControlOutput {
             null_space_velocity: 0.0,
             min_singular_value: 0.0,
             singularity_damping: 0.0,
+            jacobian: Matrix6xX::zeros(n),
+            torque_slope: DMatrix::zeros(n, n),
         }
     }
 }

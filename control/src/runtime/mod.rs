@@ -75,7 +75,9 @@ pub use virtual_joints::VirtualJointState;
 
 use crate::controllers::{make_controller, ControlError, ControlOutput, Controller, ControllerParams, Method};
 use crate::model::{JointKind, Model};
+use crate::observer::{ObserverOptions, ObserverState};
 use crate::plant::Integrator;
+use crate::saturation::NullSpaceSaturation;
 use crate::scenario::ControllerSetup;
 use crate::trajectory::{TaskReference, Trajectory};
 use declare::StartValues;
@@ -97,12 +99,22 @@ pub struct RuntimeOptions {
     /// Safety layer, off by default; merged with the setup's (the stricter of the two) and then
     /// with the `safety.*` overrides.
     pub safety: SafetyOptions,
+    /// The disturbance observer: the setup's, then the `observer_*` overrides (what is given
+    /// here is replaced by the setup's).
+    pub observer: ObserverOptions,
 }
 
 impl RuntimeOptions {
     /// `method` with the scenario's parameters, trajectory and wrench, safety off.
     pub fn new(method: Method) -> Self {
-        Self { method, overrides: Vec::new(), external_reference: false, external_wrench: false, safety: SafetyOptions::default() }
+        Self {
+            method,
+            overrides: Vec::new(),
+            external_reference: false,
+            external_wrench: false,
+            safety: SafetyOptions::default(),
+            observer: ObserverOptions::default(),
+        }
     }
 }
 
@@ -134,6 +146,19 @@ pub struct Runtime {
     /// Scratch of the virtual joints for atomic advances.
     virtual_scratch: VirtualJointState,
     control_out: ControlOutput,
+    /// Workspace of the null-space saturation and its bounds: every joint (virtual ones
+    /// unbounded) and the physical joints.
+    saturation: NullSpaceSaturation,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    physical_lower: Vec<f64>,
+    physical_upper: Vec<f64>,
+    /// `r_max` per physical joint ([`crate::observer`]).
+    observer_bound: Vec<f64>,
+    /// `tau_c - u` of the current answer, per physical joint: what the observer commits.
+    observer_gap: Vec<f64>,
+    /// What the last clamp changed, per joint (every joint; zero on virtual ones).
+    clamp_change: Vec<f64>,
     /// The controller holds an uncommitted answer at `state.outputs_time`.
     pending: bool,
     /// What [`Runtime::step`] puts back when its step fails.
@@ -158,7 +183,7 @@ impl Runtime {
     /// through the variable table.
     pub fn new(setup: &ControllerSetup, options: RuntimeOptions) -> Result<Runtime, RuntimeError> {
         // The scenario's safety layer, tightened by the caller's; `safety.*` overrides set it.
-        let options = RuntimeOptions { safety: options.safety.stricter(setup.safety), ..options };
+        let options = RuntimeOptions { safety: options.safety.stricter(setup.safety), observer: setup.observer, ..options };
         let robot = &setup.model;
         let n = robot.nv();
         let physical = robot.physical_joints();
@@ -210,6 +235,11 @@ impl Runtime {
                 source: ControlError::BadParameter { field: "payload_model", problem: e.to_string() },
             })?;
         params.carried_weight = carried_weight;
+        let effort: Vec<f64> = physical.iter().map(|&i| robot.joints[i].limits.effort).collect();
+        if let Some((field, problem)) = options.observer.problem(&physical_names, &effort) {
+            return Err(RuntimeError::BadParameter { name: field.into(), source: ControlError::BadParameter { field, problem } });
+        }
+        let observer_bound: Vec<f64> = effort.iter().map(|e| options.observer.limit * e).collect();
         let controller = make_controller(options.method, &model, params).map_err(|e| RuntimeError::Setup(e.to_string()))?;
         let variables = table(controller.params(), &options);
         let kinds = variables.iter().map(|v| (v.kind, v.ty)).collect();
@@ -229,10 +259,11 @@ impl Runtime {
             time: 0.0,
             steps: 0,
             outputs: RuntimeOutputs::new(np, virtual_index.len()),
+            observer: ObserverState::new(n, np),
             outputs_valid: false,
             outputs_time: 0.0,
         };
-        let effort = physical.iter().map(|&i| model.joints[i].limits.effort).collect();
+
         // Built here, outside the hot path: buffers with the sizes of this controller's memory.
         let undo = StepUndo { state: start.clone(), controller: controller.memory(), qdd: vec![0.0; n], pending: false };
         let mut runtime = Runtime {
@@ -250,6 +281,14 @@ impl Runtime {
             start,
             reference_checked: None,
             control_out: ControlOutput::new(n),
+            saturation: NullSpaceSaturation::new(n),
+            lower: vec![f64::NEG_INFINITY; n],
+            upper: vec![f64::INFINITY; n],
+            physical_lower: vec![0.0; np],
+            physical_upper: vec![0.0; np],
+            observer_bound,
+            observer_gap: vec![0.0; np],
+            clamp_change: vec![0.0; n],
             pending: false,
             undo,
             start_q,

@@ -16,6 +16,11 @@ pub enum Status {
     SafetyActive,
     /// The last computation failed; there is no torque.
     Failed,
+    /// The torque bounds left part of the task acceleration unmet this step (the orientation
+    /// gives way first, then the position; `position_shortfall`, `orientation_shortfall`).
+    TaskDegraded,
+    /// A disturbance observer estimate is at its bound this step (the task is held otherwise).
+    ObserverLimited,
 }
 
 impl Status {
@@ -25,14 +30,19 @@ impl Status {
             Status::Ok => 1.0,
             Status::SafetyActive => 2.0,
             Status::Failed => 3.0,
+            Status::TaskDegraded => 4.0,
+            Status::ObserverLimited => 5.0,
         }
     }
 
-    /// The status of an item number of the `status` enumeration; anything but 1 or 2 is `Failed`.
+    /// The status of an item number of the `status` enumeration; anything but 1, 2, 4 or 5 is
+    /// `Failed`.
     pub fn from_value(value: f64) -> Status {
         match value {
             1.0 => Status::Ok,
             2.0 => Status::SafetyActive,
+            4.0 => Status::TaskDegraded,
+            5.0 => Status::ObserverLimited,
             _ => Status::Failed,
         }
     }
@@ -76,9 +86,16 @@ pub struct RuntimeOutputs {
     pub qd_virtual: Vec<f64>,
     /// Amount each virtual joint is past its limit now (rad; 0 within).
     pub virtual_limit_excursion: Vec<f64>,
+    /// Linear task acceleration given up to the torque bounds (m/s^2).
+    pub position_shortfall: f64,
+    /// Angular task acceleration given up to the torque bounds (rad/s^2).
+    pub orientation_shortfall: f64,
+    /// The disturbance observer's estimate `r` of the unmodelled torque, physical joints (N m or
+    /// N; the command holds `-r`; zero while the observer is off).
+    pub disturbance: Vec<f64>,
     /// What the safety layer changed this step.
     pub safety: SafetyReport,
-    /// Ok, safety active or failed.
+    /// Ok, safety active, failed, task degraded or observer limited.
     pub status: Status,
 }
 
@@ -98,6 +115,9 @@ impl RuntimeOutputs {
             q_virtual: vec![0.0; virtual_joints],
             qd_virtual: vec![0.0; virtual_joints],
             virtual_limit_excursion: vec![0.0; virtual_joints],
+            position_shortfall: 0.0,
+            orientation_shortfall: 0.0,
+            disturbance: vec![0.0; physical],
             safety: SafetyReport::new(physical),
             status: Status::Ok,
         }
@@ -117,6 +137,9 @@ impl RuntimeOutputs {
         self.q_virtual.copy_from_slice(&other.q_virtual);
         self.qd_virtual.copy_from_slice(&other.qd_virtual);
         self.virtual_limit_excursion.copy_from_slice(&other.virtual_limit_excursion);
+        self.position_shortfall = other.position_shortfall;
+        self.orientation_shortfall = other.orientation_shortfall;
+        self.disturbance.copy_from_slice(&other.disturbance);
         self.safety.saturated.copy_from_slice(&other.safety.saturated);
         self.safety.rate_limited.copy_from_slice(&other.safety.rate_limited);
         self.status = other.status;

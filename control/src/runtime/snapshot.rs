@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 /// Version of [`RuntimeSnapshot`]'s layout.
 /// 3: the run state as one value ([`RunState`]).
-pub const SNAPSHOT_VERSION: u32 = 3;
+pub const SNAPSHOT_VERSION: u32 = 4;
 const SNAPSHOT_MAGIC: &[u8; 8] = b"BRACERT\0";
 /// The largest snapshot `from_bytes` reads.
 pub const SNAPSHOT_MAX_BYTES: usize = 16 << 20;

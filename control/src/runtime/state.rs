@@ -9,6 +9,7 @@ use super::inputs::ExternalReference;
 use super::outputs::RuntimeOutputs;
 use super::virtual_joints::VirtualJointState;
 use crate::controllers::ControllerMemory;
+use crate::observer::ObserverState;
 use serde::{Deserialize, Serialize};
 
 /// What the runtime changes as it runs, sized once.
@@ -35,6 +36,8 @@ pub struct RunState {
     pub steps: u64,
     /// The last outputs (what a shell shows until an input changes).
     pub outputs: RuntimeOutputs,
+    /// The disturbance observer's memory.
+    pub observer: ObserverState,
     /// Whether `outputs` answer the current inputs at `outputs_time`.
     pub outputs_valid: bool,
     /// The time of `outputs`.
@@ -55,6 +58,7 @@ impl RunState {
             time,
             steps,
             outputs,
+            observer,
             outputs_valid,
             outputs_time,
         } = self;
@@ -68,6 +72,7 @@ impl RunState {
         *time = other.time;
         *steps = other.steps;
         outputs.copy_from(&other.outputs);
+        observer.copy_from(&other.observer);
         *outputs_valid = other.outputs_valid;
         *outputs_time = other.outputs_time;
     }
@@ -92,9 +97,13 @@ impl RunState {
             ("outputs.virtual_limit_excursion", o.virtual_limit_excursion.len(), l.virtual_limit_excursion.len()),
             ("outputs.safety.saturated", o.safety.saturated.len(), l.safety.saturated.len()),
             ("outputs.safety.rate_limited", o.safety.rate_limited.len(), l.safety.rate_limited.len()),
+            ("outputs.disturbance", o.disturbance.len(), l.disturbance.len()),
         ];
         if let Some((field, got, want)) = sizes.iter().find(|(_, got, want)| got != want) {
             return Some(format!("{field} has {got} entries, this robot needs {want}"));
+        }
+        if let Err(problem) = self.observer.fits(like.q.len(), like.previous_tau.len()) {
+            return Some(problem.to_string());
         }
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         let numbers: [(&str, bool); 10] = [
@@ -105,13 +114,13 @@ impl RunState {
             ("previous_tau", finite(&self.previous_tau) && self.previous_tau_time.is_none_or(f64::is_finite)),
             ("time", self.time.is_finite()),
             ("outputs_time", self.outputs_time.is_finite()),
-            ("outputs.tau", finite(&o.tau) && finite(&o.tau_external)),
+            ("outputs.tau", finite(&o.tau) && finite(&o.tau_external) && finite(&o.disturbance)),
             (
                 "outputs",
                 [o.torque_cost, o.sum_abs_tau, o.position_error, o.orientation_error, o.null_space_velocity, o.min_singular_value]
                     .iter()
                     .all(|x| x.is_finite())
-                    && o.singularity_damping.is_finite(),
+                    && [o.singularity_damping, o.position_shortfall, o.orientation_shortfall].iter().all(|x| x.is_finite()),
             ),
             ("outputs.virtual", finite(&o.q_virtual) && finite(&o.qd_virtual) && finite(&o.virtual_limit_excursion)),
         ];

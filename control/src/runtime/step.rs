@@ -5,7 +5,12 @@ use super::error::RuntimeError;
 use super::outputs::{RuntimeOutputs, Status};
 use super::{safety, virtual_joints, Runtime, MAX_SUB_STEPS};
 use crate::controllers::ControlInput;
-use nalgebra::Vector3;
+use crate::observer;
+use nalgebra::{Vector3, Vector6};
+
+/// A shortfall above this (m/s^2 or rad/s^2) makes the status `task_degraded`; below it the task
+/// counts as kept (rounding, and the damping of directions that are nearly lost).
+pub const SHORTFALL_TOLERANCE: f64 = 1e-6;
 
 impl Runtime {
     /// The last outputs computed (or restored), whether or not they still answer the inputs.
@@ -73,14 +78,71 @@ impl Runtime {
         }
         let input = ControlInput { time, q: &s.q, qd: &s.qd, reference: &reference };
         self.controller.compute(&self.model, &input, &mut self.control_out).map_err(|source| RuntimeError::Control { time, source })?;
-        let out = &self.control_out;
+        let out = &mut self.control_out;
+        let previous = s.previous_tau_time.map(|t| (s.previous_tau.as_slice(), time - t));
+        // The observer's estimate from the plant's answer to the torque committed last; the
+        // command then holds -r, before the bounds (which may move it onto other joints).
+        let observer_limited = observer::estimate(
+            &self.options.observer,
+            &s.observer,
+            &s.qd,
+            previous.map_or(0.0, |(_, dt)| dt),
+            &out.torque_slope,
+            &self.physical,
+            &self.observer_bound,
+            &mut s.outputs.disturbance,
+        );
+        for (k, &i) in self.physical.iter().enumerate() {
+            out.tau[i] -= s.outputs.disturbance[k];
+        }
+        let safety_options = &self.options.safety;
+        let mut shortfall = Vector6::zeros();
+        let through_null_space = safety_options.null_space_saturation && self.options.method.minimises_torque();
+        if through_null_space {
+            safety::bounds(safety_options, &self.effort, previous, &mut self.physical_lower, &mut self.physical_upper);
+            for (k, &i) in self.physical.iter().enumerate() {
+                self.lower[i] = self.physical_lower[k];
+                self.upper[i] = self.physical_upper[k];
+            }
+            shortfall = self
+                .saturation
+                .apply(&out.jacobian, &out.torque_slope, &self.lower, &self.upper, out.tau.as_mut_slice(), out.qdd.as_mut_slice())
+                .shortfall;
+        }
         let o = &mut s.outputs;
         for (k, &i) in self.physical.iter().enumerate() {
             o.tau[k] = out.tau[i];
             o.tau_external[k] = out.tau_external[i];
         }
-        let previous = s.previous_tau_time.map(|t| (s.previous_tau.as_slice(), time - t));
-        safety::apply(&self.options.safety, &self.effort, previous, &mut o.tau, &mut o.safety);
+        safety::apply(safety_options, &self.effort, previous, &mut o.tau, &mut o.safety);
+        if through_null_space {
+            // A joint held on a bound counts as changed by the layer, whichever bound it was.
+            for (k, &i) in self.physical.iter().enumerate() {
+                if self.saturation.held(i) {
+                    let e = self.effort[k];
+                    if safety_options.saturate_effort && e.is_finite() && o.tau[k].abs() == e {
+                        o.safety.saturated[k] = true;
+                    } else {
+                        o.safety.rate_limited[k] = true;
+                    }
+                }
+            }
+        }
+        // What the model's torque for the commanded qdd was and what is sent differ by this.
+        for (k, &i) in self.physical.iter().enumerate() {
+            self.observer_gap[k] = out.tau[i] + o.disturbance[k] - o.tau[k];
+        }
+        // What the last clamp (all of the bounds' work for the MKE methods, a rounding's worth
+        // after the null-space saturation) takes from the task acceleration.
+        if o.safety.acted() {
+            self.clamp_change.fill(0.0);
+            for (k, &i) in self.physical.iter().enumerate() {
+                self.clamp_change[i] = o.tau[k] - out.tau[i];
+            }
+            shortfall += self.saturation.clamp_shortfall(&out.jacobian, &out.torque_slope, &self.clamp_change);
+        }
+        o.position_shortfall = shortfall.fixed_rows::<3>(0).norm();
+        o.orientation_shortfall = shortfall.fixed_rows::<3>(3).norm();
         o.sum_abs_tau = o.tau.iter().map(|t| t.abs()).sum();
         o.torque_cost = out.torque_cost;
         o.position_error = out.position_error;
@@ -88,7 +150,15 @@ impl Runtime {
         o.null_space_velocity = out.null_space_velocity;
         o.min_singular_value = out.min_singular_value;
         o.singularity_damping = out.singularity_damping;
-        o.status = if o.safety.acted() { Status::SafetyActive } else { Status::Ok };
+        o.status = if o.position_shortfall > SHORTFALL_TOLERANCE || o.orientation_shortfall > SHORTFALL_TOLERANCE {
+            Status::TaskDegraded
+        } else if observer_limited {
+            Status::ObserverLimited
+        } else if o.safety.acted() {
+            Status::SafetyActive
+        } else {
+            Status::Ok
+        };
         self.fill_virtual_outputs();
         Ok(())
     }
@@ -137,6 +207,12 @@ impl Runtime {
         s.virtual_joints.copy_from(&self.virtual_scratch);
         s.previous_tau.copy_from_slice(&s.outputs.tau);
         s.previous_tau_time = Some(time);
+        let observer = &mut s.observer;
+        observer.estimate.copy_from_slice(&s.outputs.disturbance);
+        observer.previous_qd.copy_from_slice(&s.qd);
+        observer.previous_qdd.copy_from_slice(self.control_out.qdd.as_slice());
+        observer.previous_gap.copy_from_slice(&self.observer_gap);
+        observer.has_previous = true;
         s.outputs_valid = false;
         s.time = time + h;
         s.steps += 1;

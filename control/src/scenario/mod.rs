@@ -23,6 +23,7 @@ pub use spec::{
 use crate::controllers::ControllerParams;
 use crate::limits;
 use crate::model::Model;
+use crate::observer::ObserverOptions;
 use crate::payload::PayloadBody;
 use crate::plant::{Integrator, PlantActuation};
 use crate::runtime::SafetyOptions;
@@ -97,6 +98,8 @@ pub struct Scenario {
     pub params: ControllerParams,
     /// The safety layer the controllers start with (`[safety]`).
     pub safety: SafetyOptions,
+    /// The disturbance observer the controllers start with (`[observer]`; off when absent).
+    pub observer: ObserverOptions,
     /// Task trajectory.
     pub trajectory: Trajectory,
     /// Start configuration.
@@ -236,6 +239,21 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
             Some(r) => Some(f.at_least("safety.torque_rate_limit", r, 0.0, true)?),
             None => None,
         },
+        null_space_saturation: spec.safety.null_space_saturation,
+    };
+    let observer = match &spec.observer {
+        None => ObserverOptions::default(),
+        Some(o) => {
+            let options = ObserverOptions { gain: f.at_least("observer.gain", o.gain, 0.0, true)?, limit: o.limit };
+            let physical = model.physical_joints();
+            let names: Vec<String> = physical.iter().map(|&i| model.joints[i].name.clone()).collect();
+            let effort: Vec<f64> = physical.iter().map(|&i| model.joints[i].limits.effort).collect();
+            if let Some((field, problem)) = options.problem(&names, &effort) {
+                let key = if field == "observer_limit" { "observer.limit" } else { "observer.gain" };
+                return Err(f.error(key, problem));
+            }
+            options
+        }
     };
     let q0 = task::start_configuration(f, &model, &spec.start)?;
     let trajectory = task::trajectory(f, &model, &q0, &spec.waypoints, t.duration)?;
@@ -253,6 +271,7 @@ fn resolve(spec: ScenarioFile, path: &Path, dir: &Path) -> Result<Scenario, Scen
         controller_model: carriers.controller_model,
         params,
         safety,
+        observer,
         trajectory,
         q0,
         duration: t.duration,

@@ -3,6 +3,7 @@
 use super::Scenario;
 use crate::controllers::ControllerParams;
 use crate::model::Model;
+use crate::observer::ObserverOptions;
 use crate::payload::PayloadBody;
 use crate::plant::Integrator;
 use crate::runtime::SafetyOptions;
@@ -29,6 +30,8 @@ pub struct ControllerSetup {
     /// [`crate::runtime::RuntimeOptions::safety`], the stricter of the two
     /// ([`crate::runtime::SafetyOptions::stricter`]).
     pub safety: SafetyOptions,
+    /// The disturbance observer the runtime starts with (the `observer_*` parameters change it).
+    pub observer: ObserverOptions,
     /// Task trajectory.
     pub trajectory: Trajectory,
     /// Start configuration, every joint (virtual ones included).
@@ -53,6 +56,7 @@ impl Scenario {
             payload: self.payload,
             params: self.params.clone(),
             safety: self.safety,
+            observer: self.observer,
             trajectory: self.trajectory.clone(),
             q0: self.q0.clone(),
             control_rate: self.control_rate,

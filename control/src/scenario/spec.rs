@@ -213,6 +213,20 @@ pub struct SafetySpec {
     /// Largest torque change per second per joint (N m/s, > 0), e.g. 1000 as libfranka allows.
     #[serde(default)]
     pub torque_rate_limit: Option<f64>,
+    /// Meet those bounds through the redundancy first: a joint that would pass one is held on it
+    /// and the others take its share through the task's null space (docs/method.md).
+    #[serde(default)]
+    pub null_space_saturation: bool,
+}
+
+/// `[observer]`: the disturbance observer of the unmodelled joint torque ([`crate::observer`]).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObserverSpec {
+    /// Its bandwidth `K_O` (1/s, > 0).
+    pub gain: f64,
+    /// Its bound, a fraction of each joint's effort limit, in (0, 1].
+    pub limit: f64,
 }
 
 /// `[timing]`.
@@ -268,6 +282,9 @@ pub struct ScenarioFile {
     /// The safety layer (optional; off when absent).
     #[serde(default)]
     pub safety: SafetySpec,
+    /// The disturbance observer (optional; off when absent).
+    #[serde(default)]
+    pub observer: Option<ObserverSpec>,
 }
 
 /// `wrench.axes`: the base's axes, or those of a frame named in the file (checked on resolving).

@@ -254,7 +254,7 @@ impl Declaration {
 /// The items of the `method` enumeration, spelled as on the command line.
 pub const METHOD_ITEMS: &[&str] = &["mke", "mke-damped", "proposed", "proposed-descent"];
 /// The items of the `status` enumeration.
-pub const STATUS_ITEMS: &[&str] = &["ok", "safety_active", "failed"];
+pub const STATUS_ITEMS: &[&str] = &["ok", "safety_active", "failed", "task_degraded", "observer_limited"];
 /// The items of the `limit_switch` enumeration, in the order of [`LimitSwitch::NAMES`].
 pub const LIMIT_SWITCH_ITEMS: &[&str] = &[LimitSwitch::NAMES[0].0, LimitSwitch::NAMES[1].0];
 /// The items of the `payload_model` enumeration, in the order of [`PayloadModel::NAMES`].

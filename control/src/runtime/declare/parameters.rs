@@ -3,6 +3,7 @@
 use super::*;
 use crate::actuators::{FRICTION_VELOCITY_RANGE, MAX_ARMATURE, MAX_DAMPING, MAX_EFFORT, MAX_FRICTION};
 use crate::controllers::{LimitGuard, LimitSwitch};
+use crate::observer::MAX_OBSERVER_GAIN;
 use crate::runtime::safety::SafetyOptions;
 use crate::wrench::TorqueWeight;
 
@@ -330,11 +331,41 @@ pub static PARAMETERS: &[Declaration] = &[
         |_, o, _| flag(o.external_wrench),
         |_, o, _, _, v| o.external_wrench = v != 0.0,
     ),
+    parameter(
+        "observer_gain",
+        Extent::Scalar,
+        VariableType::Real,
+        Unit::Fixed("1/s"),
+        Variability::Fixed,
+        (0.0, MAX_OBSERVER_GAIN),
+        ALL,
+        "bandwidth K_O of the disturbance observer of the unmodelled joint torque (0 = off; docs/method.md)",
+        |_, o, _| o.observer.gain,
+        |_, o, _, _, v| o.observer.gain = v,
+    ),
+    parameter(
+        "observer_limit",
+        Extent::Scalar,
+        VariableType::Real,
+        Unit::None,
+        Variability::Fixed,
+        (0.0, 1.0),
+        ALL,
+        "bound of each observer estimate, a fraction of its joint's effort limit (reported in status)",
+        |_, o, _| o.observer.limit,
+        |_, o, _, _, v| o.observer.limit = v,
+    ),
     switch(
         "safety.saturate_effort",
         "saturate each torque to its effort limit (reported in status)",
         |_, o, _| flag(o.safety.saturate_effort),
         |_, o, _, _, v| o.safety.saturate_effort = v != 0.0,
+    ),
+    switch(
+        "safety.null_space_saturation",
+        "meet the effort and rate bounds through the redundancy before the exact clamp: a joint that would pass one is held on it, the others take its share through the task's null space; the orientation gives way first, then the position",
+        |_, o, _| flag(o.safety.null_space_saturation),
+        |_, o, _, _, v| o.safety.null_space_saturation = v != 0.0,
     ),
     parameter(
         "safety.torque_rate_limit",
