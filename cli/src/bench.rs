@@ -3,6 +3,13 @@
 //! Method: inputs are made before timing; each kernel runs in batches sized to about 2 ms after a
 //! warm-up, and the median over the batches of (batch time / batch size) is reported. An empty
 //! loop over the same inputs is timed the same way as a floor (`empty_ns`).
+//!
+//! With `--scenario`, every control step of a closed-loop run of each method on the scenario's
+//! built-in plant is timed on its own (the runtime's answer and commit, the plant excluded):
+//! median, 99.9th percentile and maximum, and the same with the null-space saturation and the
+//! observer off as the baseline of the same run. The run is repeated (it is deterministic: the
+//! same steps with the same inputs) and each step counts with its fastest repetition, so a step
+//! is slow in the figures only if its computation is, not because the OS preempted it once.
 
 use crate::outln;
 use crate::output::{self, Failure};
@@ -34,6 +41,73 @@ pub struct BenchArgs {
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
+    /// Also time every control step of a closed-loop run of this scenario (TOML), each method.
+    #[arg(long, value_name = "SCENARIO")]
+    scenario: Option<PathBuf>,
+}
+
+/// Repetitions of a closed-loop run; each step's time is its fastest.
+const LOOP_REPEATS: usize = 9;
+
+/// Median, 99.9th percentile and maximum (ns) over every control step of a closed-loop run of
+/// `method` on `scenario`'s built-in plant, with `overrides`, each step's fastest of
+/// [`LOOP_REPEATS`] identical runs; only the runtime's calls are timed.
+fn closed_loop_step_ns(
+    scenario: &brace_control::scenario::Scenario,
+    method: Method,
+    overrides: &[(&str, f64)],
+) -> Result<[f64; 3], String> {
+    let mut best: Vec<f64> = Vec::new();
+    for _ in 0..LOOP_REPEATS {
+        let times = closed_loop_run_ns(scenario, method, overrides)?;
+        if best.is_empty() {
+            best = times;
+        } else {
+            best.iter_mut().zip(times).for_each(|(b, t)| *b = b.min(t));
+        }
+    }
+    best.sort_by(f64::total_cmp);
+    let at = |p: f64| best[((p * (best.len() - 1) as f64).round() as usize).min(best.len() - 1)];
+    Ok([at(0.5), at(0.999), best[best.len() - 1]])
+}
+
+/// The time (ns) of each control step of one closed-loop run.
+fn closed_loop_run_ns(scenario: &brace_control::scenario::Scenario, method: Method, overrides: &[(&str, f64)]) -> Result<Vec<f64>, String> {
+    use brace_control::plant::Plant;
+    use brace_control::runtime::{Runtime, RuntimeOptions};
+    let mut options = RuntimeOptions::new(method);
+    options.overrides = overrides.iter().map(|(k, v)| (k.to_string(), *v)).collect();
+    let mut runtime = Runtime::new(&scenario.controller_setup(), options).map_err(|e| e.to_string())?;
+    let n = scenario.model.nv();
+    let zeros = vec![0.0; n];
+    let plant_model = &scenario.plant_model;
+    let mut plant = Plant::new(plant_model, &scenario.q0, &zeros, scenario.plant_wrench, scenario.integrator, scenario.plant_rate)
+        .map_err(|e| e.to_string())?
+        .with_actuation(scenario.plant_actuation)
+        .map_err(str::to_string)?;
+    let physical = runtime.physical_indices().to_vec();
+    let dt = 1.0 / scenario.control_rate;
+    let steps = (scenario.duration * scenario.control_rate).round() as usize;
+    let (mut q, mut qd) = (vec![0.0; physical.len()], vec![0.0; physical.len()]);
+    let mut tau = nalgebra::DVector::zeros(n);
+    let mut times = Vec::with_capacity(steps);
+    for k in 0..steps {
+        let time = k as f64 * dt;
+        for (j, &i) in physical.iter().enumerate() {
+            q[j] = plant.q[i];
+            qd[j] = plant.qd[i];
+        }
+        let start = Instant::now();
+        runtime.set_state(black_box(&q), &qd).map_err(|e| e.to_string())?;
+        let out = runtime.outputs(time).map_err(|e| format!("step {k}: {e}"))?;
+        for (j, &i) in physical.iter().enumerate() {
+            tau[i] = out.tau[j];
+        }
+        runtime.advance(time, dt).map_err(|e| e.to_string())?;
+        times.push(start.elapsed().as_secs_f64() * 1e9);
+        plant.advance(plant_model, &tau, dt).map_err(|e| e.to_string())?;
+    }
+    Ok(times)
 }
 
 /// Median ns per call of `f`, cycling through `states` inputs.
@@ -63,7 +137,7 @@ fn time_per_call(batches: usize, mut f: impl FnMut(usize)) -> f64 {
 pub fn run(args: &BenchArgs) -> Result<(), Failure> {
     let default_robot = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/sawyer.urdf"));
     let robot_args = RobotArgs {
-        robot: args.robot.clone().unwrap_or(default_robot),
+        robot: Some(args.robot.clone().unwrap_or(default_robot)),
         base: args.base.clone().or_else(|| args.robot.is_none().then(|| "right_arm_base_link".into())),
         tip: args.tip.clone().or_else(|| args.robot.is_none().then(|| "right_hand".into())),
         gravity: "0,0,-9.81".into(),
@@ -129,7 +203,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
     };
     let proposed_step_ns = step_ns(Method::Proposed)?;
     let mke_step_ns = step_ns(Method::Mke)?;
-    let results = [
+    let mut results = vec![
         ("fk_jacobian_ns", fk_jacobian_ns),
         ("rnea_ns", rnea_ns),
         ("crba_ns", crba_ns),
@@ -138,6 +212,21 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
         ("mke_step_ns", mke_step_ns),
         ("empty_ns", empty_ns),
     ];
+    let mut closed_loop: Vec<(String, f64)> = Vec::new();
+    if let Some(path) = &args.scenario {
+        let scenario = brace_control::scenario::Scenario::load(path).map_err(|e| e.to_string())?;
+        let baseline = [("safety.null_space_saturation", 0.0), ("observer_gain", 0.0)];
+        for method in Method::ALL {
+            for (suffix, overrides) in [("", &[][..]), ("_baseline", &baseline[..])] {
+                let [median, p999, max] = closed_loop_step_ns(&scenario, method, overrides)?;
+                let key = method.name().replace('-', "_");
+                closed_loop.push((format!("{key}{suffix}_loop_median_ns"), median));
+                closed_loop.push((format!("{key}{suffix}_loop_p999_ns"), p999));
+                closed_loop.push((format!("{key}{suffix}_loop_max_ns"), max));
+            }
+        }
+    }
+    let results: Vec<(&str, f64)> = results.drain(..).chain(closed_loop.iter().map(|(k, v)| (k.as_str(), *v))).collect();
     let mut text = String::new();
     if args.json {
         let object: serde_json::Map<String, serde_json::Value> =
@@ -146,7 +235,7 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
     } else {
         outln!(text, "robot '{}', {} joints; median ns per call over {} batches", model.name, n, args.batches);
         for (k, v) in results {
-            outln!(text, "{k:<16} {v:>10.1}");
+            outln!(text, "{k:<36} {v:>10.1}");
         }
     }
     output::print(&text)

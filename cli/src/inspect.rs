@@ -16,6 +16,11 @@ use std::path::{Path, PathBuf};
 pub struct InspectArgs {
     #[command(flatten)]
     robot: RobotArgs,
+    /// A scenario instead of --robot/--base/--tip: its controller's model (robot, base, task
+    /// frame as the tip) with the scenario's `[actuators]` applied, so the mass matrix holds the
+    /// armature and `rnea` the armature's torque, as the controller computes them.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["robot", "base", "tip"])]
+    scenario: Option<PathBuf>,
     /// Joint positions (rad or m), comma-separated; default all zero.
     #[arg(long, allow_hyphen_values = true, conflicts_with = "states")]
     q: Option<String>,
@@ -204,7 +209,14 @@ fn json_of<T: Serialize>(value: &T) -> Result<String, String> {
 
 /// Runs `brace inspect`.
 pub fn run(args: &InspectArgs) -> Result<(), Failure> {
-    let model = args.robot.load()?;
+    let (model, source) = match &args.scenario {
+        Some(file) => {
+            let scenario = brace_control::scenario::Scenario::load(file).map_err(|e| e.to_string())?;
+            let gravity = parse_vector("--gravity", &args.robot.gravity, Some(3))?;
+            (scenario.model.with_gravity(Vector3::new(gravity[0], gravity[1], gravity[2])), file.clone())
+        }
+        None => (args.robot.load()?, args.robot.robot.clone().unwrap_or_default()),
+    };
     for w in &model.warnings {
         output::warn(w);
     }
@@ -233,7 +245,7 @@ pub fn run(args: &InspectArgs) -> Result<(), Failure> {
             })?;
             out.put(if count == 0 { "]\n" } else { "\n]\n" })?;
         } else {
-            out.put(&model_text(&model, &args.robot.robot))?;
+            out.put(&model_text(&model, &source))?;
             for_each_state(path, |i, s| {
                 let state = state_from_file(&model, &mut data, path, i, s, false)?;
                 out.put(&format!("\nstate {i}\n{}", state_text(&model, &state)))
@@ -260,7 +272,7 @@ pub fn run(args: &InspectArgs) -> Result<(), Failure> {
     if args.json {
         output::print(&format!("{}\n", json_of(&state)?))
     } else {
-        output::print(&format!("{}\n{}", model_text(&model, &args.robot.robot), state_text(&model, &state)))
+        output::print(&format!("{}\n{}", model_text(&model, &source), state_text(&model, &state)))
     }
 }
 
@@ -281,7 +293,7 @@ fn model_text(model: &Model, path: &std::path::Path) -> String {
     );
     outln!(
         out,
-        "{:>2}  {:<16} {:<10} {:>10} {:>10} {:>9} {:>9} {:>8} {:>9}",
+        "{:>2}  {:<16} {:<10} {:>10} {:>10} {:>9} {:>9} {:>8} {:>8} {:>8} {:>9}",
         "#",
         "joint",
         "type",
@@ -290,6 +302,8 @@ fn model_text(model: &Model, path: &std::path::Path) -> String {
         "vel",
         "effort",
         "damping",
+        "friction",
+        "armature",
         "mass kg"
     );
     for (i, j) in model.joints.iter().enumerate() {
@@ -300,7 +314,7 @@ fn model_text(model: &Model, path: &std::path::Path) -> String {
         };
         outln!(
             out,
-            "{:>2}  {:<16} {:<10} {:>10.4} {:>10.4} {:>9.3} {:>9.2} {:>8.2} {:>9.4}",
+            "{:>2}  {:<16} {:<10} {:>10.4} {:>10.4} {:>9.3} {:>9.2} {:>8.2} {:>8.2} {:>8.3} {:>9.4}",
             i,
             j.name,
             kind,
@@ -309,6 +323,8 @@ fn model_text(model: &Model, path: &std::path::Path) -> String {
             j.limits.velocity,
             j.limits.effort,
             j.damping,
+            j.friction,
+            j.armature,
             model.inertias[i].mass
         );
     }

@@ -9,8 +9,8 @@ use std::path::PathBuf;
 #[derive(Args, Clone, Debug)]
 pub struct RobotArgs {
     /// URDF file of the robot.
-    #[arg(long, value_name = "URDF")]
-    pub robot: PathBuf,
+    #[arg(long, value_name = "URDF", required_unless_present = "scenario")]
+    pub robot: Option<PathBuf>,
     /// Base frame (link name); default: the URDF's root link.
     #[arg(long)]
     pub base: Option<String>,
@@ -25,7 +25,8 @@ pub struct RobotArgs {
 impl RobotArgs {
     /// Loads the model the options describe.
     pub fn load(&self) -> Result<Model, String> {
-        let (root, leaves) = urdf_root_and_leaves(&self.robot).map_err(|e| e.to_string())?;
+        let robot = self.robot.as_ref().ok_or("--robot: no URDF file given")?;
+        let (root, leaves) = urdf_root_and_leaves(robot).map_err(|e| e.to_string())?;
         let base = self.base.clone().unwrap_or(root);
         let tip = match &self.tip {
             Some(t) => t.clone(),
@@ -34,14 +35,14 @@ impl RobotArgs {
                 _ => {
                     return Err(format!(
                         "{}: several leaf links ({}); choose one with --tip",
-                        self.robot.display(),
+                        robot.display(),
                         brace_control::limits::name_list(leaves.iter().map(String::as_str), 20)
                     ))
                 }
             },
         };
         let gravity = parse_vector("--gravity", &self.gravity, Some(3))?;
-        let model = Model::from_urdf_file(&self.robot, &base, &tip).map_err(|e| e.to_string())?;
+        let model = Model::from_urdf_file(robot, &base, &tip).map_err(|e| e.to_string())?;
         Ok(model.with_gravity(Vector3::new(gravity[0], gravity[1], gravity[2])))
     }
 }

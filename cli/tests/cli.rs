@@ -129,6 +129,46 @@ fn inspect_summary_is_readable() {
 }
 
 #[test]
+fn inspect_scenario_adds_the_actuators_to_the_model() {
+    // heavy-lift-real gives every Sawyer joint 1 kg m^2 of armature: the scenario's mass matrix is
+    // the URDF's plus the identity, and the inverse dynamics carries armature * qdd on each joint.
+    let q = "0.1,-0.9,0.2,1.8,-0.3,0.6,3.0";
+    let qdd = "0.5,-1,0.25,2,-0.5,1,-2";
+    let plain = stdout_json(&brace(&[
+        "inspect",
+        "--robot",
+        "robots/sawyer.urdf",
+        "--base",
+        "right_arm_base_link",
+        "--tip",
+        "right_hand",
+        "--q",
+        q,
+        "--qdd",
+        qdd,
+        "--json",
+    ]));
+    let real = stdout_json(&brace(&["inspect", "--scenario", "robots/scenarios/heavy-lift-real.toml", "--q", q, "--qdd", qdd, "--json"]));
+    let qdd: Vec<f64> = qdd.split(',').map(|x| x.parse().unwrap()).collect();
+    for i in 0..7 {
+        for j in 0..7 {
+            let (a, b) = (real["mass_matrix"][i][j].as_f64().unwrap(), plain["mass_matrix"][i][j].as_f64().unwrap());
+            let armature = if i == j { 1.0 } else { 0.0 };
+            assert!((a - b - armature).abs() < 1e-12, "M[{i}][{j}]: {a} vs {b} + {armature}");
+        }
+        let (a, b) = (real["rnea"][i].as_f64().unwrap(), plain["rnea"][i].as_f64().unwrap());
+        assert!((a - b - qdd[i]).abs() < 1e-9, "rnea[{i}]: {a} vs {b} + {}", qdd[i]);
+        assert_eq!(real["gravity"][i], plain["gravity"][i], "gravity[{i}]");
+    }
+    let text = String::from_utf8_lossy(&brace(&["inspect", "--scenario", "robots/scenarios/heavy-lift-real.toml"]).stdout).into_owned();
+    assert!(text.contains("armature") && text.contains("heavy-lift-real.toml"), "{text}");
+    let out = brace(&["inspect", "--scenario", "robots/scenarios/heavy-lift-real.toml", "--robot", "robots/sawyer.urdf"]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("--robot"), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = brace(&["inspect"]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("--robot"), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+#[test]
 fn bench_json_has_the_kernel_keys() {
     let out = brace(&["bench", "--json", "--batches", "3"]);
     let json = stdout_json(&out);
