@@ -21,11 +21,18 @@ def harness(repo: Path, release_bin: Path, *args: str, timeout: float = 120) -> 
     )
 
 
-def test_a_scenario_with_actuators_is_refused(repo: Path, release_bin: Path, tmp_path: Path) -> None:
-    done = harness(repo, release_bin, "run", "robots/scenarios/heavy-lift-real.toml", "--via", "fmu", "--plant", "mujoco",
-                   "--method", "proposed", "--out", str(tmp_path / "o"))
+def test_a_bad_actuator_section_is_refused_naming_the_field(repo: Path, release_bin: Path, tmp_path: Path) -> None:
+    """The plants model `[actuators]` and `[plant]`; a fact they cannot use is refused before any
+    work, with the field named."""
+    text = (repo / "robots" / "scenarios" / "heavy-lift-real.toml").read_text()
+    text = text.replace('robot = "../sawyer.urdf"', f'robot = "{repo / "robots" / "sawyer.urdf"}"')
+    old = "[actuators.right_j4]\narmature = 1.0"
+    assert old in text
+    scenario = tmp_path / "bad.toml"
+    scenario.write_text(text.replace(old, "[actuators.right_j4]\narmature = -1.0"))
+    done = harness(repo, release_bin, "run", str(scenario), "--via", "fmu", "--plant", "mujoco-real", "--method", "proposed", "--out", str(tmp_path / "o"))
     assert done.returncode == 1, done.stderr
-    assert "section `[actuators]`" in done.stderr and "brace simulate" in done.stderr, done.stderr
+    assert "field `actuators.right_j4.armature`: expected a finite number >= 0, got -1.0" in done.stderr, done.stderr
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
 
 

@@ -42,10 +42,21 @@ def run(args: list[str], timeout: float = 120.0) -> str:
 def inspect_states(brace: Path, robot: Path, base: str, tip: str, states: list[dict[str, list[float]]], work: Path) -> list[dict[str, Any]]:
     """`brace inspect --json --states FILE` for a list of `{q, qd}`: one dict per state with
     `fk`, `jacobian`, `mass_matrix`, `coriolis`, `gravity`."""
+    return _inspect(brace, ["--robot", str(robot), "--base", base, "--tip", tip], f"states-{tip}.json", states, work)
+
+
+def inspect_scenario_states(brace: Path, scenario: Path, states: list[dict[str, list[float]]], work: Path) -> list[dict[str, Any]]:
+    """`brace inspect --scenario FILE --json --states FILE`: the same for the scenario's controller
+    model (its robot, base and task frame as the tip, with the `[actuators]` applied: the mass
+    matrix holds the armature)."""
+    return _inspect(brace, ["--scenario", str(scenario)], "states-scenario.json", states, work)
+
+
+def _inspect(brace: Path, model: list[str], name: str, states: list[dict[str, list[float]]], work: Path) -> list[dict[str, Any]]:
     work.mkdir(parents=True, exist_ok=True)
-    file = work / f"states-{tip}.json"
+    file = work / name
     file.write_text(json.dumps(states))
-    out = run([str(brace), "inspect", "--robot", str(robot), "--base", base, "--tip", tip, "--states", str(file), "--json"])
+    out = run([str(brace), "inspect", *model, "--states", str(file), "--json"])
     try:
         result = json.loads(out)
     except json.JSONDecodeError as e:

@@ -1,11 +1,22 @@
 """The check every plant passes before it is used: its dynamics against `brace inspect`.
 
-On the robot alone (physical joints, no payload, no wrench), at random states within the joint
-limits, the plant's mass matrix `M(q)`, Coriolis/centrifugal vector `c(q, qd)` and gravity vector
-`g(q)` must agree with `brace inspect --json` (the physical rows and columns; virtual joints at
-zero) to `tolerance` in norm relative to the norm: `|A - B| / |B|` (Frobenius / Euclidean). The
-frames the loads act at (wrench frame, wrench axes, payload frame) are checked the same way:
-pose and origin Jacobian against `brace inspect --tip FRAME`.
+On the robot alone (physical joints, no payload, no wrench, no deliberate extra body such as
+mujoco-real's head), at random states within the joint limits, the plant's mass matrix `M(q)`,
+Coriolis/centrifugal vector `c(q, qd)` and gravity vector `g(q)` must agree with `brace inspect
+--scenario FILE --json` (the scenario's controller model: the URDF with the `[actuators]` applied,
+so its `M` has each joint's armature on the diagonal; the physical rows and columns, virtual joints
+at zero) to `tolerance` in norm relative to the norm: `|A - B| / |B|` (Frobenius / Euclidean).
+
+The plant checked is the plant that runs (its own, scaled, armature): with `plant.armature_scale
+= s` the reference is `brace inspect`'s `M + diag((s - 1) I_a)`, `I_a` the model's armature as
+this harness merged it. With `s = 1` (every scenario we ship) that term is zero, so the check
+compares the plant's armature, taken from our merge of `[actuators]` and the URDF, with the one
+`brace` merged itself. Damping and Coulomb friction are not terms of `M`, `c` or `g` (the plants'
+`dynamics` leave them out); the tests compare those facts with the FMU's parameters.
+
+The frames the loads act at (wrench frame, wrench axes, payload frame) are checked the same way:
+pose and origin Jacobian against `brace inspect --robot URDF --tip FRAME` (kinematics, which the
+actuators do not change).
 
 A plant that fails is refused with `PlantCheckFailed`, naming the quantity, the state and the error.
 """
@@ -17,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .binaries import inspect_states
+from .binaries import inspect_scenario_states, inspect_states
 from .plants.base import Plant, PlantError
 from .spatial import Mat
 
@@ -75,10 +86,12 @@ def check_plant(plant: Plant, brace: Path, work: Path, states: int = 20, seed: i
                 f"at random state {k}: q = {np.round(q, 6).tolist()}, qd = {np.round(qd, 6).tolist()} ({robot.file}, joints {', '.join(robot.joint_names)})"
             )
 
-    ref = inspect_states(brace, robot.file, robot.base, robot.tip, [{"q": full(q, chain), "qd": full(qd, chain)} for q, qd in samples], work)
+    ref = inspect_scenario_states(brace, plant.scenario.file, [{"q": full(q, chain), "qd": full(qd, chain)} for q, qd in samples], work)
+    # The plant's armature beyond the model's (zero unless plant.armature_scale != 1).
+    extra_armature = np.diag([p.armature - m.armature for p, m in zip(plant.actuators, plant.model_actuators, strict=True)])
     for k, ((q, qd), r) in enumerate(zip(samples, ref, strict=True)):
         got = plant.dynamics(q, qd)
-        mass = np.array(r["mass_matrix"])[np.ix_(phys, phys)]
+        mass = np.array(r["mass_matrix"])[np.ix_(phys, phys)] + extra_armature
         record("mass matrix", relative_error(got.mass_matrix, mass), k, q, qd)
         record("coriolis", relative_error(got.coriolis, np.array(r["coriolis"])[phys]), k, q, qd)
         record("gravity", relative_error(got.gravity, np.array(r["gravity"])[phys]), k, q, qd)

@@ -1,7 +1,11 @@
 """`python -m brace_harness`: the controller (FMU or Zenoh service) on a MuJoCo or exudyn plant.
 
-    run SCENARIO --via fmu|zenoh --plant mujoco|exudyn --method M --out DIR
+    run SCENARIO --via fmu|zenoh --plant mujoco|mujoco-real|exudyn --method M --out DIR
     compare SCENARIO --out DIR [--methods a,b] [--runs fmu:mujoco,fmu:exudyn,zenoh:mujoco]
+
+Plants: `mujoco` (the built-in plant's scheme, MuJoCo's Euler), `exudyn` (generalized-alpha) and
+`mujoco-real` (the Sawyer as MuJoCo Menagerie models it: implicitfast, mechanical stops at the
+joint limits, its head on right_l0); each with the scenario's `[actuators]` and `[plant]`.
 
 `run` writes what `brace simulate` writes (timeseries.csv, summary.json, plots) plus run.json;
 `compare` runs the built-in simulation (`brace simulate`) and every coupling x plant per method,
@@ -155,7 +159,8 @@ def cmd_compare(args: argparse.Namespace) -> None:
         raise ShellError(f"{len(failures)} run(s) failed (the others were written):\n  " + "\n  ".join(failures))
 
 
-LABELS = {"builtin": "built-in", "fmu:mujoco": "MuJoCo via FMU", "zenoh:mujoco": "MuJoCo via Zenoh", "fmu:exudyn": "exudyn via FMU", "zenoh:exudyn": "exudyn via Zenoh"}
+LABELS = {"builtin": "built-in", "fmu:mujoco": "MuJoCo via FMU", "zenoh:mujoco": "MuJoCo via Zenoh", "fmu:exudyn": "exudyn via FMU", "zenoh:exudyn": "exudyn via Zenoh",
+          "fmu:mujoco-real": "MuJoCo real via FMU", "zenoh:mujoco-real": "MuJoCo real via Zenoh"}
 
 
 def pivot_table(comparison: dict[str, dict[str, Any]], runs: list[str]) -> str:

@@ -3,6 +3,7 @@ simulate` (zero-order hold over each control period, the plant at the plant rate
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from dataclasses import dataclass
@@ -57,7 +58,7 @@ def run_coupled(scenario: Scenario, plant: Plant, shell: Shell, method: str, dur
     finally:
         bar.close()
     wall = time.perf_counter() - started
-    summary = recorder.summary(plant.joint_excess, wall)
+    summary = recorder.summary(plant.joint_excess, wall, plant.saturation(), plant.stops())
     simulated = steps / timing.control_rate
     info: dict[str, Any] = {
         "scenario": scenario.name,
@@ -67,6 +68,14 @@ def run_coupled(scenario: Scenario, plant: Plant, shell: Shell, method: str, dur
         "simulated_s": simulated,
         "control_rate_hz": timing.control_rate,
         "plant_rate_hz": timing.plant_rate,
+        "plant_actuators": {
+            "friction": plant.friction_on,
+            "clamp_effort": plant.clamp_effort,
+            "joints": {
+                n: {"armature": a.armature, "damping": a.damping, "friction": a.friction, "effort": a.effort if math.isfinite(a.effort) else None}
+                for n, a in zip(plant.joint_names, plant.actuators, strict=True)
+            },
+        },
         "start_q": dict(zip(plant.joint_names, map(float, q0), strict=True)),
         "start_q_virtual": dict(zip(plant.robot.virtual_joints, map(float, qv0), strict=True)),
         "wall_time_s": wall,

@@ -18,6 +18,8 @@ from .spatial import Mat
 
 #: Scalar outputs the harness reads (the summary's figures and the plots).
 SCALARS = ("h", "sum_abs_tau", "position_error", "orientation_error", "null_space_velocity", "min_singular_value")
+#: The items of the `status` enumeration by their 1-based number (docs/interface.md).
+STATUS_ITEMS = ("ok", "safety_active", "failed", "task_degraded", "observer_limited")
 
 Index = slice | np.ndarray
 
@@ -65,6 +67,19 @@ class OutputLayout:
         self.q_virtual = per_joint("q_virtual", self.virtual_joints)
         self.qd_virtual = per_joint("qd_virtual", self.virtual_joints)
         self.virtual_limit_excursion = per_joint("virtual_limit_excursion", self.virtual_joints)
+        # What the safety layer and the observer report, for the summary's figures of them; None
+        # when the shell has no such output (then the figures are 0).
+        self.position_shortfall = position.get("position_shortfall")
+        self.orientation_shortfall = position.get("orientation_shortfall")
+        self.status = position.get("status")
+
+        def optional(variable: str) -> Index | None:
+            names = [f"{variable}.{j}" for j in self.joints]
+            return as_index([position[n] for n in names]) if all(n in position for n in names) else None
+
+        self.disturbance = optional("disturbance")
+        self.saturated = optional("saturated")
+        self.rate_limited = optional("rate_limited")
 
     def index(self, name: str) -> int:
         """The vector position of output `name` (not for the hot loop: a list search)."""

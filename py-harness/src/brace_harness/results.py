@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from .outputs import Index, OutputLayout, ShellOutput
+from .outputs import STATUS_ITEMS, Index, OutputLayout, ShellOutput
 from .robot import PhysicalRobot
 from .spatial import Mat
 
@@ -79,8 +79,11 @@ class Recorder:
         """The taken steps' values of the outputs at `index` (a layout position or slice)."""
         return self.out[: self.taken, index]
 
-    def summary(self, joint_excess: Mat, wall_time: float) -> dict[str, Any]:
-        """The keys of brace's summary.json, in its order."""
+    def summary(self, joint_excess: Mat, wall_time: float, plant_saturation: list[dict[str, Any]] | None = None,
+                plant_stops: list[dict[str, Any]] | None = None) -> dict[str, Any]:
+        """The keys of brace's summary.json, in its order, plus `plant_stop_time` (a plant with
+        mechanical stops: the seconds each joint sat on one; empty otherwise). `plant_saturation`
+        is the plant's clamped time per joint (`Plant.saturation`), `plant_stops` its stop time."""
         k = self.taken
         dt = 1.0 / self.control_rate
         lay = self.layout
@@ -107,6 +110,7 @@ class Recorder:
             s = int(np.argmax(step_peak))
             max_rate, rate_joint, rate_time = float(step_peak[s]), self.robot.joint_names[int(np.argmax(rate[s]))], (s + 1) * dt
             over = int(np.count_nonzero(step_peak > TORQUE_RATE_LIMIT))
+        safety = self._safety_figures(k, dt)
         return {
             "method": self.method,
             "mean_sum_abs_tau": float(sums.mean()) if k else 0.0,
@@ -116,9 +120,8 @@ class Recorder:
             "peak_abs_tau": peak.tolist(),
             "torque_limit_violations": torque,
             "joint_limit_violations": joints,
-            # Joints whose applied torque the plant clamped, with the time: these plants apply
-            # the commanded torque as it is (no clamp), so none.
-            "plant_saturation": [],
+            # Joints whose applied torque the plant clamped (plant.clamp_effort), with the time.
+            "plant_saturation": list(plant_saturation or []),
             "max_position_error_m": float(self.column(lay.position_error).max()) if k else 0.0,
             "max_orientation_error_rad": float(self.column(lay.orientation_error).max()) if k else 0.0,
             "max_null_space_velocity": float(self.column(lay.null_space_velocity).max()) if k else 0.0,
@@ -127,8 +130,38 @@ class Recorder:
             "max_torque_rate_time": rate_time,
             "peak_torque_rate": peak_rate.tolist(),
             "torque_rate_steps_over_limit": over,
+            **safety,
             "steps": k,
             "wall_time_s": wall_time,
+            "plant_stop_time": list(plant_stops or []),
+        }
+
+
+    def _safety_figures(self, k: int, dt: float) -> dict[str, Any]:
+        """brace's figures of the safety layer and the observer from the shell's outputs: the
+        time any joint was saturated or rate-limited (`safety_active_s`), the time the status said
+        task_degraded or observer_limited, the largest shortfalls, the peak |disturbance| per joint
+        (chain order, virtual joints 0). 0 where the shell has no such output."""
+        lay = self.layout
+        acted = np.zeros(k, dtype=bool)
+        for flags in (lay.saturated, lay.rate_limited):
+            if flags is not None and k:
+                acted |= (self.column(flags) != 0.0).any(axis=1)
+        status = self.column(lay.status) if lay.status is not None else np.zeros(k)
+        peak = np.zeros(len(self.chain))
+        if lay.disturbance is not None and k:
+            peak[self.phys] = np.abs(self.column(lay.disturbance)).max(axis=0)
+
+        def largest(index: int | None) -> float:
+            return float(self.column(index).max()) if index is not None and k else 0.0
+
+        return {
+            "safety_active_s": float(np.count_nonzero(acted) * dt),
+            "task_degraded_s": float(np.count_nonzero(status == 1 + STATUS_ITEMS.index("task_degraded")) * dt),
+            "max_position_shortfall": largest(lay.position_shortfall),
+            "max_orientation_shortfall": largest(lay.orientation_shortfall),
+            "observer_limited_s": float(np.count_nonzero(status == 1 + STATUS_ITEMS.index("observer_limited")) * dt),
+            "peak_disturbance": peak.tolist(),
         }
 
 
@@ -163,16 +196,23 @@ def write_json(path: Path, value: Any) -> None:
 def format_table(title: str, rows: list[tuple[str, dict[str, Any]]], baseline: float | None) -> str:
     """The table `brace compare` prints, one row per labelled summary."""
     lines = [title]
-    lines.append(f"{'run':<28} {'mean|tau|':>10} {'ratio':>8} {'start|tau|':>10} {'final|tau|':>10} {'pos mm':>9} {'ori deg':>9} {'|N qd|':>9} {'joint-limit violations':<30} {'torque-limit violations':<24}")
+    lines.append(
+        f"{'run':<34} {'mean|tau|':>10} {'ratio':>8} {'start|tau|':>10} {'final|tau|':>10} {'pos mm':>9} {'ori deg':>9} {'|N qd|':>9} {'dtau/dt N m/s':>13} "
+        f"{'joint-limit violations':<30} {'torque-limit violations':<24} {'plant clamped (s)':<30} {'on stops (s)':<20}"
+    )
 
     def violations(v: list[dict[str, Any]]) -> str:
         return ", ".join(f"{x['joint']} {x['amount']:.3f}" for x in v) if v else "none"
 
+    def seconds(v: list[dict[str, Any]] | None) -> str:
+        return ", ".join(f"{x['joint']} {x['seconds']:.3f}" for x in v) if v else "none"
+
     for label, s in rows:
         ratio = f"{s['mean_sum_abs_tau'] / baseline:.3f}" if baseline else "-"
         lines.append(
-            f"{label:<28} {s['mean_sum_abs_tau']:>10.3f} {ratio:>8} {s['initial_sum_abs_tau']:>10.3f} {s['final_sum_abs_tau']:>10.3f} "
+            f"{label:<34} {s['mean_sum_abs_tau']:>10.3f} {ratio:>8} {s['initial_sum_abs_tau']:>10.3f} {s['final_sum_abs_tau']:>10.3f} "
             f"{s['max_position_error_m'] * 1e3:>9.4f} {math.degrees(s['max_orientation_error_rad']):>9.4f} {s['max_null_space_velocity']:>9.3f} "
-            f"{violations(s['joint_limit_violations']):<30} {violations(s['torque_limit_violations']):<24}"
+            f"{s.get('max_torque_rate', 0.0):>13.1f} {violations(s['joint_limit_violations']):<30} {violations(s['torque_limit_violations']):<24} "
+            f"{seconds(s.get('plant_saturation')):<30} {seconds(s.get('plant_stop_time')) if 'plant_stop_time' in s else '-':<20}"
         )
     return "\n".join(lines)

@@ -11,7 +11,8 @@ what a plant simulates, with the conventions of `brace-control` (docs/model.md):
 - links on fixed (or locked) joints are merged into the body they hang from: one mass, centre of
   mass and inertia per moving body; every link keeps its name as a `Frame` (body, placement);
 - per joint: placement in the parent body frame (before the joint motion), unit axis, limits,
-  damping. URDF `friction` is read and reported but never simulated.
+  damping and friction (`<dynamics>`) and effort: the actuator facts a scenario's `[actuators]`
+  may replace (actuators.py); the plants apply the friction only with `[plant] friction = true`.
 
 A body's frame is the URDF joint frame after the joint motion: `parent * origin * Rot(axis, q)`.
 """

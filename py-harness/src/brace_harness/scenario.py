@@ -1,21 +1,36 @@
 """What the plants need from a scenario file (TOML, the format `brace` reads): the robot, its base
-and task frame, the wrench, the timing and the payload.
+and task frame, the wrench, the timing, the payload, the actuators and the plant's actuation.
 
 The start configuration is deliberately *not* read here: it comes from the controller shell (the
 FMU's start values, the service's config reply), which solved it with the same IK as `brace
 simulate`. The shell also validates the whole file; this reader checks the fields it uses and
-names the field in every error.
+names the field in every error, with the rules (and the messages, where they name a range) of
+`brace` (control/src/scenario/robot.rs):
+
+- `[actuators.<joint>]`: `armature` (kg m^2, >= 0, at most 1e4), `damping` (N m s/rad, >= 0, at
+  most 1e6), `friction` (N m, Coulomb, >= 0, at most 1e6), `effort` (N m, > 0, at most 1e7), each
+  optional; the joint must be a physical joint of the chain (a virtual joint has no actuator).
+  They replace the URDF's values (see `actuators.model_actuators` for the merge).
+- `[plant]`: `friction` and `clamp_effort` (booleans), `armature_scale`, `damping_scale`,
+  `friction_scale`, `wrench_scale` (finite, >= 0, default 1); `friction` needs
+  `timing.integrator = "semi-implicit-euler"` and `wrench_scale` != 1 is refused with a
+  `[payload]` (the plant carries the body instead of the wrench), as `brace` refuses them.
+- `[safety]` and `[observer]` concern the controller only: the FMU and the service packed from
+  the scenario apply them (and validate them); here they must merely be tables.
+Unknown keys of `[actuators.<joint>]` and `[plant]` are errors.
 """
 
 from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .actuators import ActuatorSpec, PlantSpec
+from .robot import PhysicalRobot
 from .spatial import Mat
 
 
@@ -72,6 +87,19 @@ class Scenario:
     timing: Timing
     wrench: Wrench
     payload: Payload | None
+    #: `[actuators.<joint>]` by joint name (only the joints the file names).
+    actuators: dict[str, ActuatorSpec] = field(default_factory=dict)
+    #: `[plant]` (its defaults when absent).
+    plant: PlantSpec = field(default_factory=PlantSpec)
+
+    @property
+    def plant_wrench(self) -> Wrench:
+        """The wrench the plant applies: `[wrench]` times `plant.wrench_scale` (the controller
+        keeps the scenario's)."""
+        k = self.plant.wrench_scale
+        if k == 1.0:
+            return self.wrench
+        return Wrench(frame=self.wrench.frame, axes=self.wrench.axes, force=self.wrench.force * k, moment=self.wrench.moment * k)
 
     @staticmethod
     def load(path: str | Path) -> Scenario:
@@ -134,6 +162,76 @@ def read_payload(file: Path, table: dict) -> Payload:
     return Payload(frame=frame, mass=mass, com=com, inertia=inertia)
 
 
+#: `[actuators.<joint>]` keys, with brace's upper bounds (control/src/actuators.rs) as numbers and
+#: as its messages print them.
+ACTUATOR_KEYS: dict[str, tuple[float, str]] = {"armature": (1e4, "1e4"), "damping": (1e6, "1e6"), "friction": (1e6, "1e6"), "effort": (1e7, "1e7")}
+PLANT_FLAGS = ("friction", "clamp_effort")
+PLANT_SCALES = ("armature_scale", "damping_scale", "friction_scale", "wrench_scale")
+
+
+def _unknown_keys(file: Path, table: dict, prefix: str, known: tuple[str, ...]) -> None:
+    for key in table:
+        if key not in known:
+            raise ScenarioError(f"{file}: field `{prefix}{key}`: unknown key; expected one of {', '.join(known)}")
+
+
+def _at_least_zero(file: Path, table: dict, key: str, prefix: str, strict: bool = False) -> float:
+    v = _number(file, table, key, prefix)
+    if not (v > 0.0 if strict else v >= 0.0):
+        raise ScenarioError(f"{file}: field `{prefix}{key}`: expected a finite number {'>' if strict else '>='} 0, got {v}")
+    return v
+
+
+def read_actuators(file: Path, table: dict, robot_file: Path, base: str, task_frame: str) -> dict[str, ActuatorSpec]:
+    """`[actuators.<joint>]` (see the module doc); the joint names are checked against the URDF's
+    chain from `base` to `task_frame`."""
+    if not table:
+        return {}
+    robot = PhysicalRobot.from_urdf(robot_file, base, task_frame)
+    physical = robot.joint_names
+    out: dict[str, ActuatorSpec] = {}
+    for name, entry in table.items():
+        prefix = f"actuators.{name}"
+        if name not in physical:
+            if name in robot.virtual_joints:
+                problem = "is a virtual joint: it has no actuator (Sec. 6.2)"
+            else:
+                problem = f"no physical joint of that name; expected one of {', '.join(physical)}"
+            raise ScenarioError(f"{file}: field `{prefix}`: {problem}")
+        if not isinstance(entry, dict):
+            raise ScenarioError(f"{file}: field `{prefix}`: expected a table [{prefix}] with armature, damping, friction and/or effort")
+        _unknown_keys(file, entry, prefix + ".", tuple(ACTUATOR_KEYS))
+        values: dict[str, float] = {}
+        for key, (most, text) in ACTUATOR_KEYS.items():
+            if key in entry:
+                v = _at_least_zero(file, entry, key, prefix + ".", strict=key == "effort")
+                if v > most:
+                    raise ScenarioError(f"{file}: field `{prefix}.{key}`: expected at most {text}, got {v}")
+                values[key] = v
+        out[name] = ActuatorSpec(**values)
+    return out
+
+
+def read_plant(file: Path, table: dict, timing: Timing, payload: Payload | None) -> PlantSpec:
+    """`[plant]` (see the module doc)."""
+    p = "plant."
+    _unknown_keys(file, table, p, PLANT_FLAGS + PLANT_SCALES)
+    flags: dict[str, bool] = {}
+    for key in PLANT_FLAGS:
+        v = table.get(key, False)
+        if not isinstance(v, bool):
+            raise ScenarioError(f"{file}: field `{p}{key}`: expected true or false, got {v!r}")
+        flags[key] = v
+    scales = {key: _at_least_zero(file, table, key, p) if key in table else 1.0 for key in PLANT_SCALES}
+    if flags["friction"] and timing.integrator != "semi-implicit-euler":
+        raise ScenarioError(f'{file}: field `plant.friction`: needs timing.integrator = "semi-implicit-euler" (stiction is a velocity-level constraint)')
+    if scales["wrench_scale"] != 1.0 and payload is not None:
+        raise ScenarioError(
+            f"{file}: field `plant.wrench_scale`: scales the [wrench] the plant applies, but with a [payload] body the plant carries the body instead; change payload.mass"
+        )
+    return PlantSpec(**flags, **scales)
+
+
 def read_scenario(file: Path) -> Scenario:
     try:
         doc = tomllib.loads(file.read_text())
@@ -141,12 +239,6 @@ def read_scenario(file: Path) -> Scenario:
         raise ScenarioError(f"{file}: cannot read scenario: {e}") from None
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"{file}: {e}") from None
-    # The harness's plants apply the URDF's dynamics only: a scenario whose actuators (armature,
-    # friction, effort clamp) differ from them would run on a different robot without a word.
-    for section in ("actuators", "plant"):
-        if section in doc:
-            raise ScenarioError(f"{file}: section `[{section}]`: the MuJoCo and exudyn plants do not model actuators; "
-                                "run this scenario with `brace simulate` or `brace compare` (the built-in plant)")
     robot = file.parent / _str(file, doc, "robot")
     t = _table(file, doc, "timing")
     timing = Timing(
@@ -169,14 +261,23 @@ def read_scenario(file: Path) -> Scenario:
         moment=_vector(file, w.get("moment", [0.0, 0.0, 0.0]), "wrench.moment", 3, "[mx, my, mz] (N m)"),
     )
     payload = read_payload(file, _table(file, doc, "payload")) if "payload" in doc else None
+    base = _str(file, doc, "base")
+    task_frame = _str(file, doc, "task_frame")
+    actuators = read_actuators(file, _table(file, doc, "actuators"), robot, base, task_frame) if "actuators" in doc else {}
+    plant = read_plant(file, _table(file, doc, "plant"), timing, payload) if "plant" in doc else PlantSpec()
+    for section in ("safety", "observer"):
+        if section in doc:
+            _table(file, doc, section)  # the controller's: the shells apply and validate them
     return Scenario(
         file=file,
         name=_str(file, doc, "name"),
         description=_str(file, doc, "description") if "description" in doc else "",
         robot=robot,
-        base=_str(file, doc, "base"),
-        task_frame=_str(file, doc, "task_frame"),
+        base=base,
+        task_frame=task_frame,
         timing=timing,
         wrench=wrench,
         payload=payload,
+        actuators=actuators,
+        plant=plant,
     )

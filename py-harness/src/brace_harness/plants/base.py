@@ -9,6 +9,15 @@ simulate`; the controller keeps the wrench as its F_R).
 The loop is the zero-delay loop of `brace simulate`: at control step `k` (time `t_k = k dt`) the
 plant's state `(q, qd)` goes to the controller, whose torque the plant then holds over
 `[t_k, t_k + dt]`. `run` drives it; the controller is a callable.
+
+The actuators are those of the scenario (`actuators.py`): each joint's armature, damping and
+Coulomb friction as `[actuators]` and the URDF give them, times the `[plant]` scales; the wrench
+the plant applies is `[wrench]` times `plant.wrench_scale`. With `plant.clamp_effort` the torque
+the plant applies over a control period is the commanded one clamped at each joint's effort limit,
+and each joint's time clamped is counted (`saturated_time`), exactly as the built-in plant does it
+(control/src/plant.rs `Plant::advance`: one clamp of the held torque per control period, whose
+whole length counts when the demand exceeded the limit). How each plant models the armature,
+damping and friction is in its own module doc.
 """
 
 from __future__ import annotations
@@ -20,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..actuators import Actuator, column, model_actuators, plant_actuators
 from ..robot import PhysicalRobot
 from ..scenario import Payload, Scenario, Wrench
 from ..spatial import Mat
@@ -58,12 +68,31 @@ class Plant(ABC):
     """Common state of the plants; see the module doc."""
 
     kind: str = ""
+    #: True when the plant's joints hit mechanical stops at their position limits (then
+    #: `stop_time` counts the time each joint sat on one).
+    has_stops: bool = False
+    #: True when the plant that runs has bodies the checked one has not (a deliberate model error).
+    adds_bodies: bool = False
+
+    @classmethod
+    def for_check(cls, scenario: Scenario, robot: PhysicalRobot) -> Plant:
+        """The plant as `check.check_plant` compares it with `brace inspect`: the robot alone (no
+        payload, no deliberate extra body), with the actuators of the plant that runs."""
+        return cls(scenario, robot, None)
 
     def __init__(self, scenario: Scenario, robot: PhysicalRobot, payload: Payload | None) -> None:
         self.scenario = scenario
         self.robot = robot
         self.payload = payload
-        self.wrench: Wrench = scenario.wrench
+        #: The wrench the plant applies (the scenario's times plant.wrench_scale).
+        self.wrench: Wrench = scenario.plant_wrench
+        #: The model's actuator facts (what the controller is told) and the plant's (scaled).
+        self.model_actuators: list[Actuator] = model_actuators(robot, scenario.actuators)
+        self.actuators: list[Actuator] = plant_actuators(self.model_actuators, scenario.plant)
+        #: Coulomb friction on (plant.friction) and the effort clamp on (plant.clamp_effort).
+        self.friction_on = scenario.plant.friction
+        self.clamp_effort = scenario.plant.clamp_effort
+        self.effort_limit = column(self.actuators, "limit")
         #: A carried payload replaces the wrench: the body's weight is the load (as in brace).
         self.apply_wrench = payload is None
         self.step = 1.0 / scenario.timing.plant_rate
@@ -82,7 +111,37 @@ class Plant(ABC):
         #: Largest excursion past a position limit per joint over the last run (rad or m; <= 0 within),
         #: seen after every plant step, as the built-in plant records it.
         self.joint_excess = np.full(robot.nv, -np.inf)
+        #: Seconds each joint's applied torque was clamped at its effort limit over the last run.
+        self.saturated_time = np.zeros(robot.nv)
+        #: Seconds each joint sat on a mechanical stop over the last run (plants with stops).
+        self.stop_time = np.zeros(robot.nv)
         self._tau_shape = (robot.nv,)
+
+    def start_records(self) -> None:
+        """Clears what a run records (limit excursions, clamp and stop times)."""
+        self.joint_excess[:] = -np.inf
+        self.saturated_time[:] = 0.0
+        self.stop_time[:] = 0.0
+
+    def applied_torque(self, tau: Mat) -> Mat:
+        """The torque the plant applies over a control period for the commanded `tau`: clamped at
+        the effort limits with plant.clamp_effort (counting the period as clamped time on each
+        joint whose demand exceeded its limit), else `tau` itself."""
+        if not self.clamp_effort:
+            return tau
+        over = np.abs(tau) > self.effort_limit
+        if not over.any():
+            return tau
+        self.saturated_time[over] += self.control_period
+        return np.clip(tau, -self.effort_limit, self.effort_limit)
+
+    def saturation(self) -> list[dict[str, float | str]]:
+        """`plant_saturation` of summary.json: the joints the plant clamped, with the seconds."""
+        return [{"joint": n, "seconds": float(t)} for n, t in zip(self.joint_names, self.saturated_time, strict=True) if t > 0.0]
+
+    def stops(self) -> list[dict[str, float | str]]:
+        """`plant_stop_time` of summary.json: the joints that sat on a stop, with the seconds."""
+        return [{"joint": n, "seconds": float(t)} for n, t in zip(self.joint_names, self.stop_time, strict=True) if t > 0.0]
 
     def limits_from_extremes(self, q_min: Mat, q_max: Mat) -> None:
         """`record_limits` over a set of states given by their per-joint minimum and maximum

@@ -5,10 +5,29 @@ solver (generalized-alpha, fixed step = the scenario's plant rate).
 - A joint whose URDF axis is not +z gets a joint frame rotated by `R_a` (`R_a e_z = axis`), so
   exudyn's `RevoluteZ` / `PrismaticZ` turns about it; the link's centre of mass, inertia and the
   placements of its children are expressed in that rotated frame (`x' = R_a^T x`).
-- Joint damping `D`: `jointDControlVector = D` with zero velocity offset gives `-D qd`, inside
-  the implicit solve (as the built-in plant treats it).
+- The actuators (`actuators.py`: the URDF's facts merged with `[actuators]`, times the `[plant]`
+  scales), mapped from the built-in plant (control/src/plant.rs):
+  - joint damping `D`: `jointDControlVector = D` with zero velocity offset gives `-D qd`, inside
+    the implicit solve (as the built-in plant treats it);
+  - armature `I_a`: the kinematic tree has no such term (adding it to a link's inertia would
+    couple it to the joints above), so an `ObjectGenericODE2` on the tree's own coordinates with
+    the constant mass matrix `diag(I_a)` adds it to the diagonal of the system's `M`, exactly
+    where the built-in plant (and MuJoCo's `dof_armature`) has it;
+  - Coulomb friction (`plant.friction`): exudyn has no dry-friction constraint for a kinematic
+    tree; each joint with `F_c > 0` gets an `ObjectConnectorCoordinateSpringDamperExt` between
+    the ground and its coordinate with `dynamicFrictionForce = F_c` and the *regularised* model
+    (`frictionProportionalZone = FRICTION_ZONE`): `F_c v / v_reg` for `|v| <= v_reg`, `F_c
+    sign(v)` beyond, a C++ force inside the implicit (Newton) solve. It has no true stiction: a
+    joint loaded below `F_c` does not stop but creeps at `v = tau v_reg / F_c` (at most
+    `v_reg`), where the built-in plant's velocity-level impulses hold it at rest. Above `F_c`
+    it slides against `F_c`, as the built-in plant's. (The same connector's bristle variant,
+    `frictionProportionalZone = 0` with a data node, would hold a sticking joint on a stiff
+    spring at the cost of a post-Newton switching iteration in every step; it is not used.)
+  - the effort clamp (`plant.clamp_effort`): the torque written to `jointForceVector` is the
+    held torque clamped once per control period in Python (`Plant.applied_torque`), exactly the
+    built-in plant's clamp and its clamped-time count.
 - Joint torques: `jointForceVector`, set in the pre-step user function from the controller's
-  answer at each control instant and held over the control period.
+  answer at each control instant (clamped as above) and held over the control period.
 - The wrench: the environment's push `-nu` as a `LoadForceVector` and a `LoadTorqueVector` on a
   `MarkerKinematicTreeRigid` at the wrench frame's origin; `bodyFixed` when the wrench is given in
   the axes of a frame on the same link (the load turns with the link), global for base axes.
@@ -28,10 +47,15 @@ import exudyn as exu
 import exudyn.itemInterface as eii
 import numpy as np
 
+from ..actuators import column
 from ..robot import PhysicalRobot
 from ..scenario import Payload, Scenario
 from ..spatial import Mat, align_z, combine_inertia
 from .base import Controller, Dynamics, FramePose, Plant, PlantError
+
+#: `v_reg` of the regularised Coulomb friction (rad/s or m/s): the creep velocity bound of a joint
+#: loaded below its friction, and `F_c / v_reg` the friction's slope through rest.
+FRICTION_ZONE = 1e-4
 
 
 class ExudynPlant(Plant):
@@ -88,10 +112,30 @@ class ExudynPlant(Plant):
                 jointPositionOffsetVector=zeros,
                 jointVelocityOffsetVector=zeros,
                 jointPControlVector=zeros,
-                jointDControlVector=[j.damping for j in robot.joints],
+                jointDControlVector=column(self.actuators, "damping").tolist(),
                 visualization={"show": False, "showLinks": False, "showJoints": False, "color": [-1.0, -1.0, -1.0, -1.0], "graphicsDataList": []},
             )
         )
+        armature = column(self.actuators, "armature")
+        #: The object that puts the armature on the diagonal of the system mass matrix (see the
+        #: module doc); None without armature.
+        self.armature_object: int | None = None
+        if np.any(armature > 0.0):
+            mass = exu.MatrixContainer()
+            mass.SetWithDenseMatrix(np.diag(armature))
+            self.armature_object = mbs.AddObject(eii.ObjectGenericODE2(nodeNumbers=[self.node], massMatrix=mass))
+        #: The friction connectors (regularised Coulomb friction, see the module doc).
+        self.friction_connectors: list[int] = []
+        friction = column(self.actuators, "friction")
+        if self.friction_on and np.any(friction > 0.0):
+            ground = mbs.AddNode(eii.NodePointGround(referenceCoordinates=[0.0, 0.0, 0.0]))
+            ground_marker = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=ground, coordinate=0))
+            for i, f in enumerate(friction):
+                if f > 0.0:
+                    joint_marker = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=self.node, coordinate=i))
+                    self.friction_connectors.append(mbs.AddObject(eii.ObjectConnectorCoordinateSpringDamperExt(
+                        markerNumbers=[ground_marker, joint_marker], dynamicFrictionForce=float(f), frictionProportionalZone=FRICTION_ZONE,
+                    )))
         self.loads: list[int] = []
         # Markers at every link origin and every frame (Assemble resets the state, so they are
         # all made here, once).
@@ -174,17 +218,24 @@ class ExudynPlant(Plant):
         return np.array(solver.GetSystemResidual())[: self.robot.nv]
 
     def dynamics(self, q: Mat, qd: Mat) -> Dynamics:
-        """From the solver's own mass matrix and right-hand side `f = tau - c - g - D qd` (no load
-        and zero torque here): `g = -f(q, 0)`, `c = -f(q, qd) - g - D qd`."""
+        """From the solver's own mass matrix (the armature included) and right-hand side `f = tau
+        - c - g - D qd` (no load, zero torque and the friction connectors off here): `g = -f(q,
+        0)`, `c = -f(q, qd) - g - D qd`."""
         if self.loads:
             raise PlantError("exudyn plant: dynamics() is for the robot alone; the wrench is already attached")
         solver = self._solver()
-        self._set(q, np.zeros_like(q))
-        solver.ComputeMassMatrix(self.mbs)
-        mass = np.array(solver.GetSystemMassMatrix())
-        gravity = -self._rhs(q, np.zeros_like(q))
-        damping = np.array([j.damping for j in self.robot.joints])
-        coriolis = -self._rhs(q, qd) - gravity - damping * qd
+        for c in self.friction_connectors:
+            self.mbs.SetObjectParameter(c, "activeConnector", False)
+        try:
+            self._set(q, np.zeros_like(q))
+            solver.ComputeMassMatrix(self.mbs)
+            mass = np.array(solver.GetSystemMassMatrix())
+            gravity = -self._rhs(q, np.zeros_like(q))
+            damping = column(self.actuators, "damping")
+            coriolis = -self._rhs(q, qd) - gravity - damping * qd
+        finally:
+            for c in self.friction_connectors:
+                self.mbs.SetObjectParameter(c, "activeConnector", True)
         return Dynamics(mass, coriolis, gravity)
 
     def frame_pose(self, frame: str, q: Mat) -> FramePose:
@@ -243,8 +294,9 @@ class ExudynPlant(Plant):
         # The first torque is set before the solver starts: generalized-alpha computes the
         # initial accelerations from it, and a wrong start acceleration would persist.
         self.check_state(0, q0, qd0)
+        self.start_records()
         tau0 = self.check_torque(0, controller(0, 0.0, q0.copy(), qd0.copy())) if steps > 0 else np.zeros(n)
-        mbs.SetObjectParameter(self.tree, "jointForceVector", tau0.tolist())
+        mbs.SetObjectParameter(self.tree, "jointForceVector", self.applied_torque(tau0).tolist())
         mbs.Assemble()
         settings = self._settings(steps * self.substeps)
         counter = {"plant": 0}
@@ -252,7 +304,6 @@ class ExudynPlant(Plant):
         plant_started = [time.perf_counter()]
         sd = mbs.systemData
 
-        self.joint_excess[:] = -np.inf
         self.record_limits(q0)
 
         def pre_step(mbs_: exu.MainSystem, t: float) -> bool:
@@ -271,7 +322,7 @@ class ExudynPlant(Plant):
                 qd = np.array(sd.GetODE2Coordinates_t(configuration=exu.ConfigurationType.StartOfStep))
                 self.check_state(k, q, qd)
                 tau = self.check_torque(k, controller(k, k * self.control_period, q, qd))
-                mbs_.SetObjectParameter(self.tree, "jointForceVector", tau.tolist())
+                mbs_.SetObjectParameter(self.tree, "jointForceVector", self.applied_torque(tau).tolist())
             except BaseException as e:  # raised again after exudyn's loop stops
                 failure.append(e)
                 return False

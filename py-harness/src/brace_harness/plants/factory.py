@@ -1,5 +1,7 @@
-"""Building a checked plant: the robot alone is built and checked against `brace inspect`, then the
-plant that runs is built the same way with the payload attached (if the scenario has one)."""
+"""Building a checked plant: the robot alone (`Plant.for_check`: no payload, no deliberate extra
+body, the plant's own actuators) is built and checked against `brace inspect`, then the plant that
+runs is built the same way with the payload attached (if the scenario has one) and, for
+`mujoco-real`, the Sawyer's head."""
 
 from __future__ import annotations
 
@@ -10,7 +12,7 @@ from ..robot import PhysicalRobot
 from ..scenario import Scenario
 from .base import Plant, PlantError
 
-KINDS = ("mujoco", "exudyn")
+KINDS = ("mujoco", "mujoco-real", "exudyn")
 
 
 def plant_class(kind: str) -> type[Plant]:
@@ -18,6 +20,10 @@ def plant_class(kind: str) -> type[Plant]:
         from .mujoco_plant import MujocoPlant
 
         return MujocoPlant
+    if kind == "mujoco-real":
+        from .mujoco_plant import MujocoRealPlant
+
+        return MujocoRealPlant
     if kind == "exudyn":
         from .exudyn_plant import ExudynPlant
 
@@ -29,9 +35,9 @@ def make_plant(kind: str, scenario: Scenario, brace: Path, work: Path, states: i
     """The checked plant of `scenario` (raises PlantCheckFailed when the check fails)."""
     cls = plant_class(kind)
     robot = PhysicalRobot.from_urdf(scenario.robot, scenario.base, scenario.task_frame)
-    alone = cls(scenario, robot, None)
+    alone = cls.for_check(scenario, robot)
     extra = (scenario.payload.frame,) if scenario.payload is not None else ()
     report = check_plant(alone, brace, work, states=states, seed=seed, extra_frames=extra)
-    if scenario.payload is None:
+    if scenario.payload is None and not cls.adds_bodies:
         return alone, report
     return cls(scenario, robot, scenario.payload), report

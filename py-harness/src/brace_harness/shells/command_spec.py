@@ -18,7 +18,8 @@ the recorded number (the FMU's value of that variable):
 - `list[str]` (per joint): the names of the joints whose Boolean is set, so 1.0 for those, else 0.0;
 - `bool`: 0.0 or 1.0;
 - `str`: an enumeration item, recorded as its 1-based number (items from the config's variable
-  table, `{"enumeration": [...]}`; `status` is ok, safety_active, failed).
+  table, `{"enumeration": [...]}`; `status` is ok, safety_active, failed, task_degraded,
+  observer_limited).
 """
 
 from __future__ import annotations
@@ -26,8 +27,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-#: The items of the `status` enumeration, numbered from 1 (docs/interface.md).
-STATUS_ITEMS = ("ok", "safety_active", "failed")
+from ..outputs import STATUS_ITEMS
+
 #: The fields every command starts with (the state's stamp and sequence number, the joints).
 HEAD = (("stamp_ns", "Int64"), ("seq", "UInt64"), ("name", "list[str]"))
 #: zenoh-ext scalar types a field may have.

@@ -206,8 +206,9 @@ class ZenohShell(Shell):
             if remaining <= 0:
                 raise ShellError(f"the service at {self.endpoint} did not answer {self.prefix}/config within {timeout:.0f} s (is the key prefix right?){self._service_log()}")
             reply = self._get_json(f"{self.prefix}/config", min(1.0, remaining))
-            if self.process is not None and self.process.poll() is not None:
-                raise ShellError(f"brace-service exited with status {self.process.returncode}{self._service_log()}")
+            if reply is None and self.process is not None and self.process.poll() is not None:
+                # The same words whichever wait saw the exit (the session may open before it).
+                raise ShellError(f"brace-service exited with status {self.process.returncode} before answering{self._service_log()}")
         self.config = config = reply
         joints = list(config.get("joints", []))
         virtual = list(config.get("virtual_joints", []))
