@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The main job: build brace in release mode and compare every controller on both case studies and
-# on the heavy lift with a payload body and with real actuators (tables on stdout; comparison.json, per-method timeseries and
-# the paper's plots under out/), then blasting-b through the FMU and the Zenoh service on MuJoCo and
-# exudyn plants (out/harness/).
+# on the heavy lift with a payload body, with real actuators and with the paper's 60 N on those
+# actuators (tables on stdout; comparison.json, per-method timeseries and the paper's plots under
+# out/), then blasting-b through the FMU and the Zenoh service on MuJoCo and exudyn plants, and
+# both real-actuator heavy lifts through the FMU on the high-fidelity MuJoCo Sawyer (out/harness/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if ! fc-list 2>/dev/null | grep -qi dejavu || ! pkg-config --exists fontconfig 2>/dev/null; then
@@ -12,7 +13,7 @@ if ! fc-list 2>/dev/null | grep -qi dejavu || ! pkg-config --exists fontconfig 2
 fi
 target=${CARGO_TARGET_DIR:-target}
 cargo build --release --locked -p brace-cli
-for scenario in blasting-b blasting-a heavy-lift heavy-lift-payload heavy-lift-real; do
+for scenario in blasting-b blasting-a heavy-lift heavy-lift-payload heavy-lift-real heavy-lift-overload; do
     "$target/release/brace" compare "robots/scenarios/$scenario.toml" --out "out/$scenario"
     echo
 done
@@ -23,3 +24,8 @@ cargo build --release --locked --workspace
 python=$(./scripts/venv.sh)
 "$python" -m brace_harness compare robots/scenarios/blasting-b.toml --out out/harness/blasting-b \
     --methods mke-damped,proposed --runs fmu:mujoco,fmu:exudyn,zenoh:mujoco --start-service --brace-bin "$target/release"
+for scenario in heavy-lift-real heavy-lift-overload; do
+    echo
+    "$python" -m brace_harness compare "robots/scenarios/$scenario.toml" --out "out/harness/$scenario" \
+        --methods mke-damped,proposed,proposed-descent --runs fmu:mujoco-real,fmu:exudyn --brace-bin "$target/release"
+done

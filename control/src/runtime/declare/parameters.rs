@@ -363,7 +363,7 @@ pub static PARAMETERS: &[Declaration] = &[
     ),
     switch(
         "safety.null_space_saturation",
-        "meet the effort and rate bounds through the redundancy before the exact clamp: a joint that would pass one is held on it, the others take its share through the task's null space; the orientation gives way first, then the position",
+        "meet the effort and rate bounds through the redundancy before the exact clamp: a joint that would pass one is held on it, the others take its share through the task's null space; the orientation gives way first, then the position (the proposed methods; the MKE methods keep the clamp alone)",
         |_, o, _| flag(o.safety.null_space_saturation),
         |_, o, _, _, v| o.safety.null_space_saturation = v != 0.0,
     ),
