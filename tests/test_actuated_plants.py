@@ -7,6 +7,7 @@ the whole heavy-lift-real through the FMU on the high-fidelity `mujoco-real` pla
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import re
@@ -262,13 +263,14 @@ def test_heavy_lift_real_on_mujoco_real_through_the_fmu(repo: Path, release_bin:
     """The whole heavy-lift-real (13 s) through the FMU on mujoco-real (implicitfast, stops, head,
     Menagerie's actuators) for proposed and mke-damped, by `python -m brace_harness compare`:
     finishes, commands within every effort limit, tracking within 2 mm and 1 deg, torque rate
-    within 1000 N m/s; the clamped time and stop time are in each summary and in the table. On the
+    within 1000 N m/s; the clamped time and stop time are in each summary and in the table; the
+    service (Zenoh lock-step) on the same plant gives the FMU's run. On the
     plain mujoco plant (the built-in plant's scheme; only the friction model differs) the run is
     the built-in one's: mean sum|tau| within 0.1 %, the same clamped joints."""
     out = tmp_path / "cmp"
     done = subprocess.run(
         [sys.executable, "-m", "brace_harness", "compare", "robots/scenarios/heavy-lift-real.toml", "--out", str(out), "--brace-bin", str(release_bin),
-         "--methods", "proposed,mke-damped", "--runs", "fmu:mujoco-real,fmu:mujoco", "--check-states", "5", "--no-plots"],
+         "--methods", "proposed,mke-damped", "--runs", "fmu:mujoco-real,fmu:mujoco,zenoh:mujoco-real", "--start-service", "--check-states", "5", "--no-plots"],
         cwd=repo, capture_output=True, text=True, timeout=900, stdin=subprocess.DEVNULL,
     )
     assert done.returncode == 0, done.stderr
@@ -288,6 +290,12 @@ def test_heavy_lift_real_on_mujoco_real_through_the_fmu(repo: Path, release_bin:
         assert isinstance(s["plant_saturation"], list) and isinstance(s["plant_stop_time"], list), what
         run = json.loads((out / method / "fmu-mujoco-real" / "run.json").read_text())
         assert run["plant"] == "mujoco-real" and run["plant_actuators"]["clamp_effort"] and run["plant_actuators"]["friction"]
+        # The service on the same plant: the FMU's run (to 1e-9: 13,000 closed-loop steps carry
+        # the last bits of the two shells' arithmetic).
+        served = comparison[method]["zenoh:mujoco-real"]
+        assert abs(served["mean_sum_abs_tau"] - s["mean_sum_abs_tau"]) <= 1e-9 * s["mean_sum_abs_tau"], (method, served["mean_sum_abs_tau"], s["mean_sum_abs_tau"])
+        assert np.allclose(served["peak_abs_tau"], s["peak_abs_tau"], rtol=1e-9, atol=0.0), (method, served["peak_abs_tau"], s["peak_abs_tau"])
+        assert abs(served["max_position_error_m"] - s["max_position_error_m"]) <= 1e-9, method
         twin, ref = comparison[method]["fmu:mujoco"], comparison[method]["builtin"]
         assert abs(twin["mean_sum_abs_tau"] / ref["mean_sum_abs_tau"] - 1.0) < 1e-3, (method, twin["mean_sum_abs_tau"], ref["mean_sum_abs_tau"])
         assert [x["joint"] for x in twin["plant_saturation"]] == [x["joint"] for x in ref["plant_saturation"]], method
@@ -316,3 +324,35 @@ def test_without_the_safety_layer_the_plants_clamp_as_the_built_in_plant(repo: P
             assert abs(got["seconds"] - want["seconds"]) <= 0.02, (label, got, want)
         assert [x["joint"] for x in s["torque_limit_violations"]] == [x["joint"] for x in runs["builtin"]["torque_limit_violations"]], label
         assert f"right_j4 {s['plant_saturation'][0]['seconds']:.3f}" in done.stdout
+
+
+def test_heavy_lift_overload_on_mujoco_real_degrades_within_the_limits(repo: Path, release_bin: Path, tmp_path: Path) -> None:
+    """The paper's 60 N on mujoco-real through the FMU: every command within the force ranges and
+    1000 N m/s, no joint on a stop, the plant never clamps; `proposed-descent` carries the load
+    across the wrist's overload with the task kept within 2 mm and 1 degree (TSID: 21.5 mm /
+    3.1 degrees) and is within them over the last 1.5 s; `mke-damped`, clamped, drifts as a clamped
+    computed-torque controller (under 40 mm / 15 degrees), and says so (`task_degraded_s`)."""
+    out = tmp_path / "cmp"
+    done = subprocess.run(
+        [sys.executable, "-m", "brace_harness", "compare", "robots/scenarios/heavy-lift-overload.toml", "--out", str(out), "--brace-bin", str(release_bin),
+         "--methods", "proposed-descent,mke-damped", "--runs", "fmu:mujoco-real", "--check-states", "3", "--no-plots"],
+        cwd=repo, capture_output=True, text=True, timeout=900, stdin=subprocess.DEVNULL,
+    )
+    assert done.returncode == 0, done.stderr
+    comparison = json.loads((out / "comparison.json").read_text())
+    effort = [80.0, 80.0, 40.0, 40.0, 9.0, 9.0, 9.0]
+    for method in ("proposed-descent", "mke-damped"):
+        s = comparison[method]["fmu:mujoco-real"]
+        what = f"{method}: {json.dumps({k: s[k] for k in ('peak_abs_tau', 'max_position_error_m', 'max_orientation_error_rad', 'max_torque_rate', 'plant_stop_time', 'safety_active_s', 'task_degraded_s')})}"
+        assert s["steps"] == 13000 and s["torque_limit_violations"] == [] and s["plant_saturation"] == [], what
+        assert all(p <= e for p, e in zip(s["peak_abs_tau"], effort, strict=True)), what
+        assert s["max_torque_rate"] <= 1000.0 and s["plant_stop_time"] == [] and s["joint_limit_violations"] == [], what
+        assert s["safety_active_s"] > 1.0, what
+        if method == "proposed-descent":
+            assert s["max_position_error_m"] <= 2e-3 and math.degrees(s["max_orientation_error_rad"]) <= 1.0, what
+            with (out / method / "fmu-mujoco-real" / "timeseries.csv").open() as f:
+                rows = [r for r in csv.DictReader(f) if float(r["t"]) >= 13.0 - 1.5]
+            assert rows and max(float(r["position_error"]) for r in rows) <= 2e-3, what
+            assert max(math.degrees(float(r["orientation_error"])) for r in rows) <= 1.0, what
+        else:
+            assert s["max_position_error_m"] <= 0.04 and math.degrees(s["max_orientation_error_rad"]) <= 15.0 and s["task_degraded_s"] > 0.5, what
