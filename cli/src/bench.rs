@@ -51,12 +51,13 @@ const LOOP_REPEATS: usize = 9;
 
 /// Median, 99.9th percentile and maximum (ns) over every control step of a closed-loop run of
 /// `method` on `scenario`'s built-in plant, with `overrides`, each step's fastest of
-/// [`LOOP_REPEATS`] identical runs; only the runtime's calls are timed.
+/// [`LOOP_REPEATS`] identical runs, and the time (s) of the slowest step; only the runtime's
+/// calls are timed.
 fn closed_loop_step_ns(
     scenario: &brace_control::scenario::Scenario,
     method: Method,
     overrides: &[(&str, f64)],
-) -> Result<[f64; 3], String> {
+) -> Result<[f64; 4], String> {
     let mut best: Vec<f64> = Vec::new();
     for _ in 0..LOOP_REPEATS {
         let times = closed_loop_run_ns(scenario, method, overrides)?;
@@ -66,9 +67,10 @@ fn closed_loop_step_ns(
             best.iter_mut().zip(times).for_each(|(b, t)| *b = b.min(t));
         }
     }
+    let slowest = best.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |(k, _)| k);
     best.sort_by(f64::total_cmp);
     let at = |p: f64| best[((p * (best.len() - 1) as f64).round() as usize).min(best.len() - 1)];
-    Ok([at(0.5), at(0.999), best[best.len() - 1]])
+    Ok([at(0.5), at(0.999), best[best.len() - 1], slowest as f64 / scenario.control_rate])
 }
 
 /// The time (ns) of each control step of one closed-loop run.
@@ -218,19 +220,24 @@ pub fn run(args: &BenchArgs) -> Result<(), Failure> {
         let baseline = [("safety.null_space_saturation", 0.0), ("observer_gain", 0.0)];
         for method in Method::ALL {
             for (suffix, overrides) in [("", &[][..]), ("_baseline", &baseline[..])] {
-                let [median, p999, max] = closed_loop_step_ns(&scenario, method, overrides)?;
+                let [median, p999, max, slowest] = closed_loop_step_ns(&scenario, method, overrides)?;
                 let key = method.name().replace('-', "_");
                 closed_loop.push((format!("{key}{suffix}_loop_median_ns"), median));
                 closed_loop.push((format!("{key}{suffix}_loop_p999_ns"), p999));
                 closed_loop.push((format!("{key}{suffix}_loop_max_ns"), max));
+                closed_loop.push((format!("{key}{suffix}_loop_max_at_s"), slowest));
             }
         }
     }
     let results: Vec<(&str, f64)> = results.drain(..).chain(closed_loop.iter().map(|(k, v)| (k.as_str(), *v))).collect();
     let mut text = String::new();
     if args.json {
-        let object: serde_json::Map<String, serde_json::Value> =
-            results.iter().map(|(k, v)| (k.to_string(), serde_json::json!((v * 10.0).round() / 10.0))).collect();
+        let object: serde_json::Map<String, serde_json::Value> = results
+            .iter()
+            .map(|(k, v)| {
+                (k.to_string(), serde_json::json!(if k.ends_with("_s") { (v * 1e3).round() / 1e3 } else { (v * 10.0).round() / 10.0 }))
+            })
+            .collect();
         outln!(text, "{}", serde_json::Value::Object(object));
     } else {
         outln!(text, "robot '{}', {} joints; median ns per call over {} batches", model.name, n, args.batches);

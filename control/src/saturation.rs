@@ -24,16 +24,22 @@
 //! direction's singular value above 1 % of the level's largest row norm; otherwise through its
 //! eigen-decomposition, with a damping that only acts on directions below that 1 % (damped least
 //! squares after Chiaverini), so a direction that is almost lost costs a bounded torque rather
-//! than an unbounded one. The loop ends when no joint
-//! is outside its bounds (at most one pass per bounded joint); the caller then clamps exactly.
+//! than an unbounded one. The loop ends when no joint is outside its bounds; the first two passes
+//! hold the worst joint each, later ones every joint still outside at once, so that a step with
+//! many joints at their rate bounds costs a few passes, not one per joint. Each pass solves only
+//! the rows it adds and the two task levels. The caller then clamps exactly.
 //!
 //! Allocation-free after [`NullSpaceSaturation::new`].
 
-use nalgebra::{DMatrix, Matrix3, Matrix6xX, SymmetricEigen, Vector3, Vector6};
+use nalgebra::{DMatrix, Matrix3, Matrix6xX, Vector3, Vector6};
 
 /// A direction whose singular value is below this fraction of its level's largest row norm is
 /// damped (see the module docs).
 const DAMPING_START: f64 = 1e-2;
+
+/// Passes that hold one joint each (the worst); later passes hold every joint still outside its
+/// bounds.
+const ONE_AT_A_TIME: usize = 2;
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
@@ -59,6 +65,48 @@ fn symmetric_positive_inverse(g: &Matrix3<f64>) -> Option<Matrix3<f64>> {
     }
     let (m11, m12, m22) = (a * f - c * c, b * c - a * e, a * d - b * b);
     Some(Matrix3::new(m00, m01, m02, m01, m11, m12, m02, m12, m22) / det)
+}
+
+/// Eigenvalues and eigenvectors (columns) of a symmetric 3x3 matrix by cyclic Jacobi rotations:
+/// each rotation zeroes one off-diagonal entry, the off-diagonal norm falls quadratically, and a
+/// few sweeps reach rounding; no allocation, a bounded loop (at most 12 sweeps).
+fn symmetric_eigen3(g: &Matrix3<f64>) -> (Vector3<f64>, Matrix3<f64>) {
+    let mut a = *g;
+    let mut v = Matrix3::identity();
+    let scale = a.norm();
+    for _ in 0..12 {
+        let off = a[(0, 1)].powi(2) + a[(0, 2)].powi(2) + a[(1, 2)].powi(2);
+        if off <= (f64::EPSILON * scale).powi(2) {
+            break;
+        }
+        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
+            let apq = a[(p, q)];
+            if apq == 0.0 {
+                continue;
+            }
+            let theta = (a[(q, q)] - a[(p, p)]) / (2.0 * apq);
+            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            // A <- J^T A J with J the rotation in the (p, q) plane; V <- V J.
+            for k in 0..3 {
+                let (akp, akq) = (a[(k, p)], a[(k, q)]);
+                a[(k, p)] = c * akp - s * akq;
+                a[(k, q)] = s * akp + c * akq;
+            }
+            for k in 0..3 {
+                let (apk, aqk) = (a[(p, k)], a[(q, k)]);
+                a[(p, k)] = c * apk - s * aqk;
+                a[(q, k)] = s * apk + c * aqk;
+            }
+            for k in 0..3 {
+                let (vkp, vkq) = (v[(k, p)], v[(k, q)]);
+                v[(k, p)] = c * vkp - s * vkq;
+                v[(k, q)] = s * vkp + c * vkq;
+            }
+        }
+    }
+    (Vector3::new(a[(0, 0)], a[(1, 1)], a[(2, 2)]), v)
 }
 
 /// What [`NullSpaceSaturation::apply`] did.
@@ -91,22 +139,44 @@ pub struct NullSpaceSaturation {
     tau: Vec<f64>,
     /// Cholesky factor of `M_e` (lower, packed row-major) for [`NullSpaceSaturation::clamp_shortfall`].
     factor: Vec<f64>,
+    /// The held joints' rows already in the basis, the basis rank they make and the change
+    /// they alone ask for: a pass adds only its new rows to these.
+    exact_rows: usize,
+    exact_rank: usize,
+    exact_delta: Vec<f64>,
+}
+
+/// `len` zeros written one by one: unlike `vec![0.0; len]` (zeroed pages the allocator may map
+/// lazily), the memory is touched here, so the first control step that needs the workspace does
+/// not take the page faults (measured: the first saturated step of a run cost 3-4 us more).
+fn touched(len: usize) -> Vec<f64> {
+    let mut v = Vec::with_capacity(len);
+    v.resize(len, 0.0);
+    v
 }
 
 impl NullSpaceSaturation {
     /// A workspace for `n` joints.
     pub fn new(n: usize) -> Self {
+        let mut is_active = Vec::with_capacity(n);
+        is_active.resize(n, false);
+        let mut active = Vec::with_capacity(n);
+        active.resize(n, (0, 0.0));
+        active.clear();
         Self {
             n,
-            basis: vec![0.0; n * n],
+            basis: touched(n * n),
             rank: 0,
-            delta: vec![0.0; n],
-            row: vec![0.0; n],
-            block: vec![0.0; 3 * n],
-            active: Vec::with_capacity(n),
-            is_active: vec![false; n],
-            tau: vec![0.0; n],
-            factor: vec![0.0; n * n],
+            delta: touched(n),
+            row: touched(n),
+            block: touched(3 * n),
+            active,
+            is_active,
+            tau: touched(n),
+            factor: touched(n * n),
+            exact_rows: 0,
+            exact_rank: 0,
+            exact_delta: touched(n),
         }
     }
 
@@ -181,11 +251,19 @@ impl NullSpaceSaturation {
         self.delta.fill(0.0);
         let mut report = SaturationReport::default();
         self.tau.copy_from_slice(tau);
-        // One joint more per pass; a joint on its bound stays there.
-        for _ in 0..=n {
+        self.exact_rows = 0;
+        self.exact_rank = 0;
+        self.exact_delta.fill(0.0);
+        // One joint more per pass, the worst, for the first ONE_AT_A_TIME passes; after that every
+        // joint still outside its bounds at once, which bounds the work (at most ONE_AT_A_TIME +
+        // a few passes, not one per joint). A joint on its bound stays there.
+        for pass in 0..=n {
             let Some((joint, bound)) = self.worst_violation(lower, upper) else { break };
             self.active.push((joint, bound));
             self.is_active[joint] = true;
+            if pass >= ONE_AT_A_TIME {
+                self.hold_every_violation(lower, upper);
+            }
             self.solve(jacobian, mass, tau);
             // M_e is symmetric: its column i is row i.
             for i in 0..n {
@@ -238,16 +316,40 @@ impl NullSpaceSaturation {
         worst.map(|(i, _, b)| (i, b))
     }
 
-    /// The prioritised least-squares change for the current saturated set, into `delta`.
+    /// Puts every free joint outside its bounds on the bound it passes.
+    fn hold_every_violation(&mut self, lower: &[f64], upper: &[f64]) {
+        for i in 0..lower.len() {
+            if self.is_active[i] {
+                continue;
+            }
+            let t = self.tau[i];
+            let bound = if t > upper[i] {
+                upper[i]
+            } else if t < lower[i] {
+                lower[i]
+            } else {
+                continue;
+            };
+            self.active.push((i, bound));
+            self.is_active[i] = true;
+        }
+    }
+
+    /// The prioritised least-squares change for the current saturated set, into `delta`. The
+    /// held joints' rows come first and in the order they were held, so the rows of earlier
+    /// passes keep their basis and change: only the new rows and the task levels are solved.
     fn solve(&mut self, jacobian: &Matrix6xX<f64>, mass: &DMatrix<f64>, tau: &[f64]) {
         let n = self.n;
-        self.rank = 0;
-        self.delta.fill(0.0);
-        for k in 0..self.active.len() {
+        self.rank = self.exact_rank;
+        self.delta.copy_from_slice(&self.exact_delta);
+        for k in self.exact_rows..self.active.len() {
             let (joint, bound) = self.active[k];
             self.row.copy_from_slice(mass.column(joint).as_slice());
             self.add_exact_row(bound - tau[joint]);
         }
+        self.exact_rows = self.active.len();
+        self.exact_rank = self.rank;
+        self.exact_delta.copy_from_slice(&self.delta);
         for level in 0..2 {
             for r in 0..3 {
                 for c in 0..n {
@@ -342,13 +444,13 @@ impl NullSpaceSaturation {
                 return;
             }
         }
-        let eigen = SymmetricEigen::new(gram);
+        let (eigenvalues, eigenvectors) = symmetric_eigen3(&gram);
         for k in 0..3 {
-            let sigma = eigen.eigenvalues[k].max(0.0).sqrt();
+            let sigma = eigenvalues[k].max(0.0).sqrt();
             if sigma <= 1e-12 * scale || self.rank == n {
                 continue;
             }
-            let u = eigen.eigenvectors.column(k);
+            let u = eigenvectors.column(k);
             // Direction u^T B in joint space, unit length.
             self.row.fill(0.0);
             for r in 0..3 {
@@ -365,6 +467,38 @@ impl NullSpaceSaturation {
                 if length > 1e-9 {
                     self.push_basis(length);
                 }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jacobi_eigen_decomposes_symmetric_3x3_matrices() {
+        // Well separated, repeated, rank-deficient and zero spectra: G = V diag(l) V^T to
+        // rounding, V orthonormal, and the eigenvalues nalgebra's decomposition finds.
+        let cases = [
+            Matrix3::new(4.0, 1.0, -2.0, 1.0, 3.0, 0.5, -2.0, 0.5, 1.0),
+            Matrix3::new(2.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 2.0),
+            Matrix3::new(1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+            Matrix3::new(1e-8, 2e-9, 0.0, 2e-9, 1e4, 3.0, 0.0, 3.0, 1e-3),
+            Matrix3::zeros(),
+        ];
+        for g in cases {
+            let (l, v) = symmetric_eigen3(&g);
+            let back = v * Matrix3::from_diagonal(&l) * v.transpose();
+            let scale = g.norm().max(f64::MIN_POSITIVE);
+            assert!((back - g).norm() <= 1e-14 * scale, "{g}: {back}");
+            assert!((v.transpose() * v - Matrix3::identity()).norm() < 1e-14, "{v}");
+            let mut ours: Vec<f64> = l.iter().copied().collect();
+            let mut theirs: Vec<f64> = nalgebra::SymmetricEigen::new(g).eigenvalues.iter().copied().collect();
+            ours.sort_by(f64::total_cmp);
+            theirs.sort_by(f64::total_cmp);
+            for (a, b) in ours.iter().zip(&theirs) {
+                assert!((a - b).abs() <= 1e-13 * scale, "{ours:?} vs {theirs:?}");
             }
         }
     }
