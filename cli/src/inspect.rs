@@ -123,7 +123,7 @@ impl StateOut {
 /// state however long the list. At most `limits::MAX_STATE_LIST_BYTES` are read.
 fn for_each_state(path: &Path, mut f: impl FnMut(usize, StateIn) -> Result<(), Failure>) -> Result<usize, Failure> {
     let cannot = |e: std::io::Error| format!("{}: cannot read: {e}", path.display());
-    let file = std::fs::File::open(path).map_err(cannot)?;
+    let file = limits::open_regular(path).map_err(cannot)?;
     let limit = limits::MAX_STATE_LIST_BYTES;
     if file.metadata().map_err(cannot)?.len() > limit {
         return Err(format!("{}: is larger than the limit of {limit} bytes (limits::MAX_STATE_LIST_BYTES)", path.display()).into());

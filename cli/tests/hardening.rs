@@ -270,3 +270,43 @@ fn a_symlinked_scenario_resolves_the_robot_beside_its_target() {
     let out = run(&["simulate", link2.to_str().unwrap(), "--method", "proposed", "--out", dir.join("o").to_str().unwrap(), "--no-plots"]);
     assert!(out.status.success(), "{}", stderr(&out));
 }
+
+#[test]
+fn files_that_are_not_regular_files_are_refused_before_they_are_read() {
+    // A scenario, robot or states file that is /dev/zero, a link to it or a FIFO: refused at
+    // once naming what it is (a device would be read until memory runs out, a FIFO blocks).
+    let tmp = temp_dir("special-files");
+    let dir = tmp.path();
+    let fifo = dir.join("scenario.fifo");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let link = dir.join("zero.toml");
+    std::os::unix::fs::symlink("/dev/zero", &link).unwrap();
+    let robot_link = scenario(dir, "1.0", |s| s.replace(&format!("{ROOT}/robots/arm6-ball.urdf"), dir.join("zero.urdf").to_str().unwrap()));
+    std::os::unix::fs::symlink("/dev/zero", dir.join("zero.urdf")).unwrap();
+    let (fifo, link, robot_link) = (fifo.to_str().unwrap(), link.to_str().unwrap(), robot_link.to_str().unwrap());
+    let output = dir.join("out.fmu");
+    let output = output.to_str().unwrap();
+    for (args, what) in [
+        (vec!["fmu", "/dev/zero", "-o", output], "is a device"),
+        (vec!["fmu", link, "-o", output], "is a device"),
+        (vec!["fmu", fifo, "-o", output], "is a FIFO"),
+        (vec!["simulate", robot_link, "--method", "mke", "--out", output, "--no-plots"], "is a device"),
+        (vec!["inspect", "--robot", "/dev/zero"], "is a device"),
+        (vec!["inspect", "--robot", "robots/sawyer.urdf", "--states", fifo, "--json"], "is a FIFO"),
+        (vec!["inspect", "--robot", "robots/sawyer.urdf", "--states", "/dev/zero", "--json"], "is a device"),
+    ] {
+        let mut child = brace().args(&args).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+        while child.try_wait().unwrap().is_none() {
+            if std::time::Instant::now() > deadline {
+                let _ = child.kill();
+                let _ = child.wait();
+                panic!("{args:?} did not end within 20 s");
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        let out = child.wait_with_output().unwrap();
+        assert_error(&out, &[what]);
+        assert!(!Path::new(output).exists(), "{args:?} left {output}");
+    }
+}

@@ -15,6 +15,8 @@ pub const MAX_URDF_BYTES: u64 = 8 << 20;
 pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
 /// Largest list of states read (`brace inspect --states`; read and evaluated one state at a time).
 pub const MAX_STATE_LIST_BYTES: u64 = 1 << 30;
+/// Largest service or Zenoh configuration file read (bytes). Ours are about 2 kB.
+pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
 /// Deepest element nesting accepted in a URDF (`<robot><link><inertial><origin>` is 4).
 pub const MAX_URDF_DEPTH: usize = 32;
 /// Most XML nodes (elements, text, comments) accepted in a URDF document.
@@ -58,13 +60,51 @@ pub enum ReadError {
     },
 }
 
-/// Reads a whole text file, refusing files larger than `limit` bytes (a device such as
-/// `/dev/zero` is stopped at `limit + 1` bytes) and non-UTF-8 content.
-pub fn read_text_bounded(path: &Path, limit: u64, what: &'static str) -> Result<String, ReadError> {
-    let file = std::fs::File::open(path)?;
-    if file.metadata()?.is_dir() {
-        return Err(ReadError::Io(std::io::Error::other("is a directory")));
+impl From<ReadError> for std::io::Error {
+    fn from(e: ReadError) -> Self {
+        match e {
+            ReadError::Io(e) => e,
+            other => std::io::Error::other(other.to_string()),
+        }
     }
+}
+
+/// Opens `path` for reading if it is a regular file, after following symbolic links; anything
+/// else is refused before it is opened, naming what it is: opening a FIFO blocks until a writer
+/// comes, and a device such as `/dev/zero` never ends. The opened file is checked again (`fstat`),
+/// so a file replaced between the two looks is refused too.
+pub fn open_regular(path: &Path) -> std::io::Result<std::fs::File> {
+    fn kind(t: std::fs::FileType) -> Option<&'static str> {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_file() {
+            None
+        } else if t.is_dir() {
+            Some("is a directory")
+        } else if t.is_fifo() {
+            Some("is a FIFO (named pipe), not a regular file")
+        } else if t.is_char_device() || t.is_block_device() {
+            Some("is a device, not a regular file")
+        } else if t.is_socket() {
+            Some("is a socket, not a regular file")
+        } else {
+            Some("is not a regular file")
+        }
+    }
+    if let Some(what) = kind(std::fs::metadata(path)?.file_type()) {
+        return Err(std::io::Error::other(what));
+    }
+    let file = std::fs::File::open(path)?;
+    if let Some(what) = kind(file.metadata()?.file_type()) {
+        return Err(std::io::Error::other(what));
+    }
+    Ok(file)
+}
+
+/// Reads a whole text file, refusing anything but a regular file ([`open_regular`]), files
+/// larger than `limit` bytes (at most `limit + 1` bytes are read, whatever the file's size says)
+/// and non-UTF-8 content.
+pub fn read_text_bounded(path: &Path, limit: u64, what: &'static str) -> Result<String, ReadError> {
+    let file = open_regular(path)?;
     let mut bytes = Vec::new();
     file.take(limit.saturating_add(1)).read_to_end(&mut bytes)?;
     if bytes.len() as u64 > limit {

@@ -219,7 +219,8 @@ impl ServiceSettings {
 
     /// Reads a service config file.
     pub fn load(path: &Path) -> Result<ServiceSettings, SettingsError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SettingsError::Read { file: path.to_path_buf(), source })?;
+        let text = brace_control::limits::read_text_bounded(path, brace_control::limits::MAX_CONFIG_BYTES, "service config")
+            .map_err(|e| SettingsError::Read { file: path.to_path_buf(), source: e.into() })?;
         Self::parse(&text, path).map_err(SettingsError::Invalid)
     }
 

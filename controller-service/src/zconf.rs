@@ -69,7 +69,8 @@ pub fn overlay(config: &mut Config, text: &str, origin: &str) -> Result<(), Conf
 pub fn service(file: Option<&Path>, listen: &[String]) -> Result<Config, ConfigError> {
     let mut config = Config::from_json5(DEFAULT_CONFIG).map_err(|e| ConfigError::Invalid(format!("embedded default config: {e}")))?;
     if let Some(path) = file {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { file: path.to_path_buf(), source })?;
+        let text = brace_control::limits::read_text_bounded(path, brace_control::limits::MAX_CONFIG_BYTES, "Zenoh config")
+            .map_err(|e| ConfigError::Read { file: path.to_path_buf(), source: e.into() })?;
         overlay(&mut config, &text, &path.display().to_string())?;
     }
     if !listen.is_empty() {

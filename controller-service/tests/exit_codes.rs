@@ -130,3 +130,27 @@ fn bench_and_echo_are_not_commands_of_the_shipped_program() {
         assert_eq!(code, Some(2), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn config_files_that_are_not_regular_files_are_refused_before_they_are_read() {
+    // /dev/zero would be read until memory runs out, a FIFO would block the open: both are
+    // refused at once, naming the file and what it is (the run's 30 s deadline bounds a hang).
+    let dir = brace_testkit::TempDir::new("service-special-files");
+    let fifo = dir.join("config.fifo");
+    assert!(Process::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let zero_link = dir.join("z.json5");
+    std::os::unix::fs::symlink("/dev/zero", &zero_link).unwrap();
+    let heavy = scenario("heavy-lift");
+    for (file, what) in [("/dev/zero", "is a device"), (zero_link.to_str().unwrap(), "is a device"), (fifo.to_str().unwrap(), "is a FIFO")]
+    {
+        let started = Instant::now();
+        let (code, _, err) = run(&["--config", file]);
+        assert_eq!(code, Some(1), "{err}");
+        assert!(err.contains(file) && err.contains(what), "{err}");
+        let args = ["--scenario", heavy.to_str().unwrap(), "--method", "mke", "--robot-id", "x", "--zenoh-config", file];
+        let (code, _, err) = run(&args);
+        assert_eq!(code, Some(1), "{err}");
+        assert!(err.contains(file) && err.contains(what), "{err}");
+        assert!(started.elapsed() < Duration::from_secs(20), "{file}: {:?}", started.elapsed());
+    }
+}

@@ -113,13 +113,23 @@ pub fn model_identifier(scenario_name: &str) -> String {
     id
 }
 
+/// A regular file's bytes, at most [`MAX_RESOURCE_BYTES`]: anything else (a device, a FIFO) is
+/// refused before it is opened ([`brace_control::limits::open_regular`]), and at most the limit
+/// plus one byte is read whatever the file's size says.
 fn read_bounded(path: &Path) -> Result<Vec<u8>, PackageError> {
+    use std::io::Read;
     let io = |source| PackageError::Io { file: path.to_path_buf(), source };
-    let size = std::fs::metadata(path).map_err(io)?.len();
+    let file = brace_control::limits::open_regular(path).map_err(io)?;
+    let size = file.metadata().map_err(io)?.len();
     if size > MAX_RESOURCE_BYTES {
         return Err(PackageError::TooLarge { file: path.to_path_buf(), size });
     }
-    std::fs::read(path).map_err(io)
+    let mut bytes = Vec::new();
+    file.take(MAX_RESOURCE_BYTES + 1).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > MAX_RESOURCE_BYTES {
+        return Err(PackageError::TooLarge { file: path.to_path_buf(), size: bytes.len() as u64 });
+    }
+    Ok(bytes)
 }
 
 /// Reads a scenario file for packing: its text with `robot` pointing at [`ROBOT_FILE`] and the
