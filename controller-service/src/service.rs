@@ -66,6 +66,25 @@ pub struct ControllerService {
     _queryables: Vec<Queryable<()>>,
 }
 
+/// Whether `query` asks for exactly `key`. A queryable is handed every query whose key
+/// expression intersects its own (`**`, `brace/*/reset`, ...): the ones that change the
+/// controller (step, reset) act only on a query for their own key, so that browsing the key space
+/// changes nothing.
+fn asks_exactly(query: &Query, key: &str) -> Result<(), FieldError> {
+    let asked = query.key_expr().as_str();
+    if asked == key {
+        Ok(())
+    } else {
+        Err(FieldError::new(
+            "key_expr",
+            format!(
+                "acts only on a query for exactly '{key}', not on '{}' (nothing was changed)",
+                brace_control::limits::excerpt(asked, 80)
+            ),
+        ))
+    }
+}
+
 fn reply_error(query: &Query, source: &str, e: &FieldError, seq: Option<u64>) {
     let body = json!({ "error": source, "field": e.field, "message": e.message, "seq": seq, "time_ns": now_ns() });
     if let Err(err) = query.reply_err(body.to_string()).encoding(Encoding::APPLICATION_JSON).wait() {
@@ -448,6 +467,10 @@ impl Worker {
     }
 
     fn on_step(&mut self, query: &Query, at: Instant) {
+        if let Err(e) = asks_exactly(query, &self.keys.step) {
+            reply_error(query, "step", &e, None);
+            return;
+        }
         let encoding = query.encoding().cloned().unwrap_or(Encoding::ZENOH_BYTES);
         let result = self.decode(&encoding, query.payload()).map_err(EngineError::from);
         let seq = result.as_ref().ok().map(|_| self.state.seq);
@@ -515,6 +538,7 @@ impl Worker {
         };
         let change = json_only(query).and_then(|_| match query.payload().map(|p| p.to_bytes()) {
             Some(bytes) if !bytes.is_empty() => {
+                asks_exactly(query, &self.keys.config)?;
                 let change: ConfigChange = from_json(&bytes)?;
                 let changes: Vec<(String, f64)> = change.set.into_iter().collect();
                 self.engine.set_tunables(&changes).map(|_| true)
@@ -542,6 +566,10 @@ impl Worker {
     }
 
     fn on_reset(&mut self, query: &Query) {
+        if let Err(e) = asks_exactly(query, &self.keys.reset) {
+            reply_error(query, "reset", &e, None);
+            return;
+        }
         self.engine.reset();
         self.status.counters.resets += 1;
         self.status.state = State::Waiting;

@@ -641,3 +641,36 @@ fn external_reference_and_measured_wrench_when_switched_on_refused_when_off() {
         "the off controller follows the scenario"
     );
 }
+
+#[test]
+fn a_browse_of_the_key_space_resets_nothing_and_steps_nothing() {
+    // get("**") and get("brace/*/reset") reach the reset and step queryables (their keys
+    // intersect): those answer with an error naming key_expr and change nothing, so an older
+    // stamp is still refused afterwards; a get on exactly the reset key still resets.
+    let service = heavy_lift(&[]);
+    let session = client(service.port, None);
+    wait_ready(&session, PREFIX);
+    step(&session, PREFIX, &start_state("heavy-lift", 5_000_000_000, 1), Format::ZenohExt).unwrap();
+    for browse in ["**", "brace/*/reset", "brace/**", &format!("{PREFIX}/*")] {
+        let replies = session.get(browse).timeout(std::time::Duration::from_secs(2)).wait().unwrap();
+        let mut refused = 0;
+        while let Ok(reply) = replies.recv() {
+            if let Err(e) = reply.result() {
+                let body: serde_json::Value = serde_json::from_slice(&e.payload().to_bytes()).unwrap();
+                assert_eq!(body["field"], "key_expr", "{browse}: {body}");
+                assert!(body["message"].as_str().unwrap().contains("nothing was changed"), "{body}");
+                refused += 1;
+            }
+        }
+        assert!(refused >= 1, "{browse}: the reset queryable saw the query and refused it");
+        let older = step(&session, PREFIX, &start_state("heavy-lift", 1_000, 2), Format::ZenohExt);
+        assert!(older.is_err(), "{browse} reset the controller: an older stamp was accepted");
+    }
+    // A change of tunables through a wildcard is refused too; through the config key it applies.
+    let refused = get_json(&session, "brace/*/config", Some(r#"{"set": {"kd.z": 35.0}}"#)).unwrap().unwrap_err();
+    assert_eq!(refused["field"], "key_expr", "{refused}");
+    let config = get_json(&session, &format!("{PREFIX}/config"), None).unwrap().unwrap();
+    assert_ne!(config["tunables"]["kd.z"], 35.0, "a wildcard changed a tunable");
+    get_json(&session, &format!("{PREFIX}/reset"), None).unwrap().unwrap();
+    step(&session, PREFIX, &start_state("heavy-lift", 1_000, 3), Format::ZenohExt).expect("after a real reset an older stamp is accepted");
+}
