@@ -38,6 +38,16 @@ impl EngineError {
     }
 }
 
+/// The largest step of the trajectory clock between two accepted states (ns): one hour. A stamp
+/// further ahead (after the stale rule has taken out a watchdog gap) is refused as `stamp_ns`
+/// rather than handed to the runtime as a step it cannot take.
+pub const MAX_CLOCK_STEP_NS: i64 = 3_600_000_000_000;
+/// The largest gap between the stamps of two accepted states (ns), whatever the stale rule takes
+/// out: one day. A plant paused longer, or a stamp far in the future, is refused as `stamp_ns`
+/// until a reset starts a new clock (a stamp near `i64::MAX` would otherwise lock every later
+/// state out).
+pub const MAX_STAMP_GAP_NS: i64 = 86_400_000_000_000;
+
 /// The stamp clock.
 #[derive(Clone, Copy, Debug, Default)]
 struct Clock {
@@ -156,6 +166,18 @@ impl Engine {
             if state.stamp_ns <= last {
                 return Err(FieldError::new("stamp_ns", format!("{} is not after the last accepted stamp {last}", state.stamp_ns)).into());
             }
+            if state.stamp_ns.checked_sub(last).is_none_or(|gap| gap > MAX_STAMP_GAP_NS) {
+                return Err(FieldError::new(
+                    "stamp_ns",
+                    format!(
+                        "{} is {:.3e} s after the last accepted stamp {last}; at most {} s between states (reset to start a new clock)",
+                        state.stamp_ns,
+                        (state.stamp_ns as f64 - last as f64) * 1e-9,
+                        MAX_STAMP_GAP_NS / 1_000_000_000
+                    ),
+                )
+                .into());
+            }
         }
         self.match_names(state)?;
         let wrench = match &state.wrench {
@@ -176,7 +198,29 @@ impl Engine {
         // if this one never came.
         let paused_ns = if resume { self.paused_after_stale(state.stamp_ns) } else { self.clock.paused_ns };
         let first = self.clock.first.unwrap_or(state.stamp_ns);
-        let time = (state.stamp_ns - first - paused_ns) as f64 * 1e-9;
+        // Checked: stamps are the sender's, any i64 may come.
+        let elapsed = state.stamp_ns.checked_sub(first).and_then(|d| d.checked_sub(paused_ns)).ok_or_else(|| {
+            FieldError::new(
+                "stamp_ns",
+                format!("{} is too far from the clock's start {first}: the difference overflows 64 bits", state.stamp_ns),
+            )
+        })?;
+        if let Some(last) = self.clock.last {
+            let before = last.saturating_sub(first).saturating_sub(self.clock.paused_ns);
+            if elapsed.saturating_sub(before) > MAX_CLOCK_STEP_NS {
+                return Err(FieldError::new(
+                    "stamp_ns",
+                    format!(
+                        "{} is {:.3e} s after the last accepted stamp {last}; at most {} s between states (reset to start a new clock)",
+                        state.stamp_ns,
+                        (state.stamp_ns as f64 - last as f64) * 1e-9,
+                        MAX_CLOCK_STEP_NS / 1_000_000_000
+                    ),
+                )
+                .into());
+            }
+        }
+        let time = elapsed as f64 * 1e-9;
         let from = self.clock.last.map(|_| self.clock.last_time);
         let out = self.runtime.step(from, time, &self.q, &self.qd, wrench.as_ref()).map_err(|e| EngineError::Controller(e.to_string()))?;
         self.clock.first = Some(first);
@@ -196,7 +240,9 @@ impl Engine {
     /// still during its fallback is not pulled towards where the trajectory would be by now.
     fn paused_after_stale(&self, next_stamp: i64) -> i64 {
         match self.clock.last {
-            Some(last) if next_stamp - last > self.period_ns => self.clock.paused_ns + (next_stamp - last - self.period_ns),
+            Some(last) if next_stamp.saturating_sub(last) > self.period_ns => {
+                self.clock.paused_ns.saturating_add(next_stamp.saturating_sub(last) - self.period_ns)
+            }
             _ => self.clock.paused_ns,
         }
     }

@@ -90,3 +90,40 @@ fn a_failed_step_changes_nothing() {
         }
     }
 }
+
+#[test]
+fn stamps_that_overflow_or_jump_are_refused_as_stamp_ns_and_the_clock_recovers() {
+    // i64::MIN then i64::MAX, and a 9e9 s jump: each refused naming stamp_ns (never a controller
+    // error after an overflowed subtraction), with nothing changed: the next plausible state is
+    // answered as if they never came.
+    let case = Case::new("heavy-lift");
+    let mut reference = Engine::new(&case.scenario.controller_setup(), RuntimeOptions::new(Method::Proposed)).unwrap();
+    let mut tested = Engine::new(&case.scenario.controller_setup(), RuntimeOptions::new(Method::Proposed)).unwrap();
+    for k in 0..5 {
+        reference.accept(&case.state(k), false).unwrap();
+        tested.accept(&case.state(k), false).unwrap();
+    }
+    let mut bad = case.state(5);
+    for stamp in [i64::MAX, 5_000_000_000 + 9_000_000_000_000_000_000, i64::MIN + 1] {
+        bad.stamp_ns = stamp;
+        for resume in [false, true] {
+            match tested.accept(&bad, resume) {
+                Err(e @ EngineError::Input(_)) => assert_eq!(e.field(), "stamp_ns", "stamp {stamp}: {e:?}"),
+                other => panic!("stamp {stamp}: {:?}", other.map(|c| c.stamp_ns)),
+            }
+        }
+    }
+    let a = reference.accept(&case.state(5), false).unwrap().outputs.tau.clone();
+    let b = tested.accept(&case.state(5), false).unwrap().outputs.tau.clone();
+    assert_eq!(a, b);
+    // From a fresh clock too: i64::MIN first, then i64::MAX (the difference overflows).
+    let mut fresh = Engine::new(&case.scenario.controller_setup(), RuntimeOptions::new(Method::Proposed)).unwrap();
+    let mut s = case.state(0);
+    s.stamp_ns = i64::MIN;
+    fresh.accept(&s, false).unwrap();
+    s.stamp_ns = i64::MAX;
+    match fresh.accept(&s, false) {
+        Err(e @ EngineError::Input(_)) => assert_eq!(e.field(), "stamp_ns", "{e:?}"),
+        other => panic!("{:?}", other.map(|c| c.stamp_ns)),
+    }
+}
