@@ -122,12 +122,12 @@ fn unbounded_inputs_are_refused_with_the_limit() {
     let tmp = temp_dir("bounds");
     let dir = tmp.path();
     let out = run(&["inspect", "--robot", "/dev/zero"]);
-    assert_error(&out, &["/dev/zero", "larger than the limit"]);
+    assert_error(&out, &["/dev/zero", "is a device"]);
     type Edit = Box<dyn Fn(String) -> String>;
     let cases: Vec<(Edit, &[&str])> = vec![
         (Box::new(|s| s.replace("plant_rate = 2000.0", "plant_rate = 1e8")), &["timing.plant_rate", "MAX_PLANT_STEPS"]),
         (Box::new(|s| s.replace("record_rate = 100.0", "record_rate = 300.0")), &["timing.record_rate", "3.3333"]),
-        (Box::new(|s| s.replacen("robot = ", "robot = \"/dev/zero\" #", 1)), &["field `robot`", "larger than the limit"]),
+        (Box::new(|s| s.replacen("robot = ", "robot = \"/dev/zero\" #", 1)), &["field `robot`", "is a device"]),
         (
             Box::new(|s| {
                 s.replace("control_rate = 1000.0", "control_rate = 10.0")

@@ -65,14 +65,23 @@ fn run_length_and_density_are_bounded_with_the_field_named() {
 
 #[test]
 fn a_device_or_huge_file_is_not_read_to_the_end() {
+    // A device is refused before it is opened; a regular file over the limit (sparse: its size
+    // costs no disk) is refused after the limit plus one byte.
     let e = Model::from_urdf_file("/dev/zero", "base", "tip").unwrap_err().to_string();
-    assert!(e.contains("/dev/zero") && e.contains("larger than the limit"), "{e}");
-    let e = expect_err(
-        blasting(|s| s.replace("robot = \"../arm6-ball.urdf\"", "robot = \"/dev/zero\"")),
-        &["field `robot`", "larger than the limit"],
-    );
+    assert!(e.contains("/dev/zero") && e.contains("is a device"), "{e}");
+    let e =
+        expect_err(blasting(|s| s.replace("robot = \"../arm6-ball.urdf\"", "robot = \"/dev/zero\"")), &["field `robot`", "is a device"]);
     assert!(e.len() < 400, "{e}");
     let e = brace_control::scenario::Scenario::load("/dev/zero").unwrap_err().to_string();
+    assert!(e.contains("is a device"), "{e}");
+    let dir = brace_testkit::TempDir::new("huge-files");
+    let huge = dir.join("huge.urdf");
+    std::fs::File::create(&huge).unwrap().set_len(brace_control::limits::MAX_URDF_BYTES + 4096).unwrap();
+    let e = Model::from_urdf_file(&huge, "base", "tip").unwrap_err().to_string();
+    assert!(e.contains("larger than the limit"), "{e}");
+    let huge = dir.join("huge.toml");
+    std::fs::File::create(&huge).unwrap().set_len(brace_control::limits::MAX_SCENARIO_BYTES + 1).unwrap();
+    let e = brace_control::scenario::Scenario::load(&huge).unwrap_err().to_string();
     assert!(e.contains("larger than the limit"), "{e}");
 }
 

@@ -425,7 +425,16 @@ fn safety_layer_is_off_by_default_and_reports_when_it_acts() {
         assert_eq!(out.tau[j1].abs(), limit, "right_j1 not held at its limit");
         saturated += out.safety.saturated[j1] as usize;
         rate_limited += out.safety.rate_limited.iter().any(|&b| b) as usize;
-        assert_eq!(out.status, if out.safety.acted() { Status::SafetyActive } else { Status::Ok });
+        // A plain clamp (no null-space saturation here) takes task acceleration, J M^-1 (u - tau*):
+        // reported as task_degraded with that shortfall; a layer that changed nothing is ok.
+        let tolerance = brace_control::runtime::step::SHORTFALL_TOLERANCE;
+        let expected = match (out.safety.acted(), out.position_shortfall > tolerance || out.orientation_shortfall > tolerance) {
+            (false, _) => Status::Ok,
+            (true, true) => Status::TaskDegraded,
+            (true, false) => Status::SafetyActive,
+        };
+        assert_eq!(out.status, expected, "step {k}: shortfalls {} {}", out.position_shortfall, out.orientation_shortfall);
+        assert!(!out.safety.acted() || out.position_shortfall > 0.0, "step {k}: a clamp of right_j1 costs the task");
         previous = Some(out.tau.clone());
         safe.advance(t, 1e-3).unwrap();
     }

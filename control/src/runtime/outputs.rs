@@ -12,12 +12,14 @@ use serde::{Deserialize, Serialize};
 pub enum Status {
     /// The torque is the controller's.
     Ok,
-    /// The safety layer changed at least one torque.
+    /// The safety layer changed at least one torque, the task acceleration kept (through the
+    /// null space, or by a change the task does not feel).
     SafetyActive,
     /// The last computation failed; there is no torque.
     Failed,
-    /// The torque bounds left part of the task acceleration unmet this step (the orientation
-    /// gives way first, then the position; `position_shortfall`, `orientation_shortfall`).
+    /// The torque bounds left part of the task acceleration unmet this step
+    /// (`position_shortfall`, `orientation_shortfall`): through the null-space saturation the
+    /// orientation gives way first, then the position; a plain clamp takes `J M_e^-1 (u - tau*)`.
     TaskDegraded,
     /// A disturbance observer estimate is at its bound this step (the task is held otherwise).
     ObserverLimited,
