@@ -52,7 +52,25 @@ impl Format {
         {
             Ok(Format::Json)
         } else {
-            Err(FieldError::new("encoding", format!("unsupported encoding '{e}'; use application/json or zenoh/serialized")))
+            // The same with parameters (`application/json;charset=utf-8`): the media type decides.
+            // Only here, off the usual path, is the encoding turned into text.
+            let text = e.to_string();
+            let (media, parameters) = text.split_once(';').unwrap_or((text.as_str(), ""));
+            let utf8 = parameters.split(';').all(|p| {
+                let p = p.trim().to_ascii_lowercase();
+                p.is_empty() || !p.starts_with("charset=") || p == "charset=utf-8" || p == "charset=\"utf-8\""
+            });
+            match media.trim().to_ascii_lowercase().as_str() {
+                "application/json" | "text/json" | "text/plain" if utf8 => Ok(Format::Json),
+                "zenoh/serialized" => Ok(Format::ZenohExt),
+                _ => Err(FieldError::new(
+                    "encoding",
+                    format!(
+                        "unsupported encoding '{}'; use application/json (UTF-8) or zenoh/serialized",
+                        brace_control::limits::excerpt(&text, 80)
+                    ),
+                )),
+            }
         }
     }
 

@@ -321,7 +321,34 @@ struct Worker {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ConfigChange {
+    #[serde(deserialize_with = "unique_entries")]
     set: BTreeMap<String, f64>,
+}
+
+/// A JSON object whose keys are all different: `{"kp.x": -1, "kp.x": 450}` is refused, not
+/// read as its last value (a check of -1 would never run), as a state's fields are.
+fn unique_entries<'de, D: serde::Deserializer<'de>>(d: D) -> Result<BTreeMap<String, f64>, D::Error> {
+    struct Entries;
+    impl<'de> serde::de::Visitor<'de> for Entries {
+        type Value = BTreeMap<String, f64>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("an object of tunable names and numbers")
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+            let mut out = BTreeMap::new();
+            while let Some((key, value)) = map.next_entry::<String, f64>()? {
+                if out.contains_key(&key) {
+                    return Err(serde::de::Error::custom(format!(
+                        "field `set.{}` is given twice",
+                        brace_control::limits::excerpt(&key, 80)
+                    )));
+                }
+                out.insert(key, value);
+            }
+            Ok(out)
+        }
+    }
+    d.deserialize_map(Entries)
 }
 
 impl Worker {

@@ -258,6 +258,7 @@ fn config_get_and_atomic_validated_set() {
         (r#"{"set": {"kp.y": 100.0, "gain": 1.0}}"#, "set.gain"),
         (r#"{"set": {"kp.y": 100.0, "beta": 2.0}}"#, "set.beta"),
         (r#"{"set": {}}"#, "set"),
+        (r#"{"set": {"kp.x": -1.0, "kp.x": 450.0}}"#, "set.kp.x"),
         (r#"{"sett": {"kp.y": 1.0}}"#, "sett"),
         (r#"{"set": {"kp.y": "fast"}}"#, "payload"),
         ("{", "payload"),
@@ -673,4 +674,20 @@ fn a_browse_of_the_key_space_resets_nothing_and_steps_nothing() {
     assert_ne!(config["tunables"]["kd.z"], 35.0, "a wildcard changed a tunable");
     get_json(&session, &format!("{PREFIX}/reset"), None).unwrap().unwrap();
     step(&session, PREFIX, &start_state("heavy-lift", 1_000, 3), Format::ZenohExt).expect("after a real reset an older stamp is accepted");
+}
+
+#[test]
+fn json_with_a_utf8_charset_parameter_is_json_and_other_charsets_are_refused() {
+    use brace_service::codec::Format;
+    for text in
+        ["application/json;charset=utf-8", "application/json; charset=UTF-8", "text/json;charset=\"utf-8\"", "text/plain;charset=utf-8"]
+    {
+        assert_eq!(Format::of(Some(&Encoding::from(text))).unwrap(), Format::Json, "{text}");
+    }
+    assert_eq!(Format::of(Some(&Encoding::APPLICATION_JSON)).unwrap(), Format::Json);
+    for text in ["application/json;charset=latin-1", "image/png", "application/cbor"] {
+        let e = Format::of(Some(&Encoding::from(text))).unwrap_err();
+        assert_eq!(e.field, "encoding", "{text}");
+        assert!(e.message.contains(text.split(';').next().unwrap()), "{text}: {}", e.message);
+    }
 }
