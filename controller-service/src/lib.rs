@@ -27,6 +27,8 @@ pub fn init_logging() {
                 .unwrap_or_else(|_| "warn,zenoh::net::routing::hat=error,brace_service=info".into()),
         )
         .with_writer(std::io::stderr)
+        // Colour only on a terminal: a log file or a pipe gets plain text.
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
 }
 pub mod zext;

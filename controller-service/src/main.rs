@@ -119,22 +119,40 @@ fn settings(cli: &Cli) -> Result<ServiceSettings, Error> {
     Ok(settings)
 }
 
-/// Waits for SIGINT or SIGTERM.
-fn wait_for_signal() -> Result<(), Error> {
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(Error::Signal)?;
-    rt.block_on(async {
+/// SIGINT and SIGTERM handlers, installed before anything is served: a signal that comes as soon
+/// as the `serving` line is out (or before) is held until [`Signals::wait`], and the service
+/// stops in order instead of being killed by the default action.
+struct Signals {
+    runtime: tokio::runtime::Runtime,
+    term: tokio::signal::unix::Signal,
+    int: tokio::signal::unix::Signal,
+}
+
+impl Signals {
+    fn install() -> Result<Signals, Error> {
         use tokio::signal::unix::{signal, SignalKind};
-        let mut term = signal(SignalKind::terminate()).map_err(Error::Signal)?;
-        let mut int = signal(SignalKind::interrupt()).map_err(Error::Signal)?;
-        tokio::select! {
-            _ = term.recv() => tracing::info!("SIGTERM"),
-            _ = int.recv() => tracing::info!("SIGINT"),
-        }
-        Ok(())
-    })
+        let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(Error::Signal)?;
+        let (term, int) = {
+            let _inside = runtime.enter();
+            (signal(SignalKind::terminate()).map_err(Error::Signal)?, signal(SignalKind::interrupt()).map_err(Error::Signal)?)
+        };
+        Ok(Signals { runtime, term, int })
+    }
+
+    /// Waits for SIGINT or SIGTERM (also one that came since [`Signals::install`]).
+    fn wait(self) {
+        let Signals { runtime, mut term, mut int } = self;
+        runtime.block_on(async move {
+            tokio::select! {
+                _ = term.recv() => tracing::info!("SIGTERM"),
+                _ = int.recv() => tracing::info!("SIGINT"),
+            }
+        });
+    }
 }
 
 fn serve(cli: &Cli) -> Result<(), Error> {
+    let signals = Signals::install()?;
     let settings = settings(cli)?;
     let config = zconf::service(settings.zenoh_config.as_deref(), &settings.listen)?;
     let endpoints = zconf::listen_endpoints(&config);
@@ -153,7 +171,7 @@ fn serve(cli: &Cli) -> Result<(), Error> {
     );
     use std::io::Write;
     let _ = std::io::stdout().flush();
-    let waited = wait_for_signal();
+    signals.wait();
     for s in services {
         s.stop();
     }
@@ -161,7 +179,7 @@ fn serve(cli: &Cli) -> Result<(), Error> {
         tracing::warn!("closing the session: {e}");
     }
     println!("stopped");
-    waited
+    Ok(())
 }
 
 /// `error`, then each of its causes not already in the text: `X: Y: Z`.

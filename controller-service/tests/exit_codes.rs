@@ -154,3 +154,52 @@ fn config_files_that_are_not_regular_files_are_refused_before_they_are_read() {
         assert!(started.elapsed() < Duration::from_secs(20), "{file}: {:?}", started.elapsed());
     }
 }
+
+#[test]
+fn the_log_is_plain_text_when_stderr_is_not_a_terminal() {
+    // stderr to a file: the info lines carry no ANSI colour codes.
+    use std::io::BufRead;
+    let dir = brace_testkit::TempDir::new("service-log");
+    let log = dir.join("stderr.log");
+    let heavy = scenario("heavy-lift");
+    let mut child = Process::new(env!("CARGO_BIN_EXE_brace-service"))
+        .args(["--scenario", heavy.to_str().unwrap(), "--method", "mke", "--robot-id", "x", "--listen"])
+        .arg(format!("tcp/127.0.0.1:{}", free_port()))
+        .env("RUST_LOG", "info,zenoh=error")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .unwrap();
+    let stdout = std::io::BufReader::new(child.stdout.take().unwrap());
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in stdout.lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        match rx.recv_timeout(deadline.saturating_duration_since(Instant::now())) {
+            Ok(line) if line.starts_with("serving") => break,
+            Ok(_) => {}
+            Err(_) => {
+                let _ = child.kill();
+                panic!("no serving line within 30 s");
+            }
+        }
+    }
+    Process::new("kill").arg("-TERM").arg(child.id().to_string()).status().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while child.try_wait().unwrap().is_none() {
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("brace-service did not stop within 10 s");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert!(text.contains("SIGTERM"), "{text}");
+    assert!(!text.contains('\u{1b}'), "ANSI escapes in a log file: {text:?}");
+}

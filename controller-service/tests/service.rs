@@ -458,6 +458,22 @@ fn sigterm_and_sigint_stop_cleanly() {
 }
 
 #[test]
+fn a_signal_right_after_the_serving_line_stops_cleanly() {
+    // The handlers are installed before anything is served: SIGTERM the moment `serving` is
+    // read (no session, no wait) ends with exit code 0 and `stopped`, every time.
+    for round in 0..8 {
+        let mut service = heavy_lift(&[]);
+        let exit = service.signal_and_wait(if round % 2 == 0 { "TERM" } else { "INT" });
+        assert_eq!(exit.code(), Some(0), "round {round}: {exit:?}");
+        let mut lines = Vec::new();
+        while let Ok(line) = service.stdout.recv_timeout(Duration::from_secs(2)) {
+            lines.push(line);
+        }
+        assert!(lines.iter().any(|l| l == "stopped"), "round {round}: {lines:?}");
+    }
+}
+
+#[test]
 fn two_services_two_robots_one_client() {
     let path_a = scenario("heavy-lift");
     let path_b = scenario("blasting-a");
