@@ -189,6 +189,25 @@ impl JointState {
         self.check_shape()
     }
 
+    /// The `seq` of a state payload that could not be decoded, when it can be read at all: the
+    /// JSON object's `seq` field (parsed alone, the rest ignored), or zenoh-ext's second field
+    /// (bytes 8-16). For error replies, so that a refusal still names the state it refuses.
+    pub fn seq_of(format: Format, bytes: &[u8]) -> Option<u64> {
+        match format {
+            Format::Json => {
+                #[derive(Deserialize)]
+                struct Seq {
+                    seq: u64,
+                }
+                if bytes.len() > MAX_PAYLOAD {
+                    return None;
+                }
+                serde_json::from_slice::<Seq>(bytes).ok().map(|s| s.seq)
+            }
+            Format::ZenohExt => bytes.get(8..16).map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes"))),
+        }
+    }
+
     /// Sizes and finiteness (joint names are matched later, against the robot).
     pub fn check_shape(&self) -> Result<(), FieldError> {
         let n = self.name.len();

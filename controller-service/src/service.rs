@@ -466,7 +466,10 @@ impl Worker {
     fn on_state(&mut self, sample: &Sample, at: Instant) {
         self.status.counters.states_received += 1;
         let result = self.decode(sample.encoding(), Some(sample.payload())).map_err(EngineError::from);
-        let seq = result.as_ref().ok().map(|_| self.state.seq);
+        let seq = match &result {
+            Ok(_) => Some(self.state.seq),
+            Err(_) => Format::of(Some(sample.encoding())).ok().and_then(|f| JointState::seq_of(f, &sample.payload().to_bytes())),
+        };
         let resume = self.status.state == State::Stale;
         let result = result.and_then(|format| self.answer(format, resume).map(|_| format));
         match result {
@@ -500,7 +503,11 @@ impl Worker {
         }
         let encoding = query.encoding().cloned().unwrap_or(Encoding::ZENOH_BYTES);
         let result = self.decode(&encoding, query.payload()).map_err(EngineError::from);
-        let seq = result.as_ref().ok().map(|_| self.state.seq);
+        let seq = match (&result, query.payload()) {
+            (Ok(_), _) => Some(self.state.seq),
+            (Err(_), Some(p)) => Format::of(Some(&encoding)).ok().and_then(|f| JointState::seq_of(f, &p.to_bytes())),
+            (Err(_), None) => None,
+        };
         let result = result.and_then(|format| self.answer(format, false).map(|_| format));
         match result {
             Ok(format) => {

@@ -208,6 +208,10 @@ fn every_bad_input_is_refused_naming_the_field_and_changes_nothing() {
         // Through step: an error reply naming the field.
         let e = step_raw(&session, PREFIX, bytes.clone(), encoding.clone()).expect_err(what);
         assert_eq!(e["field"], *field, "{what}: {e}");
+        // The refused state's seq whenever it can be read from the payload at all.
+        let unreadable = ["malformed JSON", "missing field", "oversize payload", "unsupported encoding"];
+        let seq = if unreadable.contains(what) { Value::Null } else { Value::from(2) };
+        assert_eq!(e["seq"], seq, "{what}: {e}");
         assert_eq!(e["error"], "step", "{what}: {e}");
         assert!(e["message"].as_str().unwrap().len() > 5, "{what}: {e}");
         // Through pub/sub: no command, a status naming the field.
