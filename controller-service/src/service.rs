@@ -484,7 +484,7 @@ impl Worker {
                 if let Err(e) = put {
                     tracing::warn!("cannot publish a command: {e}");
                 }
-                self.status.counters.commands_published += 1;
+                self.status.counters.commands_sent += 1;
                 self.latencies.push(at.elapsed().as_nanos() as u64);
                 self.last_state_at = Some(Instant::now());
                 self.pubsub_armed = true;

@@ -39,8 +39,9 @@ pub struct LastError {
 pub struct Counters {
     /// Samples received on `.../state`.
     pub states_received: u64,
-    /// States that got a command.
-    pub commands_published: u64,
+    /// Commands handed to Zenoh on `.../command`, one per accepted state (whether each arrived is
+    /// for the subscriber to count: Zenoh drops under congestion and a peer may be gone).
+    pub commands_sent: u64,
     /// States refused (each has an error, none a command).
     pub states_rejected: u64,
     /// `step` queries answered with a command.

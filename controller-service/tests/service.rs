@@ -111,7 +111,7 @@ fn pubsub_one_command_per_state_with_matching_seq_in_both_encodings() {
         assert_eq!(again.outputs.tau, c.outputs.tau, "seq {}", c.seq);
     }
     let status = get_status(&session);
-    assert_eq!(status["counters"]["commands_published"], n);
+    assert_eq!(status["counters"]["commands_sent"], n);
     assert_eq!(status["counters"]["states_rejected"], 0);
 }
 
