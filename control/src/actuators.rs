@@ -87,7 +87,10 @@ pub fn with_actuators(model: &Model, actuators: &[Actuator]) -> Result<Model, (&
     let mut out = model.clone();
     for (&i, a) in physical.iter().zip(actuators) {
         if let Some((field, value, range)) = a.invalid() {
-            return Err((field, format!("joint '{}': {field} must be a finite number {range}, got {value}", model.joints[i].name)));
+            return Err((
+                field,
+                format!("joint '{}': {field} must be a finite number {range}, got {}", crate::limits::num(value), model.joints[i].name),
+            ));
         }
         let j = &mut out.joints[i];
         j.armature = a.armature;

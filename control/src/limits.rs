@@ -113,6 +113,17 @@ pub fn read_text_bounded(path: &Path, limit: u64, what: &'static str) -> Result<
     String::from_utf8(bytes).map_err(|e| ReadError::NotText { offset: e.utf8_error().valid_up_to() })
 }
 
+/// A number for a message: as Rust prints it when that is short, in exponent form otherwise
+/// (`1e308` rather than its 309 digits, `1e-300` rather than 300 zeros).
+pub fn num(v: f64) -> String {
+    let plain = format!("{v}");
+    if plain.len() <= 24 {
+        plain
+    } else {
+        format!("{v:e}")
+    }
+}
+
 /// At most `max` characters of `text`, control characters escaped, with `...` when cut.
 pub fn excerpt(text: &str, max: usize) -> String {
     let mut out = String::new();

@@ -77,7 +77,7 @@ impl PayloadBody {
     pub fn validate(&self, model: &Model) -> Result<(), PayloadError> {
         let bad = |field, problem: String| Err(PayloadError { field, problem });
         if !(self.mass.is_finite() && self.mass > 0.0) {
-            return bad("mass", format!("expected a mass > 0 (kg), got {}", self.mass));
+            return bad("mass", format!("expected a mass > 0 (kg), got {}", crate::limits::num(self.mass)));
         }
         if let Some(v) = self.com.iter().find(|v| !v.is_finite()) {
             return bad("com", format!("expected finite coordinates (m), got {v}"));

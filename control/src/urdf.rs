@@ -513,10 +513,10 @@ fn make_joint(joint: &urdf_rs::Joint, src: &Source, parent: Option<usize>, place
         ));
     }
     if limits.velocity.is_nan() || limits.velocity <= 0.0 {
-        return Err(bad("<limit velocity>", format!("must be > 0, got {}", limits.velocity)));
+        return Err(bad("<limit velocity>", format!("must be > 0, got {}", crate::limits::num(limits.velocity))));
     }
     if limits.effort.is_nan() || limits.effort < 0.0 {
-        return Err(bad("<limit effort>", format!("must be >= 0, got {}", limits.effort)));
+        return Err(bad("<limit effort>", format!("must be >= 0, got {}", crate::limits::num(limits.effort))));
     }
     let (damping, friction) = joint.dynamics.as_ref().map_or((0.0, 0.0), |d| (d.damping, d.friction));
     if !(damping >= 0.0 && damping.is_finite()) {

@@ -388,3 +388,22 @@ fn one_plant_advance_is_bounded_too() {
     assert!(plant.advance(&model, &tau, -1.0).is_err());
     assert_eq!(plant.q.as_slice(), &q, "a refused advance leaves the state as it was");
 }
+
+#[test]
+fn huge_and_tiny_numbers_are_quoted_in_exponent_form() {
+    use brace_control::limits::num;
+    assert_eq!(num(0.25), "0.25");
+    assert_eq!(num(-450.0), "-450");
+    assert_eq!(num(1e308), "1e308");
+    assert_eq!(num(-1e-300), "-1e-300");
+    assert_eq!(num(f64::NAN), "NaN");
+    // A tunable set to 1e308 is refused in a message of a line, not 309 digits.
+    let s = brace_control::scenario::Scenario::load(format!("{}/../robots/scenarios/heavy-lift.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let mut rt = brace_control::runtime::Runtime::new(
+        &s.controller_setup(),
+        brace_control::runtime::RuntimeOptions::new(brace_control::controllers::Method::Proposed),
+    )
+    .unwrap();
+    let e = rt.set_tunable("kp.x", 1e308).unwrap_err().to_string();
+    assert!(e.contains("1e308") && e.len() < 120, "{e}");
+}

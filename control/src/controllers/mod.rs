@@ -276,7 +276,7 @@ impl ControllerParams {
             ("joint_limit_gamma", self.joint_limit_gamma),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return bad(field, format!("must be finite and >= 0, got {v}"));
+                return bad(field, format!("must be finite and >= 0, got {}", crate::limits::num(v)));
             }
         }
         if self.joint_limit_gamma == 0.0 {
@@ -284,7 +284,7 @@ impl ControllerParams {
         }
         for (field, v) in [("alpha1", self.alpha1), ("alpha2", self.alpha2)] {
             if !v.is_finite() {
-                return bad(field, format!("must be finite, got {v}"));
+                return bad(field, format!("must be finite, got {}", crate::limits::num(v)));
             }
         }
         if let Some(f) = self.null_velocity_limit {
@@ -294,17 +294,20 @@ impl ControllerParams {
         }
         if let Some(g) = self.limit_guard {
             if !(g.band.is_finite() && g.band > 0.0) {
-                return bad("limit_guard.band", format!("must be a width > 0 (rad or m), got {}", g.band));
+                return bad("limit_guard.band", format!("must be a width > 0 (rad or m), got {}", crate::limits::num(g.band)));
             }
             if !(g.speed.is_finite() && g.speed > 0.0) {
-                return bad("limit_guard.speed", format!("must be a positive fraction of the velocity limits, got {}", g.speed));
+                return bad(
+                    "limit_guard.speed",
+                    format!("must be a positive fraction of the velocity limits, got {}", crate::limits::num(g.speed)),
+                );
             }
         }
         if !(self.control_period.is_finite() && self.control_period > 0.0) {
-            return bad("control_period", format!("must be > 0, got {}", self.control_period));
+            return bad("control_period", format!("must be > 0, got {}", crate::limits::num(self.control_period)));
         }
         if !(self.virtual_inertia.is_finite() && self.virtual_inertia > 0.0) {
-            return bad("virtual_inertia", format!("must be > 0, got {}", self.virtual_inertia));
+            return bad("virtual_inertia", format!("must be > 0, got {}", crate::limits::num(self.virtual_inertia)));
         }
         if self.limit_switch == LimitSwitch::Smooth {
             let time = self.limit_blend_time;
@@ -313,7 +316,7 @@ impl ControllerParams {
             }
         }
         if !(self.friction_velocity.is_finite() && self.friction_velocity > 0.0) {
-            return bad("friction_velocity", format!("must be > 0 (rad/s or m/s), got {}", self.friction_velocity));
+            return bad("friction_velocity", format!("must be > 0 (rad/s or m/s), got {}", crate::limits::num(self.friction_velocity)));
         }
         let physical = model.physical_joints();
         if self.actuators.len() != physical.len() {
@@ -322,7 +325,10 @@ impl ControllerParams {
         for (&i, a) in physical.iter().zip(&self.actuators) {
             let name = &model.joints[i].name;
             if let Some((field, value, range)) = a.invalid() {
-                return bad("actuators", format!("joint '{name}': {field} must be a finite number {range}, got {value}"));
+                return bad(
+                    "actuators",
+                    format!("joint '{name}': {field} must be a finite number {range}, got {}", crate::limits::num(value)),
+                );
             }
             if *a != Actuator::of(model, i) {
                 return bad(

@@ -42,7 +42,7 @@ pub enum RuntimeError {
         why: &'static str,
     },
     /// A parameter outside its bounds (or not finite).
-    #[error("parameter '{name}' = {value} is outside [{min}, {max}]")]
+    #[error("parameter '{name}' = {} is outside [{}, {}]", crate::limits::num(*value), crate::limits::num(*min), crate::limits::num(*max))]
     OutOfBounds {
         /// Parameter.
         name: String,

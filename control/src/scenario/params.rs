@@ -38,9 +38,10 @@ pub(super) fn controller_params(
     let (v_min, v_max) = crate::actuators::FRICTION_VELOCITY_RANGE;
     params.friction_velocity = f.at_least("controller.friction_velocity", c.friction_velocity, v_min, false)?;
     if c.friction_velocity > v_max {
-        return Err(
-            f.error("controller.friction_velocity", format!("expected at most {v_max} (rad/s or m/s), got {}", c.friction_velocity))
-        );
+        return Err(f.error(
+            "controller.friction_velocity",
+            format!("expected at most {v_max} (rad/s or m/s), got {}", crate::limits::num(c.friction_velocity)),
+        ));
     }
     params.control_period = 1.0 / control_rate;
     params.virtual_inertia = f.at_least("controller.virtual_inertia", c.virtual_inertia, 0.0, true)?;

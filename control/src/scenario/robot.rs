@@ -57,7 +57,7 @@ pub(super) fn actuators(f: Fields, model: Model, specs: &BTreeMap<String, Actuat
                 let key = format!("{field}.{key}");
                 *slot = f.at_least(&key, v, 0.0, key.ends_with(".effort"))?;
                 if v > max {
-                    return Err(f.error(&key, format!("expected at most {max:e}, got {v}")));
+                    return Err(f.error(&key, format!("expected at most {max:e}, got {}", crate::limits::num(v))));
                 }
             }
         }
