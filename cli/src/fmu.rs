@@ -52,13 +52,43 @@ fn find_library(lib: Option<&Path>) -> Result<PathBuf, String> {
 }
 
 /// Writes the FMU zip (atomically: a temporary file renamed into place).
-fn write_fmu(contents: &FmuContents, library: &[u8], output: &Path) -> Result<(), String> {
-    let dir = output.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let tmp = output.with_extension("fmu.partial");
+/// A writer that fails once and then swallows: the first error goes back to the caller, and a
+/// `ZipWriter` dropped after it finalises into nothing, silently (it would print
+/// `ZipWriter drop failed` to stderr when its own finish fails).
+struct FailOnce<W: Write> {
+    inner: W,
+    failed: bool,
+}
+
+impl<W: Write> Write for FailOnce<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.failed {
+            return Ok(buf.len());
+        }
+        self.inner.write(buf).inspect_err(|_| self.failed = true)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        if self.failed {
+            return Ok(());
+        }
+        self.inner.flush().inspect_err(|_| self.failed = true)
+    }
+}
+
+impl<W: Write + std::io::Seek> std::io::Seek for FailOnce<W> {
+    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+        if self.failed {
+            return Ok(0);
+        }
+        self.inner.seek(pos).inspect_err(|_| self.failed = true)
+    }
+}
+
+/// Writes the FMU into `tmp` (the caller renames it).
+fn write_fmu(contents: &FmuContents, library: &[u8], tmp: &Path) -> Result<(), String> {
     let result = (|| -> Result<(), Box<dyn std::error::Error>> {
-        let file = std::fs::File::create(&tmp)?;
-        let mut zip = zip::ZipWriter::new(std::io::BufWriter::new(file));
+        let file = std::fs::File::create(tmp)?;
+        let mut zip = zip::ZipWriter::new(FailOnce { inner: std::io::BufWriter::new(file), failed: false });
         let options = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
         let mut add = |name: &str, bytes: &[u8]| -> Result<(), Box<dyn std::error::Error>> {
             zip.start_file(name, options)?;
@@ -71,16 +101,12 @@ fn write_fmu(contents: &FmuContents, library: &[u8], output: &Path) -> Result<()
             add(&format!("resources/{name}"), bytes)?;
         }
         add("documentation/index.html", contents.documentation.as_bytes())?;
-        zip.finish()?.flush()?;
+        let mut sink = zip.finish()?;
+        sink.flush()?;
+        sink.inner.into_inner().map_err(|e| e.into_error())?.sync_all()?;
         Ok(())
     })();
-    match result {
-        Ok(()) => std::fs::rename(&tmp, output).map_err(|e| format!("{}: {e}", output.display())),
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            Err(format!("{}: {e}", output.display()))
-        }
-    }
+    result.map_err(|e| e.to_string())
 }
 
 /// The cross-check files of one `brace simulate` run recorded at every control step: inputs
@@ -151,12 +177,42 @@ pub fn cross_check_files(scenario: &Scenario, method: Method, max_bytes: usize) 
     Ok((input, reference, options, rows))
 }
 
-fn write_atomic(path: &Path, text: &str) -> Result<(), String> {
-    let tmp = path.with_extension("partial");
-    std::fs::write(&tmp, text).and_then(|_| std::fs::rename(&tmp, path)).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        format!("{}: {e}", path.display())
-    })
+/// The partial file of `path`: written first, renamed over `path` only when every file of the
+/// set is written.
+fn partial(path: &Path) -> std::path::PathBuf {
+    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    name.push(".partial");
+    path.with_file_name(name)
+}
+
+/// Writes every `(path, how)` to its partial file, then renames them all: on any failure no file
+/// of the set is replaced and no partial file is left.
+fn write_all_or_nothing(files: &[(&Path, &dyn Fn(&Path) -> Result<(), String>)]) -> Result<(), String> {
+    let mut written = Vec::new();
+    let cleanup = |written: &[std::path::PathBuf]| {
+        for p in written {
+            let _ = std::fs::remove_file(p);
+        }
+    };
+    for (path, write) in files {
+        if path.is_dir() {
+            cleanup(&written);
+            return Err(format!("{}: is a directory", path.display()));
+        }
+        let tmp = partial(path);
+        written.push(tmp.clone());
+        if let Err(e) = write(&tmp) {
+            cleanup(&written);
+            return Err(format!("{}: {e}", path.display()));
+        }
+    }
+    for ((path, _), tmp) in files.iter().zip(&written) {
+        if let Err(e) = std::fs::rename(tmp, path) {
+            cleanup(&written);
+            return Err(format!("{}: {e}", path.display()));
+        }
+    }
+    Ok(())
 }
 
 /// `brace fmu`.
@@ -177,12 +233,18 @@ fn pack(args: &FmuArgs) -> Result<String, String> {
     }
     let contents = brace_fmu_package::stage(&args.scenario, args.method).map_err(|e| e.to_string())?;
     let (input, reference, options, rows) = cross_check_files(&contents.scenario, args.method, CROSS_CHECK_MAX_BYTES)?;
-    write_fmu(&contents, &library, &args.output)?;
     let dir = args.output.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let m = &contents.model_identifier;
-    for (suffix, text) in [("_in.csv", &input), ("_ref.csv", &reference), ("_ref.opt", &options)] {
-        write_atomic(&dir.join(format!("{m}{suffix}")), text)?;
-    }
+    let paths: Vec<std::path::PathBuf> =
+        ["_in.csv", "_ref.csv", "_ref.opt"].iter().map(|suffix| dir.join(format!("{m}{suffix}"))).collect();
+    let text_writer = |text: &str| {
+        let text = text.to_string();
+        move |tmp: &Path| std::fs::write(tmp, &text).map_err(|e| e.to_string())
+    };
+    let (w_in, w_ref, w_opt) = (text_writer(&input), text_writer(&reference), text_writer(&options));
+    let w_fmu = |tmp: &Path| write_fmu(&contents, &library, tmp);
+    write_all_or_nothing(&[(&args.output, &w_fmu), (&paths[0], &w_in), (&paths[1], &w_ref), (&paths[2], &w_opt)])?;
     let total = (contents.scenario.duration * contents.scenario.control_rate).round() as usize;
     Ok(format!(
         "{}: modelIdentifier {m}, GUID {}, method {}, {} variables; {m}_in.csv / {m}_ref.csv: {rows} of {total} control steps{}\n",

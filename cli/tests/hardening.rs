@@ -310,3 +310,65 @@ fn files_that_are_not_regular_files_are_refused_before_they_are_read() {
         assert!(!Path::new(output).exists(), "{args:?} left {output}");
     }
 }
+
+#[test]
+fn brace_fmu_writes_its_files_all_or_none() {
+    // The FMU and its three cross-check files are renamed into place together: -o over a
+    // directory, a CSV whose place is a directory, or a disk that is full while the FMU is
+    // written (its partial file a link to /dev/full) leave no FMU, no CSV, no partial file, and
+    // no stray message of the zip writer.
+    let tmp = temp_dir("fmu-all-or-none");
+    let dir = tmp.path();
+    let path = scenario(dir, "1.5", |s| s);
+    let path = path.to_str().unwrap();
+    let good = dir.join("good");
+    let fmu = good.join("b.fmu");
+    let out = run(&["fmu", path, "-o", fmu.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let set: Vec<String> = std::fs::read_dir(&good).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    assert_eq!(set.len(), 4, "{set:?}");
+    let csv = set.iter().find(|n| n.ends_with("_ref.csv")).unwrap().clone();
+
+    let cases: Vec<(&str, Box<dyn Fn(&Path) -> PathBuf>, &str)> = vec![
+        (
+            "-o a directory",
+            Box::new(|d: &Path| {
+                std::fs::create_dir_all(d.join("b.fmu")).unwrap();
+                d.join("b.fmu")
+            }),
+            "is a directory",
+        ),
+        (
+            "a CSV's place is a directory",
+            Box::new(|d: &Path| {
+                std::fs::create_dir_all(d.join(&csv)).unwrap();
+                d.join("b.fmu")
+            }),
+            "is a directory",
+        ),
+        (
+            "a full disk",
+            Box::new(|d: &Path| {
+                std::fs::create_dir_all(d).unwrap();
+                std::os::unix::fs::symlink("/dev/full", d.join("b.fmu.partial")).unwrap();
+                d.join("b.fmu")
+            }),
+            "No space left on device",
+        ),
+    ];
+    for (k, (what, setup, message)) in cases.iter().enumerate() {
+        let d = dir.join(format!("case{k}"));
+        let before: Vec<PathBuf> = {
+            let output = setup(&d);
+            let out = run(&["fmu", path, "-o", output.to_str().unwrap()]);
+            let err = assert_error(&out, &[message]);
+            assert!(!err.contains("ZipWriter"), "{what}: {err}");
+            walk(&d)
+        };
+        for p in &before {
+            let name = p.file_name().unwrap().to_string_lossy();
+            assert!(!name.ends_with(".partial"), "{what}: left {p:?}");
+            assert!(p.is_dir() || !(name.ends_with(".fmu") || name.ends_with(".csv") || name.ends_with(".opt")), "{what}: left {p:?}");
+        }
+    }
+}
