@@ -187,7 +187,10 @@ fn partial(path: &Path) -> std::path::PathBuf {
 
 /// Writes every `(path, how)` to its partial file, then renames them all: on any failure no file
 /// of the set is replaced and no partial file is left.
-fn write_all_or_nothing(files: &[(&Path, &dyn Fn(&Path) -> Result<(), String>)]) -> Result<(), String> {
+/// Writes one file of a set to the path it is given.
+type WriteTo<'a> = &'a dyn Fn(&Path) -> Result<(), String>;
+
+fn write_all_or_nothing(files: &[(&Path, WriteTo)]) -> Result<(), String> {
     let mut written = Vec::new();
     let cleanup = |written: &[std::path::PathBuf]| {
         for p in written {

@@ -287,9 +287,9 @@ fn files_that_are_not_regular_files_are_refused_before_they_are_read() {
     let output = dir.join("out.fmu");
     let output = output.to_str().unwrap();
     for (args, what) in [
-        (vec!["fmu", "/dev/zero", "-o", output], "is a device"),
-        (vec!["fmu", link, "-o", output], "is a device"),
-        (vec!["fmu", fifo, "-o", output], "is a FIFO"),
+        (vec!["fmu", "/dev/zero", "-o", output, "--lib", "/bin/true"], "is a device"),
+        (vec!["fmu", link, "-o", output, "--lib", "/bin/true"], "is a device"),
+        (vec!["fmu", fifo, "-o", output, "--lib", "/bin/true"], "is a FIFO"),
         (vec!["simulate", robot_link, "--method", "mke", "--out", output, "--no-plots"], "is a device"),
         (vec!["inspect", "--robot", "/dev/zero"], "is a device"),
         (vec!["inspect", "--robot", "robots/sawyer.urdf", "--states", fifo, "--json"], "is a FIFO"),
@@ -323,13 +323,15 @@ fn brace_fmu_writes_its_files_all_or_none() {
     let path = path.to_str().unwrap();
     let good = dir.join("good");
     let fmu = good.join("b.fmu");
-    let out = run(&["fmu", path, "-o", fmu.to_str().unwrap()]);
+    // Any ELF file stands for the FMU library here (it is packed, not loaded).
+    let out = run(&["fmu", path, "-o", fmu.to_str().unwrap(), "--lib", "/bin/true"]);
     assert!(out.status.success(), "{}", stderr(&out));
     let set: Vec<String> = std::fs::read_dir(&good).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     assert_eq!(set.len(), 4, "{set:?}");
     let csv = set.iter().find(|n| n.ends_with("_ref.csv")).unwrap().clone();
 
-    let cases: Vec<(&str, Box<dyn Fn(&Path) -> PathBuf>, &str)> = vec![
+    type Setup<'a> = Box<dyn Fn(&Path) -> PathBuf + 'a>;
+    let cases: Vec<(&str, Setup, &str)> = vec![
         (
             "-o a directory",
             Box::new(|d: &Path| {
@@ -360,7 +362,7 @@ fn brace_fmu_writes_its_files_all_or_none() {
         let d = dir.join(format!("case{k}"));
         let before: Vec<PathBuf> = {
             let output = setup(&d);
-            let out = run(&["fmu", path, "-o", output.to_str().unwrap()]);
+            let out = run(&["fmu", path, "-o", output.to_str().unwrap(), "--lib", "/bin/true"]);
             let err = assert_error(&out, &[message]);
             assert!(!err.contains("ZipWriter"), "{what}: {err}");
             walk(&d)
