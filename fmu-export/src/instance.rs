@@ -167,8 +167,17 @@ pub struct Instance {
     clock: Clock,
     show_last: bool,
     last_successful_time: f64,
+    /// The master's last communication point and step (`t`, `h` of the last successful
+    /// `fmi2DoStep`): the next point is expected at `t + h` as the master computes it.
+    last_point: Option<(f64, f64)>,
     /// Addresses of the FMU states this instance handed out and not yet freed.
     pub states: Vec<usize>,
+}
+
+/// The gap between `|x|` and the next larger double.
+fn ulp(x: f64) -> f64 {
+    let a = x.abs();
+    f64::from_bits(a.to_bits() + 1) - a
 }
 
 /// The tag of a live instance.
@@ -202,6 +211,7 @@ impl Instance {
             clock: Clock::default(),
             show_last: false,
             last_successful_time: 0.0,
+            last_point: None,
             states: Vec::new(),
         })
     }
@@ -302,6 +312,7 @@ impl Instance {
         self.stop_time = stop;
         self.clock = Clock::default();
         self.last_successful_time = start;
+        self.last_point = None;
         Status::Ok
     }
 
@@ -309,6 +320,7 @@ impl Instance {
     pub fn enter_initialization(&mut self) -> Status {
         self.state = State::InitializationMode;
         self.clock = Clock::default();
+        self.last_point = None;
         Status::Ok
     }
 
@@ -336,6 +348,7 @@ impl Instance {
                 self.clock = Clock::default();
                 self.show_last = false;
                 self.last_successful_time = 0.0;
+                self.last_point = None;
                 Status::Ok
             }
             Err(e) => self.fail(Status::Error, &format!("fmi2Reset: {e}")),
@@ -492,13 +505,28 @@ impl Instance {
         if !(t.is_finite() && h.is_finite() && h > 0.0) {
             return self.fail(Status::Error, &format!("fmi2DoStep: currentCommunicationPoint = {t}, communicationStepSize = {h}: the step must be finite and > 0; the instance is unchanged"));
         }
-        let now = self.now();
-        let tolerance = 1e-9 * now.abs().max(h).max(1.0);
-        if (t - now).abs() > tolerance {
-            return self.fail(Status::Error, &format!("fmi2DoStep: currentCommunicationPoint = {t} s, expected {now} s (the end of the previous step); the instance is unchanged"));
+        // Where the master's point should be: its previous point plus its previous step, as it
+        // computes them (`t += h` rounds at |t|); within a few ulp of that and a millionth of h.
+        // After instantiation, a reset or a restored state there is no previous point: our own
+        // clock then, allowing the rounding a master's sum can have gathered over the steps so
+        // far. Never a tolerance relative to |t| (1e-9 |t| is 1.7 s at t = 1.7e9 s).
+        let (expected, tolerance) = match self.last_point {
+            Some((t0, h0)) => (t0 + h0, 8.0 * ulp(t0 + h0) + 1e-6 * h),
+            None => {
+                let now = self.now();
+                (now, (self.clock.steps as f64 + 8.0) * ulp(now) + 1e-6 * h)
+            }
+        };
+        if (t - expected).abs() > tolerance {
+            return self.fail(
+                Status::Error,
+                &format!(
+                    "fmi2DoStep: currentCommunicationPoint = {t} s, expected {expected} s (the end of the previous step, within {tolerance:.1e} s); the instance is unchanged"
+                ),
+            );
         }
         if let Some(stop) = self.stop_time {
-            if t + h > stop + 1e-9 * stop.abs().max(1.0) {
+            if t + h > stop + 8.0 * ulp(stop) + 1e-6 * h {
                 return self.fail(
                     Status::Error,
                     &format!("fmi2DoStep: t + h = {} s is past stopTime = {stop} s; the instance is unchanged", t + h),
@@ -510,6 +538,7 @@ impl Instance {
         match self.runtime.advance(self.clock.elapsed, h) {
             Ok(()) => {
                 self.clock.advance(h);
+                self.last_point = Some((t, h));
                 self.last_successful_time = self.now();
                 self.show_last = true;
                 Status::Ok
@@ -578,6 +607,7 @@ impl Instance {
         self.clock = s.clock;
         self.show_last = s.show_last;
         self.last_successful_time = s.last_successful_time;
+        self.last_point = None;
         Status::Ok
     }
 

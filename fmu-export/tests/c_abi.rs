@@ -178,6 +178,34 @@ fn qd_virtual_outputs_are_simulates_virtual_velocities() {
 }
 
 #[test]
+fn communication_points_are_checked_against_the_previous_point_not_relative_to_t() {
+    // startTime = 1.7e9 s: a master's `t += h` passes for 3000 steps (ulp(1.7e9) = 2.4e-7 s, so
+    // its t drifts from start + k h), while a repeated step, a step 0.5 s off and one 1e-4 s
+    // off are refused (a tolerance of 1e-9 |t| was 1.7 s).
+    let fmi = Fmi::load();
+    let fmu = Unpacked::new("heavy-lift", Method::Mke);
+    let io = io(&fmu);
+    let s = &fmu.contents.scenario;
+    let inst = Instance::new(&fmi, &fmu, "t");
+    let start = 1.7e9;
+    inst.initialise(start);
+    let dt = 1.0 / s.control_rate;
+    let x: Vec<f64> = io.physical.iter().map(|&i| s.q0[i]).chain(io.physical.iter().map(|_| 0.0)).collect();
+    let mut t = start;
+    for k in 0..3000 {
+        assert_eq!(inst.set_real(&io.inputs, &x), OK);
+        assert_eq!(inst.do_step(t, dt), OK, "step {k} at t = {t}: {:?}", inst.take_log());
+        t += dt;
+    }
+    assert!((t - (start + 3000.0 * dt)).abs() > 1e-7, "the master's sum drifted (else the test proves nothing)");
+    for bad in [t - dt, t + 0.5, t - 0.5, t + 1e-4] {
+        assert_eq!(inst.do_step(bad, dt), ERROR, "t = {bad}");
+        error_logged(&inst, ERROR, "expected");
+    }
+    assert_eq!(inst.do_step(t, dt), OK, "{:?}", inst.take_log());
+}
+
+#[test]
 fn start_time_offsets_the_clock_only() {
     let fmi = Fmi::load();
     let fmu = Unpacked::new("heavy-lift", Method::ProposedDescent);
