@@ -356,3 +356,34 @@ def test_heavy_lift_overload_on_mujoco_real_degrades_within_the_limits(repo: Pat
             assert max(math.degrees(float(r["orientation_error"])) for r in rows) <= 1.0, what
         else:
             assert s["max_position_error_m"] <= 0.04 and math.degrees(s["max_orientation_error_rad"]) <= 15.0 and s["task_degraded_s"] > 0.5, what
+
+
+@pytest.mark.parametrize("plant_error", [
+    "armature_scale = 0.8\nfriction_scale = 2.0\ndamping_scale = 3.0",
+    "armature_scale = 1.25\nfriction_scale = 0.5",
+    "wrench_scale = 1.1",
+], ids=["armature-0.8-friction-2-damping-3", "armature-1.25-friction-0.5", "payload-10pc-heavier"])
+def test_heavy_lift_real_on_mujoco_real_differing_from_the_model(repo: Path, release_bin: Path, tmp_path: Path, plant_error: str) -> None:
+    """heavy-lift-real through the FMU on mujoco-real whose actuators or load differ from what the
+    controller is told (the `[plant]` scales, in combination): within the force ranges at every
+    step, the plant never clamps, no stop, within 5 mm and 2 degrees and 1000 N m/s;
+    proposed-descent at or below 0.9 x mke-damped on the same plant."""
+    path = variant(repo, tmp_path, edits=(("[plant]\n", f"[plant]\n{plant_error}\n"),))
+    out = tmp_path / "cmp"
+    done = subprocess.run(
+        [sys.executable, "-m", "brace_harness", "compare", str(path), "--out", str(out), "--brace-bin", str(release_bin),
+         "--methods", "proposed-descent,mke-damped", "--runs", "fmu:mujoco-real", "--check-states", "3", "--no-plots"],
+        cwd=repo, capture_output=True, text=True, timeout=900, stdin=subprocess.DEVNULL,
+    )
+    assert done.returncode == 0, done.stderr
+    comparison = json.loads((out / "comparison.json").read_text())
+    effort = [80.0, 80.0, 40.0, 40.0, 9.0, 9.0, 9.0]
+    runs = {m: comparison[m]["fmu:mujoco-real"] for m in ("proposed-descent", "mke-damped")}
+    for method, s in runs.items():
+        what = f"{method}: {json.dumps({k: s[k] for k in ('peak_abs_tau', 'max_position_error_m', 'max_orientation_error_rad', 'max_torque_rate', 'plant_saturation', 'plant_stop_time')})}"
+        assert s["steps"] == 13000 and s["torque_limit_violations"] == [] and s["plant_saturation"] == [] and s["plant_stop_time"] == [], what
+        assert all(p <= e for p, e in zip(s["peak_abs_tau"], effort, strict=True)), what
+        assert s["max_position_error_m"] <= 5e-3 and math.degrees(s["max_orientation_error_rad"]) <= 2.0, what
+        assert s["max_torque_rate"] <= 1000.0 and s["joint_limit_violations"] == [], what
+    ratio = runs["proposed-descent"]["mean_sum_abs_tau"] / runs["mke-damped"]["mean_sum_abs_tau"]
+    assert ratio <= 0.9, ratio
