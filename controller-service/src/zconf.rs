@@ -19,6 +19,10 @@ pub const DEFAULT_CONFIG: &str = r#"{
   listen: { endpoints: ["tcp/127.0.0.1:7447"] },
   connect: { endpoints: [] },
   scouting: { multicast: { enabled: false }, gossip: { enabled: false } },
+  // Zenoh reassembles a fragmented message before any callback sees it, up to this size (its
+  // default is 1 GiB): our largest valid input is a 64 KiB payload (codec::MAX_PAYLOAD), so a
+  // quarter of a megabyte is ample, and a hostile 400 MB message is dropped while it arrives.
+  transport: { link: { rx: { max_message_size: 262144 } } },
 }"#;
 
 /// A configuration that cannot be used.

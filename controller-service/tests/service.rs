@@ -711,3 +711,34 @@ fn json_with_a_utf8_charset_parameter_is_json_and_other_charsets_are_refused() {
         assert!(e.message.contains(text.split(';').next().unwrap()), "{text}: {}", e.message);
     }
 }
+
+/// The service's peak resident memory (kB), from /proc.
+fn peak_rss_kb(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    let line = status.lines().find(|l| l.starts_with("VmHWM:")).expect("VmHWM");
+    line.split_whitespace().nth(1).unwrap().parse().unwrap()
+}
+
+#[test]
+fn an_oversized_message_is_dropped_before_it_is_reassembled() {
+    // 32 MB on the state key and as a step query: Zenoh's default would reassemble each whole
+    // (its limit is 1 GiB) before our 64 KiB check; the service's config stops it at 256 KiB, so
+    // its peak memory does not grow by the message, and it keeps answering an honest client.
+    let service = heavy_lift(&[]);
+    let honest = client(service.port, None);
+    wait_ready(&honest, PREFIX);
+    step(&honest, PREFIX, &start_state("heavy-lift", 1_000_000, 1), Format::Json).unwrap();
+    let before = peak_rss_kb(service.pid());
+    {
+        let hostile = client(service.port, None);
+        let big = vec![b' '; 32 << 20];
+        hostile.put(format!("{PREFIX}/state"), big.clone()).encoding(Encoding::APPLICATION_JSON).wait().unwrap();
+        let replies = hostile.get(format!("{PREFIX}/step")).payload(big).timeout(Duration::from_secs(3)).wait().unwrap();
+        while replies.recv().is_ok() {}
+        std::thread::sleep(Duration::from_millis(500));
+        let _ = hostile.close().wait();
+    }
+    let after = peak_rss_kb(service.pid());
+    assert!(after < before + 16 * 1024, "peak memory grew from {before} kB to {after} kB");
+    step(&honest, PREFIX, &start_state("heavy-lift", 2_000_000, 2), Format::Json).expect("the service keeps serving");
+}
