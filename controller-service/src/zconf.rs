@@ -22,7 +22,14 @@ pub const DEFAULT_CONFIG: &str = r#"{
   // Zenoh reassembles a fragmented message before any callback sees it, up to this size (its
   // default is 1 GiB): our largest valid input is a 64 KiB payload (codec::MAX_PAYLOAD), so a
   // quarter of a megabyte is ample, and a hostile 400 MB message is dropped while it arrives.
-  transport: { link: { rx: { max_message_size: 262144 } } },
+  transport: {
+    link: { rx: { max_message_size: 262144 } },
+    // A connection that opens and then sends nothing holds one of Zenoh's pending-accept slots
+    // (100 by default) for its accept timeout (10 s by default): 150 idle connections locked every
+    // new session out for 11 s. Room for 1024 pending, each given 2 s to complete its handshake
+    // (ours take milliseconds on a LAN).
+    unicast: { accept_timeout: 2000, accept_pending: 1024 },
+  },
 }"#;
 
 /// A configuration that cannot be used.

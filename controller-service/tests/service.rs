@@ -742,3 +742,19 @@ fn an_oversized_message_is_dropped_before_it_is_reassembled() {
     assert!(after < before + 16 * 1024, "peak memory grew from {before} kB to {after} kB");
     step(&honest, PREFIX, &start_state("heavy-lift", 2_000_000, 2), Format::Json).expect("the service keeps serving");
 }
+
+#[test]
+fn idle_connections_do_not_lock_a_new_session_out() {
+    // 150 TCP connections to the service's port that never send a byte; a new client session is
+    // still answered within 5 s (with Zenoh's accept defaults it waited 11 s).
+    let service = heavy_lift(&[]);
+    let idle: Vec<std::net::TcpStream> =
+        (0..150).map(|_| std::net::TcpStream::connect(("127.0.0.1", service.port)).expect("connect")).collect();
+    std::thread::sleep(Duration::from_millis(200));
+    let started = Instant::now();
+    let session = client(service.port, None);
+    let config = get_json(&session, &format!("{PREFIX}/config"), None).unwrap().unwrap();
+    assert_eq!(config["robot_id"], "sawyer");
+    assert!(started.elapsed() < Duration::from_secs(5), "a new session took {:?} behind 150 idle connections", started.elapsed());
+    drop(idle);
+}
