@@ -564,6 +564,55 @@ fn bad_values_are_refused_and_the_instance_goes_on() {
 }
 
 #[test]
+fn mutated_serialized_states_never_crash_the_instance() {
+    // 400 single- and multi-byte mutations and cuts of a real serialized state (a fixed-seed
+    // generator: the same cases every run): each is refused with fmi2Error and a null pointer, or
+    // restores; after either the instance still steps or refuses, and it never aborts.
+    let fmi = Fmi::load();
+    let fmu = Unpacked::new("heavy-lift", Method::Proposed);
+    let io = io(&fmu);
+    let inst = Instance::new(&fmi, &fmu, "fuzz");
+    inst.initialise(0.0);
+    let s = &fmu.contents.scenario;
+    fmu_loop(&inst, &io, s, 0.0, 3);
+    let saved = inst.get_state();
+    let bytes = inst.serialize(saved);
+    let mut seed: u64 = 0x2545_f491_4f6c_dd1d;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    };
+    let (mut refused, mut restored) = (0, 0);
+    for _ in 0..400 {
+        let mut blob = bytes.clone();
+        for _ in 0..1 + next() % 4 {
+            let at = (next() as usize) % blob.len();
+            blob[at] = next() as u8;
+        }
+        if next() % 4 == 0 {
+            blob.truncate((next() as usize) % blob.len());
+        }
+        let (status, ptr) = inst.deserialize(&blob);
+        if status == OK {
+            restored += 1;
+            let _ = inst.set_state(ptr);
+            assert_eq!(inst.free_state(ptr), OK);
+        } else {
+            assert_eq!(status, ERROR);
+            assert!(ptr.is_null());
+            refused += 1;
+        }
+        let _ = inst.take_log();
+    }
+    assert!(refused > 200, "{refused} refused, {restored} restored");
+    // The instance is still usable: back to the saved state, one more step.
+    assert_eq!(inst.set_state(saved), OK);
+    fmu_loop(&inst, &io, s, 3.0 / s.control_rate, 1);
+}
+
+#[test]
 fn bad_states_are_refused() {
     let fmi = Fmi::load();
     let fmu = Unpacked::new("heavy-lift", Method::Proposed);
