@@ -48,6 +48,19 @@ pub const MAX_CLOCK_STEP_NS: i64 = 3_600_000_000_000;
 /// state out).
 pub const MAX_STAMP_GAP_NS: i64 = 86_400_000_000_000;
 
+/// The refusal of `stamp` as too far after `last`, naming the limit (`limit_ns`) it passes.
+fn too_far_after(stamp: i64, last: i64, limit_ns: i64) -> EngineError {
+    FieldError::new(
+        "stamp_ns",
+        format!(
+            "{stamp} is {:.3e} s after the last accepted stamp {last}; at most {} s between states (reset to start a new clock)",
+            (stamp as f64 - last as f64) * 1e-9,
+            limit_ns / 1_000_000_000
+        ),
+    )
+    .into()
+}
+
 /// The stamp clock.
 #[derive(Clone, Copy, Debug, Default)]
 struct Clock {
@@ -167,16 +180,7 @@ impl Engine {
                 return Err(FieldError::new("stamp_ns", format!("{} is not after the last accepted stamp {last}", state.stamp_ns)).into());
             }
             if state.stamp_ns.checked_sub(last).is_none_or(|gap| gap > MAX_STAMP_GAP_NS) {
-                return Err(FieldError::new(
-                    "stamp_ns",
-                    format!(
-                        "{} is {:.3e} s after the last accepted stamp {last}; at most {} s between states (reset to start a new clock)",
-                        state.stamp_ns,
-                        (state.stamp_ns as f64 - last as f64) * 1e-9,
-                        MAX_STAMP_GAP_NS / 1_000_000_000
-                    ),
-                )
-                .into());
+                return Err(too_far_after(state.stamp_ns, last, MAX_STAMP_GAP_NS));
             }
         }
         self.match_names(state)?;
@@ -208,16 +212,7 @@ impl Engine {
         if let Some(last) = self.clock.last {
             let before = last.saturating_sub(first).saturating_sub(self.clock.paused_ns);
             if elapsed.saturating_sub(before) > MAX_CLOCK_STEP_NS {
-                return Err(FieldError::new(
-                    "stamp_ns",
-                    format!(
-                        "{} is {:.3e} s after the last accepted stamp {last}; at most {} s between states (reset to start a new clock)",
-                        state.stamp_ns,
-                        (state.stamp_ns as f64 - last as f64) * 1e-9,
-                        MAX_CLOCK_STEP_NS / 1_000_000_000
-                    ),
-                )
-                .into());
+                return Err(too_far_after(state.stamp_ns, last, MAX_CLOCK_STEP_NS));
             }
         }
         let time = elapsed as f64 * 1e-9;
