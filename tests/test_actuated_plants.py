@@ -54,6 +54,21 @@ def real(repo: Path) -> Scenario:
     return Scenario.load(repo / "robots" / "scenarios" / f"{REAL}.toml")
 
 
+#: heavy-lift-real's (and heavy-lift-overload's) force ranges, N m, chain order.
+EFFORT = [80.0, 80.0, 40.0, 40.0, 9.0, 9.0, 9.0]
+
+
+def harness_compare(repo: Path, release_bin: Path, scenario: str, out: Path, *options: str) -> tuple[str, dict]:
+    """`python -m brace_harness compare SCENARIO --out OUT --brace-bin ... OPTIONS --no-plots`,
+    which must succeed: its stdout and comparison.json."""
+    done = subprocess.run(
+        [sys.executable, "-m", "brace_harness", "compare", scenario, "--out", str(out), "--brace-bin", str(release_bin), *options, "--no-plots"],
+        cwd=repo, capture_output=True, text=True, timeout=900, stdin=subprocess.DEVNULL,
+    )
+    assert done.returncode == 0, done.stderr
+    return done.stdout, json.loads((out / "comparison.json").read_text())
+
+
 @pytest.mark.parametrize("plant_kind", PLANTS)
 def test_actuated_plant_agrees_with_brace_inspect_including_armature(repo: Path, release_bin: Path, tmp_path: Path, plant_kind: str) -> None:
     """The check against `brace inspect --scenario` passes to 1e-9, and it is not vacuous: the
@@ -169,7 +184,7 @@ def test_effort_clamp_holds_and_counts_the_time(repo: Path, release_bin: Path, t
     plant, _ = make_plant(plant_kind, s, release_bin / "brace", tmp_path, states=2)
     q0, _ = plant.robot.random_state(np.random.default_rng(2))
     effort = np.array([a.effort for a in plant.actuators])
-    assert effort.tolist() == [80.0, 80.0, 40.0, 40.0, 9.0, 9.0, 9.0]
+    assert effort.tolist() == EFFORT
     signs = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0])
     steps = 20
     q_huge, qd_huge = plant.run(q0, np.zeros(7), steps, lambda k, t, q, qd: 1e4 * signs)
@@ -268,22 +283,15 @@ def test_heavy_lift_real_on_mujoco_real_through_the_fmu(repo: Path, release_bin:
     plain mujoco plant (the built-in plant's scheme; only the friction model differs) the run is
     the built-in one's: mean sum|tau| within 0.1 %, the same clamped joints."""
     out = tmp_path / "cmp"
-    done = subprocess.run(
-        [sys.executable, "-m", "brace_harness", "compare", "robots/scenarios/heavy-lift-real.toml", "--out", str(out), "--brace-bin", str(release_bin),
-         "--methods", "proposed,mke-damped", "--runs", "fmu:mujoco-real,fmu:mujoco,zenoh:mujoco-real", "--start-service", "--check-states", "5", "--no-plots"],
-        cwd=repo, capture_output=True, text=True, timeout=900, stdin=subprocess.DEVNULL,
-    )
-    assert done.returncode == 0, done.stderr
-    assert "plant clamped (s)" in done.stdout and "on stops (s)" in done.stdout, done.stdout
-    comparison = json.loads((out / "comparison.json").read_text())
-    effort = [80.0, 80.0, 40.0, 40.0, 9.0, 9.0, 9.0]
+    stdout, comparison = harness_compare(repo, release_bin, "robots/scenarios/heavy-lift-real.toml", out, "--methods", "proposed,mke-damped", "--runs", "fmu:mujoco-real,fmu:mujoco,zenoh:mujoco-real", "--start-service", "--check-states", "5")
+    assert "plant clamped (s)" in stdout and "on stops (s)" in stdout, stdout
     for method in ("proposed", "mke-damped"):
         s = comparison[method]["fmu:mujoco-real"]
         assert set(s) >= set(comparison[method]["builtin"]), f"summary keys missing: {set(comparison[method]['builtin']) - set(s)}"
         what = f"{method}: {json.dumps({k: s[k] for k in ('peak_abs_tau', 'max_position_error_m', 'max_orientation_error_rad', 'max_torque_rate', 'plant_saturation', 'plant_stop_time')})}"
         assert s["steps"] == 13000, what
         assert s["torque_limit_violations"] == [], what
-        assert all(p <= e for p, e in zip(s["peak_abs_tau"], effort, strict=True)), what
+        assert all(p <= e for p, e in zip(s["peak_abs_tau"], EFFORT, strict=True)), what
         assert s["max_position_error_m"] <= 2e-3, what
         assert math.degrees(s["max_orientation_error_rad"]) <= 1.0, what
         assert s["max_torque_rate"] <= 1000.0, what
@@ -308,13 +316,8 @@ def test_without_the_safety_layer_the_plants_clamp_as_the_built_in_plant(repo: P
     torque-limit verdicts are the built-in plant's (times within 20 ms of its 0.36 s and 0.025 s)."""
     path = variant(repo, tmp_path, edits=(("saturate_effort = true", "saturate_effort = false"), ("null_space_saturation = true", "null_space_saturation = false")))
     out = tmp_path / "cmp"
-    done = subprocess.run(
-        [sys.executable, "-m", "brace_harness", "compare", str(path), "--out", str(out), "--brace-bin", str(release_bin),
-         "--methods", "proposed", "--runs", "fmu:mujoco,fmu:exudyn", "--check-states", "3", "--no-plots"],
-        cwd=repo, capture_output=True, text=True, timeout=900, stdin=subprocess.DEVNULL,
-    )
-    assert done.returncode == 0, done.stderr
-    runs = json.loads((out / "comparison.json").read_text())["proposed"]
+    stdout, comparison = harness_compare(repo, release_bin, str(path), out, "--methods", "proposed", "--runs", "fmu:mujoco,fmu:exudyn", "--check-states", "3")
+    runs = comparison["proposed"]
     ref = runs["builtin"]["plant_saturation"]
     assert [x["joint"] for x in ref] == ["right_j4", "right_j6"], ref
     for label in ("fmu:mujoco", "fmu:exudyn"):
@@ -323,7 +326,7 @@ def test_without_the_safety_layer_the_plants_clamp_as_the_built_in_plant(repo: P
         for got, want in zip(s["plant_saturation"], ref, strict=True):
             assert abs(got["seconds"] - want["seconds"]) <= 0.02, (label, got, want)
         assert [x["joint"] for x in s["torque_limit_violations"]] == [x["joint"] for x in runs["builtin"]["torque_limit_violations"]], label
-        assert f"right_j4 {s['plant_saturation'][0]['seconds']:.3f}" in done.stdout
+        assert f"right_j4 {s['plant_saturation'][0]['seconds']:.3f}" in stdout
 
 
 def test_heavy_lift_overload_on_mujoco_real_degrades_within_the_limits(repo: Path, release_bin: Path, tmp_path: Path) -> None:
@@ -333,19 +336,12 @@ def test_heavy_lift_overload_on_mujoco_real_degrades_within_the_limits(repo: Pat
     3.1 degrees) and is within them over the last 1.5 s; `mke-damped`, clamped, drifts as a clamped
     computed-torque controller (under 40 mm / 15 degrees), and says so (`task_degraded_s`)."""
     out = tmp_path / "cmp"
-    done = subprocess.run(
-        [sys.executable, "-m", "brace_harness", "compare", "robots/scenarios/heavy-lift-overload.toml", "--out", str(out), "--brace-bin", str(release_bin),
-         "--methods", "proposed-descent,mke-damped", "--runs", "fmu:mujoco-real", "--check-states", "3", "--no-plots"],
-        cwd=repo, capture_output=True, text=True, timeout=900, stdin=subprocess.DEVNULL,
-    )
-    assert done.returncode == 0, done.stderr
-    comparison = json.loads((out / "comparison.json").read_text())
-    effort = [80.0, 80.0, 40.0, 40.0, 9.0, 9.0, 9.0]
+    _, comparison = harness_compare(repo, release_bin, "robots/scenarios/heavy-lift-overload.toml", out, "--methods", "proposed-descent,mke-damped", "--runs", "fmu:mujoco-real", "--check-states", "3")
     for method in ("proposed-descent", "mke-damped"):
         s = comparison[method]["fmu:mujoco-real"]
         what = f"{method}: {json.dumps({k: s[k] for k in ('peak_abs_tau', 'max_position_error_m', 'max_orientation_error_rad', 'max_torque_rate', 'plant_stop_time', 'safety_active_s', 'task_degraded_s')})}"
         assert s["steps"] == 13000 and s["torque_limit_violations"] == [] and s["plant_saturation"] == [], what
-        assert all(p <= e for p, e in zip(s["peak_abs_tau"], effort, strict=True)), what
+        assert all(p <= e for p, e in zip(s["peak_abs_tau"], EFFORT, strict=True)), what
         assert s["max_torque_rate"] <= 1000.0 and s["plant_stop_time"] == [] and s["joint_limit_violations"] == [], what
         assert s["safety_active_s"] > 1.0, what
         if method == "proposed-descent":
@@ -370,19 +366,12 @@ def test_heavy_lift_real_on_mujoco_real_differing_from_the_model(repo: Path, rel
     proposed-descent at or below 0.9 x mke-damped on the same plant."""
     path = variant(repo, tmp_path, edits=(("[plant]\n", f"[plant]\n{plant_error}\n"),))
     out = tmp_path / "cmp"
-    done = subprocess.run(
-        [sys.executable, "-m", "brace_harness", "compare", str(path), "--out", str(out), "--brace-bin", str(release_bin),
-         "--methods", "proposed-descent,mke-damped", "--runs", "fmu:mujoco-real", "--check-states", "3", "--no-plots"],
-        cwd=repo, capture_output=True, text=True, timeout=900, stdin=subprocess.DEVNULL,
-    )
-    assert done.returncode == 0, done.stderr
-    comparison = json.loads((out / "comparison.json").read_text())
-    effort = [80.0, 80.0, 40.0, 40.0, 9.0, 9.0, 9.0]
+    _, comparison = harness_compare(repo, release_bin, str(path), out, "--methods", "proposed-descent,mke-damped", "--runs", "fmu:mujoco-real", "--check-states", "3")
     runs = {m: comparison[m]["fmu:mujoco-real"] for m in ("proposed-descent", "mke-damped")}
     for method, s in runs.items():
         what = f"{method}: {json.dumps({k: s[k] for k in ('peak_abs_tau', 'max_position_error_m', 'max_orientation_error_rad', 'max_torque_rate', 'plant_saturation', 'plant_stop_time')})}"
         assert s["steps"] == 13000 and s["torque_limit_violations"] == [] and s["plant_saturation"] == [] and s["plant_stop_time"] == [], what
-        assert all(p <= e for p, e in zip(s["peak_abs_tau"], effort, strict=True)), what
+        assert all(p <= e for p, e in zip(s["peak_abs_tau"], EFFORT, strict=True)), what
         assert s["max_position_error_m"] <= 5e-3 and math.degrees(s["max_orientation_error_rad"]) <= 2.0, what
         assert s["max_torque_rate"] <= 1000.0 and s["joint_limit_violations"] == [], what
     ratio = runs["proposed-descent"]["mean_sum_abs_tau"] / runs["mke-damped"]["mean_sum_abs_tau"]
