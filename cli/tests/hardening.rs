@@ -178,8 +178,12 @@ fn compare_writes_nothing_when_every_method_fails_and_clears_stale_results() {
     let tmp = temp_dir("compare");
     let dir = tmp.path();
     let out_dir = dir.join("out");
-    // A 1e9 N load: every method fails mid-run, naming step, joint and cause.
-    let impossible = scenario(dir, "1.5", |s| s.replace("force = [0.0, 0.0, 30.0]", "force = [0.0, 0.0, 1e9]"));
+    // A 1e9 N load is no load a run can have: refused before any step, naming the input.
+    let garbage = scenario(dir, "1.5", |s| s.replace("force = [0.0, 0.0, 30.0]", "force = [0.0, 0.0, 1e9]"));
+    let out = run(&["compare", garbage.to_str().unwrap(), "--methods", "proposed", "--out", out_dir.to_str().unwrap()]);
+    assert_error(&out, &["wrench.force.z", "is 1000000000, outside its plausible range [-1000000, 1000000]"]);
+    // A 1e5 N load: every method fails mid-run, naming step, joint and cause.
+    let impossible = scenario(dir, "1.5", |s| s.replace("force = [0.0, 0.0, 30.0]", "force = [0.0, 0.0, 1e5]"));
     let out = run(&["compare", impossible.to_str().unwrap(), "--methods", "mke-damped,proposed", "--out", out_dir.to_str().unwrap()]);
     assert_error(&out, &["all 2 methods failed", "at step", "likely cause", "the load exceeds"]);
     assert!(!String::from_utf8_lossy(&out.stdout).contains("wrote"));

@@ -169,9 +169,10 @@ pub enum SimulationError {
         /// Which joint and the likely cause, from the last good state.
         diagnosis: String,
     },
-    /// The runtime refused a call for another reason than the controller (cannot happen for a
-    /// loaded scenario; reported, never a panic).
-    #[error("{method} at step {step} (t = {time:.4} s): {source}")]
+    /// The runtime refused a call for another reason than the controller: the plant's state left
+    /// the inputs' plausibility bounds, or an output would have left its own (the loop
+    /// diverged); anything else cannot happen for a loaded scenario (reported, never a panic).
+    #[error("{method} at step {step} (t = {time:.4} s): {source}{diagnosis}")]
     Runtime {
         /// Method.
         method: Method,
@@ -181,6 +182,8 @@ pub enum SimulationError {
         time: f64,
         /// Why.
         source: RuntimeError,
+        /// Which joint and the likely cause, from the last good state ("" when none applies).
+        diagnosis: String,
     },
     /// The record sink refused a row (e.g. the disk is full).
     #[error("{method} at t = {time:.4} s: {message}")]
@@ -232,6 +235,11 @@ impl PlotRows {
 struct LastGood {
     row: Record,
     reference: nalgebra::Vector3<f64>,
+}
+
+/// The model index of the joint of this name.
+fn model_joint(scenario: &Scenario, name: &str) -> Option<usize> {
+    scenario.model.joints.iter().position(|j| j.name == name)
 }
 
 /// "; joint 'x' ...; likely cause: ..." from the failing joint (if known) and the last good state.
@@ -313,7 +321,7 @@ pub fn simulate_with<E: std::fmt::Display>(
     let zeros = vec![0.0; n];
     let mut runtime = Runtime::new(&scenario.controller_setup(), RuntimeOptions::new(method)).map_err(|e| match e {
         RuntimeError::Control { source, .. } => SimulationError::Control { method, step: 0, time: 0.0, source, diagnosis: String::new() },
-        other => SimulationError::Runtime { method, step: 0, time: 0.0, source: other },
+        other => SimulationError::Runtime { method, step: 0, time: 0.0, source: other, diagnosis: String::new() },
     })?;
     let physical = runtime.physical_indices().to_vec();
     let mut last = LastGood {
@@ -374,7 +382,14 @@ pub fn simulate_with<E: std::fmt::Display>(
         if let Err(e) = answer {
             let source = match e {
                 RuntimeError::Control { source, .. } => source,
-                other => return Err(SimulationError::Runtime { method, step: k, time, source: other }),
+                // The plant's state or the answer left its plausibility bounds: the loop diverged.
+                RuntimeError::Input { ref input, .. } | RuntimeError::Implausible { name: ref input, .. } => {
+                    let joint = input.split_once('.').and_then(|(_, joint)| model_joint(scenario, joint));
+                    last.reference = reference.position;
+                    let diagnosis = diagnose(scenario, &physical, joint, &last);
+                    return Err(SimulationError::Runtime { method, step: k, time, source: e, diagnosis });
+                }
+                other => return Err(SimulationError::Runtime { method, step: k, time, source: other, diagnosis: String::new() }),
             };
             // Joint indices of the controller's errors are the model's.
             let joint = match source {
@@ -445,7 +460,7 @@ pub fn simulate_with<E: std::fmt::Display>(
         }
         runtime.advance(time, dt).map_err(|e| match e {
             RuntimeError::Control { source, .. } => SimulationError::Control { method, step: k, time, source, diagnosis: String::new() },
-            other => SimulationError::Runtime { method, step: k, time, source: other },
+            other => SimulationError::Runtime { method, step: k, time, source: other, diagnosis: String::new() },
         })?;
         plant.set_virtual_positions(plant_model, &runtime.virtual_state().q).map_err(|source| SimulationError::Plant {
             method,

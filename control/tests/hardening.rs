@@ -333,7 +333,7 @@ fn rk4_is_refused_where_the_damping_makes_it_unstable() {
 
 #[test]
 fn impossible_scenarios_fail_with_step_joint_and_cause() {
-    let huge = blasting(|s| short(s).replace("force = [0.0, 0.0, 30.0]", "force = [0.0, 0.0, 1e9]")).unwrap();
+    let huge = blasting(|s| short(s).replace("force = [0.0, 0.0, 30.0]", "force = [0.0, 0.0, 1e5]")).unwrap();
     let e = simulate(&huge, Method::Proposed, |_| {}).unwrap_err().to_string();
     assert!(e.contains("at step") && e.contains("likely cause") && e.contains("the load exceeds the joint torques"), "{e}");
     // An unreachable waypoint is refused at load (it used to run, 2 m off, as a success).

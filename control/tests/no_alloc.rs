@@ -147,6 +147,7 @@ fn runtime_steps_allocate_nothing() {
     use brace_control::controllers::Method;
     use brace_control::runtime::{ExternalReference, Runtime, RuntimeError, RuntimeOptions, SafetyOptions};
     use brace_control::scenario::Scenario;
+    let mut implausible = 0;
     for file in ["heavy-lift", "blasting-b", "heavy-lift-overload"] {
         let scenario = Scenario::load(format!("{}/../robots/scenarios/{file}.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
         for method in Method::ALL {
@@ -187,23 +188,41 @@ fn runtime_steps_allocate_nothing() {
                 let count = transactional_steps(&mut rt, &mut q, &qd, &wrench, 7..12);
                 assert_eq!(count, 0, "{file} {method} external={external}: Runtime::step allocated {count} times");
                 // Failing steps, after their advance (which they undo, controller commit included):
-                // the one the controller refuses (finite velocities whose dynamics overflow)
-                // allocates nothing; an input error allocates only its message, exactly what the
-                // setter alone allocates for the same error.
+                // an input error allocates only its message, exactly what the setter alone
+                // allocates for the same error; an answer outside its plausibility bounds (1000
+                // rad/s on every joint) allocates only the name of the output in its message.
                 let from = Some(11e-3);
-                let overflow = vec![1e200; qd.len()];
-                let count = allocations_during(|| {
-                    assert!(matches!(rt.step(from, 12e-3, &q, &overflow, Some(&wrench)), Err(RuntimeError::Control { .. })));
-                });
-                assert_eq!(count, 0, "{file} {method} external={external}: a step the controller refuses allocated {count} times");
+                // (With the effort clamp on, not every arm's answer to it is implausible: one that is
+                // not is put back from a snapshot, outside the count.)
+                let spin = vec![1e3; qd.len()];
+                let saved = rt.snapshot();
+                let mut answer = Ok(());
+                let count = allocations_during(|| answer = rt.step(from, 12e-3, &q, &spin, Some(&wrench)).map(|_| ()));
+                match answer {
+                    Err(RuntimeError::Implausible { .. }) => {
+                        implausible += 1;
+                        assert_eq!(
+                            count, 1,
+                            "{file} {method} external={external}: a step with an implausible answer allocated {count} times"
+                        );
+                    }
+                    Ok(()) => {
+                        assert_eq!(count, 0, "{file} {method} external={external}: a step allocated {count} times");
+                        rt.restore(&saved).unwrap();
+                    }
+                    Err(e) => panic!("{file} {method} external={external}: {e}"),
+                }
                 let mut nan_q = q.clone();
                 nan_q[1] = f64::NAN;
-                for (what, bad_q) in [("NaN q", nan_q), ("short q", q[1..].to_vec())] {
+                let overflow = vec![1e200; qd.len()];
+                for (what, bad_q, bad_qd) in
+                    [("NaN q", nan_q, qd.clone()), ("short q", q[1..].to_vec(), qd.clone()), ("overflowing qd", q.clone(), overflow)]
+                {
                     let message = allocations_during(|| {
-                        assert!(rt.set_state(&bad_q, &qd).is_err());
+                        assert!(rt.set_state(&bad_q, &bad_qd).is_err());
                     });
                     let count = allocations_during(|| {
-                        assert!(rt.step(from, 12e-3, &bad_q, &qd, Some(&wrench)).is_err());
+                        assert!(rt.step(from, 12e-3, &bad_q, &bad_qd, Some(&wrench)).is_err());
                     });
                     assert!(message > 0, "{what}: the error names the joints");
                     assert_eq!(
@@ -217,6 +236,7 @@ fn runtime_steps_allocate_nothing() {
             }
         }
     }
+    assert!(implausible > 0, "no step had an implausible answer: that path was not measured");
 }
 
 /// Allocations of `Runtime::step` over the steps `ks` (ms), each from the previous millisecond,

@@ -526,8 +526,8 @@ fn interface_page() {
 
 #[test]
 fn a_failed_transactional_step_is_rolled_back() {
-    // `Runtime::step` on a state the controller fails on (finite velocities whose dynamics
-    // overflow) leaves the runtime answering as if the call never happened: same time, steps,
+    // `Runtime::step` on a state that is refused (velocities of 1e200 rad/s) or whose answer is
+    // (1000 rad/s on every joint gives torques of millions of N m) leaves the runtime answering as if the call never happened: same time, steps,
     // last outputs, and the same torques afterwards, bit for bit, as a runtime that never saw it.
     for name in SCENARIOS {
         let s = scenario(name);
@@ -549,10 +549,15 @@ fn a_failed_transactional_step_is_rolled_back() {
                 b.step(from, t(k), &q, &qd, None).unwrap();
             }
             let tau_before = b.last_outputs().tau.clone();
-            for bad in [1e200, -1e300] {
+            for bad in [1e200, -1e300, 1e3] {
+                if bad == 1e3 && name == "blasting-b" {
+                    continue; // its light arm answers 1000 rad/s with a plausible 1.5e5 N m
+                }
                 let (q, _) = state(10);
                 let e = b.step(Some(t(9)), t(10), &q, &vec![bad; q.len()], None).unwrap_err();
-                assert!(matches!(e, RuntimeError::Control { .. }), "{name} {method}: {e}");
+                let expected =
+                    if bad == 1e3 { matches!(e, RuntimeError::Implausible { .. }) } else { matches!(e, RuntimeError::Input { .. }) };
+                assert!(expected, "{name} {method}: {e}");
                 assert_eq!((b.time(), b.steps()), (a.time(), a.steps()), "{name} {method}: time and steps put back");
                 assert_eq!(b.last_outputs().tau, tau_before, "{name} {method}: last outputs put back");
                 assert_eq!(b.virtual_state(), a.virtual_state(), "{name} {method}: virtual joints put back");
@@ -573,8 +578,8 @@ fn a_failed_step_undoes_the_controller_commit_for_every_method() {
     // [ok, ok, failures, ok x 50] against [ok, ok, ok x 50], for every method and scenario
     // (heavy-lift-payload runs the null-space integral, whose state is in the controller memory).
     // Every failure comes after the advance over [t1, t2] has committed the answer at t1: input
-    // errors (NaN, wrong lengths) and one the controller itself refuses (finite velocities whose
-    // dynamics overflow). After them the whole snapshot (controller memory included) equals the
+    // errors (NaN, wrong lengths, a velocity outside its plausibility bounds) and an answer outside
+    // its own bounds (1000 rad/s on every joint). After them the whole snapshot (controller memory included) equals the
     // one of the runtime that never saw them, and the next 50 steps give the same torques and
     // memory, bit for bit. Second variant: a measured wrench per step and a tunable changed
     // between the failures and the next step (the answer at t1 is then computed again with it,
@@ -620,18 +625,24 @@ fn a_failed_step_undoes_the_controller_commit_for_every_method() {
                 let w = wrench(2);
                 let mut nan_q = q.clone();
                 nan_q[1] = f64::NAN;
-                let failures: [(&str, Vec<f64>, Vec<f64>); 4] = [
+                let mut failures: Vec<(&str, Vec<f64>, Vec<f64>)> = vec![
                     ("NaN q", nan_q, qd.clone()),
                     ("short q", q[..np - 1].to_vec(), qd.clone()),
                     ("long qd", q.clone(), [qd.clone(), vec![0.0]].concat()),
                     ("overflowing qd", q.clone(), vec![1e200; np]),
                 ];
+                // An answer outside its bounds, after the state was accepted: 1000 rad/s on every
+                // joint (the light arm of blasting-b answers it with a plausible 1.5e5 N m).
+                if name != "blasting-b" {
+                    failures.push(("spinning qd", q.clone(), vec![1e3; np]));
+                }
                 for (kind, q, qd) in &failures {
                     let e = b.step(Some(t(1)), t(2), q, qd, external.then_some(&w)).unwrap_err();
                     let expected = match *kind {
                         "NaN q" => matches!(&e, RuntimeError::Input { input, .. } if input.starts_with("q.")),
+                        "overflowing qd" => matches!(&e, RuntimeError::Input { input, .. } if input.starts_with("qd.")),
                         "short q" | "long qd" => matches!(e, RuntimeError::WrongLength { .. }),
-                        _ => matches!(e, RuntimeError::Control { .. }),
+                        _ => matches!(e, RuntimeError::Implausible { .. }),
                     };
                     assert!(expected, "{what} {kind}: {e}");
                     assert!(b.snapshot().to_bytes() == before, "{what} {kind}: the runtime (controller memory included) is put back");
@@ -658,6 +669,138 @@ fn a_failed_step_undoes_the_controller_commit_for_every_method() {
                 let integrating = name == "heavy-lift-payload" && matches!(method, Method::Proposed | Method::ProposedDescent);
                 assert_eq!(integral > 0.0, integrating, "{what}: null-space integral {integral}");
             }
+        }
+    }
+}
+
+/// A fixed-seed generator of values in `[-1, 1]` (no dependency for a sweep).
+struct Lcg(u64);
+
+impl Lcg {
+    fn unit(&mut self) -> f64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+}
+
+#[test]
+fn implausible_inputs_are_refused_and_implausible_answers_fail_changing_nothing() {
+    let s = short("heavy-lift", 0.01);
+    let mut options = RuntimeOptions::new(Method::Proposed);
+    options.external_wrench = true;
+    options.external_reference = true;
+    let mut rt = Runtime::new(&s.controller_setup(), options).unwrap();
+    let q = rt.start_q().to_vec();
+    let qd = vec![0.0; q.len()];
+    rt.step(None, 0.0, &q, &qd, None).unwrap();
+    let before = rt.snapshot().to_bytes();
+    let vr = |rt: &Runtime, name: &str| rt.variables().get(name).unwrap().value_reference;
+    // The faults an outsider found: finite garbage taken as input.
+    let mut fast = qd.clone();
+    fast[6] = 3.16e154;
+    let e = rt.step(Some(0.0), 1e-3, &q, &fast, None).unwrap_err().to_string();
+    assert!(e.contains("qd.right_j6") && e.contains("outside its plausible range [-1000, 1000]"), "{e}");
+    let mut far = q.clone();
+    far[0] = 1e308;
+    assert!(rt.set_state(&far, &qd).unwrap_err().to_string().contains("q.right_j0"));
+    let e = rt.set_reference(&ExternalReference::hold([1e300, 0.0, 0.2], [1.0, 0.0, 0.0, 0.0])).unwrap_err().to_string();
+    assert!(e.contains("reference.position.x") && e.contains("1e300"), "{e}");
+    let mut twist = ExternalReference::hold([0.5, 0.0, 0.2], [1.0, 0.0, 0.0, 0.0]);
+    twist.twist[4] = 1e300;
+    assert!(rt.set_reference(&twist).unwrap_err().to_string().contains("reference.angular_velocity.y"));
+    for (name, value) in
+        [("reference.position.x", 1e300), ("reference.acceleration.z", -1e300), ("qd.right_j6", 3.16e154), ("wrench.force.x", 1e7)]
+    {
+        let e = rt.set_input(vr(&rt, name), value).unwrap_err().to_string();
+        assert!(e.contains(name) && e.contains("plausible"), "{name}: {e}");
+        let e = rt.set_inputs(&[vr(&rt, name)], |_| value).unwrap_err().to_string();
+        assert!(e.contains(name) && e.contains("plausible"), "{name}: {e}");
+    }
+    assert!(rt.set_wrench(&[0.0, 0.0, 0.0, 0.0, 2e6, 0.0]).unwrap_err().to_string().contains("wrench.moment.y"));
+    assert!(rt.snapshot().to_bytes() == before, "a refused input changed the runtime");
+    // A normalised quaternion may have a component of 1 plus an ulp: it is no garbage.
+    rt.set_reference(&ExternalReference::hold([0.5, 0.0, 0.2], [1.0000000000000002, 0.0, 0.0, 0.0])).unwrap();
+    rt.set_reference(&ExternalReference::hold(
+        s.trajectory.sample(0.0).position.into(),
+        rotation_to_quaternion(&s.trajectory.sample(0.0).rotation),
+    ))
+    .unwrap();
+    rt.outputs(0.0).unwrap();
+    let before = rt.snapshot().to_bytes();
+    // Inputs within their bounds whose answer is not: 1000 rad/s on every joint gives torques of
+    // millions of N m. The step fails naming the output and the runtime is as it was.
+    let spin = vec![1e3; q.len()];
+    let e = rt.step(Some(0.0), 1e-3, &q, &spin, None).unwrap_err();
+    assert!(matches!(&e, RuntimeError::Implausible { name, value, .. } if name.starts_with("tau.") && value.abs() > 1e6), "{e}");
+    assert!(e.to_string().contains("outside its plausible range [-1000000, 1000000]"), "{e}");
+    assert!(rt.snapshot().to_bytes() == before, "a refused step changed the runtime");
+    // Without the transaction (the FMU's path): the outputs hold no half-computed torque.
+    rt.set_state(&q, &spin).unwrap();
+    assert!(matches!(rt.outputs(0.0).unwrap_err(), RuntimeError::Implausible { .. }));
+    assert_eq!(rt.last_outputs().status, Status::Failed);
+    assert!(rt.last_outputs().tau.iter().all(|&t| t == 0.0), "{:?}", rt.last_outputs().tau);
+    // A scenario whose start values are garbage is refused before any step.
+    let mut garbage = short("heavy-lift", 0.01);
+    garbage.params.wrench.force.z = 1e9;
+    let e = Runtime::new(&garbage.controller_setup(), RuntimeOptions::new(Method::Proposed)).unwrap_err().to_string();
+    assert!(e.contains("wrench.force.z") && e.contains("plausible"), "{e}");
+}
+
+#[test]
+fn every_answer_to_inputs_within_their_bounds_is_plausible_or_a_refusal_that_changes_nothing() {
+    let mut rng = Lcg(0x5eed);
+    for name in SCENARIOS {
+        let s = short(name, 0.01);
+        for method in Method::ALL {
+            let mut options = RuntimeOptions::new(method);
+            options.external_wrench = true;
+            options.external_reference = true;
+            let mut rt = Runtime::new(&s.controller_setup(), options).unwrap();
+            let bounds = |rt: &Runtime, name: &str| {
+                let v = rt.variables().get(name).unwrap();
+                (v.min.unwrap(), v.max.unwrap())
+            };
+            let joints = rt.physical_joints().to_vec();
+            let (mut ok, mut refused) = (0, 0);
+            for k in 0..40 {
+                // Half the draws near the start state, half anywhere within the bounds.
+                let scale = if k % 2 == 0 { 1e-3 } else { 1.0 };
+                let q: Vec<f64> =
+                    joints.iter().zip(rt.start_q()).map(|(j, q0)| q0 + scale * bounds(&rt, &format!("q.{j}")).1 * rng.unit()).collect();
+                let qd: Vec<f64> = joints.iter().map(|j| scale * bounds(&rt, &format!("qd.{j}")).1 * rng.unit()).collect();
+                let w: [f64; 6] = std::array::from_fn(|_| scale * 1e6 * rng.unit());
+                let p = [scale * 1e3 * rng.unit(), scale * 1e3 * rng.unit(), scale * 1e3 * rng.unit()];
+                let (x, y, z) = (rng.unit(), rng.unit(), rng.unit());
+                let n = (1.0 + x * x + y * y + z * z).sqrt();
+                let mut r = ExternalReference::hold(p, [1.0 / n, x / n, y / n, z / n]);
+                r.twist = std::array::from_fn(|i| scale * if i < 3 { 1e2 } else { 1e3 } * rng.unit());
+                r.acceleration = std::array::from_fn(|i| scale * if i < 3 { 1e4 } else { 1e5 } * rng.unit());
+                rt.set_reference(&r).unwrap();
+                let before = rt.snapshot().to_bytes();
+                match rt.step(None, 0.0, &q, &qd, Some(&w)) {
+                    Ok(_) => {
+                        ok += 1;
+                        for v in rt.variables().outputs().filter(|v| v.min.is_some()) {
+                            let x = rt.value(v.value_reference).unwrap();
+                            assert!(
+                                x.is_finite() && x >= v.min.unwrap() && x <= v.max.unwrap(),
+                                "{name} {method} draw {k}: {} = {x}",
+                                v.name
+                            );
+                        }
+                    }
+                    Err(e) => {
+                        refused += 1;
+                        assert!(
+                            matches!(e, RuntimeError::Implausible { .. } | RuntimeError::Control { .. }),
+                            "{name} {method} draw {k}: {e}"
+                        );
+                        assert!(rt.snapshot().to_bytes() == before, "{name} {method} draw {k}: {e}: the runtime changed");
+                    }
+                }
+            }
+            // Near the start every answer is plausible; far out some are refused.
+            assert!(ok >= 20 && refused > 0, "{name} {method}: {ok} answered, {refused} refused");
         }
     }
 }

@@ -15,7 +15,7 @@ use crate::command::Command;
 use brace_control::controllers::Method;
 pub use brace_control::runtime;
 use brace_control::scenario::ControllerSetup;
-use runtime::{ExternalReference, Runtime, RuntimeOptions, Variability};
+use runtime::{ExternalReference, Runtime, RuntimeError, RuntimeOptions, Variability};
 
 /// Why a state or a change was refused.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -217,7 +217,28 @@ impl Engine {
         }
         let time = elapsed as f64 * 1e-9;
         let from = self.clock.last.map(|_| self.clock.last_time);
-        let out = self.runtime.step(from, time, &self.q, &self.qd, wrench.as_ref()).map_err(|e| EngineError::Controller(e.to_string()))?;
+        let out = match self.runtime.step(from, time, &self.q, &self.qd, wrench.as_ref()) {
+            Ok(out) => out,
+            Err(e) => {
+                // A position or velocity outside its bounds is the payload's fault: name its entry.
+                let entry = match &e {
+                    RuntimeError::Input { input, .. } => input.split_once('.').and_then(|(what, joint)| {
+                        let list = match what {
+                            "q" => "position",
+                            "qd" => "velocity",
+                            _ => return None,
+                        };
+                        let k = self.joints.iter().position(|j| j == joint)?;
+                        Some(format!("{list}[{}]", self.order[k]))
+                    }),
+                    _ => None,
+                };
+                return Err(match entry {
+                    Some(field) => EngineError::Input(FieldError::new(field, e.to_string())),
+                    None => EngineError::Controller(e.to_string()),
+                });
+            }
+        };
         self.clock.first = Some(first);
         self.clock.last = Some(state.stamp_ns);
         self.clock.last_time = time;

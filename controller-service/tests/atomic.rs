@@ -56,13 +56,23 @@ fn a_failed_step_changes_nothing() {
             reference.accept(&case.state(k), false).unwrap();
             tested.accept(&case.state(k), false).unwrap();
         }
-        // Finite but absurd velocities: the dynamics overflow, the controller refuses the step after
-        // the runtime has advanced over [t19, t20]. Three in a row.
-        for value in [1e200, -1e300, 1e160] {
+        // Refused after the runtime has advanced over [t19, t20], four in a row: finite but absurd
+        // velocities (outside their plausibility bounds: the error names the payload's entry),
+        // and, where the arm's answer to it is implausible, 1000 rad/s on every joint (the light
+        // arm of blasting-b answers it with a plausible 1.5e5 N m).
+        for value in [1e200, -1e300, 1e160, 1e3] {
+            if value == 1e3 && name == "blasting-b" {
+                continue;
+            }
             let mut bad = case.state(20);
             bad.velocity.iter_mut().for_each(|v| *v = value);
             let e = tested.accept(&bad, false).unwrap_err();
-            assert!(matches!(e, EngineError::Controller(_)), "{name} {method} velocity {value}: {e}");
+            let expected = if value == 1e3 {
+                matches!(&e, EngineError::Controller(m) if m.contains("outside its plausible range"))
+            } else {
+                matches!(&e, EngineError::Input(f) if f.field.starts_with("velocity["))
+            };
+            assert!(expected, "{name} {method} velocity {value}: {e}");
             assert_eq!(tested.last_stamp(), reference.last_stamp(), "{name}: the failed stamp was not accepted");
             assert_eq!(tested.last_time().to_bits(), reference.last_time().to_bits());
         }
@@ -81,7 +91,7 @@ fn a_failed_step_changes_nothing() {
         tested.reset();
         let mut bad = case.state(50);
         bad.velocity.iter_mut().for_each(|v| *v = 1e200);
-        assert!(matches!(tested.accept(&bad, false), Err(EngineError::Controller(_))));
+        assert!(matches!(tested.accept(&bad, false), Err(EngineError::Input(_))));
         assert_eq!(tested.last_stamp(), None);
         for k in 51..55 {
             let a = reference.accept(&case.state(k), false).unwrap().clone();

@@ -50,23 +50,35 @@ fn decode_accept_encode_allocates_nothing() {
         let after = brace_testkit::allocations();
         assert_eq!(after - before, 0, "{name} {method}: {} allocations in 45 steps", after - before);
         assert!(out.len() > 100);
-        // States the controller refuses after the advance (finite velocities whose dynamics
-        // overflow), three in a row: the rolled-back step allocates nothing; only the error's
-        // message is built (engine.rs turns the runtime error into a String), the same number of
-        // allocations each time. The next states again allocate nothing.
+        // States refused after the advance, three in a row: velocities outside their plausibility
+        // bounds (the error names the entry), and, where the arm's answer to it is implausible,
+        // 1000 rad/s on every joint (the light arm of blasting-b answers it with a plausible
+        // 1.5e5 N m). The rolled-back step allocates nothing; only the error's field and message
+        // are built, a bounded number of allocations. The next states again allocate
+        // nothing.
         let last = state.clone();
         let mut failures = Vec::new();
+        let mut answers = Vec::new();
         for value in [1e200, -1e300, 1e160] {
             let mut bad = last.clone();
             bad.stamp_ns += 1_000_000;
             bad.seq += 1;
             bad.velocity.iter_mut().for_each(|v| *v = value);
             failures.push(brace_testkit::allocations_during(|| {
-                assert!(matches!(engine.accept(&bad, false), Err(brace_service::engine::EngineError::Controller(_))));
+                let e = engine.accept(&bad, false).err();
+                assert!(matches!(&e, Some(brace_service::engine::EngineError::Input(f)) if f.field.starts_with("velocity[") && f.message.contains("outside its plausible range")), "{e:?}");
             }));
+            if name != "blasting-b" {
+                bad.velocity.iter_mut().for_each(|v| *v = 1e3);
+                answers.push(brace_testkit::allocations_during(|| {
+                    assert!(matches!(engine.accept(&bad, false), Err(brace_service::engine::EngineError::Controller(_))));
+                }));
+            }
         }
-        // The message: `RuntimeError::to_string()`, a String grown while it is formatted.
-        assert!(failures.iter().all(|&c| c == failures[0] && c <= 8), "{name} {method}: failed steps allocated {failures:?}");
+        // The messages: the runtime's error and its numbers formatted, the field named: a bounded
+        // number of small allocations, on the error path only.
+        assert!(failures.iter().all(|&c| c <= 24), "{name} {method}: failed steps allocated {failures:?}");
+        assert!(answers.iter().all(|&c| c <= 24), "{name} {method}: implausible answers allocated {answers:?}");
         let next: Vec<JointState> = (1..6)
             .map(|k| {
                 let mut s = last.clone();

@@ -127,6 +127,9 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(c: Component, bytes: *const ffi
             Err(e) => return inst.fail(Status::Error, &format!("fmi2DeSerializeFMUstate: {e}")),
         };
         // Check it restores before handing it out.
+        if let Err(e) = inst.restored(&saved) {
+            return inst.fail(Status::Error, &format!("fmi2DeSerializeFMUstate: {e}"));
+        }
         let ptr = Box::into_raw(Box::new(saved));
         inst.states.push(ptr as usize);
         // SAFETY: the importer's fmi2FMUstate variable.

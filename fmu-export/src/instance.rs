@@ -11,7 +11,7 @@
 //! no torque is given. From there `fmi2Reset` or `fmi2SetFMUstate` continue.
 
 use crate::ffi::{self, Status};
-use brace_control::runtime::{Causality, Param, Runtime, RuntimeOptions, Variability, Variable, VariableKind, VariableType};
+use brace_control::runtime::{Causality, Param, Runtime, RuntimeOptions, Variability, Variable, VariableKind, VariableType, MAX_TIME};
 use brace_control::scenario::ControllerSetup;
 use brace_fmu_package::{FmuContents, LOG_CATEGORIES};
 use serde::{Deserialize, Serialize};
@@ -299,13 +299,16 @@ impl Instance {
 
     /// `fmi2SetupExperiment`.
     pub fn setup_experiment(&mut self, start: f64, stop: Option<f64>) -> Status {
-        if !start.is_finite() {
-            return self.fail(Status::Error, &format!("fmi2SetupExperiment: startTime = {start} is not finite"));
+        if !(start.is_finite() && start.abs() <= MAX_TIME) {
+            return self
+                .fail(Status::Error, &format!("fmi2SetupExperiment: startTime = {start} is not a finite time within {MAX_TIME:e} s"));
         }
         if let Some(stop) = stop {
-            if !(stop.is_finite() && stop >= start) {
-                return self
-                    .fail(Status::Error, &format!("fmi2SetupExperiment: stopTime = {stop} must be finite and >= startTime = {start}"));
+            if !(stop.is_finite() && stop >= start && stop <= MAX_TIME) {
+                return self.fail(
+                    Status::Error,
+                    &format!("fmi2SetupExperiment: stopTime = {stop} must be finite, >= startTime = {start} and <= {MAX_TIME:e}"),
+                );
             }
         }
         self.start_time = start;
@@ -582,6 +585,18 @@ impl Instance {
         }
     }
 
+    /// A runtime in the state `s` holds, checked in full ([`SavedState::check`], then the
+    /// runtime's own restore of its snapshot): what `fmi2SetFMUstate` installs and what
+    /// `fmi2DeSerializeFMUstate` tries before it hands a state out.
+    pub fn restored(&self, s: &SavedState) -> Result<Runtime, String> {
+        s.check()?;
+        let mut options = RuntimeOptions::new(self.method);
+        options.overrides = s.overrides.clone();
+        let mut rt = Runtime::new(&self.setup, options).map_err(|e| e.to_string())?;
+        rt.restore(&s.runtime).map_err(|e| e.to_string())?;
+        Ok(rt)
+    }
+
     /// `fmi2SetFMUstate`: checked in full; on error nothing changes.
     pub fn restore(&mut self, s: &SavedState) -> Status {
         if s.guid != self.guid {
@@ -590,15 +605,10 @@ impl Instance {
                 &format!("fmi2SetFMUstate: the state belongs to FMU {}, this is {}; the instance is unchanged", s.guid, self.guid),
             );
         }
-        let mut options = RuntimeOptions::new(self.method);
-        options.overrides = s.overrides.clone();
-        let mut rt = match Runtime::new(&self.setup, options) {
+        let rt = match self.restored(s) {
             Ok(rt) => rt,
-            Err(e) => return self.fail(Status::Error, &format!("fmi2SetFMUstate: {e}; the instance is unchanged")),
+            Err(problem) => return self.fail(Status::Error, &format!("fmi2SetFMUstate: {problem}; the instance is unchanged")),
         };
-        if let Err(e) = rt.restore(&s.runtime) {
-            return self.fail(Status::Error, &format!("fmi2SetFMUstate: {e}; the instance is unchanged"));
-        }
         self.runtime = rt;
         self.overrides = s.overrides.clone();
         self.state = s.state;

@@ -2,7 +2,7 @@
 //! its clock and the runtime's snapshot, as `BRACEFMU`, a layout version and JSON.
 
 use crate::instance::State;
-use brace_control::runtime::RuntimeSnapshot;
+use brace_control::runtime::{RuntimeSnapshot, MAX_TIME};
 use serde::{Deserialize, Serialize};
 
 /// Time since `startTime`. While every step has had the same size `h` it is `n h` (so a master
@@ -86,9 +86,67 @@ impl SavedState {
         if s.guid != guid {
             return Err(format!("serialized state of FMU {}, this FMU is {guid}", s.guid));
         }
-        if s.state == State::Fatal {
-            return Err("serialized state is fatal".into());
-        }
+        s.check()?;
         Ok(s)
+    }
+
+    /// Why this state cannot be one an instance of this FMU reached; `Ok` when it can. Every
+    /// time bounded by [`MAX_TIME`] and in order (start, last success, now, stop), the clock
+    /// consistent with itself and with the runtime's, no machine state a run cannot be left in.
+    /// The runtime snapshot is checked by [`brace_control::runtime::Runtime::restore`].
+    pub fn check(&self) -> Result<(), String> {
+        match self.state {
+            State::Fatal => return Err("the state is fatal".into()),
+            State::StepCanceled => return Err("the state is stepCanceled, which this FMU never enters (its steps are synchronous)".into()),
+            _ => {}
+        }
+        let bounded = |what: &str, t: f64| {
+            if t.is_finite() && t.abs() <= MAX_TIME {
+                Ok(())
+            } else {
+                Err(format!("{what} = {t} s is not a finite time within {MAX_TIME:e} s"))
+            }
+        };
+        bounded("startTime", self.start_time)?;
+        let c = &self.clock;
+        bounded("the clock's elapsed time", c.elapsed)?;
+        if c.elapsed < 0.0 {
+            return Err(format!("the clock's elapsed time {} s is negative", c.elapsed));
+        }
+        if let Some(h) = c.step {
+            if !(h.is_finite() && h > 0.0) {
+                return Err(format!("the clock's step {h} s is not finite and > 0"));
+            }
+            if !c.variable && c.elapsed != c.steps as f64 * h {
+                return Err(format!("the clock's elapsed time {} s is not its {} steps of {h} s", c.elapsed, c.steps));
+            }
+        } else if c.steps != 0 || c.elapsed != 0.0 {
+            return Err(format!("the clock has {} steps and {} s elapsed but no step size", c.steps, c.elapsed));
+        }
+        let now = self.start_time + c.elapsed;
+        // What one rounding of `start + elapsed` can add, and a millionth of a step.
+        let slack = 8.0 * (now.abs() * f64::EPSILON) + c.step.map_or(0.0, |h| 1e-6 * h);
+        if let Some(stop) = self.stop_time {
+            bounded("stopTime", stop)?;
+            if stop < self.start_time {
+                return Err(format!("stopTime = {stop} s is before startTime = {} s", self.start_time));
+            }
+            if now > stop + slack {
+                return Err(format!("the communication point {now} s is past stopTime = {stop} s"));
+            }
+        }
+        let last = self.last_successful_time;
+        bounded("lastSuccessfulTime", last)?;
+        if last < self.start_time - slack || last > now + slack {
+            return Err(format!("lastSuccessfulTime = {last} s is outside [startTime, now] = [{}, {now}] s", self.start_time));
+        }
+        let rs = &self.runtime.state;
+        if rs.steps != c.steps {
+            return Err(format!("the runtime took {} steps, the clock {}", rs.steps, c.steps));
+        }
+        if c.steps > 0 && (rs.time - c.elapsed).abs() > 8.0 * (c.elapsed.abs() * f64::EPSILON) + slack {
+            return Err(format!("the runtime's time {} s is not the clock's {} s", rs.time, c.elapsed));
+        }
+        Ok(())
     }
 }

@@ -688,7 +688,7 @@ fn a_failed_controller_step_gives_no_torque_and_reset_recovers() {
     assert_eq!(inst.set_boolean(&[ext], &[1]), OK);
     inst.initialise(0.0);
     // A reference quaternion that is not a rotation: accepted as a number, refused when used.
-    assert_eq!(inst.set_real(&[fmu.vr("reference.orientation.w")], &[5.0]), OK);
+    assert_eq!(inst.set_real(&[fmu.vr("reference.orientation.w")], &[0.2]), OK);
     let (status, tau) = inst.get_real(&io.tau);
     assert_eq!(status, ERROR);
     assert!(tau.iter().all(|t| t.is_nan()), "a torque was written: {tau:?}");
@@ -702,7 +702,7 @@ fn a_failed_controller_step_gives_no_torque_and_reset_recovers() {
     let inst = Instance::new(&fmi, &fmu, "failing-step");
     assert_eq!(inst.set_boolean(&[ext], &[1]), OK);
     inst.initialise(0.0);
-    assert_eq!(inst.set_real(&[fmu.vr("reference.orientation.w")], &[5.0]), OK);
+    assert_eq!(inst.set_real(&[fmu.vr("reference.orientation.w")], &[0.2]), OK);
     assert_eq!(inst.do_step(0.0, 1e-3), DISCARD);
     error_logged(&inst, DISCARD, "no torque is given");
     let mut last = f64::NAN;
@@ -711,4 +711,175 @@ fn a_failed_controller_step_gives_no_torque_and_reset_recovers() {
     let (status, _) = inst.get_real(&io.tau);
     assert_eq!(status, WARNING, "outputs after a failed step must be flagged");
     unsafe { assert_eq!((fmi.terminate)(inst.c), OK) };
+}
+
+#[test]
+fn implausible_inputs_and_answers_return_fmi2error_and_give_no_torque() {
+    // The attacks that were answered fmi2OK with Inf diagnostics and 1e306 N m torques.
+    let fmi = Fmi::load();
+    let fmu = Unpacked::new("heavy-lift", Method::Proposed);
+    let io = io(&fmu);
+    let inst = Instance::new(&fmi, &fmu, "implausible");
+    assert_eq!(inst.set_boolean(&[fmu.vr("use_external_reference")], &[1]), OK);
+    inst.initialise(0.0);
+    let (status, tau0) = inst.get_real(&io.tau);
+    assert_eq!(status, OK);
+    for (name, value) in [
+        ("qd.right_j6", 3.16e154),
+        ("q.right_j0", 1e308),
+        ("reference.position.x", 1e300),
+        ("reference.angular_velocity.z", 1e300),
+        ("wrench.moment.x", -1e7),
+    ] {
+        assert_eq!(inst.set_real(&[fmu.vr(name)], &[value]), ERROR, "{name} = {value} accepted");
+        error_logged(&inst, ERROR, name);
+        error_logged(&inst, ERROR, "outside its plausible range");
+    }
+    // Nothing was set: the answer is the one before.
+    let (status, tau) = inst.get_real(&io.tau);
+    assert_eq!((status, tau.clone()), (OK, tau0));
+    // Inputs within their bounds whose answer is not: 1000 rad/s on every joint.
+    let qd: Vec<u32> = io.inputs[io.physical.len()..].to_vec();
+    assert_eq!(inst.set_real(&qd, &vec![1e3; qd.len()]), OK);
+    let (status, tau) = inst.get_real(&io.tau);
+    assert_eq!(status, ERROR);
+    assert!(tau.iter().all(|t| t.is_nan()), "a torque was written: {tau:?}");
+    error_logged(&inst, ERROR, "outside its plausible range [-1000000, 1000000]");
+    error_logged(&inst, ERROR, "output tau.");
+    assert_eq!(inst.do_step(0.0, 1e-3), ERROR, "a step after an implausible answer");
+}
+
+#[test]
+fn crafted_serialized_states_are_refused_as_strictly_as_inputs() {
+    // A serialized state is BRACEFMU, a version and JSON: an importer (or anyone handing one
+    // over) can write any numbers into it. Each crafted field is refused with fmi2Error naming it;
+    // the instance is unchanged and steps on.
+    let fmi = Fmi::load();
+    let fmu = Unpacked::new("heavy-lift", Method::Proposed);
+    let io = io(&fmu);
+    let inst = Instance::new(&fmi, &fmu, "crafted");
+    inst.initialise(0.0);
+    let s = &fmu.contents.scenario;
+    fmu_loop(&inst, &io, s, 0.0, 3);
+    let saved = inst.get_state();
+    let bytes = inst.serialize(saved);
+    let json: serde_json::Value = serde_json::from_slice(&bytes[12..]).unwrap();
+    let encode = |v: &serde_json::Value| [&bytes[..12], serde_json::to_vec(v).unwrap().as_slice()].concat();
+    // The unchanged state, re-encoded, restores (the crafting itself changes nothing).
+    let (status, ptr) = inst.deserialize(&encode(&json));
+    assert_eq!(status, OK);
+    assert_eq!(inst.free_state(ptr), OK);
+    let cases: &[(&str, &[&str], serde_json::Value, &str)] = &[
+        ("start time 1e308", &["start_time"], 1e308.into(), "startTime"),
+        ("stop before start", &["stop_time"], (-1.0).into(), "stopTime"),
+        ("stop before now", &["stop_time"], 1e-3.into(), "past stopTime"),
+        ("stepCanceled", &["state"], "StepCanceled".into(), "stepCanceled"),
+        ("clock 1e308", &["clock", "elapsed"], 1e308.into(), "elapsed"),
+        ("clock not its steps", &["clock", "elapsed"], 0.5.into(), "elapsed"),
+        ("last success 1e308", &["last_successful_time"], 1e308.into(), "lastSuccessfulTime"),
+        ("runtime time 1e308", &["runtime", "state", "time"], 1e308.into(), "time"),
+        ("runtime steps", &["runtime", "state", "steps"], 99.into(), "steps"),
+        ("torque 1.7e308", &["runtime", "state", "outputs", "tau", "0"], 1.7e308.into(), "tau.right_j0"),
+        ("velocity 3e154", &["runtime", "state", "qd", "6"], 3.16e154.into(), "qd.right_j6"),
+        ("previous torque", &["runtime", "state", "previous_tau", "2"], (-1.7e308).into(), "previous_tau[2]"),
+        ("observer estimate", &["runtime", "state", "observer", "estimate", "1"], 1e300.into(), "observer.estimate[1]"),
+        ("memory time", &["runtime", "memory", "previous_time"], 1e308.into(), "memory.previous_time"),
+        ("blend above 1", &["runtime", "memory", "previous_limit_blend", "0"], 7.0.into(), "memory.previous_limit_blend[0]"),
+    ];
+    for (what, path, value, named) in cases {
+        let mut crafted = json.clone();
+        let mut at = &mut crafted;
+        for key in *path {
+            at = match key.parse::<usize>() {
+                Ok(i) => &mut at[i],
+                Err(_) => &mut at[*key],
+            };
+        }
+        // `stop_time` is null until a stop time is set; every other field is there.
+        assert!(!at.is_null() || *path == ["stop_time"], "{what}: no field {path:?}");
+        *at = value.clone();
+        let (status, ptr) = inst.deserialize(&encode(&crafted));
+        assert_eq!(status, ERROR, "{what}: accepted");
+        assert!(ptr.is_null(), "{what}");
+        error_logged(&inst, ERROR, named);
+    }
+    // The instance is as it was: it steps on from where it stood.
+    fmu_loop(&inst, &io, s, 3.0 / s.control_rate, 2);
+    assert_eq!(inst.free_state(saved), OK);
+}
+
+#[test]
+fn fuzzed_reference_and_wrench_inputs_give_a_plausible_torque_or_an_error() {
+    // 300 fixed-seed draws of the reference and wrench inputs (any magnitude from 1e-300 to
+    // 1e300, either sign, NaN and infinities among them) set through fmi2SetReal: each is refused
+    // with fmi2Error naming an input, or accepted and then answered with finite torques within
+    // their bounds, or refused when answered (fmi2Error, no torque written). The instance never
+    // aborts and, reset, steps on.
+    let fmi = Fmi::load();
+    let fmu = Unpacked::new("heavy-lift", Method::ProposedDescent);
+    let io = io(&fmu);
+    let inst = Instance::new(&fmi, &fmu, "fuzz-inputs");
+    let switches = [fmu.vr("use_external_reference"), fmu.vr("use_measured_wrench")];
+    let start = |inst: &Instance| {
+        assert_eq!(inst.set_boolean(&switches, &[1, 1]), OK);
+        inst.initialise(0.0);
+    };
+    start(&inst);
+    let rt = brace_control::runtime::Runtime::new(
+        &fmu.contents.scenario.controller_setup(),
+        brace_control::runtime::RuntimeOptions::new(Method::ProposedDescent),
+    )
+    .unwrap();
+    let names: Vec<String> =
+        rt.variables().inputs().map(|v| v.name.clone()).filter(|n| n.starts_with("reference.") || n.starts_with("wrench.")).collect();
+    assert_eq!(names.len(), 3 + 4 + 3 * 4 + 6, "{names:?}");
+    let vrs: Vec<u32> = names.iter().map(|n| fmu.vr(n)).collect();
+    let mut seed: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    };
+    let (mut refused, mut answered, mut implausible) = (0, 0, 0);
+    for _ in 0..300 {
+        let k = 1 + (next() as usize) % 4;
+        let picked: Vec<u32> = (0..k).map(|_| vrs[(next() as usize) % vrs.len()]).collect();
+        let values: Vec<f64> = (0..k)
+            .map(|_| match next() % 10 {
+                0 => f64::NAN,
+                1 => f64::INFINITY,
+                2 => -f64::INFINITY,
+                _ => {
+                    let sign = if next() % 2 == 0 { 1.0 } else { -1.0 };
+                    sign * 10f64.powi((next() % 601) as i32 - 300)
+                }
+            })
+            .collect();
+        let status = inst.set_real(&picked, &values);
+        if status == ERROR {
+            refused += 1;
+            error_logged(&inst, ERROR, "fmi2SetReal");
+            continue;
+        }
+        assert_eq!(status, OK);
+        let (status, tau) = inst.get_real(&io.tau);
+        if status == OK {
+            answered += 1;
+            assert!(tau.iter().all(|t| t.is_finite() && t.abs() <= 1e6), "{picked:?} = {values:?}: {tau:?}");
+        } else {
+            assert_eq!(status, ERROR);
+            assert!(tau.iter().all(|t| t.is_nan()), "a torque was written: {tau:?}");
+            implausible += 1;
+            unsafe { assert_eq!((fmi.reset)(inst.c), OK) };
+            start(&inst);
+        }
+        let _ = inst.take_log();
+    }
+    assert!(
+        refused > 50 && answered > 20 && implausible > 0,
+        "{refused} refused, {answered} answered, {implausible} refused when answered"
+    );
+    assert_eq!(inst.get_real(&io.tau).0, OK);
+    assert_eq!(inst.do_step(0.0, 1e-3), OK);
 }

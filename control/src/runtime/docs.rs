@@ -22,7 +22,18 @@ pub fn interface_markdown(setups: &[(&str, &ControllerSetup)]) -> Result<String,
            `use_measured_wrench` is on; `alpha1` stays the scenario's.\n\
          - Tunable parameters may change between steps; each change is checked against its bounds and by the\n\
            controller before it is applied. Fixed ones are set before initialisation.\n\
-         - Enumerations are numbered from 1 in the order listed. `status`: 1 ok, 2 safety_active, 3 failed.\n\
+         - Enumerations are numbered from 1 in the order listed. `status`: 1 ok, 2 safety_active, 3 failed,\n\
+           4 task_degraded, 5 observer_limited.\n\
+         - Every real input, output and parameter has bounds (`min`, `max`). A parameter's are its range. An\n\
+           input's and an output's are plausibility bounds: they refuse garbage and no state a run reaches\n\
+           (over every shipped scenario and method the largest values are |q| 9.5 rad, |qd| 3.9 rad/s, 60 N,\n\
+           |tau| 80 N m, h 2.2e3; each bound is at least 100 times larger, but for those that hold by construction:\n\
+           quaternion components within 1.001, `orientation_error` within 4 rad). An input outside its bounds, or not\n\
+           finite, is refused before anything is set, naming it. A step whose output would be non-finite or\n\
+           outside its bounds fails with an error naming the output (`output tau.right_j1 = ... is outside its\n\
+           plausible range`), gives no torque, and leaves the runtime as it was. A scenario whose start values\n\
+           are outside the inputs' bounds is refused when it is loaded. A saved state (snapshot, FMU state) is\n\
+           checked against the same bounds, its times within 1e10 s.\n\
          - Value references are the row numbers from 0, in the order below.\n\
          - The service's command message names `tau` `effort` (as ROS's JointState does) and gives the\n\
            Boolean outputs per joint (`saturated`, `rate_limited`) as lists of the joint names that are set.\n",

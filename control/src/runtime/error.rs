@@ -9,11 +9,11 @@ pub enum RuntimeError {
     #[error("runtime setup: {0}")]
     Setup(String),
     /// An input value is wrong.
-    #[error("input {input}[{index}] {problem}")]
+    #[error("input {input} {problem}")]
     Input {
-        /// Input name (`q.<joint>`, `reference.orientation`, ...).
+        /// Input name (`q.<joint>`, `reference.position.x`, `reference.orientation[2]`, ...).
         input: String,
-        /// Component.
+        /// Component, when `input` names several (0 otherwise).
         index: usize,
         /// What is wrong.
         problem: String,
@@ -86,6 +86,19 @@ pub enum RuntimeError {
         joint: String,
         /// Step start.
         time: f64,
+    },
+    /// A computation whose output would be non-finite or outside its plausibility bounds: the
+    /// step is refused and the runtime is as it was.
+    #[error("output {name} = {} is outside its plausible range [{}, {}]; the step is refused", crate::limits::num(*value), crate::limits::num(*min), crate::limits::num(*max))]
+    Implausible {
+        /// Output component (`tau.right_j0`).
+        name: String,
+        /// Its value.
+        value: f64,
+        /// Lower bound.
+        min: f64,
+        /// Upper bound.
+        max: f64,
     },
     /// A snapshot of another layout, scenario or method, or corrupt bytes.
     #[error("snapshot: {0}")]

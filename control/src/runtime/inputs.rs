@@ -8,9 +8,6 @@ use crate::trajectory::TaskReference;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
-const WRENCH_NAMES: [&str; 6] =
-    ["wrench.force.x", "wrench.force.y", "wrench.force.z", "wrench.moment.x", "wrench.moment.y", "wrench.moment.z"];
-
 /// A reference pose given from outside.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ExternalReference {
@@ -40,7 +37,11 @@ impl ExternalReference {
         ];
         for (input, values) in fields {
             if let Some((index, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-                return Err(RuntimeError::Input { input: input.into(), index, problem: format!("is {value}, expected a finite number") });
+                return Err(RuntimeError::Input {
+                    input: format!("{input}[{index}]"),
+                    index,
+                    problem: format!("is {value}, expected a finite number"),
+                });
             }
         }
         let [w, x, y, z] = self.orientation;
@@ -63,7 +64,9 @@ impl ExternalReference {
 }
 
 impl Runtime {
-    /// Sets the measured physical state. Any setter marks the outputs stale. On error nothing changes.
+    /// Sets the measured physical state. Every value is checked finite and within its plausibility
+    /// bounds ([`super::declare`]) before any is set. Any setter marks the outputs stale. On error
+    /// nothing changes.
     pub fn set_state(&mut self, q: &[f64], qd: &[f64]) -> Result<(), RuntimeError> {
         for (input, values) in [("q", q), ("qd", qd)] {
             if values.len() != self.physical.len() {
@@ -74,14 +77,8 @@ impl Runtime {
                     names: self.physical_names.join(", "),
                 });
             }
-            if let Some((k, v)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-                return Err(RuntimeError::Input {
-                    input: format!("{input}.{}", self.physical_names[k]),
-                    index: 0,
-                    problem: format!("is {v}, expected a finite number"),
-                });
-            }
         }
+        self.plausible.state(&self.variables, q, qd)?;
         for (k, &i) in self.physical.iter().enumerate() {
             self.state.q[i] = q[k];
             self.state.qd[i] = qd[k];
@@ -93,13 +90,7 @@ impl Runtime {
     /// Sets the measured wrench `[f; m]` (N, N m) along the scenario's wrench axes; used when
     /// `external_wrench` is on. On error nothing changes.
     pub fn set_wrench(&mut self, nu: &[f64; 6]) -> Result<(), RuntimeError> {
-        if let Some((index, v)) = nu.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(RuntimeError::Input {
-                input: WRENCH_NAMES[index.min(5)].into(),
-                index: 0,
-                problem: format!("is {v}, expected a finite number"),
-            });
-        }
+        self.plausible.wrench(&self.variables, nu)?;
         self.state.wrench = *nu;
         self.state.outputs_valid = false;
         Ok(())
@@ -107,6 +98,7 @@ impl Runtime {
 
     /// Sets the reference; used when `external_reference` is on. On error nothing changes.
     pub fn set_reference(&mut self, r: &ExternalReference) -> Result<(), RuntimeError> {
+        self.plausible.reference(&self.variables, r)?;
         let checked = r.to_task_reference()?;
         self.state.reference = *r;
         self.reference_checked = Some(checked);
@@ -115,7 +107,7 @@ impl Runtime {
     }
 
     /// Sets several inputs by value reference, `value(i)` for `vrs[i]`: all checked (inputs only,
-    /// finite) before any is set; on error nothing changes. The per-step path of the shells:
+    /// finite, within their plausibility bounds) before any is set; on error nothing changes. The per-step path of the shells:
     /// allocation-free.
     pub fn set_inputs(&mut self, vrs: &[u32], value: impl Fn(usize) -> f64) -> Result<(), RuntimeError> {
         for (i, &vr) in vrs.iter().enumerate() {
@@ -128,11 +120,7 @@ impl Runtime {
                     let name = self.variables.by_reference(vr).map_or(String::new(), |v| v.name.clone());
                     return Err(RuntimeError::NotSettable { name, why: "it is not an input" });
                 }
-                _ if !x.is_finite() => {
-                    let name = self.variables.by_reference(vr).map_or(String::new(), |v| v.name.clone());
-                    return Err(RuntimeError::Input { input: name, index: 0, problem: format!("is {x}, expected a finite number") });
-                }
-                _ => {}
+                _ => self.plausible.input(&self.variables, vr, x)?,
             }
         }
         for (i, &vr) in vrs.iter().enumerate() {
@@ -165,12 +153,12 @@ impl Runtime {
     }
 
     /// Sets one input, by value reference, without checking combinations (a quaternion is checked
-    /// when the outputs are computed). Finite values only. Parameters go through
+    /// when the outputs are computed). Finite values within the input's plausibility bounds only. Parameters go through
     /// [`Runtime::set_tunable`]. On error nothing changes.
     pub fn set_input(&mut self, vr: u32, value: f64) -> Result<(), RuntimeError> {
         let v = self.variables.by_reference(vr).ok_or_else(|| RuntimeError::Unknown(format!("value reference {vr}")))?;
-        if !value.is_finite() {
-            return Err(RuntimeError::Input { input: v.name.clone(), index: 0, problem: format!("is {value}, expected a finite number") });
+        if !matches!(v.kind, VariableKind::Output(_) | VariableKind::Parameter(_)) {
+            self.plausible.input(&self.variables, vr, value)?;
         }
         match v.kind {
             VariableKind::Q(k) => self.state.q[self.physical[k]] = value,

@@ -56,6 +56,7 @@ pub mod error;
 pub mod inputs;
 pub mod outputs;
 pub mod params;
+mod plausible;
 pub mod safety;
 pub mod snapshot;
 pub mod state;
@@ -82,6 +83,7 @@ use crate::scenario::ControllerSetup;
 use crate::trajectory::{TaskReference, Trajectory};
 use declare::StartValues;
 use nalgebra::{Rotation3, UnitQuaternion};
+use plausible::Plausible;
 use state::StepUndo;
 use variables::TableStart;
 
@@ -128,6 +130,8 @@ pub struct Runtime {
     variables: VariableTable,
     // The dispatch key and type of each value reference, compact for the per-step paths.
     kinds: Vec<(VariableKind, VariableType)>,
+    /// The inputs' and outputs' plausibility bounds, from the declarations.
+    plausible: Plausible,
     physical: Vec<usize>,
     virtual_index: Vec<usize>,
     physical_names: Vec<String>,
@@ -174,6 +178,10 @@ impl std::fmt::Debug for Runtime {
             .finish_non_exhaustive()
     }
 }
+
+/// The largest time (s since the start) a runtime computes at or restores: a bound on what a
+/// caller or a saved state can hand it (317 years).
+pub const MAX_TIME: f64 = 1e10;
 
 /// The longest advance in plant sub-steps (bounds the loop a caller controls).
 pub const MAX_SUB_STEPS: f64 = 1e7;
@@ -243,6 +251,16 @@ impl Runtime {
         let controller = make_controller(options.method, &model, params).map_err(|e| RuntimeError::Setup(e.to_string()))?;
         let variables = table(controller.params(), &options);
         let kinds = variables.iter().map(|v| (v.kind, v.ty)).collect();
+        let plausible = Plausible::new(&variables, physical.len());
+        // The start values are the scenario's: a scenario outside the inputs' bounds is refused
+        // here, not met as an error at the first step (and never written into a model description).
+        for v in variables.inputs() {
+            if let Some(start) = v.start {
+                plausible
+                    .input(&variables, v.value_reference, start)
+                    .map_err(|e| RuntimeError::Setup(format!("the scenario's start value: {e}")))?;
+            }
+        }
         let mut q = setup.q0.clone();
         for (v, &i) in virtual_index.iter().enumerate() {
             q[i] = start_q_virtual[v];
@@ -273,6 +291,7 @@ impl Runtime {
             options,
             variables,
             kinds,
+            plausible,
             effort,
             integrator: setup.virtual_integrator,
             plant_step: 1.0 / setup.virtual_rate,

@@ -125,6 +125,48 @@ impl RuntimeOutputs {
         }
     }
 
+    /// Every value back to zero (status ok, no flag set), without allocating.
+    pub fn clear(&mut self) {
+        let RuntimeOutputs {
+            tau,
+            tau_external,
+            torque_cost,
+            sum_abs_tau,
+            position_error,
+            orientation_error,
+            null_space_velocity,
+            min_singular_value,
+            singularity_damping,
+            q_virtual,
+            qd_virtual,
+            virtual_limit_excursion,
+            position_shortfall,
+            orientation_shortfall,
+            disturbance,
+            safety,
+            status,
+        } = self;
+        for v in [tau, tau_external, q_virtual, qd_virtual, virtual_limit_excursion, disturbance] {
+            v.fill(0.0);
+        }
+        for x in [
+            torque_cost,
+            sum_abs_tau,
+            position_error,
+            orientation_error,
+            null_space_velocity,
+            min_singular_value,
+            singularity_damping,
+            position_shortfall,
+            orientation_shortfall,
+        ] {
+            *x = 0.0;
+        }
+        safety.saturated.fill(false);
+        safety.rate_limited.fill(false);
+        *status = Status::Ok;
+    }
+
     /// Copies `other` into `self` without allocating (same sizes).
     pub fn copy_from(&mut self, other: &RuntimeOutputs) {
         self.tau.copy_from_slice(&other.tau);

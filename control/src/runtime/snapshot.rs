@@ -78,7 +78,8 @@ impl Runtime {
         }
     }
 
-    /// Restores a snapshot of this scenario and method; checked in full before anything changes.
+    /// Restores a snapshot of this scenario and method; checked in full before anything changes:
+    /// its sizes, and every number as strictly as the input, output or time it stands for.
     pub fn restore(&mut self, s: &RuntimeSnapshot) -> Result<(), RuntimeError> {
         let bad = |m: String| Err(RuntimeError::Snapshot(m));
         if s.version != SNAPSHOT_VERSION {
@@ -95,6 +96,9 @@ impl Runtime {
             return bad(format!("joints {:?} do not match this robot's {:?}", s.joints, joints));
         }
         if let Some(problem) = s.state.misfit(&self.state) {
+            return bad(problem);
+        }
+        if let Err(problem) = self.plausible.saved(&self.variables, &s.state, &s.memory, &self.physical) {
             return bad(problem);
         }
         // Parameters: every tunable, checked against bounds and by the controller, on a copy.

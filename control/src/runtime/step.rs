@@ -3,7 +3,7 @@
 
 use super::error::RuntimeError;
 use super::outputs::{RuntimeOutputs, Status};
-use super::{safety, virtual_joints, Runtime, MAX_SUB_STEPS};
+use super::{safety, virtual_joints, Runtime, MAX_SUB_STEPS, MAX_TIME};
 use crate::controllers::ControlInput;
 use crate::observer;
 use nalgebra::{Vector3, Vector6};
@@ -33,8 +33,8 @@ impl Runtime {
     }
 
     fn compute(&mut self, time: f64) -> Result<(), RuntimeError> {
-        if !time.is_finite() {
-            return Err(RuntimeError::BadTime { what: "time", value: time, problem: "must be finite" });
+        if !(time.is_finite() && time.abs() <= MAX_TIME) {
+            return Err(RuntimeError::BadTime { what: "time", value: time, problem: "must be finite and within 1e10 s of the start" });
         }
         match self.compute_inner(time) {
             Ok(()) => {
@@ -44,6 +44,9 @@ impl Runtime {
                 Ok(())
             }
             Err(e) => {
+                // No torque is given: the outputs hold no half-computed (maybe absurd) values.
+                self.state.outputs.clear();
+                self.fill_virtual_outputs();
                 self.state.outputs_valid = false;
                 self.pending = false;
                 self.state.outputs.status = Status::Failed;
@@ -160,7 +163,8 @@ impl Runtime {
             Status::Ok
         };
         self.fill_virtual_outputs();
-        Ok(())
+        // Nothing non-finite or absurd leaves the step (the declarations' plausibility bounds).
+        self.plausible.outputs(&self.variables, &self.state.outputs)
     }
 
     pub(crate) fn fill_virtual_outputs(&mut self) {

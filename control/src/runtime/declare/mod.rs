@@ -222,7 +222,10 @@ pub struct Declaration {
     pub ty: VariableType,
     /// Unit.
     pub unit: Unit,
-    /// Inclusive bounds; `None` for none.
+    /// Inclusive bounds. A parameter's are its range; an input's and an output's are plausibility
+    /// bounds: a value outside them is garbage (an input is refused, a step whose output would
+    /// leave them fails). Every real input, output and parameter has them; Booleans and
+    /// enumerations are bounded by their type.
     pub bounds: Option<(f64, f64)>,
     /// Which methods use it; all when empty.
     pub methods: &'static [Method],
@@ -300,7 +303,7 @@ pub(crate) const fn input(
     name: &'static str,
     extent: Extent,
     unit: Unit,
-    bounds: Option<(f64, f64)>,
+    bounds: (f64, f64),
     description: &'static str,
     access: Access,
 ) -> Declaration {
@@ -312,17 +315,19 @@ pub(crate) const fn input(
         variability: Variability::Continuous,
         ty: VariableType::Real,
         unit,
-        bounds,
+        bounds: Some(bounds),
         methods: ALL,
         description,
         access,
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 pub(crate) const fn output(
     name: &'static str,
     extent: Extent,
     unit: Unit,
+    bounds: (f64, f64),
     description: &'static str,
     read: fn(&RuntimeOutputs, usize) -> f64,
     write: fn(&mut RuntimeOutputs, usize, f64),
@@ -336,7 +341,7 @@ pub(crate) const fn output(
         variability: Variability::Continuous,
         ty: VariableType::Real,
         unit,
-        bounds: None,
+        bounds: Some(bounds),
         methods: ALL,
         description,
         access: Access::Output { read, write, depends },
