@@ -189,8 +189,9 @@ def test_step_in_both_encodings_gives_the_library_torques(recorded: list[Run], s
         sample = replies[0].ok
         assert sample is not None, replies[0].err.payload.to_bytes()
         assert (sample.encoding == zenoh.Encoding.ZENOH_SERIALIZED) == use_zext, "the reply uses the query's encoding"
-        seq_att, stamp_att = zext.z_deserialize(tuple[zext.UInt64, zext.Int64], sample.attachment)
+        seq_att, stamp_att, source = zext.z_deserialize(tuple[zext.UInt64, zext.Int64, str], sample.attachment)
         assert (int(seq_att), int(stamp_att)) == (seq, run.stamp_ns)
+        assert source == config_of(session)["session_id"], "the reply names the service's session"
         got_seq, effort = effort_of(sample, layout)
         check(run, seq, got_seq, effort)
 

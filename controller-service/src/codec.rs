@@ -128,8 +128,16 @@ pub struct JointState {
 /// Pulls the field name out of a serde_json message (`missing field `seq``, `unknown field `x``).
 fn serde_field(message: &str) -> String {
     let mut parts = message.split('`');
+    // A name the sender made up (empty, a backtick in it, odd characters) is not a field of
+    // ours: the payload is named instead (the message quotes it).
+    let ours = |name: &str| !name.is_empty() && name.len() <= 64 && name.chars().all(|c| c.is_ascii_alphanumeric() || "_.".contains(c));
+    // An unknown field is quoted whole, backticks and all, up to the list of the expected ones.
+    if let Some(rest) = message.strip_prefix("unknown field `") {
+        let name = rest.rfind("`, expected").map_or(rest, |end| &rest[..end]);
+        return if ours(name) { name.to_string() } else { "payload".to_string() };
+    }
     match (parts.next(), parts.next()) {
-        (Some(before), Some(name)) if before.contains("field") => name.to_string(),
+        (Some(before), Some(name)) if before.contains("field") && ours(name) => name.to_string(),
         _ => "payload".to_string(),
     }
 }
@@ -254,24 +262,96 @@ impl JointState {
     }
 }
 
-/// The attachment on every command, reply and status: `(UInt64 seq, Int64 stamp_ns)` in zenoh-ext
-/// serialization (the state's sequence number and stamp; for a status the last accepted ones, and
-/// the wall-clock time of the status for `stamp_ns`).
-/// Fixed-size: 16 bytes on the stack, no `Vec`.
-pub fn attachment(seq: u64, stamp_ns: i64) -> [u8; 16] {
-    let mut out = [0u8; 16];
-    out[..8].copy_from_slice(&seq.to_le_bytes());
-    out[8..].copy_from_slice(&stamp_ns.to_le_bytes());
-    out
+/// The longest session id an attachment carries (a Zenoh id is at most 32 hex digits).
+pub const MAX_SOURCE_LEN: usize = 32;
+
+/// The attachment on every command, reply and status: `(UInt64 seq, Int64 stamp_ns, String
+/// source)` in zenoh-ext serialization: the state's sequence number and stamp (for a status the
+/// last accepted ones, and the wall-clock time of the status for `stamp_ns`), and the id of the
+/// service's Zenoh session (`session_id` in the config reply). A plant that accepts only
+/// commands whose source is its service's ignores other publishers' on the same key (a second
+/// service, a test tool). It does not stop a peer that copies the id: the hardened config's
+/// access control does.
+/// Fixed-size: on the stack, no `Vec`.
+#[derive(Clone, Copy, Debug)]
+pub struct Attachment {
+    bytes: [u8; 17 + MAX_SOURCE_LEN],
+    len: usize,
 }
 
-/// Reads an attachment written by [`attachment`].
-pub fn read_attachment(bytes: &[u8]) -> Result<(u64, i64), FieldError> {
+impl Attachment {
+    /// The serialized bytes.
+    pub fn as_slice(&self) -> &[u8] {
+        &self.bytes[..self.len]
+    }
+}
+
+/// The attachment of `seq`, `stamp_ns` and `source` (cut to [`MAX_SOURCE_LEN`] bytes at a
+/// character boundary; a Zenoh id is ASCII).
+pub fn attachment(seq: u64, stamp_ns: i64, source: &str) -> Attachment {
+    let mut end = source.len().min(MAX_SOURCE_LEN);
+    while !source.is_char_boundary(end) {
+        end -= 1;
+    }
+    let source = &source.as_bytes()[..end];
+    let mut bytes = [0u8; 17 + MAX_SOURCE_LEN];
+    bytes[..8].copy_from_slice(&seq.to_le_bytes());
+    bytes[8..16].copy_from_slice(&stamp_ns.to_le_bytes());
+    // A length below 128 is one LEB128 byte.
+    bytes[16] = source.len() as u8;
+    bytes[17..17 + source.len()].copy_from_slice(source);
+    Attachment { bytes, len: 17 + source.len() }
+}
+
+/// Reads an attachment written by [`attachment`]: seq, stamp and source.
+pub fn read_attachment(bytes: &[u8]) -> Result<(u64, i64, String), FieldError> {
     let mut r = Reader::new(bytes);
     let seq = r.u64("attachment.seq")?;
     let stamp = r.i64("attachment.stamp_ns")?;
+    let source = r.str("attachment.source", MAX_SOURCE_LEN)?.to_string();
     r.finish()?;
-    Ok((seq, stamp))
+    Ok((seq, stamp, source))
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ConfigChange {
+    #[serde(deserialize_with = "unique_entries")]
+    set: std::collections::BTreeMap<String, f64>,
+}
+
+/// A JSON object whose keys are all different: `{"kp.x": -1, "kp.x": 450}` is refused, not
+/// read as its last value (a check of -1 would never run), as a state's fields are.
+fn unique_entries<'de, D: serde::Deserializer<'de>>(d: D) -> Result<std::collections::BTreeMap<String, f64>, D::Error> {
+    struct Entries;
+    impl<'de> serde::de::Visitor<'de> for Entries {
+        type Value = std::collections::BTreeMap<String, f64>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("an object of tunable names and numbers")
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+            let mut out = std::collections::BTreeMap::new();
+            while let Some((key, value)) = map.next_entry::<String, f64>()? {
+                if out.contains_key(&key) {
+                    return Err(serde::de::Error::custom(format!(
+                        "field `set.{}` is given twice",
+                        brace_control::limits::excerpt(&key, 80)
+                    )));
+                }
+                out.insert(key, value);
+            }
+            Ok(out)
+        }
+    }
+    d.deserialize_map(Entries)
+}
+
+/// The tunables a `config` query's JSON payload `{"set": {"kp.x": 350.0, ...}}` asks for, in
+/// name order; refuses other fields, repeated names, non-numbers and payloads over the size bound.
+/// Their bounds are checked where they are applied ([`crate::engine::Engine::set_tunables`]).
+pub fn config_change(bytes: &[u8]) -> Result<Vec<(String, f64)>, FieldError> {
+    let change: ConfigChange = from_json(bytes)?;
+    Ok(change.set.into_iter().collect())
 }
 
 /// A target pose on `.../reference`.
@@ -430,10 +510,16 @@ mod tests {
     use zenoh_ext::z_serialize;
 
     #[test]
-    fn attachment_is_z_serialize_of_seq_and_stamp() {
-        let a = attachment(7, -3);
-        assert_eq!(z_serialize(&(7u64, -3i64)).to_bytes().as_ref(), a.as_slice());
-        assert_eq!(read_attachment(&a).unwrap(), (7, -3));
+    fn attachment_is_z_serialize_of_seq_stamp_and_source() {
+        let id = "a1b2c3d4e5f60718293a4b5c6d7e8f90";
+        let a = attachment(7, -3, id);
+        assert_eq!(z_serialize(&(7u64, -3i64, id.to_string())).to_bytes().as_ref(), a.as_slice());
+        assert_eq!(read_attachment(a.as_slice()).unwrap(), (7, -3, id.to_string()));
+        // Longer sources are cut to the bound, at a character boundary.
+        let long = "é".repeat(40);
+        let (_, _, cut) = read_attachment(attachment(1, 2, &long).as_slice()).unwrap();
+        assert_eq!(cut, "é".repeat(16));
+        assert!(read_attachment(&a.as_slice()[..20]).is_err());
     }
 
     fn state() -> JointState {

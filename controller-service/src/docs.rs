@@ -66,7 +66,7 @@ pub fn generated(setups: &[(&str, &ControllerSetup)]) -> Result<String, String> 
         ("`.../command`, `.../step` reply", command_tuple.as_str()),
         ("`.../reference`", crate::codec::REFERENCE_TUPLE),
         ("`.../wrench`", crate::codec::WRENCH_TUPLE),
-        ("attachment of every command, reply and status", "(UInt64 seq, Int64 stamp_ns)"),
+        ("attachment of every command, reply and status", "(UInt64 seq, Int64 stamp_ns, String source)"),
     ] {
         let _ = writeln!(s, "| {key} | `{tuple}` |");
     }

@@ -163,11 +163,12 @@ fn serve(cli: &Cli) -> Result<(), Error> {
     }
     let list = |f: &dyn Fn(&ControllerService) -> String| services.iter().map(f).collect::<Vec<_>>().join(",");
     println!(
-        "serving robots={} prefixes={} methods={} endpoints={}",
+        "serving robots={} prefixes={} methods={} endpoints={} session={}",
         list(&|s| s.settings.robot_id.clone()),
         list(&|s| s.keys.prefix.clone()),
         list(&|s| s.settings.method.name().to_string()),
-        endpoints.join(",")
+        endpoints.join(","),
+        session.zid()
     );
     use std::io::Write;
     let _ = std::io::stdout().flush();

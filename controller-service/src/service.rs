@@ -11,7 +11,7 @@
 //! `Drop`: a control loop wants the freshest command, never a queue of old ones. Status uses
 //! priority `Data` and `Drop`.
 
-use crate::codec::{attachment, from_json, FieldError, Format, JointState, ReferenceMsg, WrenchMsg};
+use crate::codec::{attachment, config_change, FieldError, Format, JointState, ReferenceMsg, WrenchMsg};
 use crate::engine::runtime::{Causality, RuntimeOptions, Variability, VariableType};
 use crate::engine::{Engine, EngineError};
 pub use crate::error::StartError;
@@ -19,9 +19,7 @@ use crate::keys::Keys;
 use crate::settings::ControllerSettings;
 use crate::status::{now_ns, Counters, LastError, LatencyRing, LatencyStats, State, Status};
 use brace_control::scenario::{ControllerSetup, Scenario};
-use serde::Deserialize;
 use serde_json::{json, Value};
-use std::collections::BTreeMap;
 use std::sync::mpsc::RecvTimeoutError;
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -143,6 +141,7 @@ impl ControllerService {
                 step: Default::default(),
             },
             settings: settings.clone(),
+            source: session.zid().to_string().into(),
             setup,
             keys: keys.clone(),
             engine,
@@ -272,6 +271,7 @@ fn run_timer(worker: &Mutex<Worker>, status_pub: &Publisher<'static>, stop: std:
 /// A status taken under the lock, with copies of the latency windows.
 struct StatusOut {
     status: Status,
+    source: Arc<str>,
     latencies: Vec<u64>,
     steps: Vec<u64>,
 }
@@ -283,7 +283,12 @@ impl StatusOut {
         self.status.step = LatencyStats::of(&mut self.steps);
         let body = serde_json::to_string(&self.status).expect("a status serialises");
         let seq = self.status.last_seq.unwrap_or(0);
-        if let Err(e) = publisher.put(body).encoding(Encoding::APPLICATION_JSON).attachment(attachment(seq, self.status.time_ns)).wait() {
+        if let Err(e) = publisher
+            .put(body)
+            .encoding(Encoding::APPLICATION_JSON)
+            .attachment(attachment(seq, self.status.time_ns, &self.source).as_slice())
+            .wait()
+        {
             tracing::warn!("cannot publish status: {e}");
         }
     }
@@ -291,6 +296,8 @@ impl StatusOut {
 
 struct Worker {
     settings: ControllerSettings,
+    /// The id of the session the service publishes on, in every attachment and the config reply.
+    source: Arc<str>,
     setup: ControllerSetup,
     keys: Keys,
     engine: Engine,
@@ -316,39 +323,6 @@ struct Worker {
     status_urgent: bool,
     /// The watchdog watches the pub/sub path only (lock-step `step` queries run on simulated time).
     pubsub_armed: bool,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct ConfigChange {
-    #[serde(deserialize_with = "unique_entries")]
-    set: BTreeMap<String, f64>,
-}
-
-/// A JSON object whose keys are all different: `{"kp.x": -1, "kp.x": 450}` is refused, not
-/// read as its last value (a check of -1 would never run), as a state's fields are.
-fn unique_entries<'de, D: serde::Deserializer<'de>>(d: D) -> Result<BTreeMap<String, f64>, D::Error> {
-    struct Entries;
-    impl<'de> serde::de::Visitor<'de> for Entries {
-        type Value = BTreeMap<String, f64>;
-        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-            f.write_str("an object of tunable names and numbers")
-        }
-        fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
-            let mut out = BTreeMap::new();
-            while let Some((key, value)) = map.next_entry::<String, f64>()? {
-                if out.contains_key(&key) {
-                    return Err(serde::de::Error::custom(format!(
-                        "field `set.{}` is given twice",
-                        brace_control::limits::excerpt(&key, 80)
-                    )));
-                }
-                out.insert(key, value);
-            }
-            Ok(out)
-        }
-    }
-    d.deserialize_map(Entries)
 }
 
 impl Worker {
@@ -391,7 +365,12 @@ impl Worker {
         self.last_status_at = Some(Instant::now());
         self.status_dirty = false;
         self.status_urgent = false;
-        StatusOut { status: self.status.clone(), latencies: self.latencies.values().to_vec(), steps: self.steps.values().to_vec() }
+        StatusOut {
+            status: self.status.clone(),
+            source: self.source.clone(),
+            latencies: self.latencies.values().to_vec(),
+            steps: self.steps.values().to_vec(),
+        }
     }
 
     /// After each input (in the Zenoh callback): wakes the timer when it must look earlier than
@@ -479,7 +458,7 @@ impl Worker {
                     .command
                     .put(payload)
                     .encoding(format.encoding())
-                    .attachment(attachment(self.state.seq, self.state.stamp_ns))
+                    .attachment(attachment(self.state.seq, self.state.stamp_ns, &self.source).as_slice())
                     .wait();
                 if let Err(e) = put {
                     tracing::warn!("cannot publish a command: {e}");
@@ -515,7 +494,7 @@ impl Worker {
                 let reply = query
                     .reply(self.keys.step.clone(), payload)
                     .encoding(format.encoding())
-                    .attachment(attachment(self.state.seq, self.state.stamp_ns))
+                    .attachment(attachment(self.state.seq, self.state.stamp_ns, &self.source).as_slice())
                     .wait();
                 if let Err(e) = reply {
                     tracing::warn!("cannot reply to a step: {e}");
@@ -547,6 +526,7 @@ impl Worker {
             "scenario": self.setup.name,
             "scenario_file": self.settings.scenario.display().to_string(),
             "method": self.settings.method.name(),
+            "session_id": &*self.source,
             "joints": self.engine.joints(),
             "virtual_joints": rt.virtual_joints(),
             "control_rate_hz": self.setup.control_rate,
@@ -573,8 +553,7 @@ impl Worker {
         let change = json_only(query).and_then(|_| match query.payload().map(|p| p.to_bytes()) {
             Some(bytes) if !bytes.is_empty() => {
                 asks_exactly(query, &self.keys.config)?;
-                let change: ConfigChange = from_json(&bytes)?;
-                let changes: Vec<(String, f64)> = change.set.into_iter().collect();
+                let changes = config_change(&bytes)?;
                 self.engine.set_tunables(&changes).map(|_| true)
             }
             _ => Ok(false),
@@ -587,8 +566,10 @@ impl Worker {
                     tracing::info!(robot = %self.settings.robot_id, "tunables changed");
                 }
                 let body = self.config_json().to_string();
-                let att = attachment(self.status.last_seq.unwrap_or(0), now_ns());
-                if let Err(e) = query.reply(self.keys.config.clone(), body).encoding(Encoding::APPLICATION_JSON).attachment(att).wait() {
+                let att = attachment(self.status.last_seq.unwrap_or(0), now_ns(), &self.source);
+                if let Err(e) =
+                    query.reply(self.keys.config.clone(), body).encoding(Encoding::APPLICATION_JSON).attachment(att.as_slice()).wait()
+                {
                     tracing::warn!("cannot reply to config: {e}");
                 }
             }
@@ -615,8 +596,11 @@ impl Worker {
         self.pubsub_armed = false;
         self.status_dirty = true;
         let body = json!({ "reset": true, "robot_id": self.settings.robot_id, "time_ns": now_ns() }).to_string();
-        if let Err(e) =
-            query.reply(self.keys.reset.clone(), body).encoding(Encoding::APPLICATION_JSON).attachment(attachment(0, now_ns())).wait()
+        if let Err(e) = query
+            .reply(self.keys.reset.clone(), body)
+            .encoding(Encoding::APPLICATION_JSON)
+            .attachment(attachment(0, now_ns(), &self.source).as_slice())
+            .wait()
         {
             tracing::warn!("cannot reply to reset: {e}");
         }

@@ -1,10 +1,39 @@
 //! Every decoder an outsider reaches, fed random bytes and mutations of valid messages in both
 //! encodings: it answers `Ok` or an error naming a field, never panics, and what it accepts is
-//! checked (finite, sized). 64 cases per property by default; `PROPTEST_CASES=5000` runs more.
+//! checked (finite, sized). Behind the decoders, the engine: a decoded state (the payload of a
+//! pub/sub state and of a `step` query) is answered with a plausible command or refused with the
+//! controller exactly as it was; a decoded config change is applied within bounds or refused
+//! changing nothing. 64 cases per property by default; `PROPTEST_CASES=5000` runs more.
 
-use brace_service::codec::{Format, JointState, ReferenceMsg, WrenchMsg};
+mod common;
+
+use brace_control::controllers::Method;
+use brace_control::runtime::RuntimeOptions;
+use brace_control::scenario::ControllerSetup;
+use brace_control::scenario::Scenario;
+use brace_service::codec::{config_change, Format, JointState, ReferenceMsg, WrenchMsg};
 use brace_service::command::Command;
+use brace_service::engine::Engine;
 use proptest::prelude::*;
+use std::sync::OnceLock;
+
+/// The controller setup every case builds its engine from (loading the scenario once).
+fn setup() -> &'static ControllerSetup {
+    static SETUP: OnceLock<ControllerSetup> = OnceLock::new();
+    SETUP.get_or_init(|| Scenario::load(common::scenario("heavy-lift")).unwrap().controller_setup())
+}
+
+/// A fresh engine with every input switched on.
+fn engine() -> Engine {
+    let mut options = RuntimeOptions::new(Method::ProposedDescent);
+    options.external_reference = true;
+    options.external_wrench = true;
+    Engine::new(setup(), options).unwrap()
+}
+
+fn config() -> Vec<u8> {
+    br#"{"set": {"kp.x": 350.0, "kd.y": 40.5, "null_space_gain": 8}}"#.to_vec()
+}
 
 fn state() -> JointState {
     JointState {
@@ -91,5 +120,62 @@ proptest! {
         if let Err(e) = Command::decode(format, &bytes) {
             prop_assert!(!e.field.is_empty());
         }
+    }
+
+    #[test]
+    fn states_through_the_engine_are_answered_plausibly_or_change_nothing(format in formats(), edits in proptest::collection::vec((any::<usize>(), any::<u8>()), 0..8), cut in proptest::option::of(any::<usize>())) {
+        let mut s = state();
+        if s.decode_into(format, &mutate(state().encode(format), &edits, cut)).is_ok() {
+            // One accepted state first, so that the fuzzed one advances (and a refusal undoes it).
+            let mut engine = engine();
+            let mut first = state();
+            first.stamp_ns = 1;
+            first.seq = 1;
+            engine.accept(&first, false).unwrap();
+            let before = engine.runtime().snapshot().to_bytes();
+            match engine.accept(&s, false) {
+                Ok(command) => {
+                    let effort = &command.outputs.tau;
+                    prop_assert!(effort.iter().all(|t| t.is_finite() && t.abs() <= 1e6), "{effort:?}");
+                }
+                Err(e) => {
+                    prop_assert!(!e.field().is_empty());
+                    prop_assert!(engine.runtime().snapshot().to_bytes() == before, "{e}: the controller changed");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn config_changes_are_applied_within_bounds_or_change_nothing(edits in proptest::collection::vec((any::<usize>(), any::<u8>()), 0..6), cut in proptest::option::of(any::<usize>()), random in proptest::collection::vec(any::<u8>(), 0..256), raw in any::<bool>()) {
+        let bytes = if raw { random } else { mutate(config(), &edits, cut) };
+        match config_change(&bytes) {
+            Ok(changes) => {
+                let mut engine = engine();
+                let before = engine.tunables();
+                match engine.set_tunables(&changes) {
+                    Ok(()) => {
+                        for (name, value) in engine.tunables() {
+                            let v = engine.runtime().variables().get(&name).unwrap();
+                            prop_assert!(value.is_finite() && value >= v.min.unwrap() && value <= v.max.unwrap(), "{name} = {value}");
+                        }
+                    }
+                    Err(e) => {
+                        prop_assert!(!e.field.is_empty());
+                        prop_assert_eq!(engine.tunables(), before);
+                    }
+                }
+            }
+            Err(e) => prop_assert!(!e.field.is_empty() && !e.message.is_empty(), "{e:?}"),
+        }
+    }
+}
+
+#[test]
+fn a_made_up_field_name_names_the_payload() {
+    // Found by the mutation property above: a key "`" gave an error with an empty field.
+    for bytes in [&br#"{"`": 1}"#[..], br#"{"": 1}"#, br#"{"stamp_ns": 5, "force": [0, 0, 1], "a`b": 2}"#] {
+        let e = WrenchMsg::decode(Format::Json, bytes).unwrap_err();
+        assert_eq!(e.field, "payload", "{e:?}");
     }
 }

@@ -68,7 +68,8 @@ fn declare_and_sync(session: &Session, key: &str) -> zenoh::pubsub::Subscriber<z
 fn pubsub_one_command_per_state_with_matching_seq_in_both_encodings() {
     let service = heavy_lift(&[]);
     let session = client(service.port, None);
-    wait_ready(&session, PREFIX);
+    let config = wait_ready(&session, PREFIX);
+    let id = config["session_id"].as_str().expect("the config reply names the service's session").to_string();
     let commands = declare_and_sync(&session, &format!("{PREFIX}/command"));
     let publisher = session.declare_publisher(format!("{PREFIX}/state")).wait().unwrap();
     let n = 200u64;
@@ -85,8 +86,9 @@ fn pubsub_one_command_per_state_with_matching_seq_in_both_encodings() {
         let sample = commands.recv_timeout(Duration::from_secs(5)).unwrap().expect("a command for every state");
         let f = Format::of(Some(sample.encoding())).unwrap();
         let c = Command::decode(f, &sample.payload().to_bytes()).unwrap();
-        let (seq, stamp) = read_attachment(&sample.attachment().unwrap().to_bytes()).unwrap();
+        let (seq, stamp, source) = read_attachment(&sample.attachment().unwrap().to_bytes()).unwrap();
         assert_eq!((seq, stamp), (c.seq, c.stamp_ns));
+        assert_eq!(source, id, "every command names the service's session");
         received.push((k, f, c));
         std::thread::sleep(Duration::from_millis(1));
     }

@@ -134,7 +134,7 @@ fn collector(session: &Session, key: &str) -> Result<Collector, String> {
         .declare_subscriber(key.to_string())
         .callback(move |sample| {
             let at = Instant::now();
-            if let Some(Ok((seq, _))) = sample.attachment().map(|a| read_attachment(&a.to_bytes())) {
+            if let Some(Ok((seq, _, _))) = sample.attachment().map(|a| read_attachment(&a.to_bytes())) {
                 let _ = tx.send((seq, at));
             }
         })
@@ -226,7 +226,8 @@ impl EchoProbe {
         self.ping
             .put(bytes.to_vec())
             .encoding(format.encoding())
-            .attachment(attachment(ECHO_BASE + k as u64, 0))
+            // As long as the service's (a Zenoh id is at most 32 hex digits).
+            .attachment(attachment(ECHO_BASE + k as u64, 0, "0123456789abcdef0123456789abcdef").as_slice())
             .wait()
             .map_err(|e| e.to_string())
     }

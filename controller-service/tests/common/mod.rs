@@ -149,13 +149,23 @@ pub fn get_json(session: &Session, key: &str, payload: Option<&str>) -> Result<R
     let reply = replies.recv().map_err(|_| ())?;
     Ok(match reply.result() {
         Ok(sample) => {
-            let (_, time_ns) =
+            let (_, time_ns, source) =
                 read_attachment(&sample.attachment().expect("config and reset replies carry an attachment").to_bytes()).unwrap();
             assert!(time_ns > 1_600_000_000_000_000_000, "the attachment's time is wall-clock ns");
-            Ok(serde_json::from_slice(&sample.payload().to_bytes()).unwrap())
+            let body: Value = serde_json::from_slice(&sample.payload().to_bytes()).unwrap();
+            assert!(is_session_id(&source), "attachment source '{source}'");
+            if let Some(id) = body.get("session_id") {
+                assert_eq!(id.as_str(), Some(source.as_str()), "the config reply's session_id is its attachment's source");
+            }
+            Ok(body)
         }
         Err(e) => Err(serde_json::from_slice(&e.payload().to_bytes()).unwrap_or(Value::String(format!("{e:?}")))),
     })
+}
+
+/// Whether `s` reads as a Zenoh session id (hex digits, at most 32).
+pub fn is_session_id(s: &str) -> bool {
+    !s.is_empty() && s.len() <= 32 && s.chars().all(|c| c.is_ascii_hexdigit())
 }
 
 /// One `step` query: the command, or the error body.
@@ -171,8 +181,9 @@ pub fn step_raw(session: &Session, prefix: &str, bytes: Vec<u8>, encoding: Encod
         Ok(sample) => {
             let format = Format::of(Some(sample.encoding())).unwrap();
             let command = Command::decode(format, &sample.payload().to_bytes()).unwrap();
-            let (seq, stamp) = read_attachment(&sample.attachment().expect("a reply carries an attachment").to_bytes()).unwrap();
+            let (seq, stamp, source) = read_attachment(&sample.attachment().expect("a reply carries an attachment").to_bytes()).unwrap();
             assert_eq!((seq, stamp), (command.seq, command.stamp_ns), "attachment = payload seq and stamp");
+            assert!(is_session_id(&source), "attachment source '{source}'");
             Ok(command)
         }
         Err(e) => {

@@ -131,6 +131,10 @@ class ZenohShell(Shell):
         self.missed = 0
         self.periods = 0
         self.late_commands = 0
+        #: Commands, step replies and statuses from another session than the service's (ignored).
+        self.foreign_commands = 0
+        #: The zenoh-ext serialization of the service's session id: the tail of its attachments.
+        self.source_tail = b""
 
     # -- opening ---------------------------------------------------------------------------
     @classmethod
@@ -205,7 +209,7 @@ class ZenohShell(Shell):
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 raise ShellError(f"the service at {self.endpoint} did not answer {self.prefix}/config within {timeout:.0f} s (is the key prefix right?){self._service_log()}")
-            reply = self._get_json(f"{self.prefix}/config", min(1.0, remaining))
+            reply = self._get_config(min(1.0, remaining))
             if reply is None and self.process is not None and self.process.poll() is not None:
                 # The same words whichever wait saw the exit (the session may open before it).
                 raise ShellError(f"brace-service exited with status {self.process.returncode} before answering{self._service_log()}")
@@ -237,11 +241,51 @@ class ZenohShell(Shell):
         # One queryable answers each step with one reply: no consolidation, so the reply is handed
         # over when it arrives (the default, `Latest` for this selector, holds it until the
         # query's final message).
-        self.querier = self.session.declare_querier(f"{self.prefix}/step", timeout=self.timeout, consolidation=zenoh.ConsolidationMode.NONE)
+        # Every queryable on the key is asked (not Zenoh's best match): another session answering
+        # there cannot take the service's place; its replies are passed over (`_ours`).
+        self.querier = self.session.declare_querier(f"{self.prefix}/step", timeout=self.timeout, consolidation=zenoh.ConsolidationMode.NONE,
+                                                    target=zenoh.QueryTarget.ALL)
         if self.mode == "free":
             self._setup_free()
         elif self.mode == "lockstep-pubsub":
             self._setup_pubsub()
+
+    def _get_config(self, timeout: float) -> dict[str, Any] | None:
+        """The service's config reply. Every reply is read: two sessions answering on this prefix
+        (a second service, or a process answering in the service's place) are an error, not a
+        choice of the first."""
+        import zenoh
+        import zenoh.ext as zext
+
+        key = f"{self.prefix}/config"
+        answers: dict[str, dict[str, Any]] = {}
+        for reply in self.session.get(key, timeout=timeout, encoding=zenoh.Encoding.APPLICATION_JSON, target=zenoh.QueryTarget.ALL,
+                                      consolidation=zenoh.ConsolidationMode.NONE):
+            if reply.ok is None:
+                raise ShellError(f"{key}: error reply: {reply.err.payload.to_bytes().decode(errors='replace')}")
+            try:
+                body = json.loads(reply.ok.payload.to_bytes())
+                _, _, source = zext.z_deserialize(tuple[zext.UInt64, zext.Int64, str], reply.ok.attachment)
+            except (json.JSONDecodeError, zext.ZDeserializeError, TypeError) as e:
+                raise ShellError(f"{key}: reply is not a config reply with a source attachment: {e}") from None
+            if body.get("session_id") != source:
+                raise ShellError(f"{key}: a reply whose session_id {body.get('session_id')!r} is not its attachment's source {source!r}")
+            answers[source] = body
+        if len(answers) > 1:
+            raise ShellError(f"{key}: {len(answers)} sessions answer ({', '.join(sorted(answers))}); expected one service on this prefix")
+        if not answers:
+            return None
+        source, body = next(iter(answers.items()))
+        self.source_tail = bytes(zext.z_serialize(source).to_bytes())
+        return body
+
+    def _ours(self, sample: Any) -> bool:
+        """Whether a command, reply or status comes from the service's session; counts the others."""
+        attachment = sample.attachment
+        if attachment is not None and attachment.to_bytes()[16:] == self.source_tail:
+            return True
+        self.foreign_commands += 1
+        return False
 
     def _get_json(self, key: str, timeout: float) -> dict[str, Any] | None:
         import zenoh
@@ -289,6 +333,8 @@ class ZenohShell(Shell):
             sent = time.perf_counter()
             for reply in self.querier.get(payload=payload, encoding=self._serialized):
                 received = time.perf_counter()
+                if reply.ok is not None and not self._ours(reply.ok):
+                    continue  # another session answering the step key
                 if reply.ok is None:
                     raise ShellError(f"step at t = {t:.4f} s (state {k}): the service refused it: {reply.err.payload.to_bytes().decode(errors='replace')}")
                 out = self._command(reply.ok.payload, k, t)
@@ -314,6 +360,8 @@ class ZenohShell(Shell):
         self.commands = self.session.declare_subscriber(self.command_key, zenoh.handlers.FifoChannel(64))
 
         def on_status(sample: Any) -> None:
+            if not self._ours(sample):
+                return
             try:
                 st = json.loads(sample.payload.to_bytes())
                 events = int((st.get("counters") or {}).get("stale_events", 0))
@@ -334,7 +382,7 @@ class ZenohShell(Shell):
                                                         congestion_control=zenoh.CongestionControl.BLOCK, express=True)
         # A query after the declarations: once it is answered the service has seen them (one link,
         # declarations ahead of data), so the command of the first state finds our subscriber.
-        if self._get_json(f"{self.prefix}/config", self.timeout) is None:
+        if self._get_config(self.timeout) is None:
             raise ShellError(f"the service at {self.endpoint} did not answer {self.prefix}/config within {self.timeout:.0f} s")
         self.watch_stop = threading.Event()
         self.watcher = threading.Thread(target=self._watch, name="brace-harness-timeout", daemon=True)
@@ -371,8 +419,9 @@ class ZenohShell(Shell):
             self.waiting = (k, sent)
             self.publisher.put(payload)
             while True:
-                raw = self.commands.recv().payload.to_bytes()
-                if len(raw) == WAKE_LEN:
+                sample = self.commands.recv()
+                raw = sample.payload.to_bytes()
+                if len(raw) == WAKE_LEN and sample.attachment is None:
                     if int.from_bytes(raw[4:], "little", signed=True) != k:
                         continue  # a late wake-up for an earlier state
                     self.waiting = None
@@ -384,9 +433,12 @@ class ZenohShell(Shell):
                                          "its resume rule shifts the trajectory clock, so the run is no longer lock-step")
                     alive = "" if self.process is None or self.process.poll() is None else f" (brace-service exited with status {self.process.returncode}{self._service_log()})"
                     raise ShellError(f"step at t = {t:.4f} s (state {k}): no command on {self.command_key} within {self.timeout:.0f} s{alive}")
-                # The answer to this state carries its seq and its stamp (the first 16 bytes); any
-                # other command (an earlier state's, late or repeated, or another publisher's state
-                # with the same seq) is discarded and the wait goes on.
+                # The answer to this state comes from the service's session and carries its seq and
+                # its stamp (the first 16 bytes); any other command (another session's, an earlier
+                # state's, late or repeated, or another publisher's state with the same seq) is
+                # discarded and the wait goes on.
+                if not self._ours(sample):
+                    continue
                 if len(raw) >= 16 and int.from_bytes(raw[8:16], "little") == k and int.from_bytes(raw[:8], "little", signed=True) == stamp:
                     break
             self.waiting = None
@@ -410,6 +462,8 @@ class ZenohShell(Shell):
 
         def on_command(sample: Any) -> None:
             arrived = time.perf_counter_ns()
+            if not self._ours(sample):
+                return
             payload = sample.payload
             seq = self._seq_of(payload)
             with self.lock:
@@ -486,7 +540,8 @@ class ZenohShell(Shell):
 
     def report(self) -> dict[str, Any]:
         if self.mode != "free":
-            return {"zenoh_mode": self.mode, "zenoh_config": self._config_label(), "codec_time_s": self.codec_seconds}
+            return {"zenoh_mode": self.mode, "zenoh_config": self._config_label(), "codec_time_s": self.codec_seconds,
+                    "foreign_commands": self.foreign_commands}
         lat = np.array(self.latencies_ns, dtype=float) * 1e-6
         pct = {f"p{p}": float(np.percentile(lat, p)) for p in (50, 90, 99, 99.9)} if len(lat) else {}
         return {
@@ -496,6 +551,7 @@ class ZenohShell(Shell):
             "missed_periods": self.missed,
             "missed_fraction": self.missed / self.periods if self.periods else math.nan,
             "late_commands": self.late_commands,
+            "foreign_commands": self.foreign_commands,
             "latency_ms": {**pct, "max": float(lat.max()) if len(lat) else math.nan, "answered": int(len(lat))},
         }
 
