@@ -124,3 +124,36 @@ fn without_credentials_nothing_is_accepted_and_acl_separates_plant_and_operator(
     // before the intruder's is still accepted (the last accepted stamp is the plant's).
     assert!(step(&plant, "brace/sawyer", &state(1_500_000_000, 1000), Format::Json).is_ok(), "no intruder state was accepted");
 }
+
+#[test]
+fn a_refused_authentication_is_logged_at_the_default_level() {
+    // RUST_LOG unset: the service's own default filter. A wrong password leaves a line naming it;
+    // an accepted session leaves one too; the log (a file, not a terminal) has no colour codes.
+    let dir = brace_testkit::TempDir::new("auth-log");
+    let users = dir.join("users.txt");
+    std::fs::write(&users, "plant:plant-secret\noperator:operator-secret\n").unwrap();
+    let shipped = std::fs::read_to_string(repo().join("controller-service/config/hardened.json5")).unwrap();
+    let config = dir.join("hardened.json5");
+    std::fs::write(&config, shipped.replace("/etc/brace/zenoh-users.txt", users.to_str().unwrap())).unwrap();
+    let log = dir.join("service.log");
+    let path = scenario("heavy-lift");
+    let service = Service::start_logging_to(
+        &log,
+        &["--scenario", path.to_str().unwrap(), "--method", "proposed", "--robot-id", "sawyer", "--zenoh-config", config.to_str().unwrap()],
+    );
+    let operator = client(service.port, Some(&credentials("operator", "operator-secret")));
+    wait_config(&operator);
+    let _liar = client(service.port, Some(&credentials("operator", "guess")));
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let text = loop {
+        let text = std::fs::read_to_string(&log).unwrap();
+        if text.contains("Invalid password") || Instant::now() > deadline {
+            break text;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert!(text.contains("Invalid password"), "no line for the refused session in the default log:\n{text}");
+    assert!(text.contains("New transport link accepted from"), "no line for the accepted session:\n{text}");
+    assert!(!text.contains('\u{1b}'), "colour codes in a log file");
+    drop(operator);
+}

@@ -47,13 +47,25 @@ impl Service {
 
     /// As [`Service::start`] on a given port.
     pub fn start_on(port: u16, args: &[&str]) -> Service {
-        let mut child = Process::new(env!("CARGO_BIN_EXE_brace-service"))
+        let mut command = Process::new(env!("CARGO_BIN_EXE_brace-service"));
+        command.env("RUST_LOG", std::env::var("RUST_LOG").unwrap_or_else(|_| "warn,zenoh=error".into())).stderr(Stdio::inherit());
+        Self::spawn(command, port, args)
+    }
+
+    /// As [`Service::start`], `RUST_LOG` unset (the service's default filter) and stderr written
+    /// to `log`.
+    pub fn start_logging_to(log: &std::path::Path, args: &[&str]) -> Service {
+        let mut command = Process::new(env!("CARGO_BIN_EXE_brace-service"));
+        command.env_remove("RUST_LOG").stderr(std::fs::File::create(log).unwrap());
+        Self::spawn(command, free_port(), args)
+    }
+
+    fn spawn(mut command: Process, port: u16, args: &[&str]) -> Service {
+        let mut child = command
             .arg("--listen")
             .arg(format!("tcp/127.0.0.1:{port}"))
             .args(args)
-            .env("RUST_LOG", std::env::var("RUST_LOG").unwrap_or_else(|_| "warn,zenoh=error".into()))
             .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
             .spawn()
             .expect("brace-service starts");
         let out = child.stdout.take().unwrap();
