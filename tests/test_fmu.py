@@ -240,6 +240,11 @@ def test_bad_inputs_return_errors_and_fmpy_keeps_running(packed: dict[str, Packe
     assert "qd.right_j6" in log.last()
     refused(lambda: s.setReal([vr["tau.right_j0"]], [0.0]))
     assert "output" in log.last()
+    # Finite garbage, outside the inputs' plausibility bounds (it used to give 1e306 N m as OK).
+    refused(lambda: s.setReal([vr["qd.right_j6"]], [3.16e154]))
+    assert "qd.right_j6" in log.last() and "outside its plausible range" in log.last()
+    refused(lambda: s.setReal([vr["reference.position.x"]], [1e300]))
+    assert "reference.position.x" in log.last()
     refused(lambda: s.getReal([99999]))
     assert "99999" in log.last()
     # A fixed parameter after initialisation (a tunable's wrong state), a tunable out of bounds.
@@ -267,6 +272,29 @@ def test_bad_inputs_return_errors_and_fmpy_keeps_running(packed: dict[str, Packe
     s.freeInstance()
     fresh.terminate()
     fresh.freeInstance()
+
+
+def test_an_implausible_answer_is_an_error_and_no_torque(packed: dict[str, Packed]) -> None:
+    """Inputs within their bounds whose answer is not (1000 rad/s on every joint gives millions of
+    N m): fmi2GetReal returns fmi2Error naming the output, fmi2DoStep is refused, fmi2Reset
+    recovers."""
+    p = packed["heavy-lift"]
+    vr = p.vr
+    log = Logged()
+    s = initialised(p, logged=log)
+    joints = [name[3:] for name in vr if name.startswith("qd.")]
+    s.setReal([vr[f"qd.{j}"] for j in joints], [1e3] * len(joints))
+    refused(lambda: s.getReal([vr[f"tau.{j}"] for j in joints]))
+    assert "output tau." in log.last() and "outside its plausible range [-1000000, 1000000]" in log.last(), log.last()
+    refused(lambda: s.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3))
+    s.reset()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    tau = s.getReal([vr[f"tau.{j}"] for j in joints])
+    assert all(math.isfinite(t) and abs(t) < 1e3 for t in tau), tau
+    s.terminate()
+    s.freeInstance()
 
 
 def test_wrong_guid_and_missing_resources_fail_instantiate(packed: dict[str, Packed], tmp_path: Path) -> None:

@@ -247,6 +247,38 @@ def test_bad_state_gets_an_error_reply_naming_the_field(recorded: list[Run], ses
     assert body["field"] == "position" and body["error"] == "step", body
 
 
+def test_implausible_velocity_gets_an_error_reply_naming_its_entry(recorded: list[Run], session: zenoh.Session) -> None:
+    """A finite but absurd velocity (it used to be answered `ok` with a null diagnostic and
+    1e306 N m): refused, naming the payload entry and its plausible range, through step and
+    pub/sub; no command is published."""
+    run = recorded[0]
+    velocity = list(run.velocity)
+    velocity[-1] = 3.16e154
+    bad = json.dumps({"stamp_ns": 1, "seq": 1, "name": run.names, "position": run.position, "velocity": velocity})
+    replies = list(session.get(f"{PREFIX}/step", payload=bad, encoding=zenoh.Encoding.APPLICATION_JSON, timeout=5.0))
+    assert len(replies) == 1 and replies[0].err is not None
+    body = json.loads(replies[0].err.payload.to_bytes())
+    assert body["field"] == f"velocity[{len(velocity) - 1}]" and "outside its plausible range" in body["message"], body
+    assert body["seq"] == 1
+    commands: queue.Queue[zenoh.Sample] = queue.Queue()
+    statuses: queue.Queue[dict[str, Any]] = queue.Queue()
+    sub = session.declare_subscriber(f"{PREFIX}/command", lambda s: commands.put(s))
+    status = session.declare_subscriber(f"{PREFIX}/status", lambda s: statuses.put(json.loads(s.payload.to_bytes())))
+    assert any(r.ok is not None for r in session.get(f"{PREFIX}/config", timeout=5.0))
+    session.put(f"{PREFIX}/state", bad, encoding=zenoh.Encoding.APPLICATION_JSON)
+    deadline = time.monotonic() + 5.0
+    error: dict[str, Any] = {}
+    while time.monotonic() < deadline and not error:
+        try:
+            error = statuses.get(timeout=0.5).get("last_error") or {}
+        except queue.Empty:
+            pass
+    assert error.get("field") == f"velocity[{len(velocity) - 1}]", error
+    assert commands.empty(), "a command was published for a refused state"
+    sub.undeclare()
+    status.undeclare()
+
+
 def test_reference_and_wrench_in_zenoh_ext_match_json(recorded: list[Run], release_bin: Path, repo: Path, tmp_path: Path) -> None:
     """A target pose and a measured wrench serialised by Python's zenoh.ext act exactly as the same
     values in JSON (the layouts of docs/protocol.md), and differ from not sending them."""

@@ -760,3 +760,38 @@ fn idle_connections_do_not_lock_a_new_session_out() {
     assert!(started.elapsed() < Duration::from_secs(5), "a new session took {:?} behind 150 idle connections", started.elapsed());
     drop(idle);
 }
+
+#[test]
+fn implausible_states_and_answers_get_error_replies_and_the_service_serves_on() {
+    // Through Zenoh, both encodings: a velocity of 3.16e154 rad/s (it used to be answered `ok`,
+    // `null_space_velocity: null`, 1e306 N m) is refused naming its entry; 1000 rad/s on every
+    // joint, a state within the bounds, has an answer of millions of N m: refused naming the
+    // output. The next plausible state is answered as if they never came.
+    let service = heavy_lift(&[]);
+    let session = client(service.port, None);
+    wait_ready(&session, PREFIX);
+    let first = start_state("heavy-lift", 1_000_000, 1);
+    let expected = step(&session, PREFIX, &first, Format::Json).unwrap();
+    for format in [Format::Json, Format::ZenohExt] {
+        let mut fast = start_state("heavy-lift", 2_000_000, 2);
+        fast.velocity[6] = 3.16e154;
+        let e = step(&session, PREFIX, &fast, format).unwrap_err();
+        assert_eq!(e["field"], "velocity[6]", "{e}");
+        assert!(e["message"].as_str().unwrap().contains("qd.right_j6 is 3.16e154, outside its plausible range [-1000, 1000]"), "{e}");
+        assert_eq!(e["seq"], 2);
+        let mut spin = start_state("heavy-lift", 2_000_000, 3);
+        spin.velocity.iter_mut().for_each(|v| *v = 1e3);
+        let e = step(&session, PREFIX, &spin, format).unwrap_err();
+        assert_eq!(e["field"], "controller", "{e}");
+        let message = e["message"].as_str().unwrap();
+        assert!(message.contains("output tau.") && message.contains("outside its plausible range [-1000000, 1000000]"), "{e}");
+    }
+    // Served on: a fresh service given the same two plausible states answers the same.
+    let next = start_state("heavy-lift", 2_000_000, 4);
+    let answer = step(&session, PREFIX, &next, Format::Json).unwrap();
+    let other = heavy_lift(&[]);
+    let witness = client(other.port, None);
+    wait_ready(&witness, PREFIX);
+    assert_eq!(step(&witness, PREFIX, &first, Format::Json).unwrap().outputs.tau, expected.outputs.tau);
+    assert_eq!(step(&witness, PREFIX, &next, Format::Json).unwrap().outputs.tau, answer.outputs.tau);
+}
