@@ -17,6 +17,16 @@ if ! fc-list 2>/dev/null | grep -qi dejavu || ! pkg-config --exists fontconfig 2
         exit 1
     fi
 fi
+# The second FMU importer of the tests (the fmi crate, rust-fmi) generates its FMI bindings with
+# bindgen at build time, which loads libclang.
+if ! compgen -G "/usr/lib/llvm-*/lib/libclang.so" >/dev/null && ! compgen -G "/usr/lib/x86_64-linux-gnu/libclang.so" >/dev/null; then
+    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+        apt-get update -qq && apt-get install -y -qq libclang-dev >/dev/null
+    else
+        echo "error: install libclang-dev (apt-get): bindgen needs it to build the fmi crate of the tests" >&2
+        exit 1
+    fi
+fi
 
 # Habits first, so a formatting slip or a lint fails in seconds rather than after the tests:
 # one format (rustfmt.toml) and no clippy warning in any target.
