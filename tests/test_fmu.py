@@ -8,6 +8,7 @@ with fmpy as any FMI 2.0 master would. The torques are compared with the cross-c
 from __future__ import annotations
 
 import math
+import struct
 import subprocess
 from ctypes import byref
 from dataclasses import dataclass
@@ -295,6 +296,29 @@ def test_an_implausible_answer_is_an_error_and_no_torque(packed: dict[str, Packe
     assert all(math.isfinite(t) and abs(t) < 1e3 for t in tau), tau
     s.terminate()
     s.freeInstance()
+
+
+def elf_section_names(path: Path) -> list[str]:
+    """The section names of a 64-bit little-endian ELF file, from its header (no tool needed)."""
+    data = path.read_bytes()
+    assert data[:4] == b"\x7fELF" and data[4] == 2 and data[5] == 1, "a 64-bit little-endian ELF"
+    shoff, = struct.unpack_from("<Q", data, 0x28)
+    shentsize, shnum, shstrndx = struct.unpack_from("<HHH", data, 0x3A)
+    def header(i: int) -> tuple[int, int, int]:
+        name, _, _, _, offset, size = struct.unpack_from("<IIQQQQ", data, shoff + i * shentsize)
+        return name, offset, size
+    _, names_at, names_size = header(shstrndx)
+    names = data[names_at:names_at + names_size]
+    return [names[n:names.index(b"\0", n)].decode() for n, _, _ in (header(i) for i in range(shnum))]
+
+
+def test_the_packed_library_carries_no_debug_info(packed: dict[str, Packed]) -> None:
+    p = packed["heavy-lift"]
+    library = p.unzipped / "binaries" / "linux64" / f"{p.identifier}.so"
+    sections = elf_section_names(library)
+    assert ".text" in sections and ".dynsym" in sections, sections
+    assert not [s for s in sections if s.startswith(".debug")], sections
+    assert library.stat().st_size < 6_000_000, library.stat().st_size
 
 
 def test_wrong_guid_and_missing_resources_fail_instantiate(packed: dict[str, Packed], tmp_path: Path) -> None:
