@@ -39,7 +39,11 @@ pub struct FmuArgs {
 fn find_library(lib: Option<&Path>) -> Result<PathBuf, String> {
     let build = "build it with `cargo build --release -p brace-fmu-export` (it lands next to target/release/brace), or pass --lib PATH";
     if let Some(p) = lib {
-        return if p.is_file() { Ok(p.to_path_buf()) } else { Err(format!("--lib {}: no such file; {build}", p.display())) };
+        return match std::fs::metadata(p) {
+            Ok(m) if m.is_file() => Ok(p.to_path_buf()),
+            Ok(_) => Err(format!("--lib {}: not a regular file (a device, a FIFO or a folder); {build}", p.display())),
+            Err(e) => Err(format!("--lib {}: {e}; {build}", p.display())),
+        };
     }
     let exe = std::env::current_exe().map_err(|e| format!("cannot locate the brace binary: {e}"))?;
     let dir = exe.parent().ok_or("the brace binary has no folder")?;

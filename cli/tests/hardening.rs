@@ -294,6 +294,7 @@ fn files_that_are_not_regular_files_are_refused_before_they_are_read() {
         (vec!["fmu", "/dev/zero", "-o", output, "--lib", "/bin/true"], "is a device"),
         (vec!["fmu", link, "-o", output, "--lib", "/bin/true"], "is a device"),
         (vec!["fmu", fifo, "-o", output, "--lib", "/bin/true"], "is a FIFO"),
+        (vec!["fmu", "robots/scenarios/heavy-lift.toml", "-o", output, "--lib", "/dev/zero"], "--lib /dev/zero: not a regular file"),
         (vec!["simulate", robot_link, "--method", "mke", "--out", output, "--no-plots"], "is a device"),
         (vec!["inspect", "--robot", "/dev/zero"], "is a device"),
         (vec!["inspect", "--robot", "robots/sawyer.urdf", "--states", fifo, "--json"], "is a FIFO"),

@@ -64,6 +64,7 @@ impl ObserverOptions {
 
 /// What the observer remembers between steps, physical joints except `qd` and `qdd` (every joint).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ObserverState {
     /// The estimate `r` (N m or N) committed last.
     pub estimate: Vec<f64>,

@@ -220,15 +220,19 @@ impl Engine {
         let out = match self.runtime.step(from, time, &self.q, &self.qd, wrench.as_ref()) {
             Ok(out) => out,
             Err(e) => {
-                // A position or velocity outside its bounds is the payload's fault: name its entry.
+                // A position, velocity or wrench outside its bounds is the payload's fault: name its entry.
                 let entry = match &e {
-                    RuntimeError::Input { input, .. } => input.split_once('.').and_then(|(what, joint)| {
+                    RuntimeError::Input { input, .. } => input.split_once('.').and_then(|(what, rest)| {
                         let list = match what {
                             "q" => "position",
                             "qd" => "velocity",
+                            "wrench" => {
+                                const AXES: [&str; 6] = ["force.x", "force.y", "force.z", "moment.x", "moment.y", "moment.z"];
+                                return AXES.iter().position(|a| *a == rest).map(|i| format!("wrench[{i}]"));
+                            }
                             _ => return None,
                         };
-                        let k = self.joints.iter().position(|j| j == joint)?;
+                        let k = self.joints.iter().position(|j| j == rest)?;
                         Some(format!("{list}[{}]", self.order[k]))
                     }),
                     _ => None,

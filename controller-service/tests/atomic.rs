@@ -137,3 +137,21 @@ fn stamps_that_overflow_or_jump_are_refused_as_stamp_ns_and_the_clock_recovers()
         other => panic!("{:?}", other.map(|c| c.stamp_ns)),
     }
 }
+
+#[test]
+fn a_wrench_outside_its_bounds_names_its_entry() {
+    let case = Case::new("heavy-lift");
+    let mut options = RuntimeOptions::new(Method::Proposed);
+    options.external_wrench = true;
+    let mut engine = Engine::new(&case.scenario.controller_setup(), options).unwrap();
+    for (at, value) in [(0, 1e300), (4, -2e6)] {
+        let mut state = case.state(1);
+        let mut wrench = vec![0.0, 0.0, 30.0, 0.0, 0.0, 0.0];
+        wrench[at] = value;
+        state.wrench = Some(wrench);
+        let e = engine.accept(&state, false).unwrap_err();
+        assert!(matches!(&e, EngineError::Input(f) if f.field == format!("wrench[{at}]") && f.message.contains("plausible range")), "{e}");
+        assert_eq!(engine.last_stamp(), None, "nothing was accepted");
+    }
+    assert!(engine.accept(&case.state(1), false).is_ok());
+}

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 /// stepping by the control period sees the same instants as `brace simulate`, `k / rate`);
 /// after a step of another size it accumulates.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Clock {
     /// Elapsed time (s).
     pub elapsed: f64,
@@ -35,6 +36,7 @@ impl Clock {
 
 /// What `fmi2GetFMUstate` saves.
 #[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SavedState {
     /// The FMU it belongs to.
     pub guid: String,

@@ -785,6 +785,11 @@ fn crafted_serialized_states_are_refused_as_strictly_as_inputs() {
         ("observer estimate", &["runtime", "state", "observer", "estimate", "1"], 1e300.into(), "observer.estimate[1]"),
         ("memory time", &["runtime", "memory", "previous_time"], 1e308.into(), "memory.previous_time"),
         ("blend above 1", &["runtime", "memory", "previous_limit_blend", "0"], 7.0.into(), "memory.previous_limit_blend[0]"),
+        ("blend rate", &["runtime", "memory", "previous_limit_blend_rate", "0"], 1e308.into(), "memory.previous_limit_blend_rate[0]"),
+        ("observer qdd", &["runtime", "state", "observer", "previous_qdd", "3"], 1e308.into(), "observer.previous_qdd[3]"),
+        ("observer gap", &["runtime", "state", "observer", "previous_gap", "0"], 1e308.into(), "observer.previous_gap[0]"),
+        ("memory time after now", &["runtime", "memory", "previous_time"], 1.0.into(), "memory.previous_time"),
+        ("duplicated tunable", &["runtime", "tunables", "1", "0"], "kp.x".into(), "given twice"),
     ];
     for (what, path, value, named) in cases {
         let mut crafted = json.clone();
@@ -798,6 +803,21 @@ fn crafted_serialized_states_are_refused_as_strictly_as_inputs() {
         // `stop_time` is null until a stop time is set; every other field is there.
         assert!(!at.is_null() || *path == ["stop_time"], "{what}: no field {path:?}");
         *at = value.clone();
+        let (status, ptr) = inst.deserialize(&encode(&crafted));
+        assert_eq!(status, ERROR, "{what}: accepted");
+        assert!(ptr.is_null(), "{what}");
+        error_logged(&inst, ERROR, named);
+    }
+    // Fields that are not there, or more than there are.
+    type Edit = fn(&mut serde_json::Value);
+    let structural: [(&str, Edit, &str); 3] = [
+        ("an unknown field", |j| j["runtime"]["state"]["surprise"] = 1.into(), "unknown field `surprise`"),
+        ("no tunables", |j| j["runtime"]["tunables"] = serde_json::json!([]), "is missing"),
+        ("an unknown field of the FMU", |j| j["extra"] = true.into(), "unknown field `extra`"),
+    ];
+    for (what, edit, named) in structural {
+        let mut crafted = json.clone();
+        edit(&mut crafted);
         let (status, ptr) = inst.deserialize(&encode(&crafted));
         assert_eq!(status, ERROR, "{what}: accepted");
         assert!(ptr.is_null(), "{what}");

@@ -449,6 +449,7 @@ pub const MEMORY_VERSION: u32 = 3;
 
 /// A controller's own state between steps, for save and restore (FMU state, service snapshots).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ControllerMemory {
     /// Layout version, [`MEMORY_VERSION`].
     pub version: u32,

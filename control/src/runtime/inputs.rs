@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 /// A reference pose given from outside.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ExternalReference {
     /// Task-point position, base axes (m).
     pub position: [f64; 3],

@@ -62,6 +62,7 @@ impl Status {
 
 /// The controller's answer to the current inputs. Sized once.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RuntimeOutputs {
     /// Joint torques of the physical joints (N m or N), after the safety layer.
     pub tau: Vec<f64>,

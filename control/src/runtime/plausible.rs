@@ -137,7 +137,9 @@ impl Plausible {
         let time = (-MAX_TIME, MAX_TIME);
         let vj = &s.virtual_joints;
         let obs = &s.observer;
-        let fields: [(&str, &[f64], (f64, f64)); 13] = [
+        // Joint accelerations have no declared variable: 1e7 rad/s^2, far above any commanded.
+        let qdd = (-1e7, 1e7);
+        let fields: [(&str, &[f64], (f64, f64)); 16] = [
             ("virtual_joints.q", &vj.q, q),
             ("virtual_joints.qd", &vj.qd, qd),
             ("virtual_joints.max_excursion", &vj.max_excursion, (0.0, q.1)),
@@ -147,6 +149,9 @@ impl Plausible {
             ("outputs_time", std::slice::from_ref(&s.outputs_time), time),
             ("observer.estimate", &obs.estimate, effort),
             ("observer.previous_qd", &obs.previous_qd, qd),
+            ("observer.previous_qdd", &obs.previous_qdd, qdd),
+            ("observer.previous_gap", &obs.previous_gap, effort),
+            ("memory.previous_limit_blend_rate", &memory.previous_limit_blend_rate, (-1e6, 1e6)),
             ("memory.previous_time", std::slice::from_ref(&memory.previous_time), time),
             ("memory.previous_desired_velocity", &memory.previous_desired_velocity, qd),
             ("memory.previous_limit_blend", &memory.previous_limit_blend, (0.0, 1.0)),
@@ -159,6 +164,9 @@ impl Plausible {
         }
         if s.previous_tau_time.is_some_and(|t| t > s.time) {
             return Err(format!("previous_tau_time = {:?} is after time = {}", s.previous_tau_time, s.time));
+        }
+        if memory.has_previous && memory.previous_time > s.time {
+            return Err(format!("memory.previous_time = {} is after time = {}", memory.previous_time, s.time));
         }
         Ok(())
     }

@@ -44,6 +44,7 @@ impl SafetyOptions {
 
 /// What the safety layer did this step, per physical joint.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SafetyReport {
     /// Joints clamped to their effort limit.
     pub saturated: Vec<bool>,

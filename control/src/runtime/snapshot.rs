@@ -17,6 +17,7 @@ pub const SNAPSHOT_MAX_BYTES: usize = 16 << 20;
 /// The whole state of a runtime: the run state, the controller memory and the tunables, with
 /// what it was taken from. Versioned; [`RuntimeSnapshot::to_bytes`] gives a self-describing blob.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RuntimeSnapshot {
     /// [`SNAPSHOT_VERSION`].
     pub version: u32,
@@ -101,7 +102,16 @@ impl Runtime {
         if let Err(problem) = self.plausible.saved(&self.variables, &s.state, &s.memory, &self.physical) {
             return bad(problem);
         }
-        // Parameters: every tunable, checked against bounds and by the controller, on a copy.
+        // Parameters: every tunable once, checked against bounds and by the controller, on a copy.
+        let names: Vec<String> = self.tunables().map(|(name, _)| name).collect();
+        for (i, (name, _)) in s.tunables.iter().enumerate() {
+            if s.tunables[..i].iter().any(|(other, _)| other == name) {
+                return bad(format!("tunable '{name}' is given twice"));
+            }
+        }
+        if let Some(missing) = names.iter().find(|n| !s.tunables.iter().any(|(name, _)| name == *n)) {
+            return bad(format!("tunable '{missing}' is missing"));
+        }
         let mut params = self.controller.params().clone();
         let mut options = self.options.clone();
         for (name, value) in &s.tunables {

@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 
 /// What the runtime changes as it runs, sized once.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RunState {
     /// Joint positions, every joint of the model in chain order; the virtual entries are copied
     /// from `virtual_joints` before each computation.

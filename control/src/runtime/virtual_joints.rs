@@ -21,6 +21,7 @@ use serde::{Deserialize, Serialize};
 
 /// Positions, velocities and the largest limit excursion of the virtual joints.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct VirtualJointState {
     /// Positions (rad), in chain order of the virtual joints.
     pub q: Vec<f64>,
