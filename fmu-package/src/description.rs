@@ -6,7 +6,7 @@
 //! on no input at a communication point (they are integrated state).
 
 use crate::structured_name;
-use brace_control::runtime::declare::Access;
+use brace_control::runtime::declare::{Access, Declaration, InputSlot};
 use brace_control::runtime::variables::{causality_name, variability_name, InputGroup, UNITS};
 use brace_control::runtime::{Causality, Runtime, Variable, VariableKind, VariableTable, VariableType};
 use brace_control::scenario::Scenario;
@@ -31,27 +31,38 @@ pub fn xml_escape(s: &str) -> String {
 
 /// The declared type name of an enumeration: its declaration's name in CamelCase (`method` is
 /// `Method`, `limit_switch` is `LimitSwitch`).
-fn enumeration_type(v: &Variable) -> String {
-    v.declaration.name.split(['_', '.']).map(|w| w[..1].to_uppercase() + &w[1..]).collect()
+pub(crate) fn enumeration_type(declaration: &Declaration) -> String {
+    declaration.name.split(['_', '.']).map(|w| w[..1].to_uppercase() + &w[1..]).collect()
 }
 
-/// Whether an output is computed from this input (its declaration lists the input's group).
-fn depends_on(output: &Variable, input: VariableKind) -> bool {
-    let group = match input {
-        VariableKind::Q(_) => InputGroup::Position,
-        VariableKind::Qd(_) => InputGroup::Velocity,
-        VariableKind::Wrench(_) => InputGroup::Wrench,
-        VariableKind::Reference(_) => InputGroup::Reference,
-        VariableKind::Output(_) | VariableKind::Parameter(_) => return false,
-    };
-    matches!(output.declaration.access, Access::Output { depends, .. } if depends.contains(&group))
+/// The input group of an input declaration.
+fn group(input: &Declaration) -> Option<InputGroup> {
+    match input.access {
+        Access::Input { slot, .. } => Some(match slot {
+            InputSlot::Position => InputGroup::Position,
+            InputSlot::Velocity => InputGroup::Velocity,
+            InputSlot::Wrench(_) => InputGroup::Wrench,
+            InputSlot::Reference(_) => InputGroup::Reference,
+        }),
+        _ => None,
+    }
+}
+
+/// Whether an output is computed from an input (the output's declaration lists the input's group).
+pub(crate) fn depends_on_input(output: &Declaration, input: &Declaration) -> bool {
+    matches!((output.access, group(input)), (Access::Output { depends, .. }, Some(g)) if depends.contains(&g))
+}
+
+fn depends_on(output: &Variable, input: &Variable) -> bool {
+    matches!(input.kind, VariableKind::Q(_) | VariableKind::Qd(_) | VariableKind::Wrench(_) | VariableKind::Reference(_))
+        && depends_on_input(output.declaration, input.declaration)
 }
 
 fn unknowns(table: &VariableTable) -> String {
     let inputs: Vec<&Variable> = table.inputs().collect();
     let mut s = String::new();
     for v in table.outputs() {
-        let deps: Vec<String> = inputs.iter().filter(|i| depends_on(v, i.kind)).map(|i| (i.value_reference + 1).to_string()).collect();
+        let deps: Vec<String> = inputs.iter().filter(|i| depends_on(v, i)).map(|i| (i.value_reference + 1).to_string()).collect();
         let kinds = vec!["dependent"; deps.len()].join(" ");
         let _ = writeln!(
             s,
@@ -63,8 +74,27 @@ fn unknowns(table: &VariableTable) -> String {
     s
 }
 
-fn number(x: f64) -> String {
+pub(crate) fn number(x: f64) -> String {
     format!("{x:?}").replace("inf", "INF")
+}
+
+/// `<UnitDefinitions>` of the units the table uses (and `s`, the unit of time in FMI 3.0).
+pub(crate) fn units_xml(table: &VariableTable) -> String {
+    let mut used: Vec<&str> = table.iter().filter_map(|v| v.unit).collect();
+    used.sort_unstable();
+    used.dedup();
+    let mut s = String::from("  <UnitDefinitions>\n");
+    for (name, [kg, m, sec, rad]) in UNITS.iter().filter(|(n, _)| used.contains(n)) {
+        let mut base = String::new();
+        for (attr, e) in [("kg", kg), ("m", m), ("s", sec), ("rad", rad)] {
+            if *e != 0 {
+                let _ = write!(base, " {attr}=\"{e}\"");
+            }
+        }
+        let _ = writeln!(s, "    <Unit name=\"{}\">\n      <BaseUnit{base}/>\n    </Unit>", xml_escape(name));
+    }
+    s.push_str("  </UnitDefinitions>\n");
+    s
 }
 
 /// The whole `modelDescription.xml`. `guid` is left empty for the GUID's own hash.
@@ -86,24 +116,12 @@ pub fn model_description(runtime: &Runtime, scenario: &Scenario, model_identifie
         "  <CoSimulation modelIdentifier=\"{}\" needsExecutionTool=\"false\" canHandleVariableCommunicationStepSize=\"true\" canInterpolateInputs=\"false\" maxOutputDerivativeOrder=\"0\" canRunAsynchronuously=\"false\" canBeInstantiatedOnlyOncePerProcess=\"false\" canNotUseMemoryManagementFunctions=\"true\" canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" providesDirectionalDerivative=\"false\"/>",
         xml_escape(model_identifier)
     );
-    let mut used: Vec<&str> = table.iter().filter_map(|v| v.unit).collect();
-    used.sort_unstable();
-    used.dedup();
-    s.push_str("  <UnitDefinitions>\n");
-    for (name, [kg, m, sec, rad]) in UNITS.iter().filter(|(n, _)| used.contains(n)) {
-        let mut base = String::new();
-        for (attr, e) in [("kg", kg), ("m", m), ("s", sec), ("rad", rad)] {
-            if *e != 0 {
-                let _ = write!(base, " {attr}=\"{e}\"");
-            }
-        }
-        let _ = writeln!(s, "    <Unit name=\"{}\">\n      <BaseUnit{base}/>\n    </Unit>", xml_escape(name));
-    }
-    s.push_str("  </UnitDefinitions>\n  <TypeDefinitions>\n");
+    s.push_str(&units_xml(table));
+    s.push_str("  <TypeDefinitions>\n");
     let mut enums: Vec<(String, &'static [&'static str])> = Vec::new();
     for v in table.iter() {
         if let VariableType::Enumeration(items) = v.ty {
-            let name = enumeration_type(v);
+            let name = enumeration_type(v.declaration);
             if !enums.iter().any(|(n, _)| *n == name) {
                 enums.push((name, items));
             }
@@ -142,7 +160,7 @@ pub fn model_description(runtime: &Runtime, scenario: &Scenario, model_identifie
         );
         let mut attrs = String::new();
         if let VariableType::Enumeration(_) = v.ty {
-            let _ = write!(attrs, " declaredType=\"{}\"", enumeration_type(v));
+            let _ = write!(attrs, " declaredType=\"{}\"", enumeration_type(v.declaration));
         }
         if let Some(x) = v.start {
             match v.ty {

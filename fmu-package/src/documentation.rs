@@ -13,8 +13,10 @@ pub fn documentation_html(runtime: &Runtime, scenario: &Scenario, model_identifi
         s,
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head><meta charset=\"utf-8\"><title>{id}: Brace controller FMU</title>\n\
          <style>body{{font-family:sans-serif;max-width:70em;margin:2em auto}} table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:2px 6px;text-align:left}} code{{font-size:95%}}</style></head>\n<body>\n\
-         <h1>{id}</h1>\n<p>The Brace torque-minimising redundancy controller (Woolfrey, Lu, Liu) as an FMI 2.0 Co-Simulation FMU, \
-         for the scenario <b>{name}</b>: {desc}</p>\n<p>GUID <code>{guid}</code>; start method <code>{method}</code>; \
+         <h1>{id}</h1>\n<p>The Brace torque-minimising redundancy controller (Woolfrey, Lu, Liu) as an FMI Co-Simulation FMU, \
+         for the scenario <b>{name}</b>: {desc}</p>\n<p>The table lists FMI 2.0's scalar variables and calls; the FMI 3.0 FMU \
+         (<code>brace fmu --fmi-version 3</code>) groups the components of each name into one array (<code>q</code>, <code>tau</code>, \
+         <code>kp</code>, ...) with value references of its own, <code>time</code> at 0, and names its calls <code>fmi3...</code>.</p>\n<p>GUID <code>{guid}</code>; start method <code>{method}</code>; \
          default experiment 0 to {stop} s, step {step} s (the control period).</p>\n\
          <h2>Call order</h2>\n<p>Each communication point t: set <code>q.*</code>, <code>qd.*</code> (and the wrench and reference inputs \
          when switched on), read <code>tau.*</code> (the answer to those inputs at t: direct feedthrough), then <code>fmi2DoStep(t, h)</code>. \

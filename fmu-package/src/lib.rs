@@ -16,9 +16,11 @@
 
 mod description;
 mod documentation;
+pub mod fmi3;
 
 pub use description::{model_description, xml_escape};
 pub use documentation::documentation_html;
+pub use fmi3::model_description_3;
 
 use brace_control::controllers::Method;
 use brace_control::runtime::{Runtime, RuntimeError, RuntimeOptions};
@@ -92,6 +94,10 @@ pub struct FmuContents {
     pub guid: String,
     /// `modelDescription.xml`.
     pub model_description: String,
+    /// The FMI 3.0 face: `{xxxxxxxx-...}`, a SHA-256 prefix of its description and the resources.
+    pub instantiation_token: String,
+    /// The FMI 3.0 face's `modelDescription.xml`.
+    pub model_description_3: String,
     /// `documentation/index.html`.
     pub documentation: String,
     /// Files under `resources/`: (name, bytes), in hash order.
@@ -189,11 +195,16 @@ fn assemble(scenario: Scenario, config: FmuConfig, resources: Vec<(String, Vec<u
     let template = model_description(&runtime, &scenario, &config.model_identifier, "");
     let guid = guid(&template, &resources);
     let model_description = model_description(&runtime, &scenario, &config.model_identifier, &guid);
+    let template = model_description_3(&runtime, &scenario, &config.model_identifier, "");
+    let instantiation_token = self::guid(&template, &resources);
+    let model_description_3 = model_description_3(&runtime, &scenario, &config.model_identifier, &instantiation_token);
     let documentation = documentation_html(&runtime, &scenario, &config.model_identifier, &guid);
     Ok(FmuContents {
         model_identifier: config.model_identifier.clone(),
         guid,
         model_description,
+        instantiation_token,
+        model_description_3,
         documentation,
         resources,
         scenario,
