@@ -16,6 +16,7 @@ use brace_control::scenario::ControllerSetup;
 use brace_fmu_package::{FmuContents, LOG_CATEGORIES};
 use serde::{Deserialize, Serialize};
 use std::ffi::CString;
+use std::os::raw::{c_char, c_int, c_void};
 
 pub use crate::saved::{Clock, SavedState, MAX_STATE_BYTES};
 
@@ -115,6 +116,15 @@ pub enum Kind {
 }
 
 impl Kind {
+    /// FMI 3.0's name of the type.
+    fn name3(self) -> &'static str {
+        match self {
+            Kind::Real => "Float64",
+            Kind::Integer => "Int64 (an enumeration)",
+            Kind::Boolean => "Boolean",
+            Kind::String => "String",
+        }
+    }
     fn name(self) -> &'static str {
         match self {
             Kind::Real => "Real",
@@ -144,12 +154,72 @@ pub const MAX_VALUE_REFERENCES: usize = 1 << 20;
 /// Largest number of categories `fmi2SetDebugLogging` reads.
 pub const MAX_CATEGORIES: usize = 1024;
 
+/// Which face of the FMI layer an instance was made through.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Api {
+    /// FMI 2.0 (`fmi2Instantiate`).
+    Fmi2,
+    /// FMI 3.0 (`fmi3InstantiateCoSimulation`).
+    Fmi3,
+}
+
+/// FMI 3.0's `fmi3LogMessageCallback`: `void (*)(instanceEnvironment, status, category, message)`,
+/// not variadic; `message` is plain text.
+pub type LogMessage3 = unsafe extern "C" fn(*mut c_void, c_int, *const c_char, *const c_char);
+
+/// Where an instance's messages go: the importer's callback of its face.
+#[derive(Clone, Copy)]
+pub enum Logger {
+    /// FMI 2.0's callbacks (a printf-style logger).
+    Fmi2(ffi::CallbackFunctions),
+    /// FMI 3.0's log-message callback and instance environment.
+    Fmi3 {
+        /// `instanceEnvironment`.
+        env: *mut c_void,
+        /// `logMessage`; none: no messages.
+        log_message: Option<LogMessage3>,
+    },
+}
+
+/// The shared layer names calls and states as FMI 2.0 does; the 3.0 face's messages name them as
+/// FMI 3.0 does. Longest first: each is applied in turn.
+const FMI3_NAMES: &[(&str, &str)] = &[
+    ("fmi2Instantiate", "fmi3InstantiateCoSimulation"),
+    ("fmi2SetupExperiment", "fmi3EnterInitializationMode"),
+    ("fmi2GetReal", "fmi3GetFloat64"),
+    ("fmi2SetReal", "fmi3SetFloat64"),
+    ("fmi2GetInteger", "fmi3GetInt64"),
+    ("fmi2SetInteger", "fmi3SetInt64"),
+    ("fmi2DeSerializeFMUstate", "fmi3DeserializeFMUState"),
+    ("FMUstate", "FMUState"),
+    ("fmi2", "fmi3"),
+    ("state stepComplete", "state stepMode"),
+];
+
+/// `message` in the words of `api`.
+fn in_words_of(api: Api, message: &str) -> std::borrow::Cow<'_, str> {
+    match api {
+        Api::Fmi2 => std::borrow::Cow::Borrowed(message),
+        Api::Fmi3 => {
+            let mut m = message.to_string();
+            for (from, to) in FMI3_NAMES {
+                if m.contains(from) {
+                    m = m.replace(from, to);
+                }
+            }
+            std::borrow::Cow::Owned(m)
+        }
+    }
+}
+
 /// One instance.
 pub struct Instance {
     /// Tag checked before every use of a component pointer.
     pub magic: u64,
+    /// The face it was made through.
+    pub api: Api,
     name: CString,
-    callbacks: ffi::CallbackFunctions,
+    logger: Logger,
     logging_on: bool,
     categories: u8,
     /// Machine state.
@@ -172,7 +242,17 @@ pub struct Instance {
     last_point: Option<(f64, f64)>,
     /// Addresses of the FMU states this instance handed out and not yet freed.
     pub states: Vec<usize>,
+    /// The FMI 3.0 face's variables by FMI 3.0 value reference (from 1; 0 is `time`): the
+    /// runtime value reference of the first element, the element count and the type. Empty for an
+    /// FMI 2.0 instance.
+    fmi3: Vec<(u32, usize, VariableType)>,
+    /// Runtime value references of one FMI 3.0 call, and where each value goes (sized once).
+    scratch_vrs: Vec<u32>,
+    scratch_at: Vec<usize>,
 }
+
+/// Where `time` goes among the expanded value references of an FMI 3.0 call.
+const TIME_SLOT: u32 = u32::MAX;
 
 /// The gap between `|x|` and the next larger double.
 fn ulp(x: f64) -> f64 {
@@ -190,14 +270,25 @@ fn percent_escaped(message: &str) -> CString {
 
 impl Instance {
     /// Builds an instance from checked contents.
-    pub fn new(name: CString, callbacks: ffi::CallbackFunctions, logging_on: bool, contents: FmuContents) -> Result<Instance, String> {
+    pub fn new(name: CString, logger: Logger, logging_on: bool, contents: FmuContents) -> Result<Instance, String> {
         let method = contents.method;
         let setup = contents.scenario.controller_setup();
         let runtime = Runtime::new(&setup, RuntimeOptions::new(method)).map_err(|e| e.to_string())?;
+        let fmi3 = match logger {
+            Logger::Fmi2(_) => Vec::new(),
+            Logger::Fmi3 { .. } => {
+                brace_fmu_package::fmi3::variables(runtime.variables()).iter().map(|v| (v.first, v.count, v.ty)).collect()
+            }
+        };
+        let elements = runtime.variables().len() + 1;
         Ok(Instance {
             magic: MAGIC,
+            api: match logger {
+                Logger::Fmi2(_) => Api::Fmi2,
+                Logger::Fmi3 { .. } => Api::Fmi3,
+            },
             name,
-            callbacks,
+            logger,
             logging_on,
             categories: CAT_ALL & !CAT_CALLS,
             state: State::Instantiated,
@@ -213,6 +304,9 @@ impl Instance {
             last_successful_time: 0.0,
             last_point: None,
             states: Vec::new(),
+            fmi3,
+            scratch_vrs: Vec::with_capacity(elements),
+            scratch_at: Vec::with_capacity(elements),
         })
     }
 
@@ -233,11 +327,23 @@ impl Instance {
         if !self.logging_on || self.categories & bit == 0 {
             return;
         }
-        if let Some(logger) = self.callbacks.logger {
-            let category = CString::new(category).unwrap_or_default();
-            let message = percent_escaped(message);
-            // SAFETY: the importer's logger, called with NUL-terminated strings that live across the call.
-            unsafe { logger(self.callbacks.component_environment, self.name.as_ptr(), status as i32, category.as_ptr(), message.as_ptr()) };
+        let category = CString::new(category).unwrap_or_default();
+        match self.logger {
+            Logger::Fmi2(callbacks) => {
+                if let Some(logger) = callbacks.logger {
+                    let message = percent_escaped(message);
+                    // SAFETY: the importer's logger, called with NUL-terminated strings that live across the call.
+                    unsafe {
+                        logger(callbacks.component_environment, self.name.as_ptr(), status as i32, category.as_ptr(), message.as_ptr())
+                    };
+                }
+            }
+            Logger::Fmi3 { env, log_message: Some(log) } => {
+                let message = CString::new(in_words_of(Api::Fmi3, message).replace('\0', " ")).unwrap_or_default();
+                // SAFETY: the importer's callback, called with NUL-terminated strings that live across the call.
+                unsafe { log(env, status as i32, category.as_ptr(), message.as_ptr()) };
+            }
+            Logger::Fmi3 { log_message: None, .. } => {}
         }
     }
 
@@ -268,6 +374,95 @@ impl Instance {
             );
         }
         Ok(())
+    }
+
+    /// The FMI 3.0 value references `vrs` as runtime value references (`TIME_SLOT` for `time`)
+    /// into `scratch_vrs`, checked: each known, of type `kind`, and `n_values` the number of their
+    /// elements. `settable`: `time` is refused (it is the independent variable).
+    fn expand3(&mut self, function: &str, kind: Kind, vrs: &[u32], n_values: usize, settable: bool) -> Result<(), Status> {
+        self.scratch_vrs.clear();
+        for &vr in vrs {
+            if vr == brace_fmu_package::fmi3::TIME_VR {
+                if settable {
+                    return Err(self.fail(
+                        Status::Error,
+                        &format!("{function}: value reference 0 is time, the independent variable: it cannot be set; nothing was set"),
+                    ));
+                }
+                if kind != Kind::Real {
+                    return Err(self.fail(Status::Error, &format!("{function}: value reference 0 is time, a Float64")));
+                }
+                self.scratch_vrs.push(TIME_SLOT);
+                continue;
+            }
+            let Some(&(first, count, ty)) = self.fmi3.get(vr as usize - 1) else {
+                return Err(self.fail(
+                    Status::Error,
+                    &format!("{function}: value reference {vr} is not a variable of this FMU (0 to {})", self.fmi3.len()),
+                ));
+            };
+            if !kind.matches(ty) {
+                let name = self.runtime.variables().by_reference(first).map_or("", |v| v.declaration.name);
+                return Err(self.fail(Status::Error, &format!("{function}: value reference {vr} ('{name}') is not a {}", kind.name3())));
+            }
+            if self.scratch_vrs.len() + count > MAX_VALUE_REFERENCES {
+                return Err(self.fail(Status::Error, &format!("{function}: more than {MAX_VALUE_REFERENCES} values")));
+            }
+            self.scratch_vrs.extend(first..first + count as u32);
+        }
+        if self.scratch_vrs.len() != n_values {
+            return Err(self.fail(
+                Status::Error,
+                &format!(
+                    "{function}: nValues = {n_values}, the {} value references given have {} values; nothing was done",
+                    vrs.len(),
+                    self.scratch_vrs.len()
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// `fmi3Get{Float64,Int64,Boolean}` into `write` (as f64; the face converts): arrays element
+    /// by element, `time` the current communication point.
+    pub fn get3(&mut self, function: &str, kind: Kind, vrs: &[u32], n_values: usize, mut write: impl FnMut(usize, f64)) -> Status {
+        if let Err(s) = self.expand3(function, kind, vrs, n_values, false) {
+            return s;
+        }
+        let mut expanded = std::mem::take(&mut self.scratch_vrs);
+        let mut at = std::mem::take(&mut self.scratch_at);
+        at.clear();
+        let now = self.now();
+        // Compacted in place (k <= i): the runtime's value references, and where each value goes.
+        let mut k = 0;
+        let mut i = 0;
+        while i < expanded.len() {
+            let vr = expanded[i];
+            if vr == TIME_SLOT {
+                write(i, now);
+            } else {
+                expanded[k] = vr;
+                at.push(i);
+                k += 1;
+            }
+            i += 1;
+        }
+        expanded.truncate(k);
+        let status = self.get(function, kind, &expanded, |j, v| write(at[j], v));
+        self.scratch_vrs = expanded;
+        self.scratch_at = at;
+        status
+    }
+
+    /// `fmi3Set{Float64,Int64,Boolean}` from `read` (as f64): arrays element by element.
+    pub fn set3(&mut self, function: &str, kind: Kind, vrs: &[u32], n_values: usize, read: impl Fn(usize) -> f64) -> Status {
+        if let Err(s) = self.expand3(function, kind, vrs, n_values, true) {
+            return s;
+        }
+        let expanded = std::mem::take(&mut self.scratch_vrs);
+        let status = self.set(function, kind, &expanded, read);
+        self.scratch_vrs = expanded;
+        status
     }
 
     /// `fmi2SetDebugLogging`.

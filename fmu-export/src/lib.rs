@@ -13,6 +13,7 @@
 #![allow(clippy::missing_safety_doc)]
 
 pub mod ffi;
+pub mod fmi3;
 pub mod fmustate;
 pub mod instance;
 pub mod saved;
@@ -25,7 +26,7 @@ use std::os::raw::{c_char, c_int};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 /// The instance behind a component pointer, if it is one of ours and alive.
-unsafe fn instance_mut<'a>(c: Component) -> Option<&'a mut Instance> {
+pub(crate) unsafe fn instance_mut<'a>(c: Component) -> Option<&'a mut Instance> {
     if c.is_null() || (c as usize) % std::mem::align_of::<Instance>() != 0 {
         return None;
     }
@@ -35,7 +36,7 @@ unsafe fn instance_mut<'a>(c: Component) -> Option<&'a mut Instance> {
 }
 
 /// Runs `f` on the instance inside `catch_unwind`, after checking `call` against its state.
-fn guarded(c: Component, function: &'static str, call: Option<Call>, f: impl FnOnce(&mut Instance) -> Status) -> c_int {
+pub(crate) fn guarded(c: Component, function: &'static str, call: Option<Call>, f: impl FnOnce(&mut Instance) -> Status) -> c_int {
     // SAFETY: see instance_mut.
     let Some(inst) = (unsafe { instance_mut(c) }) else {
         return Status::Error as c_int;
@@ -67,7 +68,7 @@ fn guarded(c: Component, function: &'static str, call: Option<Call>, f: impl FnO
 }
 
 /// A slice from an importer's pointer and count, or an error naming the argument.
-unsafe fn slice<'a, T>(inst: &Instance, function: &str, what: &str, ptr: *const T, n: usize) -> Result<&'a [T], Status> {
+pub(crate) unsafe fn slice<'a, T>(inst: &Instance, function: &str, what: &str, ptr: *const T, n: usize) -> Result<&'a [T], Status> {
     if n == 0 {
         return Ok(&[]);
     }
@@ -81,7 +82,7 @@ unsafe fn slice<'a, T>(inst: &Instance, function: &str, what: &str, ptr: *const 
     Ok(unsafe { std::slice::from_raw_parts(ptr, n) })
 }
 
-unsafe fn slice_mut<'a, T>(inst: &Instance, function: &str, what: &str, ptr: *mut T, n: usize) -> Result<&'a mut [T], Status> {
+pub(crate) unsafe fn slice_mut<'a, T>(inst: &Instance, function: &str, what: &str, ptr: *mut T, n: usize) -> Result<&'a mut [T], Status> {
     if n == 0 {
         return Ok(&mut []);
     }
@@ -95,7 +96,7 @@ unsafe fn slice_mut<'a, T>(inst: &Instance, function: &str, what: &str, ptr: *mu
     Ok(unsafe { std::slice::from_raw_parts_mut(ptr, n) })
 }
 
-fn status_of(r: Result<Status, Status>) -> Status {
+pub(crate) fn status_of(r: Result<Status, Status>) -> Status {
     r.unwrap_or_else(|s| s)
 }
 
@@ -127,7 +128,7 @@ fn log_before_instance(callbacks: &CallbackFunctions, name: *const c_char, loggi
     }
 }
 
-unsafe fn text(s: FmiString) -> Option<String> {
+pub(crate) unsafe fn text(s: FmiString) -> Option<String> {
     // SAFETY: a non-null fmi2String is NUL-terminated (the standard's contract).
     (!s.is_null()).then(|| unsafe { CStr::from_ptr(s) }.to_string_lossy().into_owned())
 }
@@ -177,7 +178,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
             ));
         }
         let cname = CString::new(name).unwrap_or_default();
-        match Instance::new(cname, callbacks, logging, contents) {
+        match Instance::new(cname, instance::Logger::Fmi2(callbacks), logging, contents) {
             Ok(inst) => Box::into_raw(Box::new(inst)) as Component,
             Err(e) => fail(&e),
         }

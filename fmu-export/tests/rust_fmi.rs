@@ -1,8 +1,8 @@
-//! A second importer, written by others: the `fmi` crate (rust-fmi) unzips the packed FMI 2.0
-//! FMU, parses its modelDescription.xml, loads its binary and steps it closed loop on the
-//! built-in plant. The torques equal `brace simulate`'s bit for bit, every control step, for
-//! every shipped scenario and method; the value references come from rust-fmi's own reading of
-//! the model description.
+//! A second importer, written by others: the `fmi` crate (rust-fmi) unzips the packed FMI 2.0 and
+//! FMI 3.0 FMUs, parses their modelDescription.xml, loads their binary and steps them closed loop
+//! on the built-in plant. The torques equal `brace simulate`'s bit for bit, every control step,
+//! for two scenarios (one with virtual joints) and every method; the value references come from
+//! rust-fmi's own reading of each model description.
 
 mod common;
 
@@ -21,12 +21,16 @@ use std::path::{Path, PathBuf};
 /// The scenarios: the Sawyer (no virtual joints) and the blasting arm with its virtual joints.
 const CASES: [(&str, f64); 2] = [("heavy-lift", 0.2), ("blasting-b", 0.2)];
 
-/// `brace fmu`'s layout (the staged files and `binaries/linux64/<id>.so`) zipped into `dir`.
-fn packed(scenario: &str, method: Method, dir: &Path) -> (PathBuf, brace_fmu_package::FmuContents) {
+/// `brace fmu`'s layout (the staged files and `binaries/<platform>/<id>.so`) zipped into `dir`,
+/// FMI 2.0 or (`fmi3`) FMI 3.0.
+fn packed(scenario: &str, method: Method, fmi3: bool, dir: &Path) -> (PathBuf, brace_fmu_package::FmuContents) {
     let contents = stage(&scenario_path(scenario), method).unwrap();
     let tree = dir.join("tree");
     write_unpacked(&contents, &tree).unwrap();
-    let binaries = tree.join("binaries/linux64");
+    if fmi3 {
+        std::fs::write(tree.join("modelDescription.xml"), &contents.model_description_3).unwrap();
+    }
+    let binaries = tree.join(if fmi3 { "binaries/x86_64-linux" } else { "binaries/linux64" });
     std::fs::create_dir_all(&binaries).unwrap();
     std::fs::copy(library_path(), binaries.join(format!("{}.so", contents.model_identifier))).unwrap();
     let fmu = dir.join(format!("{}.fmu", contents.model_identifier));
@@ -70,7 +74,7 @@ fn rust_fmi_steps_the_fmi2_fmu_as_brace_simulate_does() {
     for (name, duration) in CASES {
         for method in Method::ALL {
             let dir = brace_testkit::TempDir::new("rust-fmi");
-            let (fmu, contents) = packed(name, method, dir.path());
+            let (fmu, contents) = packed(name, method, false, dir.path());
             let import: Fmi2Import = fmi::import::from_path(&fmu).unwrap();
             let description = import.model_description();
             assert_eq!(description.fmi_version, "2.0");
@@ -126,6 +130,69 @@ fn rust_fmi_steps_the_fmi2_fmu_as_brace_simulate_does() {
                 inst.do_step(k as f64 * dt, dt, true).unwrap();
             }
             assert_eq!(records.len(), (duration * s.control_rate).round() as usize);
+            inst.terminate().unwrap();
+        }
+    }
+}
+
+#[test]
+fn rust_fmi_steps_the_fmi3_fmu_as_brace_simulate_does() {
+    use fmi::fmi3::import::Fmi3Import;
+    use fmi::fmi3::{CoSimulation as _, Common as _, Fmi3Model as _, GetSet as _};
+    use fmi::traits::FmiImport as _;
+    for (name, duration) in CASES {
+        for method in Method::ALL {
+            let dir = brace_testkit::TempDir::new("rust-fmi3");
+            let (fmu, contents) = packed(name, method, true, dir.path());
+            let import: Fmi3Import = fmi::import::from_path(&fmu).unwrap();
+            let description = import.model_description();
+            assert_eq!(description.fmi_version, "3.0");
+            assert_eq!(description.instantiation_token, contents.instantiation_token);
+            let vr = |variable: &str| {
+                description
+                    .model_variables
+                    .find_by_name(variable)
+                    .unwrap_or_else(|| panic!("rust-fmi reads no variable {variable}"))
+                    .value_reference()
+            };
+            let (q, qd, tau) = (vr("q"), vr("qd"), vr("tau"));
+            let mut s = contents.scenario.clone();
+            s.duration = duration;
+            s.record_rate = s.control_rate;
+            let physical: Vec<usize> = (0..s.model.nv()).filter(|&i| !s.model.joints[i].is_virtual).collect();
+            let mut inst = import.instantiate_cs("rust-fmi3", false, true, false, false, &[]).unwrap();
+            inst.enter_initialization_mode(None, 0.0, None).unwrap();
+            inst.exit_initialization_mode().unwrap();
+            let records = every_row(&s, method);
+            let n = s.model.nv();
+            let mut plant = Plant::new(&s.plant_model, &s.q0, &vec![0.0; n], s.plant_wrench, s.integrator, s.plant_rate)
+                .unwrap()
+                .with_actuation(s.plant_actuation)
+                .unwrap();
+            let dt = 1.0 / s.control_rate;
+            let mut torque = DVector::zeros(n);
+            let mut out = vec![0.0_f64; physical.len()];
+            for (k, record) in records.iter().enumerate() {
+                let mut x: Vec<f64> = physical.iter().map(|&i| plant.q[i]).collect();
+                x.extend(physical.iter().map(|&i| plant.qd[i]));
+                inst.set_float64(&[q, qd], &x).unwrap();
+                inst.get_float64(&[tau], &mut out).unwrap();
+                for (j, &i) in physical.iter().enumerate() {
+                    assert_eq!(
+                        out[j].to_bits(),
+                        record.outputs.tau[j].to_bits(),
+                        "{name} {method} step {k} joint {j}: rust-fmi {} simulate {}",
+                        out[j],
+                        record.outputs.tau[j]
+                    );
+                    torque[i] = out[j];
+                }
+                plant.advance(&s.plant_model, &torque, dt).unwrap();
+                let (mut event, mut terminate, mut early, mut last) = (true, true, true, f64::NAN);
+                inst.do_step(k as f64 * dt, dt, true, &mut event, &mut terminate, &mut early, &mut last).unwrap();
+                assert!(!event && !terminate && !early, "{name} {method} step {k}: the out-arguments");
+                assert_eq!(last, (k + 1) as f64 * dt, "{name} {method} step {k}: lastSuccessfulTime");
+            }
             inst.terminate().unwrap();
         }
     }
