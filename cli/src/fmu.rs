@@ -1,5 +1,5 @@
-//! `brace fmu SCENARIO -o FILE.fmu [--method M] [--lib PATH]`: packs the controller as an FMI 2.0
-//! Co-Simulation FMU, and writes the cross-check files `<M>_in.csv`, `<M>_ref.csv`, `<M>_ref.opt`
+//! `brace fmu SCENARIO -o FILE.fmu [--method M] [--lib PATH] [--fmi-version 2|3]`: packs the
+//! controller as an FMI 2.0 (default) or FMI 3.0 Co-Simulation FMU, and writes the cross-check files `<M>_in.csv`, `<M>_ref.csv`, `<M>_ref.opt`
 //! beside it.
 //!
 //! The FMU's shared library is the `brace-fmu-export` crate's cdylib (`libbrace_fmu.so`), found
@@ -34,6 +34,10 @@ pub struct FmuArgs {
     /// The FMU library (default: libbrace_fmu.so next to the brace binary).
     #[arg(long)]
     lib: Option<PathBuf>,
+    /// FMI version of the FMU: 2 (FMI 2.0, scalar variables) or 3 (FMI 3.0, arrays). The same
+    /// library serves both.
+    #[arg(long = "fmi-version", default_value = "2", value_parser = clap::builder::PossibleValuesParser::new(["2", "3"]))]
+    fmi_version: String,
 }
 
 fn find_library(lib: Option<&Path>) -> Result<PathBuf, String> {
@@ -89,7 +93,7 @@ impl<W: Write + std::io::Seek> std::io::Seek for FailOnce<W> {
 }
 
 /// Writes the FMU into `tmp` (the caller renames it).
-fn write_fmu(contents: &FmuContents, library: &[u8], tmp: &Path) -> Result<(), String> {
+fn write_fmu(contents: &FmuContents, library: &[u8], fmi3: bool, tmp: &Path) -> Result<(), String> {
     let result = (|| -> Result<(), Box<dyn std::error::Error>> {
         let file = std::fs::File::create(tmp)?;
         let mut zip = zip::ZipWriter::new(FailOnce { inner: std::io::BufWriter::new(file), failed: false });
@@ -99,8 +103,13 @@ fn write_fmu(contents: &FmuContents, library: &[u8], tmp: &Path) -> Result<(), S
             zip.write_all(bytes)?;
             Ok(())
         };
-        add("modelDescription.xml", contents.model_description.as_bytes())?;
-        add(&format!("binaries/linux64/{}.so", contents.model_identifier), library)?;
+        if fmi3 {
+            add("modelDescription.xml", contents.model_description_3.as_bytes())?;
+            add(&format!("binaries/x86_64-linux/{}.so", contents.model_identifier), library)?;
+        } else {
+            add("modelDescription.xml", contents.model_description.as_bytes())?;
+            add(&format!("binaries/linux64/{}.so", contents.model_identifier), library)?;
+        }
         for (name, bytes) in &contents.resources {
             add(&format!("resources/{name}"), bytes)?;
         }
@@ -250,15 +259,24 @@ fn pack(args: &FmuArgs) -> Result<String, String> {
         move |tmp: &Path| std::fs::write(tmp, &text).map_err(|e| e.to_string())
     };
     let (w_in, w_ref, w_opt) = (text_writer(&input), text_writer(&reference), text_writer(&options));
-    let w_fmu = |tmp: &Path| write_fmu(&contents, &library, tmp);
+    let fmi3 = args.fmi_version == "3";
+    let w_fmu = |tmp: &Path| write_fmu(&contents, &library, fmi3, tmp);
     write_all_or_nothing(&[(&args.output, &w_fmu), (&paths[0], &w_in), (&paths[1], &w_ref), (&paths[2], &w_opt)])?;
     let total = (contents.scenario.duration * contents.scenario.control_rate).round() as usize;
+    let (version, token, variables) = if fmi3 {
+        let runtime = brace_control::runtime::Runtime::new(
+            &contents.scenario.controller_setup(),
+            brace_control::runtime::RuntimeOptions::new(args.method),
+        )
+        .map_err(|e| e.to_string())?;
+        ("FMI 3.0, instantiationToken", &contents.instantiation_token, brace_fmu_package::fmi3::variables(runtime.variables()).len() + 1)
+    } else {
+        ("FMI 2.0, GUID", &contents.guid, contents.model_description.matches("<ScalarVariable").count())
+    };
     Ok(format!(
-        "{}: modelIdentifier {m}, GUID {}, method {}, {} variables; {m}_in.csv / {m}_ref.csv: {rows} of {total} control steps{}\n",
+        "{}: modelIdentifier {m}, {version} {token}, method {}, {variables} variables; {m}_in.csv / {m}_ref.csv: {rows} of {total} control steps{}\n",
         args.output.display(),
-        contents.guid,
         args.method,
-        contents.model_description.matches("<ScalarVariable").count(),
         if rows < total { " (a prefix: the cross-check rules allow 1 MB per file)" } else { "" }
     ))
 }
