@@ -18,12 +18,12 @@ for scenario in blasting-b blasting-a heavy-lift heavy-lift-payload heavy-lift-r
     echo
 done
 
-# The whole system: blasting-b through the FMU on MuJoCo and exudyn and through the Zenoh service
+# The whole system: blasting-b through the FMU (FMI 2.0; and FMI 3.0 on MuJoCo) on MuJoCo and exudyn and through the Zenoh service
 # (lock-step) on MuJoCo, against the built-in run, one table (py-harness, docs/harness.md).
 cargo build --release --locked --workspace
 python=$(./scripts/venv.sh)
 "$python" -m brace_harness compare robots/scenarios/blasting-b.toml --out out/harness/blasting-b \
-    --methods mke-damped,proposed --runs fmu:mujoco,fmu:exudyn,zenoh:mujoco --start-service --brace-bin "$target/release"
+    --methods mke-damped,proposed --runs fmu:mujoco,fmu3:mujoco,fmu:exudyn,zenoh:mujoco --start-service --brace-bin "$target/release"
 for scenario in heavy-lift-real heavy-lift-overload; do
     echo
     "$python" -m brace_harness compare "robots/scenarios/$scenario.toml" --out "out/harness/$scenario" \

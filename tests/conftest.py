@@ -5,8 +5,11 @@ from __future__ import annotations
 
 import os
 import socket
+import subprocess
+from dataclasses import dataclass
 from pathlib import Path
 
+import fmpy
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
@@ -38,3 +41,45 @@ def release_bin() -> Path:
     if not (path / "brace").exists():
         pytest.fail(f"{path / 'brace'} is missing: build with `cargo build --release --workspace` first")
     return path
+
+
+#: The scenarios the FMU tests pack (method proposed).
+SCENARIOS = ["heavy-lift", "blasting-a", "blasting-b"]
+
+
+@dataclass
+class Packed:
+    fmu: Path
+    identifier: str
+    unzipped: Path
+    model: fmpy.model_description.ModelDescription
+
+    @property
+    def vr(self) -> dict[str, int]:
+        return {v.name: v.valueReference for v in self.model.modelVariables}
+
+    def cross_check(self, suffix: str) -> Path:
+        return self.fmu.parent / f"{self.identifier}{suffix}"
+
+    def size(self, name: str) -> int:
+        """The number of elements of a variable (1 for a scalar; FMI 3.0 arrays have more)."""
+        v = next(v for v in self.model.modelVariables if v.name == name)
+        return int(v.dimensions[0].start) if v.dimensions else 1
+
+
+def pack(release_bin: Path, repo: Path, folder: Path, name: str, *extra: str) -> Packed:
+    """`brace fmu` of one shipped scenario (method proposed, `extra` arguments), unzipped."""
+    fmu = folder / f"{name}.fmu"
+    subprocess.run(
+        [str(release_bin / "brace"), "fmu", str(repo / "robots" / "scenarios" / f"{name}.toml"), "-o", str(fmu), *extra],
+        check=True, capture_output=True, text=True, timeout=300,
+    )
+    model = fmpy.read_model_description(str(fmu))
+    unzipped = Path(fmpy.extract(str(fmu), unzipdir=str(folder / "unzipped")))
+    return Packed(fmu, model.coSimulation.modelIdentifier, unzipped, model)
+
+
+@pytest.fixture(scope="session")
+def packed(release_bin: Path, repo: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Packed]:
+    """`brace fmu` of every scenario (method proposed), unzipped once."""
+    return {name: pack(release_bin, repo, tmp_path_factory.mktemp(name), name) for name in SCENARIOS}

@@ -77,10 +77,11 @@ def cases(repo: Path, release_bin: Path, tmp_path_factory: pytest.TempPathFactor
     out: dict[str, Any] = {}
     for name, seconds in RUN_SECONDS.items():
         path = shortened(repo, tmp, name, seconds)
-        fmu = tmp / f"{name}.fmu"
+        fmu, fmu3 = tmp / f"{name}.fmu", tmp / f"{name}-fmi3.fmu"
         subprocess.run([str(release_bin / "brace"), "fmu", str(path), "--output", str(fmu)], check=True, capture_output=True, timeout=300)
+        subprocess.run([str(release_bin / "brace"), "fmu", str(path), "--output", str(fmu3), "--fmi-version", "3"], check=True, capture_output=True, timeout=300)
         refs = {m: builtin(release_bin, path, m, tmp / f"{name}-{m}") for m in METHODS}
-        out[name] = {"path": path, "fmu": fmu, "refs": refs}
+        out[name] = {"path": path, "fmu": fmu, "fmu3": fmu3, "refs": refs}
     return out
 
 
@@ -103,6 +104,31 @@ def test_fmu_on_plant_matches_builtin(cases: dict[str, Any], release_bin: Path, 
         assert_matches_builtin(result, ref, series, f"{name} {method} fmu x {plant_kind}")
         if plant_kind == "mujoco":  # MuJoCo's Euler is the built-in plant's scheme: the same run
             assert abs(result.summary["mean_sum_abs_tau"] - ref["mean_sum_abs_tau"]) < 1e-9 * ref["mean_sum_abs_tau"]
+
+
+@pytest.mark.parametrize("name", list(RUN_SECONDS))
+def test_fmi3_fmu_on_mujoco_gives_the_fmi2_fmus_run(cases: dict[str, Any], release_bin: Path, tmp_path: Path, name: str) -> None:
+    """The FMI 3.0 FMU (arrays through FMU3Slave) closed on MuJoCo: the built-in run's figures, and
+    every recorded value of the FMI 2.0 FMU's run, bit for bit."""
+    from brace_harness.shells.fmu import FmuShell
+    from brace_harness.shells.fmu3 import Fmu3Shell
+
+    case = cases[name]
+    scenario = Scenario.load(case["path"])
+    plant, _ = make_plant("mujoco", scenario, release_bin / "brace", tmp_path, states=5)
+    for method in METHODS:
+        results = []
+        for shell_type, fmu in ((FmuShell, case["fmu"]), (Fmu3Shell, case["fmu3"])):
+            with shell_type(fmu, plant.robot, method, scenario.timing.control_rate, scenario.timing.duration) as shell:
+                results.append(run_coupled(scenario, plant, shell, method))
+        two, three = results
+        ref, series = case["refs"][method]
+        assert_matches_builtin(three, ref, series, f"{name} {method} fmu3 x mujoco")
+        timeless = [{k: v for k, v in r.summary.items() if k != "wall_time_s"} for r in (two, three)]
+        assert timeless[0] == timeless[1], f"{name} {method}"
+        assert two.recorder.layout.names == three.recorder.layout.names, f"{name} {method}: the output columns differ"
+        for what in ("q", "qd", "out"):
+            assert np.array_equal(getattr(two.recorder, what), getattr(three.recorder, what)), f"{name} {method}: recorded {what} differs"
 
 
 @pytest.mark.parametrize("plant_kind", ["mujoco", "exudyn"])

@@ -11,7 +11,6 @@ import math
 import struct
 import subprocess
 from ctypes import byref
-from dataclasses import dataclass
 from pathlib import Path
 
 import fmpy
@@ -22,40 +21,9 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.util import read_csv
 from fmpy.validation import validate_fmu
 
-SCENARIOS = ["heavy-lift", "blasting-a", "blasting-b"]
+from conftest import SCENARIOS, Packed
+
 TOLERANCE = 1e-9
-
-
-@dataclass
-class Packed:
-    fmu: Path
-    identifier: str
-    unzipped: Path
-    model: fmpy.model_description.ModelDescription
-
-    @property
-    def vr(self) -> dict[str, int]:
-        return {v.name: v.valueReference for v in self.model.modelVariables}
-
-    def cross_check(self, suffix: str) -> Path:
-        return self.fmu.parent / f"{self.identifier}{suffix}"
-
-
-@pytest.fixture(scope="session")
-def packed(release_bin: Path, repo: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Packed]:
-    """`brace fmu` of every scenario (method proposed), unzipped once."""
-    out: dict[str, Packed] = {}
-    for name in SCENARIOS:
-        folder = tmp_path_factory.mktemp(name)
-        fmu = folder / f"{name}.fmu"
-        subprocess.run(
-            [str(release_bin / "brace"), "fmu", str(repo / "robots" / "scenarios" / f"{name}.toml"), "-o", str(fmu)],
-            check=True, capture_output=True, text=True, timeout=300,
-        )
-        model = fmpy.read_model_description(str(fmu))
-        unzipped = Path(fmpy.extract(str(fmu), unzipdir=str(folder / "unzipped")))
-        out[name] = Packed(fmu, model.coSimulation.modelIdentifier, unzipped, model)
-    return out
 
 
 class Logged:

@@ -1,6 +1,6 @@
 """`python -m brace_harness`: the controller (FMU or Zenoh service) on a MuJoCo or exudyn plant.
 
-    run SCENARIO --via fmu|zenoh --plant mujoco|mujoco-real|exudyn --method M --out DIR
+    run SCENARIO --via fmu|fmu3|zenoh --plant mujoco|mujoco-real|exudyn --method M --out DIR
     compare SCENARIO --out DIR [--methods a,b] [--runs fmu:mujoco,fmu:exudyn,zenoh:mujoco]
 
 Plants: `mujoco` (the built-in plant's scheme, MuJoCo's Euler), `exudyn` (generalized-alpha) and
@@ -33,15 +33,15 @@ from .scenario import Scenario, ScenarioError
 from .shells.base import Shell, ShellError
 
 METHODS = ("mke", "mke-damped", "proposed", "proposed-descent")
-VIAS = ("fmu", "zenoh")
+VIAS = ("fmu", "fmu3", "zenoh")
 
 
-def pack_fmu(brace_bin: Path | None, scenario: Path, out: Path, method: str = "proposed") -> Path:
-    """`brace fmu SCENARIO --output FILE --method M`: the FMU of the scenario, packed into the
-    output folder (the FMU library is found next to `brace`)."""
+def pack_fmu(brace_bin: Path | None, scenario: Path, out: Path, method: str = "proposed", fmi_version: int = 2) -> Path:
+    """`brace fmu SCENARIO --output FILE --method M --fmi-version V`: the FMU of the scenario,
+    packed into the output folder (the FMU library is found next to `brace`)."""
     brace = find("brace", brace_bin)
     out.parent.mkdir(parents=True, exist_ok=True)
-    run_program([str(brace), "fmu", str(scenario), "--output", str(out), "--method", method], timeout=300)
+    run_program([str(brace), "fmu", str(scenario), "--output", str(out), "--method", method, "--fmi-version", str(fmi_version)], timeout=300)
     if not out.is_file():
         raise BinaryError(f"`brace fmu` wrote no {out}")
     return out
@@ -54,6 +54,11 @@ def open_shell(args: argparse.Namespace, via: str, scenario: Scenario, robot: Ph
 
         fmu = Path(args.fmu) if args.fmu else pack_fmu(args.brace_bin, scenario.file, out / f"{scenario.name}.fmu", method)
         return stack.enter_context(FmuShell(fmu, robot, method, scenario.timing.control_rate, duration))
+    if via == "fmu3":
+        from .shells.fmu3 import Fmu3Shell
+
+        fmu3 = Path(args.fmu3) if getattr(args, "fmu3", None) else pack_fmu(args.brace_bin, scenario.file, out / f"{scenario.name}-fmi3.fmu", method, 3)
+        return stack.enter_context(Fmu3Shell(fmu3, robot, method, scenario.timing.control_rate, duration))
     from .shells.zenoh_service import ZenohShell
 
     return stack.enter_context(
@@ -128,6 +133,8 @@ def cmd_compare(args: argparse.Namespace) -> None:
     with tempfile.TemporaryDirectory(prefix="brace-harness-") as work:
         if args.via_fmu_once and any(v == "fmu" for v, _ in runs) and not args.fmu:
             args.fmu = str(pack_fmu(args.brace_bin, scenario.file, out / f"{scenario.name}.fmu"))
+        if args.via_fmu_once and any(v == "fmu3" for v, _ in runs) and not getattr(args, "fmu3", None):
+            args.fmu3 = str(pack_fmu(args.brace_bin, scenario.file, out / f"{scenario.name}-fmi3.fmu", fmi_version=3))
         for method in methods:
             series = []
             base_dir = out / method / "builtin"
@@ -160,7 +167,8 @@ def cmd_compare(args: argparse.Namespace) -> None:
 
 
 LABELS = {"builtin": "built-in", "fmu:mujoco": "MuJoCo via FMU", "zenoh:mujoco": "MuJoCo via Zenoh", "fmu:exudyn": "exudyn via FMU", "zenoh:exudyn": "exudyn via Zenoh",
-          "fmu:mujoco-real": "MuJoCo real via FMU", "zenoh:mujoco-real": "MuJoCo real via Zenoh"}
+          "fmu:mujoco-real": "MuJoCo real via FMU", "zenoh:mujoco-real": "MuJoCo real via Zenoh",
+          "fmu3:mujoco": "MuJoCo via FMU 3.0", "fmu3:mujoco-real": "MuJoCo real via FMU 3.0", "fmu3:exudyn": "exudyn via FMU 3.0"}
 
 
 def pivot_table(comparison: dict[str, dict[str, Any]], runs: list[str]) -> str:
@@ -191,6 +199,7 @@ def parser() -> argparse.ArgumentParser:
         q.add_argument("scenario", help="scenario file (TOML), e.g. robots/scenarios/blasting-b.toml")
         q.add_argument("--out", required=True, help="output folder (created)")
         q.add_argument("--fmu", help="FMU file (default: pack one with `brace fmu` into the output folder)")
+        q.add_argument("--fmu3", help="FMI 3.0 FMU file for --via fmu3 (default: pack one with `brace fmu --fmi-version 3`)")
         q.add_argument("--connect", help="endpoint of a running brace-service, e.g. tcp/127.0.0.1:7447")
         q.add_argument("--start-service", action="store_true", help="start brace-service for the run and stop it afterwards")
         q.add_argument("--key-prefix", help="the service's key prefix (default brace/<scenario name>, what --start-service uses)")
