@@ -5,7 +5,10 @@ on)."""
 
 from __future__ import annotations
 
+import json
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import fmpy
@@ -249,3 +252,38 @@ def test_state_serialisation_round_trips_through_fmu3slave(packed3: dict[str, Pa
     for x in (s, fresh):
         x.terminate()
         x.freeInstance()
+
+
+def test_logging_categories_of_the_fmi3_face(packed3: dict[str, Packed]) -> None:
+    p = packed3["heavy-lift"]
+    log = Log()
+    s = slave3(p, log=log)
+    s.setDebugLogging(True, ["logCalls"])
+    s.enterInitializationMode(startTime=0.0)
+    assert log.messages[-1] == (0, "logCalls", "fmi3EnterInitializationMode (state instantiated)"), log.messages[-1]
+    refused(lambda: s.setDebugLogging(True, ["nonsense"]), log, "fmi3SetDebugLogging", "unknown category 'nonsense'", "logAll")
+    s.freeInstance()
+
+
+def harness_run(repo: Path, release_bin: Path, out: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "brace_harness", "run", "robots/scenarios/blasting-b.toml", "--plant", "mujoco", "--method", "proposed",
+         "--duration", "0.5", "--out", str(out), "--brace-bin", str(release_bin), "--no-plots", *args],
+        cwd=repo, capture_output=True, text=True, timeout=300, stdin=subprocess.DEVNULL,
+    )
+
+
+def test_harness_run_via_fmu3_gives_the_run_via_fmu(repo: Path, release_bin: Path, tmp_path: Path) -> None:
+    """`python -m brace_harness run ... --via fmu3` against `--via fmu`: the same recorded run,
+    byte for byte, and the same summary; a 2.0 FMU handed to --fmu3 is refused by name."""
+    for via in ("fmu", "fmu3"):
+        done = harness_run(repo, release_bin, tmp_path / via, "--via", via)
+        assert done.returncode == 0, done.stderr
+    assert (tmp_path / "fmu" / "timeseries.csv").read_bytes() == (tmp_path / "fmu3" / "timeseries.csv").read_bytes()
+    summaries = [json.loads((tmp_path / via / "summary.json").read_text()) for via in ("fmu", "fmu3")]
+    for s in summaries:
+        s.pop("wall_time_s", None)
+    assert summaries[0] == summaries[1]
+    two = next((tmp_path / "fmu").glob("*.fmu"))
+    done = harness_run(repo, release_bin, tmp_path / "wrong", "--via", "fmu3", "--fmu3", str(two))
+    assert done.returncode == 1 and "not an FMI 3.0 co-simulation FMU (fmiVersion 2.0)" in done.stderr, done.stderr
