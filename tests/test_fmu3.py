@@ -287,3 +287,38 @@ def test_harness_run_via_fmu3_gives_the_run_via_fmu(repo: Path, release_bin: Pat
     two = next((tmp_path / "fmu").glob("*.fmu"))
     done = harness_run(repo, release_bin, tmp_path / "wrong", "--via", "fmu3", "--fmu3", str(two))
     assert done.returncode == 1 and "not an FMI 3.0 co-simulation FMU (fmiVersion 2.0)" in done.stderr, done.stderr
+
+
+def test_each_face_serves_only_the_instances_it_made(packed3: dict[str, Packed], packed: dict[str, Packed]) -> None:
+    """The library exports both APIs: an FMI 3.0 instance given to an fmi2 call, or an FMI 2.0
+    instance to an fmi3 call, is refused (Error, a message saying which face made it), never
+    served, freed or crashed on."""
+    import ctypes
+
+    p3, p2 = packed3["heavy-lift"], packed["heavy-lift"]
+    log = Log()
+    s3 = initialised3(p3, log=log)
+    s2 = initialised(p2)
+    value = (ctypes.c_double * 1)()
+    vr = (ctypes.c_uint32 * 1)(0)
+    lib = ctypes.CDLL(str(p3.unzipped / "binaries" / "x86_64-linux" / f"{p3.identifier}.so"))
+    for name in ("fmi2GetReal", "fmi2SetReal"):
+        f = getattr(lib, name)
+        f.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint32), ctypes.c_size_t, ctypes.POINTER(ctypes.c_double)]
+        assert f(s3.component, vr, 1, value) == 3, name
+        assert "is a call of the FMI 2.0 API" in log.last() and "fmi3InstantiateCoSimulation" in log.last(), log.last()
+    lib.fmi2DoStep.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
+    assert lib.fmi2DoStep(s3.component, 0.0, 1e-3, 1) == 3
+    lib.fmi2FreeInstance.argtypes = [ctypes.c_void_p]
+    lib.fmi2FreeInstance(s3.component)  # refused: the instance lives on
+    assert s3.getFloat64([0], 1) == [0.0]
+    flags = [ctypes.c_bool() for _ in range(3)]
+    last = ctypes.c_double()
+    lib.fmi3DoStep.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_bool] + [ctypes.c_void_p] * 4
+    assert lib.fmi3DoStep(s2.component, 0.0, 1e-3, True, *[ctypes.byref(f) for f in flags], ctypes.byref(last)) == 3
+    lib.fmi3FreeInstance.argtypes = [ctypes.c_void_p]
+    lib.fmi3FreeInstance(s2.component)
+    s2.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)  # still served by its own face
+    for s in (s2, s3):
+        s.terminate()
+        s.freeInstance()

@@ -15,7 +15,7 @@
 
 use crate::ffi::Status;
 use crate::instance::{Api, Call, Instance, Kind, LogMessage3, Logger};
-use crate::{fmustate, guarded, instance_mut, slice, slice_mut, status_of, text};
+use crate::{fmustate, guarded, slice, slice_mut, status_of, text};
 use std::ffi::CString;
 use std::os::raw::{c_char, c_int, c_void};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -29,21 +29,9 @@ pub type Vr = u32;
 /// `fmi3String`.
 pub type Str = *const c_char;
 
-/// Runs `f` as [`guarded`] does, on an instance made through the 3.0 face only.
+/// Runs `f` as [`guarded`] does (which serves an instance of the face its call names only).
 fn guarded3(c: Instance3, function: &'static str, call: Option<Call>, f: impl FnOnce(&mut Instance) -> Status) -> c_int {
-    guarded(c, function, call, |inst| {
-        if inst.api != Api::Fmi3 {
-            return inst.fail(Status::Error, &format!("{function}: this instance was made by fmi2Instantiate: use the FMI 2.0 functions"));
-        }
-        f(inst)
-    })
-}
-
-/// Whether `c` is a live instance of the 3.0 face (for the calls that go on to the shared FMI 2.0
-/// entry points, whose messages the 3.0 face renames).
-fn is_fmi3(c: Instance3) -> bool {
-    // SAFETY: as every entry point: a pointer this FMU returned, checked by its tag.
-    unsafe { instance_mut(c) }.is_some_and(|inst| inst.api == Api::Fmi3)
+    guarded(c, function, call, f)
 }
 
 /// `const char* fmi3GetVersion(void)`.
@@ -158,23 +146,20 @@ pub extern "C" fn fmi3InstantiateScheduledExecution(
     std::ptr::null_mut()
 }
 
-/// `void fmi3FreeInstance(instance)`.
+/// `void fmi3FreeInstance(instance)`: an instance of the FMI 3.0 face only.
 #[no_mangle]
 pub unsafe extern "C" fn fmi3FreeInstance(c: Instance3) {
-    if is_fmi3(c) {
-        // SAFETY: the same instance type and ownership as the 2.0 face.
-        unsafe { crate::fmi2FreeInstance(c) }
+    // SAFETY: the same instance type and ownership as the 2.0 face.
+    if !unsafe { crate::free_instance(c, Api::Fmi3) } {
+        let _ = guarded3(c, "fmi3FreeInstance", None, |_| Status::Error);
     }
 }
 
 /// `fmi3Status fmi3SetDebugLogging(instance, loggingOn, nCategories, categories[])`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi3SetDebugLogging(c: Instance3, logging_on: bool, n: usize, categories: *const Str) -> c_int {
-    if !is_fmi3(c) {
-        return guarded3(c, "fmi3SetDebugLogging", None, |_| Status::Error);
-    }
-    // SAFETY: the shared entry point; fmi2Boolean is an int.
-    unsafe { crate::fmi2SetDebugLogging(c, logging_on as c_int, n, categories) }
+    // SAFETY: the shared body, same arguments.
+    unsafe { crate::set_debug_logging("fmi3SetDebugLogging", c, logging_on, n, categories) }
 }
 
 /// `fmi3Status fmi3EnterInitializationMode(instance, toleranceDefined, tolerance, startTime,
@@ -399,60 +384,42 @@ pub unsafe extern "C" fn fmi3DoStep(
 /// `fmi3Status fmi3GetFMUState(instance, fmi3FMUState* FMUState)`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi3GetFMUState(c: Instance3, state: *mut FmuState3) -> c_int {
-    if !is_fmi3(c) {
-        return guarded3(c, "fmi3GetFMUState", None, |_| Status::Error);
-    }
     // SAFETY: the shared entry point, same arguments.
-    unsafe { fmustate::fmi2GetFMUstate(c, state) }
+    unsafe { fmustate::get_state("fmi3GetFMUState", c, state) }
 }
 
 /// `fmi3Status fmi3SetFMUState(instance, FMUState)`.
 #[no_mangle]
 pub extern "C" fn fmi3SetFMUState(c: Instance3, state: FmuState3) -> c_int {
-    if !is_fmi3(c) {
-        return guarded3(c, "fmi3SetFMUState", None, |_| Status::Error);
-    }
-    fmustate::fmi2SetFMUstate(c, state)
+    fmustate::set_state("fmi3SetFMUState", c, state)
 }
 
 /// `fmi3Status fmi3FreeFMUState(instance, fmi3FMUState* FMUState)`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi3FreeFMUState(c: Instance3, state: *mut FmuState3) -> c_int {
-    if !is_fmi3(c) {
-        return guarded3(c, "fmi3FreeFMUState", None, |_| Status::Error);
-    }
     // SAFETY: the shared entry point, same arguments.
-    unsafe { fmustate::fmi2FreeFMUstate(c, state) }
+    unsafe { fmustate::free_state("fmi3FreeFMUState", c, state) }
 }
 
 /// `fmi3Status fmi3SerializedFMUStateSize(instance, FMUState, size_t* size)`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi3SerializedFMUStateSize(c: Instance3, state: FmuState3, size: *mut usize) -> c_int {
-    if !is_fmi3(c) {
-        return guarded3(c, "fmi3SerializedFMUStateSize", None, |_| Status::Error);
-    }
     // SAFETY: the shared entry point, same arguments.
-    unsafe { fmustate::fmi2SerializedFMUstateSize(c, state, size) }
+    unsafe { fmustate::serialized_size("fmi3SerializedFMUStateSize", c, state, size) }
 }
 
 /// `fmi3Status fmi3SerializeFMUState(instance, FMUState, fmi3Byte serializedState[], size)`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi3SerializeFMUState(c: Instance3, state: FmuState3, out: *mut u8, size: usize) -> c_int {
-    if !is_fmi3(c) {
-        return guarded3(c, "fmi3SerializeFMUState", None, |_| Status::Error);
-    }
     // SAFETY: the shared entry point; fmi3Byte and fmi2Byte are both one byte.
-    unsafe { fmustate::fmi2SerializeFMUstate(c, state, out as *mut crate::ffi::Byte, size) }
+    unsafe { fmustate::serialize("fmi3SerializeFMUState", c, state, out as *mut crate::ffi::Byte, size) }
 }
 
 /// `fmi3Status fmi3DeserializeFMUState(instance, const fmi3Byte serializedState[], size, fmi3FMUState* FMUState)`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi3DeserializeFMUState(c: Instance3, bytes: *const u8, size: usize, state: *mut FmuState3) -> c_int {
-    if !is_fmi3(c) {
-        return guarded3(c, "fmi3DeserializeFMUState", None, |_| Status::Error);
-    }
     // SAFETY: the shared entry point; fmi3Byte and fmi2Byte are both one byte.
-    unsafe { fmustate::fmi2DeSerializeFMUstate(c, bytes as *const crate::ffi::Byte, size, state) }
+    unsafe { fmustate::deserialize("fmi3DeserializeFMUState", c, bytes as *const crate::ffi::Byte, size, state) }
 }
 
 // ---------------------------------------------------------------------------------------------

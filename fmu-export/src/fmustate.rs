@@ -16,7 +16,13 @@ fn registered(inst: &Instance, state: FmuState) -> bool {
 /// `fmi2Status fmi2GetFMUstate(c, fmi2FMUstate* FMUstate)`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetFMUstate(c: Component, state: *mut FmuState) -> c_int {
-    guarded(c, "fmi2GetFMUstate", Some(Call::FmuState), |inst| {
+    // SAFETY: the same arguments.
+    unsafe { get_state("fmi2GetFMUstate", c, state) }
+}
+
+/// The body of `fmi2GetFMUstate`, under the name of the face that calls it.
+pub(crate) unsafe fn get_state(function: &'static str, c: Component, state: *mut FmuState) -> c_int {
+    guarded(c, function, Some(Call::FmuState), |inst| {
         if state.is_null() {
             return inst.fail(Status::Error, "fmi2GetFMUstate: FMUstate is a null pointer");
         }
@@ -39,7 +45,12 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: Component, state: *mut FmuState) -> 
 /// `fmi2Status fmi2SetFMUstate(c, fmi2FMUstate FMUstate)`.
 #[no_mangle]
 pub extern "C" fn fmi2SetFMUstate(c: Component, state: FmuState) -> c_int {
-    guarded(c, "fmi2SetFMUstate", Some(Call::FmuState), |inst| {
+    set_state("fmi2SetFMUstate", c, state)
+}
+
+/// The body of `fmi2SetFMUstate`, under the name of the face that calls it.
+pub(crate) fn set_state(function: &'static str, c: Component, state: FmuState) -> c_int {
+    guarded(c, function, Some(Call::FmuState), |inst| {
         if !registered(inst, state) {
             return inst.fail(Status::Error, "fmi2SetFMUstate: FMUstate is null or not a state of this instance (made by fmi2GetFMUstate or fmi2DeSerializeFMUstate, not yet freed)");
         }
@@ -52,7 +63,13 @@ pub extern "C" fn fmi2SetFMUstate(c: Component, state: FmuState) -> c_int {
 /// `fmi2Status fmi2FreeFMUstate(c, fmi2FMUstate* FMUstate)`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut FmuState) -> c_int {
-    guarded(c, "fmi2FreeFMUstate", Some(Call::FmuState), |inst| {
+    // SAFETY: the same arguments.
+    unsafe { free_state("fmi2FreeFMUstate", c, state) }
+}
+
+/// The body of `fmi2FreeFMUstate`, under the name of the face that calls it.
+pub(crate) unsafe fn free_state(function: &'static str, c: Component, state: *mut FmuState) -> c_int {
+    guarded(c, function, Some(Call::FmuState), |inst| {
         if state.is_null() {
             return Status::Ok;
         }
@@ -75,7 +92,13 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut FmuState) ->
 /// `fmi2Status fmi2SerializedFMUstateSize(c, FMUstate, size_t* size)`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: Component, state: FmuState, size: *mut usize) -> c_int {
-    guarded(c, "fmi2SerializedFMUstateSize", Some(Call::FmuState), |inst| {
+    // SAFETY: the same arguments.
+    unsafe { serialized_size("fmi2SerializedFMUstateSize", c, state, size) }
+}
+
+/// The body of `fmi2SerializedFMUstateSize`, under the name of the face that calls it.
+pub(crate) unsafe fn serialized_size(function: &'static str, c: Component, state: FmuState, size: *mut usize) -> c_int {
+    guarded(c, function, Some(Call::FmuState), |inst| {
         if !registered(inst, state) || size.is_null() {
             return inst
                 .fail(Status::Error, "fmi2SerializedFMUstateSize: FMUstate is not a state of this instance, or size is a null pointer");
@@ -89,7 +112,13 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: Component, state: FmuStat
 /// `fmi2Status fmi2SerializeFMUstate(c, FMUstate, fmi2Byte serializedState[], size_t size)`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SerializeFMUstate(c: Component, state: FmuState, out: *mut ffi::Byte, size: usize) -> c_int {
-    guarded(c, "fmi2SerializeFMUstate", Some(Call::FmuState), |inst| {
+    // SAFETY: the same arguments.
+    unsafe { serialize("fmi2SerializeFMUstate", c, state, out, size) }
+}
+
+/// The body of `fmi2SerializeFMUstate`, under the name of the face that calls it.
+pub(crate) unsafe fn serialize(function: &'static str, c: Component, state: FmuState, out: *mut ffi::Byte, size: usize) -> c_int {
+    guarded(c, function, Some(Call::FmuState), |inst| {
         if !registered(inst, state) {
             return inst.fail(Status::Error, "fmi2SerializeFMUstate: FMUstate is not a state of this instance");
         }
@@ -113,7 +142,19 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(c: Component, state: FmuState, ou
 /// `fmi2Status fmi2DeSerializeFMUstate(c, const fmi2Byte serializedState[], size_t size, fmi2FMUstate* FMUstate)`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2DeSerializeFMUstate(c: Component, bytes: *const ffi::Byte, size: usize, state: *mut FmuState) -> c_int {
-    guarded(c, "fmi2DeSerializeFMUstate", Some(Call::FmuState), |inst| {
+    // SAFETY: the same arguments.
+    unsafe { deserialize("fmi2DeSerializeFMUstate", c, bytes, size, state) }
+}
+
+/// The body of `fmi2DeSerializeFMUstate`, under the name of the face that calls it.
+pub(crate) unsafe fn deserialize(
+    function: &'static str,
+    c: Component,
+    bytes: *const ffi::Byte,
+    size: usize,
+    state: *mut FmuState,
+) -> c_int {
+    guarded(c, function, Some(Call::FmuState), |inst| {
         if state.is_null() || (bytes.is_null() && size > 0) {
             return inst.fail(Status::Error, "fmi2DeSerializeFMUstate: serializedState or FMUstate is a null pointer");
         }

@@ -193,7 +193,7 @@ const FMI3_NAMES: &[(&str, &str)] = &[
     ("fmi2DeSerializeFMUstate", "fmi3DeserializeFMUState"),
     ("FMUstate", "FMUState"),
     ("fmi2", "fmi3"),
-    ("state stepComplete", "state stepMode"),
+    ("stepComplete", "stepMode"),
 ];
 
 /// `message` in the words of `api`.
@@ -701,7 +701,8 @@ impl Instance {
     /// `fmi2DoStep`.
     pub fn do_step(&mut self, t: f64, h: f64) -> Status {
         if !(t.is_finite() && h.is_finite() && h > 0.0) {
-            return self.fail(Status::Error, &format!("fmi2DoStep: currentCommunicationPoint = {t}, communicationStepSize = {h}: the step must be finite and > 0; the instance is unchanged"));
+            use brace_control::limits::num;
+            return self.fail(Status::Error, &format!("fmi2DoStep: currentCommunicationPoint = {}, communicationStepSize = {}: the point must be finite and the step finite and > 0; the instance is unchanged", num(t), num(h)));
         }
         // Where the master's point should be: its previous point plus its previous step, as it
         // computes them (`t += h` rounds at |t|); within a few ulp of that and a millionth of h.

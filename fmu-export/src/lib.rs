@@ -20,7 +20,7 @@ pub mod saved;
 pub mod uri;
 
 use ffi::{Boolean, CallbackFunctions, Component, FmiString, Integer, Real, Status, StatusKind, ValueReference};
-use instance::{Call, Instance, Kind, SavedState, MAGIC, MAX_CATEGORIES, MAX_VALUE_REFERENCES};
+use instance::{Api, Call, Instance, Kind, SavedState, MAGIC, MAX_CATEGORIES, MAX_VALUE_REFERENCES};
 use std::ffi::{CStr, CString};
 use std::os::raw::{c_char, c_int};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -45,6 +45,11 @@ pub(crate) fn guarded(c: Component, function: &'static str, call: Option<Call>, 
     let result = catch_unwind(AssertUnwindSafe(|| {
         // SAFETY: ptr is the live instance checked above; nothing else borrows it during the call.
         let inst = unsafe { &mut *ptr };
+        // Each face serves the instances it made: the call's name says which face it is.
+        let face = if function.starts_with("fmi3") { Api::Fmi3 } else { Api::Fmi2 };
+        if inst.api != face {
+            return inst.fail(Status::Error, &cross_face(function, inst.api));
+        }
         if let Some(call) = call {
             if let Err(s) = inst.check(call, function) {
                 return s;
@@ -63,6 +68,20 @@ pub(crate) fn guarded(c: Component, function: &'static str, call: Option<Call>, 
                 inst.log(Status::Fatal, &format!("{function}: internal error (panic); the instance is now fatal"))
             }));
             Status::Fatal as c_int
+        }
+    }
+}
+
+/// Why a call of one face is refused on an instance of the other, in words that survive the 3.0
+/// face's renaming of FMI 2.0 names.
+fn cross_face(function: &str, made_by: Api) -> String {
+    match made_by {
+        Api::Fmi3 => format!(
+            "{} is a call of the FMI 2.0 API, and this instance was made by fmi3InstantiateCoSimulation: use the FMI 3.0 calls",
+            function.trim_start_matches("fmi2")
+        ),
+        Api::Fmi2 => {
+            format!("{function}: this instance was made by the FMI 2.0 instantiation call: use the FMI 2.0 calls; nothing was done")
         }
     }
 }
@@ -186,12 +205,22 @@ pub unsafe extern "C" fn fmi2Instantiate(
     result.unwrap_or(std::ptr::null_mut())
 }
 
-/// `void fmi2FreeInstance(fmi2Component c)`.
+/// `void fmi2FreeInstance(fmi2Component c)`: an instance of the FMI 2.0 face only.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeInstance(c: Component) {
     // SAFETY: see instance_mut.
-    if unsafe { instance_mut(c) }.is_none() {
+    if unsafe { free_instance(c, Api::Fmi2) } {
         return;
+    }
+    // An instance of the other face (or none): refused, logged when it is one.
+    let _ = guarded(c, "fmi2FreeInstance", None, |_| Status::Error);
+}
+
+/// Frees `c` if it is a live instance made by the face `api`; whether it did.
+pub(crate) unsafe fn free_instance(c: Component, api: Api) -> bool {
+    // SAFETY: see instance_mut.
+    if unsafe { instance_mut(c) }.is_none_or(|inst| inst.api != api) {
+        return false;
     }
     let _ = catch_unwind(AssertUnwindSafe(|| {
         // SAFETY: a live instance made by Box::into_raw in fmi2Instantiate.
@@ -202,12 +231,25 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: Component) {
             drop(unsafe { Box::from_raw(s as *mut SavedState) });
         }
     }));
+    true
 }
 
 /// `fmi2Status fmi2SetDebugLogging(c, loggingOn, nCategories, categories[])`.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetDebugLogging(c: Component, logging_on: Boolean, n: usize, categories: *const FmiString) -> c_int {
-    guarded(c, "fmi2SetDebugLogging", Some(Call::SetDebugLogging), |inst| {
+    // SAFETY: the same arguments.
+    unsafe { set_debug_logging("fmi2SetDebugLogging", c, logging_on != 0, n, categories) }
+}
+
+/// The body of `fmi2SetDebugLogging`, under the name of the face that calls it.
+pub(crate) unsafe fn set_debug_logging(
+    function: &'static str,
+    c: Component,
+    logging_on: bool,
+    n: usize,
+    categories: *const FmiString,
+) -> c_int {
+    guarded(c, function, Some(Call::SetDebugLogging), |inst| {
         if n > MAX_CATEGORIES {
             return inst.fail(Status::Error, &format!("fmi2SetDebugLogging: {n} categories, at most {MAX_CATEGORIES}"));
         }
@@ -224,7 +266,7 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(c: Component, logging_on: Boolean, 
                 None => return inst.fail(Status::Error, &format!("fmi2SetDebugLogging: categories[{i}] is a null pointer")),
             }
         }
-        inst.set_debug_logging(logging_on != 0, &names)
+        inst.set_debug_logging(logging_on, &names)
     })
 }
 

@@ -118,7 +118,15 @@ pub fn variables(table: &VariableTable) -> Vec<Variable3> {
         });
     }
     for x in &mut out {
-        let one = x.declaration.description.replace("{joint}", "each joint").replace("{axis}", "each axis");
+        // "of joint {joint}" reads "of each joint"; "as q_virtual.{joint}" names the array.
+        let one = x
+            .declaration
+            .description
+            .replace("joint {joint}", "each joint")
+            .replace(".{joint}", "")
+            .replace("{joint}", "each joint")
+            .replace("axis {axis}", "each axis")
+            .replace("{axis}", "each axis");
         x.description = if x.array { format!("{one} [{}]", x.elements.join(", ")) } else { one };
     }
     out
