@@ -292,33 +292,51 @@ def test_harness_run_via_fmu3_gives_the_run_via_fmu(repo: Path, release_bin: Pat
 def test_each_face_serves_only_the_instances_it_made(packed3: dict[str, Packed], packed: dict[str, Packed]) -> None:
     """The library exports both APIs: an FMI 3.0 instance given to an fmi2 call, or an FMI 2.0
     instance to an fmi3 call, is refused (Error, a message saying which face made it), never
-    served, freed or crashed on."""
+    served, freed or crashed on. Both instances come from one loaded copy of the library (an
+    instance of another loaded FMU is no pointer this one returned)."""
     import ctypes
 
     p3, p2 = packed3["heavy-lift"], packed["heavy-lift"]
     log = Log()
     s3 = initialised3(p3, log=log)
-    s2 = initialised(p2)
+    # The library s3 runs on (the same file: one loaded copy), with function objects of our own.
+    lib = ctypes.CDLL(str(p3.unzipped / "binaries" / "x86_64-linux" / f"{p3.identifier}.so"))
     value = (ctypes.c_double * 1)()
     vr = (ctypes.c_uint32 * 1)(0)
-    lib = ctypes.CDLL(str(p3.unzipped / "binaries" / "x86_64-linux" / f"{p3.identifier}.so"))
     for name in ("fmi2GetReal", "fmi2SetReal"):
         f = getattr(lib, name)
         f.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint32), ctypes.c_size_t, ctypes.POINTER(ctypes.c_double)]
+        f.restype = ctypes.c_int
         assert f(s3.component, vr, 1, value) == 3, name
         assert "is a call of the FMI 2.0 API" in log.last() and "fmi3InstantiateCoSimulation" in log.last(), log.last()
     lib.fmi2DoStep.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
+    lib.fmi2DoStep.restype = ctypes.c_int
     assert lib.fmi2DoStep(s3.component, 0.0, 1e-3, 1) == 3
     lib.fmi2FreeInstance.argtypes = [ctypes.c_void_p]
     lib.fmi2FreeInstance(s3.component)  # refused: the instance lives on
     assert s3.getFloat64([0], 1) == [0.0]
+    # An FMI 2.0 instance of the same loaded library (no logger: nothing to call back).
+    class Callbacks(ctypes.Structure):
+        _fields_ = [("logger", ctypes.c_void_p), ("allocate", ctypes.c_void_p), ("free", ctypes.c_void_p),
+                    ("step_finished", ctypes.c_void_p), ("env", ctypes.c_void_p)]
+
+    callbacks = Callbacks()
+    lib.fmi2Instantiate.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p, ctypes.POINTER(Callbacks), ctypes.c_int, ctypes.c_int]
+    lib.fmi2Instantiate.restype = ctypes.c_void_p
+    c2 = lib.fmi2Instantiate(b"two", 1, p2.model.guid.encode(), (p3.unzipped / "resources").as_uri().encode(), ctypes.byref(callbacks), 0, 0)
+    assert c2, "fmi2Instantiate on the 3.0 FMU's resources"
     flags = [ctypes.c_bool() for _ in range(3)]
     last = ctypes.c_double()
     lib.fmi3DoStep.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_bool] + [ctypes.c_void_p] * 4
-    assert lib.fmi3DoStep(s2.component, 0.0, 1e-3, True, *[ctypes.byref(f) for f in flags], ctypes.byref(last)) == 3
+    lib.fmi3DoStep.restype = ctypes.c_int
+    assert lib.fmi3DoStep(c2, 0.0, 1e-3, True, *[ctypes.addressof(f) for f in flags], ctypes.addressof(last)) == 3
     lib.fmi3FreeInstance.argtypes = [ctypes.c_void_p]
-    lib.fmi3FreeInstance(s2.component)
-    s2.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)  # still served by its own face
-    for s in (s2, s3):
-        s.terminate()
-        s.freeInstance()
+    lib.fmi3FreeInstance(c2)  # refused: the instance lives on
+    for name in ("fmi2SetupExperiment",):
+        f = getattr(lib, name)
+        f.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_double, ctypes.c_double, ctypes.c_int, ctypes.c_double]
+        f.restype = ctypes.c_int
+        assert f(c2, 0, 0.0, 0.0, 0, 0.0) == 0, "still served by its own face"
+    lib.fmi2FreeInstance(c2)
+    s3.terminate()
+    s3.freeInstance()
