@@ -20,7 +20,7 @@ import zenoh.ext as zext
 from brace_harness.robot import PhysicalRobot
 from brace_harness.scenario import Scenario
 from brace_harness.shells.base import ShellError
-from brace_harness.shells.zenoh_service import ZenohShell, client_config
+from brace_harness.shells.zenoh_service import PUBSUB_WATCHDOG_MS, ZenohShell, client_config
 from service_proc import running_service
 from test_couplings import shortened
 
@@ -57,7 +57,9 @@ def test_forged_commands_and_statuses_from_another_session_are_ignored(repo: Pat
     path = shortened(repo, tmp_path, "blasting-b", 2.0)
     scenario = Scenario.load(path)
     robot = PhysicalRobot.from_urdf(scenario.robot, scenario.base, scenario.task_frame)
-    args = ["--scenario", str(path), "--method", "proposed", "--robot-id", "arm6"]
+    # The watchdog the harness gives a service it starts for lock-step over pub/sub: a loaded
+    # machine may pause the plant longer than the default 100 ms, which is not the forgery's doing.
+    args = ["--scenario", str(path), "--method", "proposed", "--robot-id", "arm6", "--watchdog-ms", str(PUBSUB_WATCHDOG_MS)]
     prefix = "brace/arm6"
     template: dict[str, bytes] = {}
     forged = {"commands": 0, "replies": 0}
