@@ -3,7 +3,9 @@
 //! The Brace controller as a Zenoh service: a robot, a simulator or a test rig publishes joint
 //! states under `brace/<robot>/state` and gets one torque command per state on
 //! `brace/<robot>/command`, or asks `brace/<robot>/step` in lock step. The protocol is in
-//! docs/protocol.md. The crate is a thin shell over the controller runtime of `brace-control`.
+//! docs/protocol.md. With `--protocol ros2` a controller is instead a ROS 2 node on rmw_zenoh:
+//! `sensor_msgs/msg/JointState` in, `std_msgs/msg/Float64MultiArray` out (docs/ros2.md). The crate
+//! is a thin shell over the controller runtime of `brace-control`.
 
 #![warn(missing_docs)]
 
@@ -13,6 +15,7 @@ pub mod docs;
 pub mod engine;
 pub mod error;
 pub mod keys;
+pub mod ros2;
 pub mod service;
 pub mod settings;
 pub mod status;

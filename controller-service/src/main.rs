@@ -7,8 +7,9 @@
 
 use brace_control::controllers::Method;
 use brace_service::keys::check_prefix;
+use brace_service::ros2::{self, Ros2Settings};
 use brace_service::service::{ControllerService, StartError};
-use brace_service::settings::{check_robot_id, ControllerSettings, ServiceSettings, SettingsError, Watchdog};
+use brace_service::settings::{check_robot_id, ControllerSettings, Protocol, ServiceSettings, SettingsError, Watchdog};
 use brace_service::zconf;
 use clap::{CommandFactory, Parser};
 use std::path::PathBuf;
@@ -40,10 +41,32 @@ struct Cli {
     /// Limit each torque's rate of change (N m/s per joint; 1000 is libfranka's cap).
     #[arg(long, conflicts_with = "config", value_parser = torque_rate)]
     torque_rate_limit: Option<f64>,
+    /// native: brace/<robot>/state in, .../command out; ros2: a ROS 2 node on rmw_zenoh
+    /// (sensor_msgs/JointState in, std_msgs/Float64MultiArray out; docs/ros2.md).
+    #[arg(long, conflicts_with = "config", value_enum, default_value_t = Protocol::Native)]
+    protocol: Protocol,
+    /// ROS 2 domain id, the first chunk of every ROS key (default: ROS_DOMAIN_ID, else 0).
+    #[arg(long, conflicts_with = "config", value_parser = clap::value_parser!(u32).range(0..=ros2::names::MAX_DOMAIN_ID as i64))]
+    ros_domain_id: Option<u32>,
+    /// ROS 2 node name [default: brace_controller].
+    #[arg(long, conflicts_with = "config")]
+    node_name: Option<String>,
+    /// ROS 2 namespace, e.g. /robot1 [default: none].
+    #[arg(long, conflicts_with = "config")]
+    ros_namespace: Option<String>,
+    /// Topic of sensor_msgs/msg/JointState in; relative names are under the namespace
+    /// [default: /joint_states].
+    #[arg(long, conflicts_with = "config")]
+    joint_states_topic: Option<String>,
+    /// Topic of std_msgs/msg/Float64MultiArray out: the torques in chain order
+    /// [default: /effort_controller/commands].
+    #[arg(long, conflicts_with = "config")]
+    commands_topic: Option<String>,
     /// Service config file (TOML) with several controllers.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Listen endpoint(s), replacing the config's (default tcp/127.0.0.1:7447).
+    /// Listen endpoint(s), replacing the config's (default tcp/127.0.0.1:7447; with --protocol
+    /// ros2 none: the service connects to the router at tcp/127.0.0.1:7447).
     #[arg(long)]
     listen: Vec<String>,
     /// Zenoh config (json5), applied key by key on top of the embedded loopback-only default.
@@ -106,6 +129,22 @@ fn settings(cli: &Cli) -> Result<ServiceSettings, Error> {
             c.watchdog = Watchdog { timeout_ms: cli.watchdog_ms, ..Watchdog::default() };
             c.saturate_effort = cli.saturate_effort;
             c.torque_rate_limit = cli.torque_rate_limit;
+            if cli.protocol == Protocol::Ros2 {
+                let domain_id = match cli.ros_domain_id {
+                    Some(d) => d,
+                    None => ros2::domain_from_env().map_err(Error::Check)?,
+                };
+                let d = Ros2Settings::default();
+                c.ros2 = Some(Ros2Settings {
+                    domain_id,
+                    node_name: cli.node_name.clone().unwrap_or(d.node_name),
+                    namespace: cli.ros_namespace.clone().unwrap_or(d.namespace),
+                    joint_states_topic: cli.joint_states_topic.clone().unwrap_or(d.joint_states_topic),
+                    commands_topic: cli.commands_topic.clone().unwrap_or(d.commands_topic),
+                });
+            } else if let Some(option) = ros_options_given(cli) {
+                Cli::command().error(clap::error::ErrorKind::ArgumentConflict, format!("{option} needs --protocol ros2")).exit()
+            }
             ServiceSettings { controllers: vec![c], zenoh_config: None, listen: Vec::new() }
         }
     };
@@ -117,6 +156,19 @@ fn settings(cli: &Cli) -> Result<ServiceSettings, Error> {
     }
     settings.check().map_err(Error::Check)?;
     Ok(settings)
+}
+
+/// A ROS 2 option given without `--protocol ros2` (a usage error, not silently ignored).
+fn ros_options_given(cli: &Cli) -> Option<&'static str> {
+    [
+        (cli.ros_domain_id.is_some(), "--ros-domain-id"),
+        (cli.node_name.is_some(), "--node-name"),
+        (cli.ros_namespace.is_some(), "--ros-namespace"),
+        (cli.joint_states_topic.is_some(), "--joint-states-topic"),
+        (cli.commands_topic.is_some(), "--commands-topic"),
+    ]
+    .into_iter()
+    .find_map(|(given, name)| given.then_some(name))
 }
 
 /// SIGINT and SIGTERM handlers, installed before anything is served: a signal that comes as soon
@@ -154,8 +206,9 @@ impl Signals {
 fn serve(cli: &Cli) -> Result<(), Error> {
     let signals = Signals::install()?;
     let settings = settings(cli)?;
-    let config = zconf::service(settings.zenoh_config.as_deref(), &settings.listen)?;
+    let config = zconf::service(settings.zenoh_config.as_deref(), &settings.listen, settings.any_ros2())?;
     let endpoints = zconf::listen_endpoints(&config);
+    let connect = zconf::connect_endpoints(&config);
     let session = zenoh::open(config).wait().map_err(Error::Session)?;
     let mut services = Vec::new();
     for c in &settings.controllers {
@@ -163,12 +216,14 @@ fn serve(cli: &Cli) -> Result<(), Error> {
     }
     let list = |f: &dyn Fn(&ControllerService) -> String| services.iter().map(f).collect::<Vec<_>>().join(",");
     println!(
-        "serving robots={} prefixes={} methods={} endpoints={} session={}",
+        "serving robots={} prefixes={} methods={} endpoints={} session={} protocols={} connect={}",
         list(&|s| s.settings.robot_id.clone()),
         list(&|s| s.keys.prefix.clone()),
         list(&|s| s.settings.method.name().to_string()),
         endpoints.join(","),
-        session.zid()
+        session.zid(),
+        list(&|s| format!("{:?}", s.settings.protocol()).to_lowercase()),
+        connect.join(",")
     );
     use std::io::Write;
     let _ = std::io::stdout().flush();

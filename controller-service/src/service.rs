@@ -10,12 +10,22 @@
 //! commands are published with priority `RealTime`, `express` (no batching) and congestion control
 //! `Drop`: a control loop wants the freshest command, never a queue of old ones. Status uses
 //! priority `Data` and `Drop`.
+//!
+//! A ROS 2 controller (`settings.ros2`) takes `sensor_msgs/msg/JointState` on its joint-state
+//! topic instead of `state`, and publishes `std_msgs/msg/Float64MultiArray` on its command topic
+//! instead of `command`, with rmw_zenoh's attachment, and declares the liveliness tokens of its
+//! node, subscription and publisher (docs/ros2.md). Everything else (`step`, `config`, `reset`,
+//! `reference`, `wrench`, `status`, `alive`, the watchdog) is the same.
 
 use crate::codec::{attachment, config_change, FieldError, Format, JointState, ReferenceMsg, WrenchMsg};
 use crate::engine::runtime::{Causality, RuntimeOptions, Variability, VariableType};
 use crate::engine::{Engine, EngineError};
 pub use crate::error::StartError;
 use crate::keys::Keys;
+use crate::ros2::cdr::{encode_commands, JointStatePicker};
+use crate::ros2::graph::{self, Entity, NodeTokens};
+use crate::ros2::names::{FLOAT64_MULTI_ARRAY, JOINT_STATE};
+use crate::ros2::Ros2Wire;
 use crate::settings::ControllerSettings;
 use crate::status::{now_ns, Counters, LastError, LatencyRing, LatencyStats, State, Status};
 use brace_control::scenario::{ControllerSetup, Scenario};
@@ -45,11 +55,33 @@ enum TimerMsg {
 
 enum Event {
     State(Sample, Instant),
+    RosState(Sample, Instant),
     Step(Query, Instant),
     Config(Query),
     Reset(Query),
     Reference(Sample),
     Wrench(Sample),
+}
+
+/// Node and entity ids of this process's ROS 2 nodes: rmw_zenoh numbers them per session from 0;
+/// one counter for the process keeps them unique in each of its sessions.
+static NEXT_ROS_ID: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// The ROS 2 path of a controller: its names, its JointState reader, its publisher's GID and
+/// sequence number.
+struct RosPath {
+    wire: Ros2Wire,
+    picker: JointStatePicker,
+    gid: [u8; 16],
+    /// The next command's sequence number (rmw_zenoh's start at 1).
+    next_seq: i64,
+}
+
+/// How a state's answer is encoded.
+#[derive(Clone, Copy)]
+enum Answer {
+    Native(Format),
+    Ros2,
 }
 
 /// A running controller. Dropping it without [`ControllerService::stop`] also stops it.
@@ -58,6 +90,10 @@ pub struct ControllerService {
     pub settings: ControllerSettings,
     /// Its keys.
     pub keys: Keys,
+    /// Its ROS 2 names and keys (a ROS 2 controller).
+    pub ros2: Option<Ros2Wire>,
+    /// Its ROS 2 liveliness tokens' keys: node, subscription, publisher (a ROS 2 controller).
+    pub ros2_tokens: Option<NodeTokens>,
     tx: std::sync::mpsc::Sender<TimerMsg>,
     thread: Option<JoinHandle<()>>,
     _subscribers: Vec<Subscriber<()>>,
@@ -106,8 +142,25 @@ impl ControllerService {
         let engine = Engine::new(&setup, options).map_err(|message| StartError::Controller { robot: robot(), message })?;
         let keys = Keys::new(&settings.key_prefix);
         let zerr = |what: &'static str, source: zenoh::Error| StartError::Declare { robot: robot(), what, source };
+        let wire = match &settings.ros2 {
+            Some(r) => Some(r.resolve().map_err(|message| StartError::Controller { robot: robot(), message })?),
+            None => None,
+        };
+        let ros_tokens = wire.as_ref().map(|w| {
+            let id = NEXT_ROS_ID.fetch_add(3, std::sync::atomic::Ordering::Relaxed);
+            NodeTokens::new(
+                w.settings.domain_id,
+                &session.zid().to_string(),
+                id,
+                &w.namespace,
+                &w.settings.node_name,
+                Entity { topic: &w.joint_states, ty: &JOINT_STATE },
+                Entity { topic: &w.commands, ty: &FLOAT64_MULTI_ARRAY },
+            )
+        });
+        let command_key = wire.as_ref().map_or_else(|| keys.command.clone(), |w| w.commands_key.clone());
         let command = session
-            .declare_publisher(keys.command.clone())
+            .declare_publisher(command_key)
             .congestion_control(CongestionControl::Drop)
             .priority(Priority::RealTime)
             .express(true)
@@ -119,7 +172,23 @@ impl ControllerService {
             .priority(Priority::Data)
             .wait()
             .map_err(|e| zerr("the status publisher", e))?;
-        let token = session.liveliness().declare_token(keys.alive.clone()).wait().map_err(|e| zerr("the liveliness token", e))?;
+        let mut tokens =
+            vec![session.liveliness().declare_token(keys.alive.clone()).wait().map_err(|e| zerr("the liveliness token", e))?];
+        if let Some(t) = &ros_tokens {
+            for (key, what) in [
+                (&t.node, "the ROS 2 node token"),
+                (&t.subscription, "the ROS 2 subscription token"),
+                (&t.publisher, "the ROS 2 publisher token"),
+            ] {
+                tokens.push(session.liveliness().declare_token(key.clone()).wait().map_err(|e| zerr(what, e))?);
+            }
+        }
+        let ros = match (&wire, &ros_tokens) {
+            (Some(w), Some(t)) => {
+                Some(RosPath { wire: w.clone(), picker: JointStatePicker::new(engine.joints()), gid: t.publisher_gid, next_seq: 1 })
+            }
+            _ => None,
+        };
         let (tx, rx) = std::sync::mpsc::channel::<TimerMsg>();
         let worker = Arc::new(Mutex::new(Worker {
             timer: tx.clone(),
@@ -147,7 +216,8 @@ impl ControllerService {
             engine,
             state: JointState::default(),
             command,
-            token: Some(token),
+            ros,
+            tokens,
             buf: Vec::with_capacity(1024),
             latencies: LatencyRing::new(),
             steps: LatencyRing::new(),
@@ -186,8 +256,12 @@ impl ControllerService {
         let sub = |key: &String, what: &'static str, wrap: fn(Sample, Instant) -> Event| {
             session.declare_subscriber(key.clone()).callback(on_sample(wrap)).wait().map_err(|e| zerr(what, e))
         };
+        let states = match &wire {
+            Some(w) => sub(&w.joint_states_any, "the JointState subscriber", Event::RosState)?,
+            None => sub(&keys.state, "the state subscriber", Event::State)?,
+        };
         let subscribers = vec![
-            sub(&keys.state, "the state subscriber", Event::State)?,
+            states,
             sub(&keys.reference, "the reference subscriber", |s, _| Event::Reference(s))?,
             sub(&keys.wrench, "the wrench subscriber", |s, _| Event::Wrench(s))?,
         ];
@@ -204,7 +278,16 @@ impl ControllerService {
             .name(format!("brace-{}", settings.robot_id))
             .spawn(move || run_timer(&timer, &status, rx))
             .map_err(|source| StartError::Thread { robot: robot(), source })?;
-        Ok(ControllerService { settings, keys, tx, thread: Some(thread), _subscribers: subscribers, _queryables: queryables })
+        Ok(ControllerService {
+            settings,
+            keys,
+            ros2: wire,
+            ros2_tokens: ros_tokens,
+            tx,
+            thread: Some(thread),
+            _subscribers: subscribers,
+            _queryables: queryables,
+        })
     }
 
     /// Publishes status `stopped`, drops the liveliness token, undeclares everything, joins the worker.
@@ -259,11 +342,11 @@ fn run_timer(worker: &Mutex<Worker>, status_pub: &Publisher<'static>, stop: std:
             }
         }
     }
-    let (last, token) = lock(worker).finish();
+    let (last, tokens) = lock(worker).finish();
     last.publish(status_pub);
-    if let Some(token) = token {
+    for token in tokens {
         if let Err(e) = token.undeclare().wait() {
-            tracing::warn!("cannot undeclare the liveliness token: {e}");
+            tracing::warn!("cannot undeclare a liveliness token: {e}");
         }
     }
 }
@@ -303,7 +386,10 @@ struct Worker {
     engine: Engine,
     state: JointState,
     command: Publisher<'static>,
-    token: Option<LivelinessToken>,
+    /// The ROS 2 path (a ROS 2 controller).
+    ros: Option<RosPath>,
+    /// `alive`, and a ROS 2 controller's node, subscription and publisher tokens.
+    tokens: Vec<LivelinessToken>,
     status: Status,
     buf: Vec<u8>,
     latencies: LatencyRing,
@@ -383,17 +469,18 @@ impl Worker {
         }
     }
 
-    /// Status `stopped` (to publish) and the token (to drop); later callbacks do nothing.
-    fn finish(&mut self) -> (StatusOut, Option<LivelinessToken>) {
+    /// Status `stopped` (to publish) and the tokens (to drop); later callbacks do nothing.
+    fn finish(&mut self) -> (StatusOut, Vec<LivelinessToken>) {
         self.status.state = State::Stopped;
         self.stopped = true;
         tracing::info!(robot = %self.settings.robot_id, "stopped");
-        (self.take_status(), self.token.take())
+        (self.take_status(), std::mem::take(&mut self.tokens))
     }
 
     fn handle(&mut self, event: Event) {
         match event {
             Event::State(sample, at) => self.on_state(&sample, at),
+            Event::RosState(sample, at) => self.on_ros_state(&sample, at),
             Event::Step(query, at) => self.on_step(&query, at),
             Event::Config(query) => self.on_config(&query),
             Event::Reset(query) => self.on_reset(&query),
@@ -426,11 +513,14 @@ impl Worker {
     }
 
     /// The answer to `self.state`, encoded into `self.buf`.
-    fn answer(&mut self, format: Format, resume: bool) -> Result<(), EngineError> {
+    fn answer(&mut self, how: Answer, resume: bool) -> Result<(), EngineError> {
         let started = Instant::now();
         let command = self.engine.accept(&self.state, resume)?;
         self.steps.push(started.elapsed().as_nanos() as u64);
-        command.encode_into(format, &mut self.buf);
+        match how {
+            Answer::Native(format) => command.encode_into(format, &mut self.buf),
+            Answer::Ros2 => encode_commands(&command.outputs.tau, &mut self.buf),
+        }
         self.status.last_seq = Some(self.state.seq);
         self.status.last_stamp_ns = Some(self.state.stamp_ns);
         self.status.trajectory_time_s = self.engine.last_time();
@@ -450,7 +540,7 @@ impl Worker {
             Err(_) => Format::of(Some(sample.encoding())).ok().and_then(|f| JointState::seq_of(f, &sample.payload().to_bytes())),
         };
         let resume = self.status.state == State::Stale;
-        let result = result.and_then(|format| self.answer(format, resume).map(|_| format));
+        let result = result.and_then(|format| self.answer(Answer::Native(format), resume).map(|_| format));
         match result {
             Ok(format) => {
                 let payload = self.take_buf();
@@ -463,10 +553,49 @@ impl Worker {
                 if let Err(e) = put {
                     tracing::warn!("cannot publish a command: {e}");
                 }
-                self.status.counters.commands_sent += 1;
-                self.latencies.push(at.elapsed().as_nanos() as u64);
-                self.last_state_at = Some(Instant::now());
-                self.pubsub_armed = true;
+                self.commanded(at);
+            }
+            Err(e) => {
+                self.status.counters.states_rejected += 1;
+                self.refuse("state", e.field(), &e.to_string(), seq);
+            }
+        }
+    }
+
+    /// After a command is published for a pub/sub state: counters, latency, the watchdog.
+    fn commanded(&mut self, at: Instant) {
+        self.status.counters.commands_sent += 1;
+        self.latencies.push(at.elapsed().as_nanos() as u64);
+        self.last_state_at = Some(Instant::now());
+        self.pubsub_armed = true;
+    }
+
+    /// A `sensor_msgs/msg/JointState` sample (a ROS 2 controller): the key's type and hash, the
+    /// attachment (its sequence number is the state's seq), the CDR payload whatever the sample's
+    /// encoding says; the answer is one Float64MultiArray with rmw_zenoh's attachment.
+    fn on_ros_state(&mut self, sample: &Sample, at: Instant) {
+        self.status.counters.states_received += 1;
+        let Some(ros) = self.ros.as_mut() else { return };
+        let mut seq = None;
+        let state = &mut self.state;
+        let decoded = (|| {
+            ros.wire.check_state_key(sample.key_expr().as_str())?;
+            let attachment = graph::read_attachment(sample.attachment().map(|a| a.to_bytes()).as_deref())?;
+            seq = Some(attachment.seq as u64);
+            ros.picker.decode_into(&sample.payload().to_bytes(), attachment.seq as u64, state)
+        })();
+        let resume = self.status.state == State::Stale;
+        let result = decoded.map_err(EngineError::from).and_then(|_| self.answer(Answer::Ros2, resume));
+        match result {
+            Ok(()) => {
+                let payload = self.take_buf();
+                let ros = self.ros.as_mut().expect("a ROS 2 controller");
+                let attachment = graph::attachment(ros.next_seq, now_ns(), &ros.gid);
+                ros.next_seq += 1;
+                if let Err(e) = self.command.put(payload).attachment(&attachment[..]).wait() {
+                    tracing::warn!("cannot publish a command: {e}");
+                }
+                self.commanded(at);
             }
             Err(e) => {
                 self.status.counters.states_rejected += 1;
@@ -487,7 +616,7 @@ impl Worker {
             (Err(_), Some(p)) => Format::of(Some(&encoding)).ok().and_then(|f| JointState::seq_of(f, &p.to_bytes())),
             (Err(_), None) => None,
         };
-        let result = result.and_then(|format| self.answer(format, false).map(|_| format));
+        let result = result.and_then(|format| self.answer(Answer::Native(format), false).map(|_| format));
         match result {
             Ok(format) => {
                 let payload = self.take_buf();
@@ -537,6 +666,12 @@ impl Worker {
             "tunables": tunables,
             "variables": variables,
             "command": crate::command::layout_json(),
+            "protocol": if self.ros.is_some() { "ros2" } else { "native" },
+            "ros2": self.ros.as_ref().map(|r| {
+                let mut j = r.wire.json();
+                j["commands"]["joints"] = json!(self.engine.joints());
+                j
+            }),
             "time_ns": now_ns(),
         })
     }

@@ -16,9 +16,14 @@
 //! overrides = { "kp.x" = 300.0 }        # parameters by variable-table name
 //! watchdog = { timeout_ms = 100, status_period_ms = 1000 }
 //! safety = { saturate_effort = true, torque_rate_limit = 1000.0 }   # off when absent
+//! protocol = "native"                   # or "ros2": a ROS 2 node on rmw_zenoh (docs/ros2.md)
+//! # With protocol = "ros2" (each key optional; domain_id defaults to ROS_DOMAIN_ID, else 0):
+//! ros2 = { domain_id = 0, node_name = "brace_controller", namespace = "",
+//!          joint_states_topic = "/joint_states", commands_topic = "/effort_controller/commands" }
 //! ```
 
 use crate::keys::check_prefix;
+use crate::ros2::Ros2Settings;
 use brace_control::controllers::Method;
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -88,6 +93,48 @@ struct ControllerFile {
     watchdog: Watchdog,
     #[serde(default)]
     safety: SafetyFile,
+    #[serde(default)]
+    protocol: Protocol,
+    ros2: Option<Ros2File>,
+}
+
+/// How a controller takes states and gives commands.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Protocol {
+    /// `brace/<robot>/state` in, `.../command` out (JSON or zenoh-ext; docs/protocol.md).
+    #[default]
+    Native,
+    /// A ROS 2 node on rmw_zenoh: JointState in, Float64MultiArray out (docs/ros2.md).
+    Ros2,
+}
+
+/// The `ros2` table of a controller: as [`Ros2Settings`], every key optional.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Ros2File {
+    domain_id: Option<u32>,
+    node_name: Option<String>,
+    namespace: Option<String>,
+    joint_states_topic: Option<String>,
+    commands_topic: Option<String>,
+}
+
+impl Ros2File {
+    fn settings(self) -> Result<Ros2Settings, String> {
+        let d = Ros2Settings::default();
+        let domain_id = match self.domain_id {
+            Some(id) => id,
+            None => crate::ros2::domain_from_env()?,
+        };
+        Ok(Ros2Settings {
+            domain_id,
+            node_name: self.node_name.unwrap_or(d.node_name),
+            namespace: self.namespace.unwrap_or(d.namespace),
+            joint_states_topic: self.joint_states_topic.unwrap_or(d.joint_states_topic),
+            commands_topic: self.commands_topic.unwrap_or(d.commands_topic),
+        })
+    }
 }
 
 #[derive(Clone, Debug, Default, Deserialize)]
@@ -130,6 +177,9 @@ pub struct ControllerSettings {
     pub saturate_effort: bool,
     /// Safety layer of the runtime: torque-rate limit (N m/s per joint).
     pub torque_rate_limit: Option<f64>,
+    /// `Some`: the controller is a ROS 2 node (JointState in, Float64MultiArray out) instead of
+    /// the native `state`/`command` keys.
+    pub ros2: Option<Ros2Settings>,
 }
 
 /// Everything the service runs.
@@ -181,12 +231,27 @@ impl ControllerSettings {
             watchdog: Watchdog::default(),
             saturate_effort: false,
             torque_rate_limit: None,
+            ros2: None,
+        }
+    }
+
+    /// Its protocol.
+    pub fn protocol(&self) -> Protocol {
+        if self.ros2.is_some() {
+            Protocol::Ros2
+        } else {
+            Protocol::Native
         }
     }
 }
 
 impl ServiceSettings {
-    /// Checks ids, prefixes (distinct, no wildcards) and timings.
+    /// Whether any controller is a ROS 2 node (the session then connects to a router by default).
+    pub fn any_ros2(&self) -> bool {
+        self.controllers.iter().any(|c| c.ros2.is_some())
+    }
+
+    /// Checks ids, prefixes (distinct, no wildcards), timings and ROS 2 names.
     pub fn check(&self) -> Result<(), String> {
         if self.controllers.is_empty() {
             return Err("no controller configured".into());
@@ -204,9 +269,25 @@ impl ServiceSettings {
                     return Err(at(format!("safety.torque_rate_limit: {r}; expected a positive number (N m/s)")));
                 }
             }
+            let wire = c.ros2.as_ref().map(|r| r.resolve()).transpose().map_err(at)?;
             for other in &self.controllers[..i] {
                 if other.robot_id == c.robot_id {
                     return Err(at("robot_id is used twice".into()));
+                }
+                if let (Some(w), Some(o)) = (&wire, other.ros2.as_ref().and_then(|r| r.resolve().ok())) {
+                    // Two controllers may read one /joint_states (each picks its joints), but a
+                    // node name and a command topic belong to one.
+                    if w.settings.domain_id == o.settings.domain_id {
+                        if (&w.namespace, &w.settings.node_name) == (&o.namespace, &o.settings.node_name) {
+                            return Err(at(format!(
+                                "ros2 node {}/{} is also robot {}'s",
+                                w.namespace, w.settings.node_name, other.robot_id
+                            )));
+                        }
+                        if w.commands == o.commands {
+                            return Err(at(format!("ros2 command topic {} is also robot {}'s", w.commands, other.robot_id)));
+                        }
+                    }
                 }
                 let (a, b) = (format!("{}/", other.key_prefix), format!("{}/", c.key_prefix));
                 if a.starts_with(&b) || b.starts_with(&a) {
@@ -242,6 +323,13 @@ impl ServiceSettings {
             s.watchdog = c.watchdog;
             s.saturate_effort = c.safety.saturate_effort;
             s.torque_rate_limit = c.safety.torque_rate_limit;
+            s.ros2 = match (c.protocol, c.ros2) {
+                (Protocol::Ros2, ros2) => Some(ros2.unwrap_or_default().settings().map_err(|e| at(format!("controller[{i}].ros2: {e}")))?),
+                (Protocol::Native, None) => None,
+                (Protocol::Native, Some(_)) => {
+                    return Err(at(format!("controller[{i}]: a ros2 table is given but protocol is native (add protocol = \"ros2\")")))
+                }
+            };
             controllers.push(s);
         }
         let settings = ServiceSettings { controllers, zenoh_config: file.zenoh_config.map(|p| dir.join(p)), listen: file.listen };
@@ -289,5 +377,27 @@ mod tests {
         let twice = format!("{}\n{}", one(""), one("").replace("robot_id = \"a\"", "robot_id = \"b\"\nkey_prefix = \"brace/a\""));
         assert!(err(&twice).contains("overlaps"), "{}", err(&twice));
         assert!(err("listen = []").contains("controller"));
+
+        // ROS 2 controllers: defaults, names checked, node names and command topics unique.
+        let ros = |robot: &str, extra: &str| {
+            format!("[[controller]]\nrobot_id = \"{robot}\"\nscenario = \"s.toml\"\nmethod = \"mke\"\nprotocol = \"ros2\"\n{extra}\n")
+        };
+        let s = ServiceSettings::parse(&ros("a", "ros2 = { domain_id = 4 }"), Path::new("c.toml")).unwrap();
+        let r = s.controllers[0].ros2.clone().unwrap();
+        assert_eq!((r.domain_id, r.node_name.as_str(), r.commands_topic.as_str()), (4, "brace_controller", "/effort_controller/commands"));
+        assert!(s.any_ros2());
+        assert!(err(&ros("a", "ros2 = { node_name = \"a-b\" }")).contains("ros2.node_name"));
+        assert!(err(&ros("a", "ros2 = { colour = 1 }")).contains("colour"));
+        assert!(err(&one("ros2 = { domain_id = 1 }")).contains("protocol is native"));
+        let two = format!(
+            "{}{}",
+            ros("a", "ros2 = { domain_id = 1, commands_topic = \"/a/commands\" }"),
+            ros("b", "key_prefix = \"brace/b\"\nros2 = { domain_id = 1, commands_topic = \"/b/commands\" }")
+        );
+        assert!(err(&two).contains("node"), "{}", err(&two));
+        let two = two.replace("commands_topic = \"/b/commands\"", "node_name = \"b\", commands_topic = \"/a/commands\"");
+        assert!(err(&two).contains("command topic"), "{}", err(&two));
+        let two = two.replacen("/a/commands", "/x/commands", 1);
+        ServiceSettings::parse(&two, Path::new("c.toml")).unwrap();
     }
 }

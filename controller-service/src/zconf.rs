@@ -5,6 +5,10 @@
 //! multicast scouting and gossip off: nothing leaves the machine unless a config says so. A user's
 //! file overrides it key by key (every leaf it sets replaces the default's; what it does not set
 //! stays loopback-only), so a file that only switches on access control keeps the safe endpoints.
+//!
+//! A service with a ROS 2 controller starts from [`ROS2_CONFIG`] instead: as an rmw_zenoh node
+//! does, it connects to a Zenoh router at `tcp/127.0.0.1:7447` (rmw_zenohd's port) and listens
+//! nowhere; the rest as the default.
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -28,6 +32,29 @@ pub const DEFAULT_CONFIG: &str = r#"{
     // (100 by default) for its accept timeout (10 s by default): 150 idle connections locked every
     // new session out for 11 s. Room for 1024 pending, each given 2 s to complete its handshake
     // (ours take milliseconds on a LAN).
+    unicast: { accept_timeout: 2000, accept_pending: 1024 },
+  },
+}"#;
+
+/// The router a ROS 2 service connects to by default.
+pub const ROS2_ROUTER: &str = "tcp/127.0.0.1:7447";
+
+/// The embedded default of a service with a ROS 2 controller (json5): the default's limits, but
+/// connecting to the router instead of listening. The router may come later or go and come back:
+/// `open` does not wait for it (`timeout_ms: 0`, no exit on failure), and the session retries
+/// every 250 ms up to every second, so a restarted router is found again within about a second.
+pub const ROS2_CONFIG: &str = r#"{
+  mode: "peer",
+  listen: { endpoints: [] },
+  connect: {
+    endpoints: ["tcp/127.0.0.1:7447"],
+    timeout_ms: 0,
+    exit_on_failure: false,
+    retry: { period_init_ms: 250, period_max_ms: 1000, period_increase_factor: 2 },
+  },
+  scouting: { multicast: { enabled: false }, gossip: { enabled: false } },
+  transport: {
+    link: { rx: { max_message_size: 262144 } },
     unicast: { accept_timeout: 2000, accept_pending: 1024 },
   },
 }"#;
@@ -75,10 +102,11 @@ pub fn overlay(config: &mut Config, text: &str, origin: &str) -> Result<(), Conf
     Ok(())
 }
 
-/// The service's configuration: the embedded default, then `file` (json5) if given, then `listen`
-/// endpoints if given.
-pub fn service(file: Option<&Path>, listen: &[String]) -> Result<Config, ConfigError> {
-    let mut config = Config::from_json5(DEFAULT_CONFIG).map_err(|e| ConfigError::Invalid(format!("embedded default config: {e}")))?;
+/// The service's configuration: the embedded default ([`ROS2_CONFIG`] when `ros2`), then `file`
+/// (json5) if given, then `listen` endpoints if given.
+pub fn service(file: Option<&Path>, listen: &[String], ros2: bool) -> Result<Config, ConfigError> {
+    let base = if ros2 { ROS2_CONFIG } else { DEFAULT_CONFIG };
+    let mut config = Config::from_json5(base).map_err(|e| ConfigError::Invalid(format!("embedded default config: {e}")))?;
     if let Some(path) = file {
         let text = brace_control::limits::read_text_bounded(path, brace_control::limits::MAX_CONFIG_BYTES, "Zenoh config")
             .map_err(|e| ConfigError::Read { file: path.to_path_buf(), source: e.into() })?;
@@ -93,8 +121,17 @@ pub fn service(file: Option<&Path>, listen: &[String]) -> Result<Config, ConfigE
 
 /// The endpoints `config` listens on (for the `serving` line).
 pub fn listen_endpoints(config: &Config) -> Vec<String> {
+    endpoints(config, "listen/endpoints")
+}
+
+/// The endpoints `config` connects to (for the `serving` line).
+pub fn connect_endpoints(config: &Config) -> Vec<String> {
+    endpoints(config, "connect/endpoints")
+}
+
+fn endpoints(config: &Config, key: &str) -> Vec<String> {
     config
-        .get_json("listen/endpoints")
+        .get_json(key)
         .ok()
         .and_then(|s| serde_json::from_str::<Value>(&s).ok())
         .map(|v| {
@@ -127,11 +164,18 @@ mod tests {
 
     #[test]
     fn default_is_loopback_only_and_a_file_overrides_leaf_by_leaf() {
-        let c = service(None, &[]).unwrap();
+        let c = service(None, &[], false).unwrap();
         assert_eq!(listen_endpoints(&c), vec![DEFAULT_LISTEN.to_string()]);
+        assert!(connect_endpoints(&c).is_empty());
+        let r = service(None, &[], true).unwrap();
+        assert!(listen_endpoints(&r).is_empty());
+        assert_eq!(connect_endpoints(&r), vec![ROS2_ROUTER.to_string()]);
+        assert_eq!(r.get_json("scouting/gossip/enabled").unwrap(), "false");
+        let r = service(None, &["tcp/127.0.0.1:9998".into()], true).unwrap();
+        assert_eq!((listen_endpoints(&r), connect_endpoints(&r)), (vec!["tcp/127.0.0.1:9998".to_string()], vec![ROS2_ROUTER.to_string()]));
         assert_eq!(c.get_json("scouting/multicast/enabled").unwrap(), "false");
         assert_eq!(c.get_json("scouting/gossip/enabled").unwrap(), "false");
-        let mut c = service(None, &["tcp/127.0.0.1:9999".into()]).unwrap();
+        let mut c = service(None, &["tcp/127.0.0.1:9999".into()], false).unwrap();
         assert_eq!(listen_endpoints(&c), vec!["tcp/127.0.0.1:9999".to_string()]);
         overlay(&mut c, "{ scouting: { gossip: { enabled: true } }, mode: 'router' }", "test").unwrap();
         assert_eq!(c.get_json("scouting/gossip/enabled").unwrap(), "true");

@@ -96,3 +96,48 @@ fn decode_accept_encode_allocates_nothing() {
         assert_eq!(count, 0, "{name} {method}: {count} allocations in the 5 steps after the failed ones");
     }
 }
+
+/// The ROS 2 path: a JointState (a superset of the arm's joints, in another order) read by the
+/// picker, the engine's answer, the Float64MultiArray encoded into a reused buffer.
+#[test]
+fn ros2_decode_accept_encode_allocates_nothing() {
+    use brace_service::ros2::cdr::{encode_commands, JointStatePicker, RosJointState};
+    let scenario = Scenario::load(common::scenario("heavy-lift")).unwrap();
+    let mut engine = Engine::new(&scenario.controller_setup(), RuntimeOptions::new(Method::ProposedDescent)).unwrap();
+    let m = &scenario.model;
+    let physical: Vec<usize> = (0..m.nv()).filter(|&i| !m.joints[i].is_virtual).collect();
+    let mut names: Vec<String> = physical.iter().rev().map(|&i| m.joints[i].name.clone()).collect();
+    names.insert(2, "gripper".into());
+    let wire: Vec<Vec<u8>> = (0..50)
+        .map(|k: i64| {
+            let mut position: Vec<f64> = physical.iter().rev().map(|&i| scenario.q0[i] + 1e-3 * k as f64).collect();
+            position.insert(2, 0.0);
+            RosJointState {
+                stamp: (1, (k * 1_000_000) as u32),
+                frame_id: String::new(),
+                name: names.clone(),
+                position,
+                velocity: vec![0.01; names.len()],
+                effort: vec![],
+            }
+            .encode()
+        })
+        .collect();
+    let mut picker = JointStatePicker::new(engine.joints());
+    let mut state = JointState::default();
+    let mut out = Vec::new();
+    let mut step = |k: usize, state: &mut JointState, out: &mut Vec<u8>| {
+        picker.decode_into(&wire[k], k as u64 + 1, state).unwrap();
+        encode_commands(&engine.accept(state, false).unwrap().outputs.tau, out);
+    };
+    for k in 0..5 {
+        step(k, &mut state, &mut out);
+    }
+    let count = brace_testkit::allocations_during(|| {
+        for k in 5..50 {
+            step(k, &mut state, &mut out);
+        }
+    });
+    assert_eq!(count, 0, "{count} allocations in 45 ROS 2 steps");
+    assert_eq!(out.len(), 4 + 32 + 8 * physical.len());
+}

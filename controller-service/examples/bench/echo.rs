@@ -86,7 +86,7 @@ pub fn declare_echo(session: &Session, prefix: &str, reply_bytes: usize) -> Resu
 
 /// Opens a session as the service does: its embedded default, then the file, then `listen`.
 fn open(zenoh_config: Option<&std::path::Path>, listen: &[String]) -> Result<Session, String> {
-    let config = zconf::service(zenoh_config, listen).map_err(|e| with_causes(&e))?;
+    let config = zconf::service(zenoh_config, listen, false).map_err(|e| with_causes(&e))?;
     zenoh::open(config).wait().map_err(|e| format!("cannot open the Zenoh session: {e}"))
 }
 
