@@ -42,12 +42,13 @@ cargo test --workspace --locked
 # The benchmarks must keep compiling (they are run by hand: cargo bench -p brace-control).
 cargo build --locked --benches -p brace-control
 
-# Release: the binaries the Python tests use, then the tests too slow in a debug build: the case
+# Release: the binaries the Python tests use (the `router` example is the Zenoh router of the ROS 2
+# tests), then the tests too slow in a debug build: the case
 # studies end to end, the FMU through its C ABI over whole runs of every scenario and method, the
 # service's lock-step test over the whole case studies (the debug run above covers 2 s of each).
 # All in one --workspace invocation, so that features unify as in the build and nothing (zenoh,
 # nalgebra) is compiled twice in release.
-cargo build --release --locked --workspace --lib --bins --example bench
+cargo build --release --locked --workspace --lib --bins --example bench --example router
 cargo test --release --locked --workspace --test case_studies --test c_abi --test lockstep
 # A short run of the service's latency benchmark (figures printed, nothing asserted; 60 s runs by
 # hand: cargo run --release -p brace-service --example bench -- --duration 60).

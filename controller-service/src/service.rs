@@ -670,6 +670,8 @@ impl Worker {
             "ros2": self.ros.as_ref().map(|r| {
                 let mut j = r.wire.json();
                 j["commands"]["joints"] = json!(self.engine.joints());
+                // The GID in every command's attachment: a plant can take commands from this publisher only.
+                j["commands"]["publisher_gid"] = json!(r.gid.iter().map(|b| format!("{b:02x}")).collect::<String>());
                 j
             }),
             "time_ns": now_ns(),

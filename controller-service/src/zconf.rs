@@ -41,14 +41,14 @@ pub const ROS2_ROUTER: &str = "tcp/127.0.0.1:7447";
 
 /// The embedded default of a service with a ROS 2 controller (json5): the default's limits, but
 /// connecting to the router instead of listening. The router may come later or go and come back:
-/// `open` does not wait for it (`timeout_ms: 0`, no exit on failure), and the session retries
-/// every 250 ms up to every second, so a restarted router is found again within about a second.
+/// `open` does not wait for it (no timeout and no exit on failure: Zenoh then connects in the
+/// background), retrying every 250 ms, backing off to every second.
 pub const ROS2_CONFIG: &str = r#"{
   mode: "peer",
   listen: { endpoints: [] },
   connect: {
     endpoints: ["tcp/127.0.0.1:7447"],
-    timeout_ms: 0,
+    timeout_ms: -1,
     exit_on_failure: false,
     retry: { period_init_ms: 250, period_max_ms: 1000, period_increase_factor: 2 },
   },

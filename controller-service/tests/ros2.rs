@@ -168,6 +168,8 @@ fn ros2_mode_through_a_router_equals_the_engine_and_refuses_bad_messages_by_name
     for t in [&node.node, &node.subscription, &node.publisher] {
         assert!(tokens.contains(t), "token {t} not among {tokens:?}");
     }
+    let gid: String = node.publisher_gid.iter().map(|b| format!("{b:02x}")).collect();
+    assert_eq!(r["commands"]["publisher_gid"], gid.as_str());
     assert!(node.node.starts_with(&format!("@ros2_lv/0/{zid}/0/0/NN/%/%/brace_controller")));
 
     let commands = ros.declare_subscriber(commands_key.clone()).wait().unwrap();
@@ -283,11 +285,11 @@ fn ros2_watchdog_goes_stale_and_resumes_and_options_name_what_is_wrong() {
     wait_ready(&ros, PREFIX);
     let arm = arm();
     let n = arm.joints.len();
+    let sent = Instant::now();
     put_state(&publisher, broadcast(&arm, 0, &arm.q0, &vec![0.0; n]).encode(), 1, None);
     assert!(next(&commands, Duration::from_secs(10)).is_some());
-    let last = Instant::now();
     let st = wait_status(&status, Duration::from_secs(5), |v| v["state"] == "stale");
-    assert!(last.elapsed() >= Duration::from_millis(100), "stale only after the watchdog period");
+    assert!(sent.elapsed() >= Duration::from_millis(100), "stale only after the watchdog period");
     assert_eq!(st["counters"]["commands_sent"], 1, "nothing published while stale");
     assert!(next(&commands, Duration::from_millis(100)).is_none());
     put_state(&publisher, broadcast(&arm, 1000, &arm.q0, &vec![0.0; n]).encode(), 2, None);

@@ -81,6 +81,27 @@ class OutputLayout:
         self.saturated = optional("saturated")
         self.rate_limited = optional("rate_limited")
 
+    @classmethod
+    def torques_only(cls, joints: list[str], virtual_joints: list[str]) -> OutputLayout:
+        """The layout of a shell whose commands carry the torques and nothing else (ROS 2: a
+        Float64MultiArray): the outputs are `tau.<joint>`; every other quantity is absent (None),
+        and the summary leaves out the figures that need it."""
+        layout = cls.__new__(cls)
+        layout.names = [f"tau.{j}" for j in joints]
+        layout.joints = list(joints)
+        layout.virtual_joints = list(virtual_joints)
+        layout.size = len(joints)
+        layout.tau = slice(0, len(joints))
+        for name in ("tau_R", *SCALARS, "q_virtual", "qd_virtual", "virtual_limit_excursion", "position_shortfall", "orientation_shortfall",
+                     "status", "disturbance", "saturated", "rate_limited"):
+            setattr(layout, name, None)
+        return layout
+
+    @property
+    def complete(self) -> bool:
+        """Whether the shell gives every output the summary reads (not a torques-only layout)."""
+        return self.h is not None
+
     def index(self, name: str) -> int:
         """The vector position of output `name` (not for the hot loop: a list search)."""
         try:
@@ -98,13 +119,16 @@ class OutputLayout:
 
 class ShellOutput:
     """One control step's answer of a controller shell: `values` in `layout.names` order; the
-    named accessors are views (or small copies) of it."""
+    named accessors are views (or small copies) of it. `age`: 0 when the values answer this step's
+    state; n > 0 when they are a held command, the answer to the state of n steps before (a
+    free-running plant whose answer missed its period)."""
 
-    __slots__ = ("values", "layout")
+    __slots__ = ("values", "layout", "age")
 
-    def __init__(self, values: Mat, layout: OutputLayout) -> None:
+    def __init__(self, values: Mat, layout: OutputLayout, age: int = 0) -> None:
         self.values = values
         self.layout = layout
+        self.age = age
 
     @property
     def tau(self) -> Mat:
