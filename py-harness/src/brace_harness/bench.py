@@ -2,7 +2,9 @@
 scenario's control rate (1 kHz in our scenarios), split into the time inside the plant (MuJoCo
 or exudyn calls), inside the shell (FMI calls, Zenoh round trips) and the rest (Python glue:
 the loop, recording); and the free-running Zenoh coupling over a wall-clock span: missed periods
-and latency percentiles. All figures of one invocation come from the same run on the same machine.
+(each held an older command), latency percentiles and where a period's time goes, hop by hop
+(pacing error, put call, state -> command round trip and the service's share of it, the loop's
+wake-up, plant and glue). All figures of one invocation come from the same run on the same machine.
 
     python -m brace_harness.bench robots/scenarios/blasting-b.toml --brace-bin target/release \\
         [--seconds 5] [--free-seconds 60] [--method proposed] [--zenoh-config FILE|default] [--json out.json]
@@ -76,11 +78,17 @@ def bench(args: argparse.Namespace) -> dict[str, Any]:
             with ZenohShell.open(scenario, robot, args.method, None, True, args.brace_bin, "free", 10.0, work, zenoh_config=args.zenoh_config) as shell:
                 r = run_coupled(scenario, plants["mujoco"], shell, args.method, duration=args.free_seconds, extend=True)
             i = r.info
-            results["free_running"] = {k: i[k] for k in ("simulated_s", "wall_time_s", "periods", "missed_periods", "missed_fraction", "late_commands", "latency_ms", "zenoh_config")}
+            results["free_running"] = {k: i[k] for k in ("simulated_s", "wall_time_s", "periods", "missed_periods", "missed_fraction", "held_commands", "late_commands",
+                                                         "schedule_slips", "latency_ms", "hops_us", "zenoh_config")}
             lat = i["latency_ms"]
-            print(f"zenoh free-running x mujoco over {i['simulated_s']:.0f} s: {i['missed_periods']} of {i['periods']} periods missed, {i['late_commands']} answers late "
-                  f"({100 * i['missed_fraction']:.3f} %); latency ms p50 {lat.get('p50', float('nan')):.3f}, p90 {lat.get('p90', float('nan')):.3f}, "
+            slips = i["schedule_slips"]
+            print(f"zenoh free-running x mujoco over {i['simulated_s']:.0f} s: {i['missed_periods']} of {i['periods']} periods missed (each held an older command, marked), "
+                  f"{i['late_commands']} answers late ({100 * i['missed_fraction']:.3f} %); schedule slips {slips['count']} ({slips['total_ms']:.1f} ms); "
+                  f"latency ms p50 {lat.get('p50', float('nan')):.3f}, p90 {lat.get('p90', float('nan')):.3f}, "
                   f"p99 {lat.get('p99', float('nan')):.3f}, p99.9 {lat.get('p99.9', float('nan')):.3f}, max {lat['max']:.3f}", flush=True)
+            for name, h in i["hops_us"].items():
+                if h:
+                    print(f"  {name:<26} us median {h['median']:9.1f}  p99 {h['p99']:9.1f}  max {h['max']:9.1f}", flush=True)
     return results
 
 

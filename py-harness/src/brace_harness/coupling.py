@@ -1,5 +1,10 @@
 """One coupled run: a controller shell (FMU or service) on a checked plant, the loop of `brace
-simulate` (zero-order hold over each control period, the plant at the plant rate), recorded."""
+simulate` (zero-order hold over each control period, the plant at the plant rate), recorded.
+
+A shell that can hold a command (the free-running Zenoh coupling: `holds_commands`) marks each
+step whose answer missed its period (`ShellOutput.age` > 0); the run's information counts them
+(`held_commands`), a warning on stderr says how many, `timeseries.csv` gets a `command_age`
+column and `held.csv` lists every such step."""
 
 from __future__ import annotations
 
@@ -16,7 +21,7 @@ from tqdm import tqdm
 from .check import CheckReport
 from .plants.base import Plant
 from .plots import all_plots
-from .results import Recorder, read_timeseries, write_json, write_timeseries
+from .results import Recorder, read_timeseries, write_held, write_json, write_timeseries
 from .scenario import Scenario
 from .shells.base import Shell
 from .spatial import Mat
@@ -38,7 +43,8 @@ def run_coupled(scenario: Scenario, plant: Plant, shell: Shell, method: str, dur
     total = timing.duration if duration is None else (duration if extend else min(duration, timing.duration))
     steps = int(round(total * timing.control_rate))
     record_every = max(1, int(round(timing.control_rate / timing.record_rate)))
-    recorder = Recorder(plant.robot, method, timing.control_rate, record_every, steps, shell.outputs)
+    holds = bool(getattr(shell, "holds_commands", False))
+    recorder = Recorder(plant.robot, method, timing.control_rate, record_every, steps, shell.outputs, command_age=holds)
     q0, qv0 = shell.start()
     bar = tqdm(total=steps, desc=label or f"{shell.kind} x {plant.kind} {method}", unit="step", disable=not sys.stderr.isatty(), leave=False, mininterval=0.5)
 
@@ -89,6 +95,12 @@ def run_coupled(scenario: Scenario, plant: Plant, shell: Shell, method: str, dur
     extra = getattr(shell, "report", None)
     if callable(extra):
         info.update(extra())
+    if holds:
+        held = info["held_commands"] = recorder.held()
+        if held["steps"]:
+            print(f"warning: {label or f'{shell.kind} x {plant.kind} {method}'}: {held['steps']} of {recorder.taken} control periods missed their answer "
+                  f"and held an older command (up to {held['max_age']} periods old; first at steps {', '.join(map(str, held['first'][:5]))}); "
+                  "marked in the command_age column and held.csv", file=sys.stderr)
     return RunResult(summary, info, recorder)
 
 
@@ -97,6 +109,8 @@ def write_run(out: Path, scenario: Scenario, result: RunResult, plots: bool = Tr
     write_timeseries(out / "timeseries.csv", result.recorder)
     write_json(out / "summary.json", result.summary)
     write_json(out / "run.json", result.info)
+    if result.recorder.command_age:
+        write_held(out / "held.csv", result.recorder)
     if plots:
         label = f"{result.info['method']} ({result.info['coupling']} x {result.info['plant']})"
         all_plots(out, scenario.name, result.recorder.robot, [(label, read_timeseries(out / "timeseries.csv"))])

@@ -6,7 +6,9 @@ The columns are the FMU's variable names: `t`, the physical joints' `q.<joint>` 
 from the plant, then the shell's outputs as it names them (`tau.<joint>`, ..., the virtual joints'
 `q_virtual.<joint>` and `qd_virtual.<joint>`, the controller runtime's own virtual-joint state at
 the step's time, ..., `status`). Summary figures that run over the chain (peaks, limit verdicts)
-give virtual joints no torque.
+give virtual joints no torque. A shell that can hold a command (free-running Zenoh) adds a last
+column, `command_age`: 0 where the outputs answer that row's state, n > 0 where the plant held
+the answer to the state of n steps before because this step's answer missed its period.
 
 Verdicts: a torque-limit violation is `max_k |tau_i(t_k)| - effort_i > 0` on a physical joint with
 an effort limit; a joint-limit violation on a physical joint is the plant's largest excursion
@@ -38,7 +40,8 @@ class Recorder:
     scenario's record rate) from them. The columns are `t`, `q.<joint>`, `qd.<joint>` (physical
     joints, chain order), then the shell's outputs by their own names: `brace simulate`'s header."""
 
-    def __init__(self, robot: PhysicalRobot, method: str, control_rate: float, record_every: int, steps: int, layout: OutputLayout) -> None:
+    def __init__(self, robot: PhysicalRobot, method: str, control_rate: float, record_every: int, steps: int, layout: OutputLayout,
+                 command_age: bool = False) -> None:
         self.robot = robot
         self.method = method
         self.control_rate = control_rate
@@ -53,17 +56,28 @@ class Recorder:
         self.qd = np.zeros((steps, n))
         #: Each step's shell output vector (ShellOutput.values, `layout.names` order).
         self.out = np.zeros((steps, layout.size))
+        #: Each step's `ShellOutput.age` (0: the answer to that step's state; n: held, n steps old);
+        #: a `command_age` column when `command_age` is set.
+        self.age = np.zeros(steps, dtype=np.int64)
+        self.command_age = command_age
         self.taken = 0
 
     def add(self, k: int, t: float, q: Mat, qd: Mat, out: ShellOutput) -> None:
         self.q[k] = q
         self.qd[k] = qd
         self.out[k] = out.values
+        self.age[k] = out.age
         self.taken = k + 1
 
     def header(self) -> list[str]:
         joints = self.robot.joint_names
-        return ["t", *(f"q.{j}" for j in joints), *(f"qd.{j}" for j in joints), *self.layout.names]
+        return ["t", *(f"q.{j}" for j in joints), *(f"qd.{j}" for j in joints), *self.layout.names, *(["command_age"] if self.command_age else [])]
+
+    def held(self) -> dict[str, Any]:
+        """The steps whose outputs were a held command: how many, the oldest, the first 20."""
+        ages = self.age[: self.taken]
+        steps = np.flatnonzero(ages)
+        return {"steps": int(len(steps)), "max_age": int(ages.max()) if len(ages) else 0, "first": steps[:20].tolist()}
 
     @property
     def rows(self) -> np.ndarray:
@@ -73,7 +87,10 @@ class Recorder:
             return np.zeros((0, len(self.header())))
         dt = 1.0 / self.control_rate
         idx = np.unique(np.concatenate([np.arange(0, k, self.record_every), [k - 1]]))
-        return np.hstack([(idx * dt)[:, None], self.q[idx], self.qd[idx], self.out[idx]])
+        cols = [(idx * dt)[:, None], self.q[idx], self.qd[idx], self.out[idx]]
+        if self.command_age:
+            cols.append(self.age[idx, None].astype(float))
+        return np.hstack(cols)
 
     def column(self, index: Index) -> np.ndarray:
         """The taken steps' values of the outputs at `index` (a layout position or slice)."""
@@ -179,6 +196,19 @@ def write_timeseries(path: Path, recorder: Recorder) -> None:
         w.writerow(recorder.header())
         for row in recorder.rows:
             w.writerow([repr(float(v)) for v in row])
+    os.replace(tmp, path)
+
+
+def write_held(path: Path, recorder: Recorder) -> None:
+    """Every step whose outputs were a held command (free-running: its answer missed the period):
+    `step`, `t`, `command_age` (the held command answers the state of step - command_age)."""
+    tmp = path.with_name(path.name + ".part")
+    dt = 1.0 / recorder.control_rate
+    with tmp.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["step", "t", "command_age"])
+        for k in np.flatnonzero(recorder.age[: recorder.taken]):
+            w.writerow([int(k), repr(float(k * dt)), int(recorder.age[k])])
     os.replace(tmp, path)
 
 

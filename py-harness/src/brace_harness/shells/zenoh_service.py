@@ -19,11 +19,18 @@ shell's output names, so a run through the service records the FMU's columns.
   service's own timeout) stops the run with an error. A refused state (an `error` status naming
   its seq) stops it at once.
 - Free-running (`mode="free"`): the plant publishes its state on `state` at the control rate
-  against the wall clock and applies the latest command it has received, as a real robot does. It
-  waits for the answer to the state it just sent at most until 80 % of the period has passed; a
-  period whose answer did not arrive by then is a *missed period* (the previous command is held).
-  The run reports the latency (state published -> its command received, every answer, late ones
-  included) percentiles, the missed periods and the late answers.
+  against the wall clock and waits for the answer to the state it just sent at most until 80 % of
+  the period has passed. A period whose answer did not arrive by then is a *missed period*: the
+  plant holds the newest command it has received (the answer to an earlier state, perhaps a late
+  one), returned with `age` = how many periods older its state is, so the recording marks it
+  (never age 0, never the answer to the new state). The first state's answer is awaited without a
+  deadline (nothing to hold yet) and the wall clock starts when it comes. A loop that wakes more
+  than 10 % of a period after its tick (the plant, Python or the machine stalled it) sends at once
+  and slips the schedule by that much (counted in `schedule_slips`), instead of sending a burst of
+  states whose deadlines have all passed. The run reports the latency (state published -> its
+  command received, every answer, late ones included) percentiles, the missed periods, the late
+  answers and, per hop, where a period's time goes (`hops_us`, see `FreeTrace`; the service's own
+  share from its status windows).
 
 The session is a client of the service's endpoint on 127.0.0.1, with multicast scouting and gossip
 off. `--start-service` starts `brace-service` on a free loopback port and stops it (by its PID)
@@ -61,6 +68,29 @@ MODES = ("lockstep", "lockstep-pubsub", "free")
 PUBSUB_WATCHDOG_MS = 60000
 #: Length of the harness's own wake-up sample on `command` (session-local; commands are longer).
 WAKE_LEN = 15
+
+
+class FreeTrace:
+    """Per-period timestamps of the free-running loop, in ns of one clock (perf_counter_ns,
+    CLOCK_MONOTONIC on Linux, the clock of Rust's Instant in the service): how late the loop woke
+    for each tick, each put call, each state's round trip to its command's callback, the
+    callback -> loop wake-up of answers in time, the plant and glue between periods."""
+
+    def __init__(self) -> None:
+        self.pacing: list[int] = []
+        self.put: list[int] = []
+        self.round_trip: list[int] = []
+        self.wake: list[int] = []
+        self.plant: list[int] = []
+        self.sent: dict[int, int] = {}  # seq -> put start, until its round trip is taken
+
+
+def hop(ns: list[int]) -> dict[str, float]:
+    """median, p99 and max in us (empty when nothing was measured)."""
+    if not ns:
+        return {}
+    x = np.array(ns, dtype=float) * 1e-3
+    return {"median": float(np.median(x)), "p99": float(np.percentile(x, 99)), "max": float(x.max())}
 
 
 def free_port() -> int:
@@ -117,6 +147,11 @@ def client_config(endpoint: str, file: Path | None = None):  # type: ignore[no-u
 
 class ZenohShell(Shell):
     kind = "zenoh"
+    #: Free-running pacing: the loop sleeps until this long before each tick (sleep overshoots by
+    #: its 50 us timer slack and the wake-up) and spins the rest. Measured 2026-12-22: pacing error
+    #: p99 under 1 us; sleeping to the tick instead (1 us timer slack) gave a p99 of 50-70 us and
+    #: more periods lost to late wake-ups (docs/performance.md, "Free-running tail").
+    SPIN_NS = 300_000
 
     def __init__(self) -> None:
         super().__init__()
@@ -455,10 +490,26 @@ class ZenohShell(Shell):
     def _setup_free(self) -> None:
         import zenoh
 
-        self.lock = threading.Condition()
-        self.answers: dict[int, Any] = {}  # seq -> command payload (only the awaited one is kept)
-        self.sent_ns: dict[int, int] = {}  # seq -> perf_counter_ns when its state was published
+        self.holds_commands = True
+        #: Guards what the callback thread and the loop share (awaited, answer, freshest, sent_ns).
+        self.lock = threading.Lock()
+        #: Released by the callback when the awaited answer is in (a binary semaphore: one wake-up,
+        #: no Condition machinery); drained before each state is sent.
+        self.arrived = threading.Lock()
+        self.arrived.acquire()
         self.awaited = -1
+        self.answer: Any = None  # the awaited state's command payload, once it came
+        #: (seq, payload) of the newest command received, whichever state it answers: what the
+        #: plant holds when a period's answer misses.
+        self.freshest: tuple[int, Any] | None = None
+        self.decoded: tuple[int, ShellOutput] | None = None  # the last held command, decoded
+        self.sent_ns: dict[int, int] = {}  # seq -> perf_counter_ns when its state was published
+        self.answered_ns: dict[int, int] = {}  # seq -> perf_counter_ns when its command came (bounded)
+        self.held_periods = 0
+        self.slips = 0
+        self.slip_ns = 0
+        self.trace = FreeTrace()
+        self.service_windows: list[dict[str, Any]] = []
 
         def on_command(sample: Any) -> None:
             arrived = time.perf_counter_ns()
@@ -470,69 +521,120 @@ class ZenohShell(Shell):
                 sent = self.sent_ns.pop(seq, None)
                 if sent is not None:  # every answer counts, late ones too
                     self.latencies_ns.append(arrived - sent)
+                    self.answered_ns[seq] = arrived
                     if seq != self.awaited:
                         self.late_commands += 1
-                if seq == self.awaited:
-                    self.answers[seq] = payload
-                    self.lock.notify_all()
+                if self.freshest is None or seq > self.freshest[0]:
+                    self.freshest = (seq, payload)
+                if seq == self.awaited and self.answer is None:
+                    self.answer = payload
+                    self.arrived.release()
+
+        def on_status(sample: Any) -> None:
+            # The service's own latency windows (state in its callback -> command handed to Zenoh).
+            if not self._ours(sample):
+                return
+            try:
+                st = json.loads(sample.payload.to_bytes())
+                window = {"latency": dict(st["latency"]), "step": dict(st["step"])}
+            except (ValueError, TypeError, KeyError, AttributeError):
+                return
+            if window["latency"].get("window"):
+                self.service_windows.append(window)
 
         self.subscriber = self.session.declare_subscriber(f"{self.prefix}/command", on_command)
+        self.status_subscriber = self.session.declare_subscriber(f"{self.prefix}/status", on_status)
         self.publisher = self.session.declare_publisher(f"{self.prefix}/state", encoding=zenoh.Encoding.ZENOH_SERIALIZED, congestion_control=zenoh.CongestionControl.DROP, express=True)
-        self.clock0: float | None = None
-        self.held: ShellOutput | None = None
+        self.clock0_ns: int | None = None
+        self.last_end_ns: int | None = None
 
     def _seq_of(self, payload: Any) -> int:
         # The command starts with (Int64 stamp_ns, UInt64 seq): 8 + 8 little-endian bytes.
         return int.from_bytes(payload.to_bytes()[8:16], "little")
 
-    def _wait_answer(self, k: int, deadline: float) -> Any | None:
+    def _wait_answer(self, k: int, deadline_ns: int) -> Any | None:
+        """The command answering state k if it comes before `deadline_ns` (perf_counter_ns)."""
+        while True:
+            remaining = deadline_ns - time.perf_counter_ns()
+            if remaining <= 0 or self.arrived.acquire(True, remaining * 1e-9):
+                break
         with self.lock:
-            while k not in self.answers:
-                remaining = deadline - time.perf_counter()
-                if remaining <= 0:
-                    return None
-                self.lock.wait(remaining)
-            return self.answers.pop(k)
+            got = self.answer if self.awaited == k else None
+            self.awaited = -1  # a later answer to k is late: it no longer releases `arrived`
+            return got
 
     def _free_step(self, k: int, t: float, q: Mat, qd: Mat) -> ShellOutput:
-        if self.clock0 is None:
-            self.clock0 = time.perf_counter()
-        tick = self.clock0 + k * self.dt
-        # Pace: the state of t_k leaves at wall time clock0 + k dt: sleep until 0.3 ms before the
-        # tick (sleep overshoots by tens of microseconds), then spin the rest.
-        remaining = tick - time.perf_counter()
-        if remaining > 0.0003:
-            time.sleep(remaining - 0.0003)
-        while time.perf_counter() < tick:
-            pass
+        entry = time.perf_counter_ns()
+        tr = self.trace
+        if self.last_end_ns is not None:
+            tr.plant.append(entry - self.last_end_ns)
+        first = self.clock0_ns is None
+        tick = entry if first else self.clock0_ns + k * self.period_ns  # type: ignore[operator]
+        if not first:
+            # Pace: the state of t_k leaves at clock0 + k dt. Sleep (the GIL released) until
+            # SPIN_NS before the tick, then spin the rest.
+            remaining = tick - time.perf_counter_ns()
+            if remaining > self.SPIN_NS:
+                time.sleep((remaining - self.SPIN_NS) * 1e-9)
+            while time.perf_counter_ns() < tick:
+                pass
+        wake = time.perf_counter_ns()
+        late = wake - tick
+        tr.pacing.append(late)
+        if late > self.period_ns // 10 and not first:
+            # The loop overran (the plant, Python or the machine stalled it): this state leaves
+            # now and the schedule slips with it, instead of a burst of states whose deadlines
+            # have all passed. Counted, not hidden.
+            self.slips += 1
+            self.slip_ns += late
+            self.clock0_ns += late  # type: ignore[operator]
+            tick = wake
         started = time.perf_counter()
         payload = self._state(k, q, qd)
         with self.lock:
             self.awaited = k
-            self.answers.clear()
+            self.answer = None
+            self.arrived.acquire(False)  # drain a release that came after its wait had ended
             self.sent_ns[k] = time.perf_counter_ns()
             # Forget states whose answers never came (bounded memory over long runs).
             if len(self.sent_ns) > 1000:
                 for old in sorted(self.sent_ns)[:-100]:
                     del self.sent_ns[old]
+        put0 = time.perf_counter_ns()
         self.publisher.put(payload)
-        got = self._wait_answer(k, tick + 0.8 * self.dt)
+        put1 = time.perf_counter_ns()
+        tr.put.append(put1 - put0)
+        tr.sent[k] = put0
+        if first:
+            # The first state: nothing to hold yet, so its answer is awaited (bounded by the
+            # timeout) and the wall clock starts when it has come: period 0 has no deadline.
+            got = self._wait_answer(k, put1 + round(self.timeout * 1e9))
+            if got is None:
+                raise ShellError(f"no command on {self.prefix}/command within {self.timeout:.0f} s of the first state")
+            self.clock0_ns = time.perf_counter_ns()
+        else:
+            got = self._wait_answer(k, tick + self.period_ns * 8 // 10)
+        woke = time.perf_counter_ns()
         self.periods += 1
-        answer: ShellOutput | None = None
         if got is not None:
             answer = self._command(got, k, t)
+            tr.wake.append(woke - self.answered_ns.get(k, woke))
         else:
+            # Missed: the plant holds the newest command it has (the answer to an earlier state),
+            # marked with its age; never reported as the answer to this state.
             self.missed += 1
-            if self.held is None:
-                # Nothing to hold yet: wait for the first answer (bounded by the timeout).
-                got = self._wait_answer(k, time.perf_counter() + self.timeout)
-                if got is None:
-                    raise ShellError(f"no command on {self.prefix}/command within {self.timeout:.0f} s of the first state")
-                answer = self._command(got, k, t)
-            else:
-                answer = self.held
+            self.held_periods += 1
+            with self.lock:
+                seq, held = self.freshest  # type: ignore[misc]  # period 0 had its answer
+            if self.decoded is None or self.decoded[0] != seq:
+                self.decoded = (seq, self._command(held, seq, t))
+            answer = ShellOutput(self.decoded[1].values, self.outputs, age=k - seq)
+        if len(self.answered_ns) > 1000:
+            with self.lock:
+                for old in sorted(self.answered_ns)[:-100]:
+                    tr.round_trip.append(self.answered_ns.pop(old) - tr.sent.pop(old, 0))
         self.shell_seconds += time.perf_counter() - started
-        self.held = answer
+        self.last_end_ns = time.perf_counter_ns()
         return answer
 
     def _config_label(self) -> str:
@@ -544,15 +646,41 @@ class ZenohShell(Shell):
                     "foreign_commands": self.foreign_commands}
         lat = np.array(self.latencies_ns, dtype=float) * 1e-6
         pct = {f"p{p}": float(np.percentile(lat, p)) for p in (50, 90, 99, 99.9)} if len(lat) else {}
+        tr = self.trace
+        with self.lock:
+            tr.round_trip += [a - tr.sent[s] for s, a in self.answered_ns.items() if s in tr.sent]
+        windows = self.service_windows
+
+        def service(part: str) -> dict[str, float]:
+            # Over the service's status windows (the last 1024 answers each): the median of their
+            # medians, the largest p99 and max.
+            ws = [w[part] for w in windows if w[part].get("window")]
+            if not ws:
+                return {}
+            return {"median": float(np.median([w["median_us"] for w in ws])), "p99": float(max(w["p99_us"] for w in ws)),
+                    "max": float(max(w["max_us"] for w in ws))}
+
         return {
             "zenoh_mode": "free",
             "zenoh_config": self._config_label(),
             "periods": self.periods,
             "missed_periods": self.missed,
             "missed_fraction": self.missed / self.periods if self.periods else math.nan,
+            "held_periods": self.held_periods,
             "late_commands": self.late_commands,
             "foreign_commands": self.foreign_commands,
+            "schedule_slips": {"count": self.slips, "total_ms": self.slip_ns * 1e-6},
             "latency_ms": {**pct, "max": float(lat.max()) if len(lat) else math.nan, "answered": int(len(lat))},
+            # Where a period's time goes, per hop (us; median, p99, max; one CLOCK_MONOTONIC clock).
+            "hops_us": {
+                "pacing_error": hop(tr.pacing),
+                "put_call": hop(tr.put),
+                "state_to_command": hop(tr.round_trip),
+                "service_state_to_command": service("latency"),
+                "service_controller_step": service("step"),
+                "command_to_loop_wake": hop(tr.wake),
+                "plant_and_glue": hop(tr.plant),
+            },
         }
 
     # -- closing ---------------------------------------------------------------------------
