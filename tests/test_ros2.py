@@ -51,6 +51,16 @@ class Stack:
     """A router and a ROS 2 service behind it, and a client session of the router."""
 
     def __init__(self, release_bin: Path, repo: Path, work: Path, scenario: str = "heavy-lift", method: str = "proposed-descent") -> None:
+        self.session: Any = None
+        self.router: subprocess.Popen[bytes] | None = None
+        self.service: subprocess.Popen[bytes] | None = None
+        try:
+            self._start(release_bin, repo, work, scenario, method)
+        except BaseException:
+            self.close()  # nothing left running when the start fails halfway
+            raise
+
+    def _start(self, release_bin: Path, repo: Path, work: Path, scenario: str, method: str) -> None:
         self.port = free_port()
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
         self.router = start([str(release_bin / "examples" / "router"), "--listen", self.endpoint], work / "router.log")
@@ -59,7 +69,6 @@ class Stack:
         self.service = start([str(release_bin / "brace-service"), "--scenario", str(repo / "robots" / "scenarios" / f"{scenario}.toml"),
                               "--method", method, "--robot-id", "sawyer", "--protocol", "ros2", "--zenoh-config", str(conf),
                               "--watchdog-ms", "60000"], work / "service.log")
-        self.session: Any = None
         deadline = time.monotonic() + 30
         while self.session is None:
             try:
@@ -74,11 +83,15 @@ class Stack:
                 if reply.ok is not None:
                     self.config = json.loads(reply.ok.payload.to_bytes())
 
+
     def close(self) -> None:
+        """Stops what was started (also when the start failed halfway)."""
         if self.session is not None:
             self.session.close()
-        stop(self.service)
-        stop(self.router)
+            self.session = None
+        for p in (self.service, self.router):
+            if p is not None:
+                stop(p)
 
 
 @pytest.fixture
@@ -88,6 +101,7 @@ def stack(release_bin: Path, repo: Path, tmp_path: Path) -> Iterator[Stack]:
         yield s
     finally:
         s.close()
+        assert s.service is not None and s.router is not None
         assert s.service.poll() is not None and s.router.poll() is not None, "both stopped by their PIDs"
 
 
