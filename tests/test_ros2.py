@@ -238,3 +238,25 @@ def test_closed_loop_over_ros_messages_equals_brace_simulate(repo: Path, release
     worst = float(np.max(np.abs(recorded - want) / np.maximum(1.0, np.abs(want))))
     assert worst < 1e-9, f"{name} {method}: ROS torques differ from brace simulate's by {worst:.3g} (relative)"
     assert np.max(np.abs(want)) > 1.0
+
+
+def test_plant_notices_a_killed_service_and_applies_no_command(repo: Path, release_bin: Path, tmp_path: Path) -> None:
+    """SIGKILL the service mid-run: the waiting step ends on the service's vanished liveliness
+    token (not the 20 s timeout) with that message, and returns no command."""
+    from brace_harness.shells.base import ShellError
+
+    scenario = Scenario.load(repo / "robots" / "scenarios" / "heavy-lift.toml")
+    robot = PhysicalRobot.from_urdf(scenario.robot, scenario.base, scenario.task_frame)
+    with Ros2Shell.open(scenario, robot, "proposed-descent", None, True, release_bin, 20.0, tmp_path) as shell:
+        q0, _ = shell.start()
+        for k in range(20):
+            shell.step(k, k * shell.dt, q0, np.zeros_like(q0))
+        service = shell.processes[1]
+        assert "brace-service" in str(service.args[0])
+        service.send_signal(signal.SIGKILL)
+        service.wait(timeout=10)
+        killed = time.monotonic()
+        with pytest.raises(ShellError, match="liveliness token brace/heavy-lift/alive went away"):
+            for k in range(20, 40):
+                shell.step(k, k * shell.dt, q0, np.zeros_like(q0))
+        assert time.monotonic() - killed < 15.0, "noticed through the token, within the Zenoh lease, not the step timeout"

@@ -18,7 +18,13 @@ only the torques: the shell's outputs are `tau.<joint>`.
 `start_service`: the shell starts a Zenoh router (the `router` example program, the zenoh library's
 router mode) on a free loopback port and `brace-service --protocol ros2` connected to it, and
 stops both by their PIDs when it closes; the plant's session is a client of the router. Otherwise
-`connect` names a running router (`tcp/127.0.0.1:PORT`) with the service behind it.
+`connect` names a running router with the service behind it: on loopback (`tcp/127.0.0.1:PORT`) or
+at a private IPv4 address (10/8, 172.16/12, 192.168/16: another host of a lab network), never a
+public one.
+
+The service's liveliness token (`brace/<robot>/alive`) is watched: when it goes away (the service
+stopped, crashed or became unreachable for its Zenoh lease), the step waiting for a command stops
+the run with that message instead of waiting out the timeout, and no command is applied.
 """
 
 from __future__ import annotations
@@ -39,7 +45,7 @@ from ..robot import PhysicalRobot
 from ..scenario import Scenario
 from ..spatial import Mat
 from .base import Shell, ShellError
-from .zenoh_service import PUBSUB_WATCHDOG_MS, STAMP0_NS, client_config, free_port, robot_id
+from .zenoh_service import PUBSUB_WATCHDOG_MS, STAMP0_NS, free_port, robot_id
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 FLOAT64_MULTI_ARRAY = "std_msgs/msg/Float64MultiArray"
@@ -66,6 +72,32 @@ def attachment(seq: int, stamp_ns: int, gid: bytes) -> bytes:
     """rmw_zenoh's attachment: the zenoh-ext serialization of (int64 sequence number, int64 source
     timestamp ns, [u8; 16] GID): 8 + 8 bytes little endian, the array's length (16), its bytes."""
     return seq.to_bytes(8, "little", signed=True) + stamp_ns.to_bytes(8, "little", signed=True) + bytes([16]) + bytes(gid)
+
+
+def router_config(endpoint: str):  # type: ignore[no-untyped-def]
+    """A client session of the router at `endpoint`: loopback or a private IPv4 address only;
+    multicast scouting and gossip off; reconnecting every 250 ms to 1 s after a lost link."""
+    import ipaddress
+    import re
+
+    import zenoh
+
+    m = re.fullmatch(r"tcp/([0-9.]+|localhost):(\d{1,5})", endpoint)
+    host = m.group(1) if m else ""
+    try:
+        private = host == "localhost" or ipaddress.IPv4Address(host).is_loopback or ipaddress.IPv4Address(host).is_private
+    except ValueError:
+        private = False
+    if not m or not private:
+        raise ShellError(f"--connect {endpoint}: expected tcp/<loopback or private IPv4 address>:PORT (a router on this machine or a lab network)")
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"client"')
+    conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
+    conf.insert_json5("connect/retry", '{ period_init_ms: 250, period_max_ms: 1000, period_increase_factor: 2 }')
+    conf.insert_json5("listen/endpoints", "[]")
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("scouting/gossip/enabled", "false")
+    return conf
 
 
 def read_attachment(raw: bytes) -> tuple[int, int, bytes]:
@@ -162,7 +194,7 @@ class Ros2Shell(Shell):
         deadline = time.monotonic() + self.timeout
         while self.session is None:
             try:
-                self.session = zenoh.open(client_config(self.router_endpoint))
+                self.session = zenoh.open(router_config(self.router_endpoint))
             except Exception as e:
                 if time.monotonic() > deadline or self._exited():
                     raise ShellError(f"no Zenoh router at {self.router_endpoint} within {self.timeout:.0f} s ({e}){self._exited()}") from None
@@ -232,8 +264,15 @@ class Ros2Shell(Shell):
                     self.problem = problem
                     self.lock.notify_all()
 
+        def on_alive(sample: Any) -> None:
+            if sample.kind == zenoh.SampleKind.DELETE:
+                with self.lock:
+                    self.problem = f"the service's liveliness token {self.prefix}/alive went away (brace-service stopped, crashed or is unreachable)"
+                    self.lock.notify_all()
+
         self.subscribers = [self.session.declare_subscriber(commands_key, on_command),
                             self.session.declare_subscriber(f"{self.prefix}/status", on_status)]
+        self.alive = self.session.liveliness().declare_subscriber(f"{self.prefix}/alive", on_alive)
         self.publisher = self.session.declare_publisher(states_key, congestion_control=zenoh.CongestionControl.BLOCK, express=True)
         # A query after the declarations: once answered, the service has seen them.
         if self._get_config() is None:
@@ -303,7 +342,7 @@ class Ros2Shell(Shell):
 
     # -- closing -------------------------------------------------------------------------
     def close(self) -> None:
-        for name in ("subscribers", "publisher"):
+        for name in ("subscribers", "publisher", "alive"):
             objs = getattr(self, name, None)
             for obj in objs if isinstance(objs, list) else ([objs] if objs is not None else []):
                 try:
