@@ -157,3 +157,58 @@ fn a_refused_authentication_is_logged_at_the_default_level() {
     assert!(!text.contains('\u{1b}'), "colour codes in a log file");
     drop(operator);
 }
+
+#[test]
+fn hardened_ros2_controller_serves_the_plant_and_shows_its_graph() {
+    use brace_service::ros2::cdr::{Float64MultiArray, RosJointState};
+    use brace_service::ros2::graph;
+    let dir = brace_testkit::TempDir::new("auth-ros2");
+    let users = dir.join("users.txt");
+    std::fs::write(&users, "plant:plant-secret\noperator:operator-secret\n").unwrap();
+    let shipped = std::fs::read_to_string(repo().join("controller-service/config/hardened.json5")).unwrap();
+    let config = dir.join("hardened.json5");
+    std::fs::write(&config, shipped.replace("/etc/brace/zenoh-users.txt", users.to_str().unwrap())).unwrap();
+    let path = scenario("heavy-lift");
+    // --listen (the test's port) with the ROS 2 default of connecting to a router (none here).
+    let service = Service::start(&[
+        "--scenario",
+        path.to_str().unwrap(),
+        "--method",
+        "proposed-descent",
+        "--robot-id",
+        "sawyer",
+        "--protocol",
+        "ros2",
+        "--zenoh-config",
+        config.to_str().unwrap(),
+    ]);
+    let operator = client(service.port, Some(&credentials("operator", "operator-secret")));
+    let cfg = wait_config(&operator); // the config is the operator's to read
+    let plant = client(service.port, Some(&credentials("plant", "plant-secret")));
+    let ros = &cfg["ros2"];
+    let joints: Vec<String> = cfg["joints"].as_array().unwrap().iter().map(|j| j.as_str().unwrap().to_string()).collect();
+    let commands = plant.declare_subscriber(ros["commands"]["key_expr"].as_str().unwrap()).wait().unwrap();
+    let publisher = plant.declare_publisher(ros["joint_states"]["key_expr"].as_str().unwrap().to_string()).wait().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let mut got = None;
+    let mut k = 0;
+    while got.is_none() && Instant::now() < deadline {
+        k += 1;
+        let msg = RosJointState {
+            stamp: (1, k * 1_000_000),
+            name: joints.clone(),
+            position: vec![0.1; joints.len()],
+            velocity: vec![0.0; joints.len()],
+            ..Default::default()
+        };
+        publisher.put(msg.encode()).attachment(&graph::attachment(k as i64, 0, &[1; 16])[..]).wait().unwrap();
+        got = commands.recv_timeout(Duration::from_millis(500)).ok().flatten();
+    }
+    let got = got.expect("the authenticated plant gets a Float64MultiArray under the hardened config");
+    assert_eq!(Float64MultiArray::decode(&got.payload().to_bytes()).unwrap().data.len(), joints.len());
+    let tokens = |s: &zenoh::Session| -> usize {
+        s.liveliness().get("@ros2_lv/**").timeout(Duration::from_secs(3)).wait().unwrap().iter().filter(|r| r.result().is_ok()).count()
+    };
+    assert_eq!(tokens(&plant), 3, "node, subscription and publisher tokens");
+    assert_eq!(tokens(&operator), 3, "the operator sees the graph too");
+}
