@@ -1,7 +1,13 @@
-"""`python -m brace_harness`: the controller (FMU or Zenoh service) on a MuJoCo or exudyn plant.
+"""`python -m brace_harness`: the controller (FMU, Zenoh service or ROS 2 node) on a MuJoCo or exudyn plant.
 
-    run SCENARIO --via fmu|fmu3|zenoh --plant mujoco|mujoco-real|exudyn --method M --out DIR
-    compare SCENARIO --out DIR [--methods a,b] [--runs fmu:mujoco,fmu:exudyn,zenoh:mujoco]
+    run SCENARIO --via fmu|fmu3|zenoh|ros2 --plant mujoco|mujoco-real|exudyn --method M --out DIR
+    compare SCENARIO --out DIR [--methods a,b] [--runs fmu:mujoco,fmu:exudyn,zenoh:mujoco,ros2:mujoco]
+
+`--via ros2`: `brace-service --protocol ros2` behind a Zenoh router (--start-service starts both;
+--connect names a running router), lock-step over ROS messages (pub/sub): `--mode` may only be
+lockstep-pubsub, its default for ros2. Its commands carry only the torques, so its timeseries has
+t, q.*, qd.*, tau.* and the summary's figures that need another output are null (`unavailable`
+in summary.json says which).
 
 Plants: `mujoco` (the built-in plant's scheme, MuJoCo's Euler), `exudyn` (generalized-alpha) and
 `mujoco-real` (the Sawyer as MuJoCo Menagerie models it: implicitfast, mechanical stops at the
@@ -33,7 +39,23 @@ from .scenario import Scenario, ScenarioError
 from .shells.base import Shell, ShellError
 
 METHODS = ("mke", "mke-damped", "proposed", "proposed-descent")
-VIAS = ("fmu", "fmu3", "zenoh")
+VIAS = ("fmu", "fmu3", "zenoh", "ros2")
+#: `--mode` left out: the Zenoh coupling's `step` queries; ros2 has only lock-step over pub/sub.
+ZENOH_MODE = "lockstep"
+ROS2_MODE = "lockstep-pubsub"
+
+
+def coupling_option_error(args: argparse.Namespace, vias: list[str]) -> str | None:
+    """What is wrong with the Zenoh/ROS 2 options for these couplings (None when nothing): a
+    `--mode` the coupling does not have, a Zenoh-only option given to ros2."""
+    if "ros2" in vias:
+        if args.mode not in (None, ROS2_MODE):
+            return (f"--mode {args.mode}: --via ros2 couples in lock-step over pub/sub only "
+                    "(--mode lockstep-pubsub, its default; leave --mode out)")
+        for option, value in (("--key-prefix", args.key_prefix), ("--zenoh-config", args.zenoh_config)):
+            if value is not None:
+                return f"{option}: not an option of --via ros2 (the ROS 2 node's keys are rmw_zenoh's; the sessions use the router's endpoint)"
+    return None
 
 
 def pack_fmu(brace_bin: Path | None, scenario: Path, out: Path, method: str = "proposed", fmi_version: int = 2) -> Path:
@@ -59,6 +81,14 @@ def open_shell(args: argparse.Namespace, via: str, scenario: Scenario, robot: Ph
 
         fmu3 = Path(args.fmu3) if getattr(args, "fmu3", None) else pack_fmu(args.brace_bin, scenario.file, out / f"{scenario.name}-fmi3.fmu", method, 3)
         return stack.enter_context(Fmu3Shell(fmu3, robot, method, scenario.timing.control_rate, duration))
+    if via == "ros2":
+        from .shells.ros2 import Ros2Shell
+
+        # --connect is the router's endpoint; --start-service starts a router and the ROS 2 service.
+        return stack.enter_context(
+            Ros2Shell.open(scenario, robot, method, connect=args.connect, start_service=args.start_service, brace_bin=args.brace_bin,
+                           timeout=args.timeout, work=out)
+        )
     from .shells.zenoh_service import ZenohShell
 
     return stack.enter_context(
@@ -69,7 +99,7 @@ def open_shell(args: argparse.Namespace, via: str, scenario: Scenario, robot: Ph
             connect=args.connect,
             start_service=args.start_service,
             brace_bin=args.brace_bin,
-            mode=args.mode,
+            mode=args.mode or ZENOH_MODE,
             timeout=args.timeout,
             work=out,
             key_prefix=args.key_prefix,
@@ -168,7 +198,8 @@ def cmd_compare(args: argparse.Namespace) -> None:
 
 LABELS = {"builtin": "built-in", "fmu:mujoco": "MuJoCo via FMU", "zenoh:mujoco": "MuJoCo via Zenoh", "fmu:exudyn": "exudyn via FMU", "zenoh:exudyn": "exudyn via Zenoh",
           "fmu:mujoco-real": "MuJoCo real via FMU", "zenoh:mujoco-real": "MuJoCo real via Zenoh",
-          "fmu3:mujoco": "MuJoCo via FMU 3.0", "fmu3:mujoco-real": "MuJoCo real via FMU 3.0", "fmu3:exudyn": "exudyn via FMU 3.0"}
+          "fmu3:mujoco": "MuJoCo via FMU 3.0", "fmu3:mujoco-real": "MuJoCo real via FMU 3.0", "fmu3:exudyn": "exudyn via FMU 3.0",
+          "ros2:mujoco": "MuJoCo via ROS 2", "ros2:mujoco-real": "MuJoCo real via ROS 2", "ros2:exudyn": "exudyn via ROS 2"}
 
 
 def pivot_table(comparison: dict[str, dict[str, Any]], runs: list[str]) -> str:
@@ -200,14 +231,17 @@ def parser() -> argparse.ArgumentParser:
         q.add_argument("--out", required=True, help="output folder (created)")
         q.add_argument("--fmu", help="FMU file (default: pack one with `brace fmu` into the output folder)")
         q.add_argument("--fmu3", help="FMI 3.0 FMU file for --via fmu3 (default: pack one with `brace fmu --fmi-version 3`)")
-        q.add_argument("--connect", help="endpoint of a running brace-service, e.g. tcp/127.0.0.1:7447")
-        q.add_argument("--start-service", action="store_true", help="start brace-service for the run and stop it afterwards")
-        q.add_argument("--key-prefix", help="the service's key prefix (default brace/<scenario name>, what --start-service uses)")
+        q.add_argument("--connect", help="endpoint of a running brace-service, e.g. tcp/127.0.0.1:7447 (--via ros2: of the Zenoh router the ROS 2 service is behind)")
+        q.add_argument("--start-service", action="store_true",
+                       help="start brace-service for the run and stop it afterwards (--via ros2: a Zenoh router and brace-service --protocol ros2)")
+        q.add_argument("--key-prefix", help="the service's key prefix (default brace/<scenario name>, what --start-service uses; not for --via ros2)")
         q.add_argument("--brace-bin", type=Path, help="folder with brace and brace-service (default: PATH)")
         q.add_argument("--zenoh-config", help="json5 Zenoh settings for both sessions (with --start-service the service gets it too; with --connect start the service with the same file); "
-                       "'default' for Zenoh's defaults; default: the low-latency preset zenoh-lowlatency.json5 with --start-service, Zenoh's defaults with --connect")
-        q.add_argument("--mode", choices=("lockstep", "lockstep-pubsub", "free"), default="lockstep",
-                       help="Zenoh coupling: lock-step `step` queries, lock-step over state/command pub/sub, or free-running against the wall clock")
+                       "'default' for Zenoh's defaults; default: the low-latency preset zenoh-lowlatency.json5 with --start-service, Zenoh's defaults with --connect; "
+                       "not for --via ros2")
+        q.add_argument("--mode", choices=("lockstep", "lockstep-pubsub", "free"), default=None,
+                       help="Zenoh coupling: lock-step `step` queries (the default), lock-step over state/command pub/sub, or free-running against the wall clock; "
+                       "--via ros2: lockstep-pubsub only (its default)")
         q.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the service (default 10)")
         q.add_argument("--duration", type=float, help="simulate only the first S seconds")
         q.add_argument("--check-states", type=int, default=20, help="random states of the plant check against brace inspect (default 20)")
@@ -215,13 +249,14 @@ def parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="one coupled run")
     common(r)
-    r.add_argument("--via", choices=VIAS, required=True)
+    r.add_argument("--via", choices=VIAS, required=True, help="the controller's shell: FMI 2.0 FMU, FMI 3.0 FMU, Zenoh service, ROS 2 node (rmw_zenoh)")
     r.add_argument("--plant", choices=KINDS, required=True)
     r.add_argument("--method", choices=METHODS, required=True)
     c = sub.add_parser("compare", help="built-in and coupled runs side by side")
     common(c)
     c.add_argument("--methods", help="comma-separated methods (default mke-damped,proposed)")
-    c.add_argument("--runs", default="fmu:mujoco,fmu:exudyn,zenoh:mujoco", help="comma-separated COUPLING:PLANT (default fmu:mujoco,fmu:exudyn,zenoh:mujoco)")
+    c.add_argument("--runs", default="fmu:mujoco,fmu:exudyn,zenoh:mujoco",
+                   help=f"comma-separated COUPLING:PLANT, COUPLING one of {', '.join(VIAS)} (default fmu:mujoco,fmu:exudyn,zenoh:mujoco)")
     c.set_defaults(via_fmu_once=True)
     return p
 
@@ -233,6 +268,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.duration is not None and not args.duration > 0:
         print("error: --duration: expected a positive number of seconds", file=sys.stderr)
+        return 2
+    vias = [args.via] if args.command == "run" else [item.partition(":")[0] for item in args.runs.split(",")]
+    problem = coupling_option_error(args, vias)
+    if problem is not None:
+        print(f"error: {problem}", file=sys.stderr)
         return 2
     try:
         if args.command == "run":

@@ -13,6 +13,12 @@ the answer to the state of n steps before because this step's answer missed its 
 Verdicts: a torque-limit violation is `max_k |tau_i(t_k)| - effort_i > 0` on a physical joint with
 an effort limit; a joint-limit violation on a physical joint is the plant's largest excursion
 after any plant step, on a virtual joint the largest `virtual_limit_excursion` output.
+
+A torques-only shell (ROS 2: `OutputLayout.torques_only`, `layout.complete` False) gives only
+`tau.<joint>`: the timeseries has `t`, `q.*`, `qd.*`, `tau.*`; the sum|tau| figures come from the
+torques; the figures that need another output (tracking errors, null-space velocity, the safety
+layer's and observer's) are None (JSON null); the joint-limit verdicts cover the physical joints
+only; and the summary's extra key `unavailable` names each such figure with the reason.
 """
 
 from __future__ import annotations
@@ -32,6 +38,8 @@ from .spatial import Mat
 
 #: libfranka's bound on the commanded torque rate of each joint (N m/s).
 TORQUE_RATE_LIMIT = 1000.0
+#: The summary's figures of the safety layer and the observer (`Recorder._safety_figures`).
+SAFETY_KEYS = ("safety_active_s", "task_degraded_s", "max_position_shortfall", "max_orientation_shortfall", "observer_limited_s", "peak_disturbance")
 
 
 class Recorder:
@@ -105,13 +113,15 @@ class Recorder:
         dt = 1.0 / self.control_rate
         lay = self.layout
         tau = self.column(lay.tau)
-        sums = self.column(lay.sum_abs_tau)
+        # sum|tau| over the physical joints (virtual joints carry no torque): the controller's own
+        # `sum_abs_tau` output where the shell has one, else computed here from the torques.
+        sums = self.column(lay.sum_abs_tau) if lay.sum_abs_tau is not None else np.abs(tau).sum(axis=1)
         effort = np.array([j.effort if (math.isfinite(j.effort) and j.effort > 0) else np.inf for j in self.robot.joints])
         torque_excess = (np.abs(tau) - effort).max(axis=0) if k else np.full(self.robot.nv, -np.inf)
         torque = [{"joint": self.robot.joint_names[i], "amount": float(a)} for i, a in enumerate(torque_excess) if a > 0.0]
         excess = np.zeros(len(self.chain))
         excess[self.phys] = joint_excess
-        if self.virt and k:
+        if self.virt and k and lay.virtual_limit_excursion is not None:
             excess[self.virt] = self.column(lay.virtual_limit_excursion).max(axis=0)
         joints = [{"joint": self.chain[i], "amount": float(a)} for i, a in enumerate(excess) if a > 0.0]
         peak = np.zeros(len(self.chain))
@@ -128,7 +138,14 @@ class Recorder:
             max_rate, rate_joint, rate_time = float(step_peak[s]), self.robot.joint_names[int(np.argmax(rate[s]))], (s + 1) * dt
             over = int(np.count_nonzero(step_peak > TORQUE_RATE_LIMIT))
         safety = self._safety_figures(k, dt)
-        return {
+
+        def largest(index: int | None) -> float | None:
+            """The largest value of a scalar output; None when the shell has no such output."""
+            if index is None:
+                return None
+            return float(self.column(index).max()) if k else 0.0
+
+        summary = {
             "method": self.method,
             "mean_sum_abs_tau": float(sums.mean()) if k else 0.0,
             "integral_sum_abs_tau": float(sums.sum() * dt),
@@ -139,9 +156,9 @@ class Recorder:
             "joint_limit_violations": joints,
             # Joints whose applied torque the plant clamped (plant.clamp_effort), with the time.
             "plant_saturation": list(plant_saturation or []),
-            "max_position_error_m": float(self.column(lay.position_error).max()) if k else 0.0,
-            "max_orientation_error_rad": float(self.column(lay.orientation_error).max()) if k else 0.0,
-            "max_null_space_velocity": float(self.column(lay.null_space_velocity).max()) if k else 0.0,
+            "max_position_error_m": largest(lay.position_error),
+            "max_orientation_error_rad": largest(lay.orientation_error),
+            "max_null_space_velocity": largest(lay.null_space_velocity),
             "max_torque_rate": max_rate,
             "max_torque_rate_joint": rate_joint,
             "max_torque_rate_time": rate_time,
@@ -152,14 +169,37 @@ class Recorder:
             "wall_time_s": wall_time,
             "plant_stop_time": list(plant_stops or []),
         }
+        if not lay.complete:
+            summary["unavailable"] = self.unavailable()
+        return summary
+
+    def unavailable(self) -> dict[str, str]:
+        """The summary's figures a torques-only shell cannot give (None in the summary; partial
+        for the joint-limit verdicts), each with the reason."""
+        lay = self.layout
+        missing = {
+            "max_position_error_m": ("position_error", lay.position_error),
+            "max_orientation_error_rad": ("orientation_error", lay.orientation_error),
+            "max_null_space_velocity": ("null_space_velocity", lay.null_space_velocity),
+        }
+        why = {key: f"the shell has no {name} output" for key, (name, index) in missing.items() if index is None}
+        if self.virt and lay.virtual_limit_excursion is None:
+            why["joint_limit_violations"] = "physical joints only: the shell has no virtual_limit_excursion output"
+        if not lay.complete:
+            for key in SAFETY_KEYS:
+                why[key] = "the shell reports neither the safety layer nor the observer (no saturated, rate_limited, status, shortfall or disturbance outputs)"
+        return why
 
 
     def _safety_figures(self, k: int, dt: float) -> dict[str, Any]:
         """brace's figures of the safety layer and the observer from the shell's outputs: the
         time any joint was saturated or rate-limited (`safety_active_s`), the time the status said
         task_degraded or observer_limited, the largest shortfalls, the peak |disturbance| per joint
-        (chain order, virtual joints 0). 0 where the shell has no such output."""
+        (chain order, virtual joints 0). 0 where the shell has no such output; every figure None for
+        a torques-only shell (it says nothing of the safety layer or the observer)."""
         lay = self.layout
+        if not lay.complete:
+            return dict.fromkeys(SAFETY_KEYS)
         acted = np.zeros(k, dtype=bool)
         for flags in (lay.saturated, lay.rate_limited):
             if flags is not None and k:
@@ -234,15 +274,24 @@ def format_table(title: str, rows: list[tuple[str, dict[str, Any]]], baseline: f
     def violations(v: list[dict[str, Any]]) -> str:
         return ", ".join(f"{x['joint']} {x['amount']:.3f}" for x in v) if v else "none"
 
+    def joint_verdicts(s: dict[str, Any]) -> str:
+        """The joint-limit verdicts; marked when they cover the physical joints only."""
+        partial = "joint_limit_violations" in s.get("unavailable", {})
+        return violations(s["joint_limit_violations"]) + (" (physical)" if partial else "")
+
     def seconds(v: list[dict[str, Any]] | None) -> str:
         return ", ".join(f"{x['joint']} {x['seconds']:.3f}" for x in v) if v else "none"
+
+    def scaled(value: float | None, factor: float, width: int, digits: int) -> str:
+        """A figure times `factor`, or '-' where the run has none (a torques-only shell)."""
+        return f"{'-':>{width}}" if value is None else f"{value * factor:>{width}.{digits}f}"
 
     for label, s in rows:
         ratio = f"{s['mean_sum_abs_tau'] / baseline:.3f}" if baseline else "-"
         lines.append(
             f"{label:<34} {s['mean_sum_abs_tau']:>10.3f} {ratio:>8} {s['initial_sum_abs_tau']:>10.3f} {s['final_sum_abs_tau']:>10.3f} "
-            f"{s['max_position_error_m'] * 1e3:>9.4f} {math.degrees(s['max_orientation_error_rad']):>9.4f} {s['max_null_space_velocity']:>9.3f} "
-            f"{s.get('max_torque_rate', 0.0):>13.1f} {violations(s['joint_limit_violations']):<30} {violations(s['torque_limit_violations']):<24} "
+            f"{scaled(s['max_position_error_m'], 1e3, 9, 4)} {scaled(s['max_orientation_error_rad'], 180.0 / math.pi, 9, 4)} {scaled(s['max_null_space_velocity'], 1.0, 9, 3)} "
+            f"{s.get('max_torque_rate', 0.0):>13.1f} {joint_verdicts(s):<30} {violations(s['torque_limit_violations']):<24} "
             f"{seconds(s.get('plant_saturation')):<30} {seconds(s.get('plant_stop_time')) if 'plant_stop_time' in s else '-':<20}"
         )
     return "\n".join(lines)
