@@ -14,6 +14,17 @@ fn credentials(user: &str, password: &str) -> String {
     format!("{{ transport: {{ auth: {{ usrpwd: {{ user: \"{user}\", password: \"{password}\" }} }} }} }}")
 }
 
+/// The shipped hardened config in `dir`, its user dictionary (plant, operator) written beside it.
+fn hardened_config(dir: &std::path::Path) -> std::path::PathBuf {
+    let users = dir.join("users.txt");
+    std::fs::write(&users, "plant:plant-secret\noperator:operator-secret\n").unwrap();
+    let shipped = std::fs::read_to_string(repo().join("controller-service/config/hardened.json5")).unwrap();
+    assert!(shipped.contains("/etc/brace/zenoh-users.txt"));
+    let config = dir.join("hardened.json5");
+    std::fs::write(&config, shipped.replace("/etc/brace/zenoh-users.txt", users.to_str().unwrap())).unwrap();
+    config
+}
+
 fn wait_config(session: &zenoh::Session) -> Value {
     let deadline = Instant::now() + Duration::from_secs(20);
     while Instant::now() < deadline {
@@ -28,12 +39,7 @@ fn wait_config(session: &zenoh::Session) -> Value {
 #[test]
 fn without_credentials_nothing_is_accepted_and_acl_separates_plant_and_operator() {
     let dir = brace_testkit::TempDir::new("auth");
-    let users = dir.join("users.txt");
-    std::fs::write(&users, "plant:plant-secret\noperator:operator-secret\n").unwrap();
-    let shipped = std::fs::read_to_string(repo().join("controller-service/config/hardened.json5")).unwrap();
-    assert!(shipped.contains("/etc/brace/zenoh-users.txt"));
-    let config = dir.join("hardened.json5");
-    std::fs::write(&config, shipped.replace("/etc/brace/zenoh-users.txt", users.to_str().unwrap())).unwrap();
+    let config = hardened_config(dir.path());
 
     let path = scenario("heavy-lift");
     let service = Service::start(&[
@@ -130,11 +136,7 @@ fn a_refused_authentication_is_logged_at_the_default_level() {
     // RUST_LOG unset: the service's own default filter. A wrong password leaves a line naming it;
     // an accepted session leaves one too; the log (a file, not a terminal) has no colour codes.
     let dir = brace_testkit::TempDir::new("auth-log");
-    let users = dir.join("users.txt");
-    std::fs::write(&users, "plant:plant-secret\noperator:operator-secret\n").unwrap();
-    let shipped = std::fs::read_to_string(repo().join("controller-service/config/hardened.json5")).unwrap();
-    let config = dir.join("hardened.json5");
-    std::fs::write(&config, shipped.replace("/etc/brace/zenoh-users.txt", users.to_str().unwrap())).unwrap();
+    let config = hardened_config(dir.path());
     let log = dir.join("service.log");
     let path = scenario("heavy-lift");
     let service = Service::start_logging_to(
@@ -163,11 +165,7 @@ fn hardened_ros2_controller_serves_the_plant_and_shows_its_graph() {
     use brace_service::ros2::cdr::{Float64MultiArray, RosJointState};
     use brace_service::ros2::graph;
     let dir = brace_testkit::TempDir::new("auth-ros2");
-    let users = dir.join("users.txt");
-    std::fs::write(&users, "plant:plant-secret\noperator:operator-secret\n").unwrap();
-    let shipped = std::fs::read_to_string(repo().join("controller-service/config/hardened.json5")).unwrap();
-    let config = dir.join("hardened.json5");
-    std::fs::write(&config, shipped.replace("/etc/brace/zenoh-users.txt", users.to_str().unwrap())).unwrap();
+    let config = hardened_config(dir.path());
     let path = scenario("heavy-lift");
     // --listen (the test's port) with the ROS 2 default of connecting to a router (none here).
     let service = Service::start(&[

@@ -26,6 +26,19 @@ def find(program: str, brace_bin: Path | None) -> Path:
     return Path(found)
 
 
+def stop(process: subprocess.Popen[bytes], timeout: float = 5.0) -> None:
+    """Stops a process this program started, by its PID: SIGTERM, then SIGKILL after `timeout`."""
+    import signal
+
+    if process.poll() is None:
+        process.send_signal(signal.SIGTERM)
+        try:
+            process.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(timeout=timeout)
+
+
 def run(args: list[str], timeout: float = 120.0) -> str:
     """Runs a program, returns its stdout; a non-zero exit or a timeout is a BinaryError with its stderr."""
     try:

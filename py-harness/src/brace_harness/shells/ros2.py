@@ -30,7 +30,6 @@ the run with that message instead of waiting out the timeout, and no command is 
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 import threading
 import time
@@ -39,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from ..binaries import BinaryError, find
+from ..binaries import BinaryError, find, stop
 from ..outputs import OutputLayout, ShellOutput
 from ..robot import PhysicalRobot
 from ..scenario import Scenario
@@ -358,11 +357,5 @@ class Ros2Shell(Shell):
             self.session = None
         # The service first, then the router it connects to.
         for p in reversed(self.processes):
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-                try:
-                    p.wait(timeout=5)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    p.wait(timeout=5)
+            stop(p)
         self.processes = []

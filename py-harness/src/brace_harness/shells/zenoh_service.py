@@ -42,7 +42,6 @@ from __future__ import annotations
 import json
 import math
 import re
-import signal
 import socket
 import subprocess
 import threading
@@ -52,7 +51,7 @@ from typing import Any
 
 import numpy as np
 
-from ..binaries import find
+from ..binaries import find, stop
 from ..outputs import OutputLayout, OutputLayoutError, ShellOutput
 from ..robot import PhysicalRobot
 from ..scenario import Scenario
@@ -705,11 +704,5 @@ class ZenohShell(Shell):
                 pass
             self.session = None
         if self.process is not None:
-            if self.process.poll() is None:
-                self.process.send_signal(signal.SIGTERM)
-                try:
-                    self.process.wait(timeout=5)
-                except subprocess.TimeoutExpired:
-                    self.process.kill()
-                    self.process.wait(timeout=5)
+            stop(self.process)
             self.process = None
