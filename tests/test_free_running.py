@@ -125,3 +125,59 @@ def test_no_command_age_column_without_a_free_running_shell(repo: Path, release_
     out = tmp_path / "out"
     write_run(out, scenario, result, plots=False)
     assert not (out / "held.csv").exists()
+
+
+def test_a_killed_and_restarted_service_is_reported_and_no_stale_command_applied(repo: Path, release_bin: Path, tmp_path: Path,
+                                                                                 capfd: pytest.CaptureFixture[str]) -> None:
+    """SIGKILL the service mid-run, start it again on its port: the plant sees its liveliness token
+    go, applies no command meanwhile (zero torque, command_age -1: never the dead service's last
+    command), reports the outage, and is served again by the restarted service."""
+    import subprocess
+
+    path = shortened(repo, tmp_path, "heavy-lift", 6.0)
+    scenario = Scenario.load(path)
+    plant, _ = make_plant("mujoco", scenario, release_bin / "brace", tmp_path, states=3)
+    done = threading.Event()
+    errors: list[BaseException] = []
+
+    def kill_and_restart(shell: ZenohShell) -> None:
+        try:
+            deadline = time.monotonic() + 60
+            while shell.periods < 300 and not done.is_set():
+                assert time.monotonic() < deadline, "the run did not start"
+                time.sleep(0.01)
+            assert shell.process is not None
+            first = shell.process
+            first.send_signal(signal.SIGKILL)
+            first.wait(timeout=10)
+            log = (tmp_path / "restarted.log").open("wb")
+            shell.process = subprocess.Popen(first.args, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        except BaseException as e:
+            errors.append(e)
+
+    with ZenohShell.open(scenario, plant.robot, "proposed", None, True, release_bin, "free", 20.0, tmp_path) as shell:
+        killer = threading.Thread(target=kill_and_restart, args=(shell,), daemon=True)
+        killer.start()
+        try:
+            result = run_coupled(scenario, plant, shell, "proposed")
+        finally:
+            done.set()
+            killer.join(timeout=30)
+        restarted = shell.process
+    assert not errors, errors
+    assert restarted is not None and restarted.poll() is not None, "the restarted service is stopped by its PID too"
+    info, rec = result.info, result.recorder
+    outages = info["service_outages"]
+    assert len(outages) == 1, outages
+    lost, back = outages[0]["lost_at_step"], outages[0]["back_at_step"]
+    assert back is not None and lost < back < rec.taken, f"served again after the restart: {outages}"
+    ages = rec.age[: rec.taken]
+    assert info["periods_without_service"] == int(np.count_nonzero(ages < 0)) >= outages[0]["periods"] >= 1
+    # No command applied while the service was gone: zero torque, marked -1; nothing held from it.
+    for k in np.flatnonzero(ages < 0):
+        assert not rec.out[k].any()
+        assert lost <= k, "no-command periods only after the token went"
+    # Answered again after it came back (the restarted service's commands, from its new session).
+    assert np.count_nonzero(ages[back:] == 0) > 100
+    err = capfd.readouterr().err
+    assert "control periods applied no command (the service's liveliness token was gone" in err

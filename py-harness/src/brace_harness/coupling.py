@@ -101,6 +101,10 @@ def run_coupled(scenario: Scenario, plant: Plant, shell: Shell, method: str, dur
             print(f"warning: {label or f'{shell.kind} x {plant.kind} {method}'}: {held['steps']} of {recorder.taken} control periods missed their answer "
                   f"and held an older command (up to {held['max_age']} periods old; first at steps {', '.join(map(str, held['first'][:5]))}); "
                   "marked in the command_age column and held.csv", file=sys.stderr)
+        none = info["without_command"] = recorder.without_command()
+        if none["steps"]:
+            print(f"warning: {label or f'{shell.kind} x {plant.kind} {method}'}: {none['steps']} of {recorder.taken} control periods applied no command "
+                  f"(the service's liveliness token was gone; first at steps {', '.join(map(str, none['first'][:5]))}); command_age -1", file=sys.stderr)
     return RunResult(summary, info, recorder)
 
 

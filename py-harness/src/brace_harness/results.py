@@ -8,7 +8,8 @@ from the plant, then the shell's outputs as it names them (`tau.<joint>`, ..., t
 the step's time, ..., `status`). Summary figures that run over the chain (peaks, limit verdicts)
 give virtual joints no torque. A shell that can hold a command (free-running Zenoh) adds a last
 column, `command_age`: 0 where the outputs answer that row's state, n > 0 where the plant held
-the answer to the state of n steps before because this step's answer missed its period.
+the answer to the state of n steps before because this step's answer missed its period, -1 where
+no command was applied at all (zero torque: the service's liveliness token was gone).
 
 Verdicts: a torque-limit violation is `max_k |tau_i(t_k)| - effort_i > 0` on a physical joint with
 an effort limit; a joint-limit violation on a physical joint is the plant's largest excursion
@@ -84,8 +85,13 @@ class Recorder:
     def held(self) -> dict[str, Any]:
         """The steps whose outputs were a held command: how many, the oldest, the first 20."""
         ages = self.age[: self.taken]
-        steps = np.flatnonzero(ages)
+        steps = np.flatnonzero(ages > 0)
         return {"steps": int(len(steps)), "max_age": int(ages.max()) if len(ages) else 0, "first": steps[:20].tolist()}
+
+    def without_command(self) -> dict[str, Any]:
+        """The steps that applied no command at all (age -1: the service was gone): how many, the first 20."""
+        steps = np.flatnonzero(self.age[: self.taken] < 0)
+        return {"steps": int(len(steps)), "first": steps[:20].tolist()}
 
     @property
     def rows(self) -> np.ndarray:
@@ -247,7 +253,7 @@ def write_held(path: Path, recorder: Recorder) -> None:
     with tmp.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["step", "t", "command_age"])
-        for k in np.flatnonzero(recorder.age[: recorder.taken]):
+        for k in np.flatnonzero(recorder.age[: recorder.taken] > 0):
             w.writerow([int(k), repr(float(k * dt)), int(recorder.age[k])])
     os.replace(tmp, path)
 

@@ -271,7 +271,8 @@ class Ros2Shell(Shell):
 
         self.subscribers = [self.session.declare_subscriber(commands_key, on_command),
                             self.session.declare_subscriber(f"{self.prefix}/status", on_status)]
-        self.alive = self.session.liveliness().declare_subscriber(f"{self.prefix}/alive", on_alive)
+        # history: the token that exists now is announced (a PUT), so that its DELETE comes.
+        self.alive = self.session.liveliness().declare_subscriber(f"{self.prefix}/alive", on_alive, history=True)
         self.publisher = self.session.declare_publisher(states_key, congestion_control=zenoh.CongestionControl.BLOCK, express=True)
         # A query after the declarations: once answered, the service has seen them.
         if self._get_config() is None:

@@ -67,6 +67,8 @@ MODES = ("lockstep", "lockstep-pubsub", "free")
 PUBSUB_WATCHDOG_MS = 60000
 #: Length of the harness's own wake-up sample on `command` (session-local; commands are longer).
 WAKE_LEN = 15
+#: `ShellOutput.age` of a period that applied no command at all (free-running: the service was gone).
+NO_COMMAND = -1
 
 
 class FreeTrace:
@@ -509,6 +511,13 @@ class ZenohShell(Shell):
         self.slip_ns = 0
         self.trace = FreeTrace()
         self.service_windows: list[dict[str, Any]] = []
+        #: The service's liveliness (`alive`): set when its token goes (stopped, killed, lost for
+        #: its lease), cleared once a service answers `config` again; each outage recorded.
+        self.service_lost = False
+        self.service_back = False
+        self.next_config_try = 0.0
+        self.outages: list[dict[str, Any]] = []
+        self.periods_without_service = 0
 
         def on_command(sample: Any) -> None:
             arrived = time.perf_counter_ns()
@@ -541,8 +550,20 @@ class ZenohShell(Shell):
             if window["latency"].get("window"):
                 self.service_windows.append(window)
 
+        def on_alive(sample: Any) -> None:
+            with self.lock:
+                if sample.kind == zenoh.SampleKind.DELETE and not self.service_lost:
+                    self.service_lost = True
+                    self.freshest = None  # a command of a service that is gone is never held
+                    self.decoded = None
+                    self.outages.append({"lost_at_step": self.periods, "back_at_step": None, "periods": 0})
+                elif sample.kind == zenoh.SampleKind.PUT and self.service_lost:
+                    self.service_back = True
+
         self.subscriber = self.session.declare_subscriber(f"{self.prefix}/command", on_command)
         self.status_subscriber = self.session.declare_subscriber(f"{self.prefix}/status", on_status)
+        # history: the token that exists now is announced (a PUT, ignored), so that its DELETE comes.
+        self.alive_subscriber = self.session.liveliness().declare_subscriber(f"{self.prefix}/alive", on_alive, history=True)
         self.publisher = self.session.declare_publisher(f"{self.prefix}/state", encoding=zenoh.Encoding.ZENOH_SERIALIZED, congestion_control=zenoh.CongestionControl.DROP, express=True)
         self.clock0_ns: int | None = None
         self.last_end_ns: int | None = None
@@ -589,6 +610,12 @@ class ZenohShell(Shell):
             self.clock0_ns += late  # type: ignore[operator]
             tick = wake
         started = time.perf_counter()
+        if self.service_lost:
+            answer = self._without_service(k)
+            if answer is not None:
+                self.shell_seconds += time.perf_counter() - started
+                self.last_end_ns = time.perf_counter_ns()
+                return answer
         payload = self._state(k, q, qd)
         with self.lock:
             self.awaited = k
@@ -624,10 +651,17 @@ class ZenohShell(Shell):
             self.missed += 1
             self.held_periods += 1
             with self.lock:
-                seq, held = self.freshest  # type: ignore[misc]  # period 0 had its answer
-            if self.decoded is None or self.decoded[0] != seq:
-                self.decoded = (seq, self._command(held, seq, t))
-            answer = ShellOutput(self.decoded[1].values, self.outputs, age=k - seq)
+                freshest = self.freshest
+            if freshest is None:
+                # Nothing to hold: the service that answered is gone (a restarted one has not
+                # answered yet). No command is applied, marked as such.
+                self.periods_without_service += 1
+                answer = ShellOutput(np.zeros(self.outputs.size), self.outputs, age=NO_COMMAND)
+            else:
+                seq, held = freshest
+                if self.decoded is None or self.decoded[0] != seq:
+                    self.decoded = (seq, self._command(held, seq, t))
+                answer = ShellOutput(self.decoded[1].values, self.outputs, age=k - seq)
         if len(self.answered_ns) > 1000:
             with self.lock:
                 for old in sorted(self.answered_ns)[:-100]:
@@ -635,6 +669,25 @@ class ZenohShell(Shell):
         self.shell_seconds += time.perf_counter() - started
         self.last_end_ns = time.perf_counter_ns()
         return answer
+
+    def _without_service(self, k: int) -> ShellOutput | None:
+        """A period while the service's token is gone: no state is sent and no command applied
+        (zero torque, age NO_COMMAND), until a service answers `config` again (its new session id
+        is then the one accepted); then None, and the period runs as usual."""
+        now = time.monotonic()
+        if self.service_back and now >= self.next_config_try:
+            # A token is back: once its service answers config (asked at most every 0.1 s),
+            # its session is the one whose commands are taken.
+            self.next_config_try = now + 0.1
+            if self._get_config(0.2) is not None:
+                with self.lock:
+                    self.service_lost = self.service_back = False
+                    self.outages[-1]["back_at_step"] = k
+                return None
+        self.periods += 1
+        self.periods_without_service += 1
+        self.outages[-1]["periods"] += 1
+        return ShellOutput(np.zeros(self.outputs.size), self.outputs, age=NO_COMMAND)
 
     def _config_label(self) -> str:
         return str(self.config_file) if self.config_file is not None else "zenoh defaults"
@@ -666,6 +719,9 @@ class ZenohShell(Shell):
             "missed_periods": self.missed,
             "missed_fraction": self.missed / self.periods if self.periods else math.nan,
             "held_periods": self.held_periods,
+            # Periods with no command at all (the service's token was gone, or nothing to hold).
+            "periods_without_service": self.periods_without_service,
+            "service_outages": self.outages,
             "late_commands": self.late_commands,
             "foreign_commands": self.foreign_commands,
             "schedule_slips": {"count": self.slips, "total_ms": self.slip_ns * 1e-6},
@@ -689,7 +745,7 @@ class ZenohShell(Shell):
             self.watch_stop.set()
             watcher.join(timeout=5)
             self.watcher = None
-        for name in ("subscriber", "status_subscriber", "commands", "publisher", "querier"):
+        for name in ("subscriber", "status_subscriber", "alive_subscriber", "commands", "publisher", "querier"):
             obj = getattr(self, name, None)
             if obj is not None:
                 try:
