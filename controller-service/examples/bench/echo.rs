@@ -1,9 +1,10 @@
 //! The benchmark's child processes besides the shipped service: a bare Zenoh echo in its own
 //! process (`echo`), and the service with a second echo on its own session (`serve`, for
-//! `--session-echo`).
+//! `--session-echo`; with `--ros2`, the ROS 2 controller of the comparison).
 
 use brace_control::controllers::Method;
 use brace_service::codec::MAX_PAYLOAD;
+use brace_service::ros2::Ros2Settings;
 use brace_service::service::ControllerService;
 use brace_service::settings::{ControllerSettings, ServiceSettings, Watchdog};
 use brace_service::zconf;
@@ -53,6 +54,12 @@ pub struct ServeArgs {
     /// `bench/echo-in/pong` (bytes; 0: the ping's payload itself).
     #[arg(long, default_value_t = 0)]
     echo_bytes: usize,
+    /// The controller is a ROS 2 node (as `brace-service --protocol ros2`, defaults: domain 0,
+    /// `/joint_states` in, `/effort_controller/commands` out), its session started from the
+    /// service's ROS 2 default (connecting to a router unless `--zenoh-config` says otherwise);
+    /// no echo on its session.
+    #[arg(long)]
+    ros2: bool,
 }
 
 /// A bare Zenoh echo on a session, kept alive by this value (see [`declare_echo`]).
@@ -85,8 +92,8 @@ pub fn declare_echo(session: &Session, prefix: &str, reply_bytes: usize) -> Resu
 }
 
 /// Opens a session as the service does: its embedded default, then the file, then `listen`.
-fn open(zenoh_config: Option<&std::path::Path>, listen: &[String]) -> Result<Session, String> {
-    let config = zconf::service(zenoh_config, listen, false).map_err(|e| with_causes(&e))?;
+fn open(zenoh_config: Option<&std::path::Path>, listen: &[String], ros2: bool) -> Result<Session, String> {
+    let config = zconf::service(zenoh_config, listen, ros2).map_err(|e| with_causes(&e))?;
     zenoh::open(config).wait().map_err(|e| format!("cannot open the Zenoh session: {e}"))
 }
 
@@ -106,7 +113,7 @@ fn serve_until_signal(serving: &str) -> Result<(), String> {
 
 /// Runs the echo in its own process: `bench/echo/ping` back on `bench/echo/pong`.
 pub fn echo(args: &EchoArgs) -> Result<(), String> {
-    let session = open(args.zenoh_config.as_deref(), &args.listen)?;
+    let session = open(args.zenoh_config.as_deref(), &args.listen, false)?;
     let echo = declare_echo(&session, "bench/echo", args.reply_bytes)?;
     let waited = serve_until_signal("serving echo bench/echo/ping -> bench/echo/pong");
     drop(echo);
@@ -115,16 +122,25 @@ pub fn echo(args: &EchoArgs) -> Result<(), String> {
 }
 
 /// Runs one controller as `brace-service` does (the library's [`ControllerService`] on one
-/// session) with an echo on the same session: `bench/echo-in/ping` back on `bench/echo-in/pong`.
+/// session) with an echo on the same session: `bench/echo-in/ping` back on `bench/echo-in/pong`
+/// (not with `--ros2`: one echo in the service's session is enough, and two would both answer).
 pub fn serve(args: &ServeArgs) -> Result<(), String> {
     let mut controller = ControllerSettings::new(&args.robot_id, args.scenario.clone(), args.method);
     controller.watchdog = Watchdog { timeout_ms: args.watchdog_ms, ..Watchdog::default() };
+    if args.ros2 {
+        controller.ros2 = Some(Ros2Settings::default());
+    }
     let settings = ServiceSettings { controllers: vec![controller], zenoh_config: args.zenoh_config.clone(), listen: args.listen.clone() };
     settings.check()?;
-    let session = open(settings.zenoh_config.as_deref(), &settings.listen)?;
-    let echo = declare_echo(&session, "bench/echo-in", args.echo_bytes)?;
+    let session = open(settings.zenoh_config.as_deref(), &settings.listen, settings.any_ros2())?;
+    let echo = if args.ros2 { None } else { Some(declare_echo(&session, "bench/echo-in", args.echo_bytes)?) };
     let service = ControllerService::start(&session, settings.controllers[0].clone()).map_err(|e| with_causes(&e))?;
-    let waited = serve_until_signal(&format!("serving robots={} with an echo on bench/echo-in", args.robot_id));
+    let serving = if args.ros2 {
+        format!("serving robots={} protocols=ros2", args.robot_id)
+    } else {
+        format!("serving robots={} with an echo on bench/echo-in", args.robot_id)
+    };
+    let waited = serve_until_signal(&serving);
     service.stop();
     drop(echo);
     let _ = session.close().wait();

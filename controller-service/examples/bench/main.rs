@@ -16,15 +16,18 @@
 //!   `cargo build --release -p brace-service --bins --examples`), or the one `--service-exe`
 //!   names, for A/B runs of two builds under the same client and echo;
 //! - a bare echo in its own process, this example's `echo` subcommand (`bench/echo/ping` ->
-//!   `bench/echo/pong`).
+//!   `bench/echo/pong`);
+//! - unless `--no-ros2`, the ROS 2 service: the same program as the service, a second process,
+//!   with `--protocol ros2` (`serve --ros2`), its own listen port and no router (ros2.rs).
 //!
 //! Phases, in this order, in one run:
 //! 1. closed loop at `--rate` for `--duration` s: the built-in plant publishes its state, the
 //!    service answers, the plant holds the latest command for one period (zero-order hold; a
 //!    command not there at the next tick is waited for, at most 50 ms);
-//!    latency = command received - state sent (same process, same monotonic clock). A third and
-//!    two thirds of a period after each state (a half with `--no-session-echo`) the same bytes go
-//!    to the echoes, which answer each with a payload of a command's size, so the floors are
+//!    latency = command received - state sent (same process, same monotonic clock). A quarter of
+//!    a period after each state the same state goes to the ROS 2 service as a CDR JointState, its
+//!    Float64MultiArray timed the same way (ROS - native is printed); after it, evenly spaced in
+//!    the rest of the period, the same bytes go to the echoes, which answer each with a payload of a command's size, so the floors are
 //!    measured at the same rate, with the same payload sizes both ways, QoS (priority `RealTime`,
 //!    express, `Drop`), encoding and session config (`--zenoh-config` applies to every session),
 //!    interleaved. The echo in the service's session shares the service's process, Zenoh runtime
@@ -45,6 +48,7 @@ mod command;
 mod echo;
 mod measure;
 mod process;
+mod ros2;
 
 use brace_control::controllers::Method;
 use brace_control::scenario::Scenario;
@@ -99,6 +103,10 @@ struct BenchArgs {
     /// builds under the same client and echo.
     #[arg(long)]
     service_exe: Option<PathBuf>,
+    /// Leave out the ROS 2 path (a second service process with `--protocol ros2`, measured in the
+    /// same closed loop; see ros2.rs).
+    #[arg(long)]
+    no_ros2: bool,
 }
 
 /// The service's latency benchmark: a paced, plant-like client against the controller service
@@ -217,22 +225,62 @@ fn run(args: &BenchArgs) -> Result<(), String> {
             .chain(config_arg.iter().cloned())
             .collect();
     let _echo = ChildProcess::start(&me, &echo_args, "the echo")?;
-    let extra = format!("{{ connect: {{ endpoints: [\"tcp/127.0.0.1:{p_service}\", \"tcp/127.0.0.1:{p_echo}\"] }} }}");
+    // The ROS 2 service: the same program, `--protocol ros2` (or `serve --ros2`), listening on a
+    // port of its own and connecting to no router (the client connects to it directly).
+    let mut endpoints = vec![format!("tcp/127.0.0.1:{p_service}"), format!("tcp/127.0.0.1:{p_echo}")];
+    let mut ros_process = None;
+    if !args.no_ros2 {
+        let p_ros = free_port()?;
+        let config = ros2::TempFile(std::env::temp_dir().join(format!("brace-bench-ros2-{}.json5", std::process::id())));
+        ros2::zenoh_config(args.zenoh_config.as_deref(), &config.0)?;
+        let first: Vec<String> = if session_echo {
+            vec!["serve".into(), "--ros2".into()]
+        } else {
+            vec!["--protocol".into(), "ros2".into(), "--ros-domain-id".into(), "0".into()]
+        };
+        let ros_args: Vec<String> = first
+            .into_iter()
+            .chain(
+                [
+                    "--scenario",
+                    &scenario_arg,
+                    "--method",
+                    args.method.name(),
+                    "--robot-id",
+                    ros2::ROBOT_ID,
+                    "--watchdog-ms",
+                    "5000",
+                    "--listen",
+                    &format!("tcp/127.0.0.1:{p_ros}"),
+                    "--zenoh-config",
+                    &config.0.display().to_string(),
+                ]
+                .map(String::from),
+            )
+            .collect();
+        let child = ChildProcess::start(&service_exe, &ros_args, "the ROS 2 service")?;
+        endpoints.push(format!("tcp/127.0.0.1:{p_ros}"));
+        ros_process = Some((child, config));
+    }
+    let extra = format!("{{ connect: {{ endpoints: {} }} }}", serde_json::to_string(&endpoints).expect("strings serialise"));
     let mut client = zconf::client(p_service, Some(&extra)).map_err(|e| e.to_string())?;
     if let Some(path) = &args.zenoh_config {
         let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
         zconf::overlay(&mut client, &text, &path.display().to_string()).map_err(|e| e.to_string())?;
     }
     let session = zenoh::open(client).wait().map_err(|e| format!("client session: {e}"))?;
-    // Wait until the service answers.
+    // Wait until the services answer.
     let deadline = Instant::now() + Duration::from_secs(20);
-    loop {
-        let replies = session.get("brace/bench/config").timeout(Duration::from_secs(1)).wait().map_err(|e| e.to_string())?;
-        if replies.recv().is_ok_and(|r| r.result().is_ok()) {
-            break;
-        }
-        if Instant::now() > deadline {
-            return Err("the service did not answer within 20 s".into());
+    let robots: &[&str] = if ros_process.is_some() { &["bench", ros2::ROBOT_ID] } else { &["bench"] };
+    for robot in robots {
+        loop {
+            let replies = session.get(format!("brace/{robot}/config")).timeout(Duration::from_secs(1)).wait().map_err(|e| e.to_string())?;
+            if replies.recv().is_ok_and(|r| r.result().is_ok()) {
+                break;
+            }
+            if Instant::now() > deadline {
+                return Err(format!("the service {robot} did not answer within 20 s"));
+            }
         }
     }
 
@@ -242,6 +290,12 @@ fn run(args: &BenchArgs) -> Result<(), String> {
         setup.scenario.name, args.method, args.rate, args.duration, args.encoding
     );
     println!("service measured: {service_label}");
+    if ros_process.is_some() {
+        println!(
+            "ROS 2 path: the same program in a second process with --protocol ros2, JointState (CDR) in, Float64MultiArray out, \
+             interleaved with the native states; its session connects to no router (the client connects to its listen endpoint)"
+        );
+    }
     // The service's own figures (status, once a second): time in its callback, paced step.
     let (status_tx, status_rx) = mpsc::channel::<serde_json::Value>();
     let status_sub = session
@@ -253,16 +307,44 @@ fn run(args: &BenchArgs) -> Result<(), String> {
         })
         .wait()
         .map_err(|e| format!("status subscriber: {e}"))?;
+    let (ros_status_tx, ros_status_rx) = mpsc::channel::<serde_json::Value>();
+    let ros_status_sub = match &ros_process {
+        Some(_) => Some(
+            session
+                .declare_subscriber(format!("brace/{}/status", ros2::ROBOT_ID))
+                .callback(move |sample| {
+                    if let Ok(v) = serde_json::from_slice::<serde_json::Value>(&sample.payload().to_bytes()) {
+                        let _ = ros_status_tx.send(v);
+                    }
+                })
+                .wait()
+                .map_err(|e| format!("ROS 2 status subscriber: {e}"))?,
+        ),
+        None => None,
+    };
+    let mut ros_probe = match &ros_process {
+        Some(_) => Some(ros2::RosProbe::new(&session, &ros2::wire()?, count)?),
+        None => None,
+    };
     // Phase 2 first produces the states; the echo then sends the same bytes.
     let mut echoes = vec![("bench/echo", "zenoh echo, own process")];
     if session_echo {
         echoes.push(("bench/echo-in", "zenoh echo, service's session"));
     }
-    let (service, floors, states) = closed_loop(&session, &setup, args.rate, count, &echoes)?;
+    let measured = closed_loop(&session, &setup, args.rate, count, &echoes, ros_probe.as_mut())?;
+    let (service, floors, states) = (measured.service, measured.floors, measured.states);
     let echo = floors[0].clone();
     let session_floor = floors.get(1).cloned();
     drop(status_sub);
+    drop(ros_status_sub);
     let inside = ServiceSide::from_statuses(status_rx.try_iter());
+    let ros = ros_probe.as_ref().map(|p| {
+        let (figures, agreement) = p.figures(args.rate, &measured.efforts);
+        (figures, agreement, ServiceSide::from_statuses(ros_status_rx.try_iter()))
+    });
+    drop(ros_probe);
+    // The ROS 2 service has done its part: stopped now, it takes no CPU from the rate search.
+    drop(ros_process);
     let state_bytes = states.first().map_or(0, Vec::len);
     let (step_median, step_p99) = step_time(&setup, args.method, &states, None, usize::MAX)?;
     let (slept_median, slept_p99) = step_time(&setup, args.method, &states, Some(Duration::from_secs_f64(1.0 / args.rate)), 2000)?;
@@ -289,7 +371,7 @@ fn run(args: &BenchArgs) -> Result<(), String> {
 
     println!("latency = answer received (first thing in the receiving callback) - state (or ping) sent (just before the put), one process, one clock");
     println!("{:<28} {:>8} {:>8} {:>6} {:>10} {:>10} {:>10}", "path", "sent", "received", "lost", "median_us", "p99_us", "max_us");
-    for f in floors.iter().chain([&service]).chain(search.iter()) {
+    for f in floors.iter().chain([&service]).chain(ros.iter().map(|r| &r.0)).chain(search.iter()) {
         let label = if f.path == "service open loop" { format!("{} {} Hz", f.path, f.rate_hz) } else { f.path.clone() };
         println!("{:<28} {:>8} {:>8} {:>6} {:>10.1} {:>10.1} {:>10.1}", label, f.sent, f.received, f.lost, f.median_us, f.p99_us, f.max_us);
     }
@@ -318,6 +400,38 @@ fn run(args: &BenchArgs) -> Result<(), String> {
             verdict(inside.step_median_us + 20.0)
         );
     }
+    if let Some((r, agreement, ros_inside)) = &ros {
+        let verdict = if r.median_us - service.median_us <= 5.0 { "met" } else { "missed" };
+        println!(
+            "ROS 2 - native (same run, same states, same pacing): median {:+.1} us ({:.3}x), p99 {:+.1} us, max {:+.1} us; target median within 5 us: {verdict}",
+            r.median_us - service.median_us,
+            r.median_us / service.median_us,
+            r.p99_us - service.p99_us,
+            r.max_us - service.max_us
+        );
+        println!(
+            "ROS 2 commands equal to the native command to the same state, to the bit: {} of {} ({} differ, left out: a state lost upstream shifts the numbering or the histories; {} without a native command)",
+            agreement.equal,
+            agreement.equal + agreement.differ + agreement.unmatched,
+            agreement.differ,
+            agreement.unmatched
+        );
+        if let Ok([(nm, np), (rm, rp)]) = ros2::decode_time(setup.format, &states, setup.joint_names()) {
+            println!(
+                "decoding a state in-process, back to back: native {} median {nm:.2} us (p99 {np:.2}), ROS 2 CDR median {rm:.2} us (p99 {rp:.2})",
+                args.encoding
+            );
+        }
+        println!(
+            "inside the ROS 2 service ({} windows): callback median {:.1} us (p99 {:.1}), controller step median {:.1} us (p99 {:.1}); native: callback median {:.1} us",
+            ros_inside.windows,
+            ros_inside.callback_median_us,
+            ros_inside.callback_p99_us,
+            ros_inside.step_median_us,
+            ros_inside.step_p99_us,
+            inside.callback_median_us
+        );
+    }
     let best = search.iter().filter(|f| f.lost == 0).map(|f| f.rate_hz).reduce(f64::max);
     let best = best.map_or("none of the rates tried".to_string(), |r| format!("{r} Hz"));
     match search.iter().find(|f| f.lost > 0) {
@@ -343,6 +457,11 @@ fn run(args: &BenchArgs) -> Result<(), String> {
             paced_step_p99_us: f64,
             inside: &'a ServiceSide,
             search: &'a [Figures],
+            ros2: Option<&'a Figures>,
+            ros2_agreement: Option<&'a ros2::Agreement>,
+            ros2_inside: Option<&'a ServiceSide>,
+            ros2_minus_native_median_us: Option<f64>,
+            ros2_minus_native_p99_us: Option<f64>,
         }
         let out = Out {
             scenario: &setup.scenario.name,
@@ -360,6 +479,11 @@ fn run(args: &BenchArgs) -> Result<(), String> {
             paced_step_p99_us: slept_p99,
             inside: &inside,
             search: &search,
+            ros2: ros.as_ref().map(|r| &r.0),
+            ros2_agreement: ros.as_ref().map(|r| &r.1),
+            ros2_inside: ros.as_ref().map(|r| &r.2),
+            ros2_minus_native_median_us: ros.as_ref().map(|r| r.0.median_us - service.median_us),
+            ros2_minus_native_p99_us: ros.as_ref().map(|r| r.0.p99_us - service.p99_us),
         };
         std::fs::write(path, serde_json::to_string_pretty(&out).expect("figures serialise"))
             .map_err(|e| format!("{}: {e}", path.display()))?;

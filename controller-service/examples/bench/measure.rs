@@ -2,6 +2,7 @@
 //! the open-loop replay of the rate search, and the in-process controller step.
 
 use crate::command;
+use crate::ros2::{self, RosProbe};
 use brace_control::controllers::Method;
 use brace_control::plant::Plant;
 use brace_control::runtime::RuntimeOptions;
@@ -36,7 +37,7 @@ pub struct Figures {
     pub max_us: f64,
 }
 
-fn figures(path: &str, rate: f64, sent: &[Option<Instant>], got: &[Option<Instant>]) -> Figures {
+pub fn figures(path: &str, rate: f64, sent: &[Option<Instant>], got: &[Option<Instant>]) -> Figures {
     let mut lat: Vec<f64> = sent
         .iter()
         .zip(got)
@@ -180,6 +181,11 @@ impl Setup {
         Ok(command::encoded_len(engine.accept(&first, false).map_err(|e| e.to_string())?, self.format))
     }
 
+    /// The states' joint names (the physical joints, chain order).
+    pub fn joint_names(&self) -> &[String] {
+        &self.names
+    }
+
     fn state(&self, plant_q: &DVector<f64>, plant_qd: &DVector<f64>, stamp_ns: i64, seq: u64) -> JointState {
         JointState {
             stamp_ns,
@@ -241,18 +247,29 @@ impl EchoProbe {
     }
 }
 
-/// What [`closed_loop`] measured: the service's figures, each echo's, the states sent (encoded).
-pub type ClosedLoop = (Figures, Vec<Figures>, Vec<Vec<u8>>);
+/// What [`closed_loop`] measured.
+pub struct ClosedLoop {
+    /// The service's figures.
+    pub service: Figures,
+    /// Each echo's.
+    pub floors: Vec<Figures>,
+    /// The states sent (encoded).
+    pub states: Vec<Vec<u8>>,
+    /// The native command's torques to each state.
+    pub efforts: Vec<Option<Vec<f64>>>,
+}
 
-/// The closed loop, with each echo of `echoes` interleaved: with m echoes, echo j is pinged
-/// (j + 1) / (m + 1) of a period after each state, with that state's bytes. Returns the service's
-/// figures, each echo's and the states sent (encoded).
+/// The closed loop, with `ros` (if given) and each echo of `echoes` interleaved: with m probes,
+/// probe j (the ROS 2 path first, then the echoes) is sent (j + 1) / (m + 1) of a period after
+/// each state, with that state (the same bytes to the echoes; to the ROS 2 service the same
+/// state as a CDR JointState).
 pub fn closed_loop(
     session: &Session,
     setup: &Setup,
     rate: f64,
     count: usize,
     echoes: &[(&str, &'static str)],
+    mut ros: Option<&mut RosProbe>,
 ) -> Result<ClosedLoop, String> {
     let s = &setup.scenario;
     let model = &s.model;
@@ -272,7 +289,7 @@ pub fn closed_loop(
         .map_err(|e| format!("command subscriber: {e}"))?;
     let states_pub = publisher(session, "brace/bench/state")?;
     let mut probes = echoes.iter().map(|&(prefix, label)| EchoProbe::new(session, prefix, label, count)).collect::<Result<Vec<_>, _>>()?;
-    let slots = probes.len() as u32 + 1;
+    let slots = probes.len() as u32 + ros.is_some() as u32 + 1;
     std::thread::sleep(Duration::from_millis(300));
     let mut plant =
         Plant::new(&s.plant_model, &s.q0, &vec![0.0; n], s.plant_wrench, s.integrator, s.plant_rate).map_err(|e| e.to_string())?;
@@ -283,22 +300,35 @@ pub fn closed_loop(
     let mut sent = vec![None; count];
     let mut got = vec![None; count];
     let mut encoded: Vec<Vec<u8>> = Vec::with_capacity(count);
+    let mut ros_encoded: Vec<Vec<u8>> = Vec::with_capacity(if ros.is_some() { count } else { 0 });
+    let mut efforts: Vec<Option<Vec<f64>>> = vec![None; count];
     let mut newest = 0u64;
     let start = Instant::now() + Duration::from_millis(10);
-    // The echoes between state k - 1 and state k: same payload, same rate, same conditions.
-    let ping_all = |probes: &mut [EchoProbe], k: usize, bytes: &[u8]| -> Result<(), String> {
-        for (j, probe) in probes.iter_mut().enumerate() {
-            pace(start + period * k as u32 + period * (j as u32 + 1) / slots);
-            probe.ping(k, bytes, format)?;
-            if k % 64 == 63 {
-                probe.drain();
+    // The probes between state k - 1 and state k: the same state, same rate, same conditions.
+    let ping_all =
+        |ros: &mut Option<&mut RosProbe>, probes: &mut [EchoProbe], k: usize, bytes: &[u8], ros_bytes: &[Vec<u8>]| -> Result<(), String> {
+            let mut slot = 1;
+            if let Some(r) = ros.as_deref_mut() {
+                pace(start + period * k as u32 + period / slots);
+                r.ping(k, &ros_bytes[k])?;
+                if k % 64 == 63 {
+                    r.drain();
+                }
+                slot += 1;
             }
-        }
-        Ok(())
-    };
+            for probe in probes.iter_mut() {
+                pace(start + period * k as u32 + period * slot / slots);
+                probe.ping(k, bytes, format)?;
+                if k % 64 == 63 {
+                    probe.drain();
+                }
+                slot += 1;
+            }
+            Ok(())
+        };
     for k in 0..count {
         if k > 0 {
-            ping_all(&mut probes, k - 1, &encoded[k - 1])?;
+            ping_all(&mut ros, &mut probes, k - 1, &encoded[k - 1], &ros_encoded)?;
         }
         pace(start + period * k as u32);
         // Zero-order hold of the freshest command. The previous state's command is waited for (at
@@ -311,7 +341,10 @@ pub fn closed_loop(
                 if answered { rx.try_recv().ok() } else { rx.recv_timeout(wait_until.saturating_duration_since(Instant::now())).ok() };
             let Some((seq, at, effort)) = next else { break };
             if let Some(slot) = got.get_mut(seq as usize) {
-                slot.get_or_insert(at);
+                if slot.is_none() {
+                    *slot = Some(at);
+                    efforts[seq as usize] = Some(effort.clone());
+                }
             }
             if seq >= newest && effort.len() == setup.physical.len() {
                 newest = seq;
@@ -323,24 +356,39 @@ pub fn closed_loop(
         if k > 0 {
             plant.advance(&s.plant_model, &tau, period_s).map_err(|e| format!("plant: {e}"))?;
         }
-        let bytes = setup.state(&plant.q, &plant.qd, k as i64 * period_ns, k as u64).encode(format);
+        let state = setup.state(&plant.q, &plant.qd, k as i64 * period_ns, k as u64);
+        let bytes = state.encode(format);
+        if ros.is_some() {
+            ros_encoded.push(ros2::joint_state(&state));
+        }
         sent[k] = Some(Instant::now());
         states_pub.put(bytes.clone()).encoding(format.encoding()).wait().map_err(|e| e.to_string())?;
         encoded.push(bytes);
     }
     if let Some(last) = encoded.last() {
-        ping_all(&mut probes, count - 1, last)?;
+        ping_all(&mut ros, &mut probes, count - 1, last, &ros_encoded)?;
     }
     std::thread::sleep(Duration::from_millis(500));
-    while let Ok((seq, at, _)) = rx.try_recv() {
+    while let Ok((seq, at, effort)) = rx.try_recv() {
         if let Some(slot) = got.get_mut(seq as usize) {
-            slot.get_or_insert(at);
+            if slot.is_none() {
+                *slot = Some(at);
+                efforts[seq as usize] = Some(effort);
+            }
         }
     }
     for p in &mut probes {
         p.drain();
     }
-    Ok((figures("service state -> command", rate, &sent, &got), probes.iter().map(|p| p.figures(rate)).collect(), encoded))
+    if let Some(r) = ros {
+        r.drain();
+    }
+    Ok(ClosedLoop {
+        service: figures("service state -> command", rate, &sent, &got),
+        floors: probes.iter().map(|p| p.figures(rate)).collect(),
+        states: encoded,
+        efforts,
+    })
 }
 
 /// Phase 3: open-loop replay at `rate` (states re-stamped after the last accepted stamp).
