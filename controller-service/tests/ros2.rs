@@ -314,4 +314,29 @@ fn ros2_watchdog_goes_stale_and_resumes_and_options_name_what_is_wrong() {
     let (code, err) = run(&["--protocol", "ros2", "--ros-domain-id", "300"]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("--ros-domain-id"), "{err}");
+    let out = std::process::Command::new(exe)
+        .args(["--scenario", path.to_str().unwrap(), "--method", "mke", "--robot-id", "a", "--protocol", "ros2"])
+        .env("ROS_DOMAIN_ID", "seven")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("ROS_DOMAIN_ID=\"seven\": expected an integer from 0 to 232"), "{err}");
+}
+
+#[test]
+fn ros2_domain_defaults_to_ros_domain_id_and_the_option_wins() {
+    let path = scenario("heavy-lift");
+    let base = ["--scenario", path.to_str().unwrap(), "--method", "mke", "--robot-id", "sawyer", "--protocol", "ros2"];
+    let service = Service::start_with_env(&base, &[("ROS_DOMAIN_ID", "7")]);
+    let session = common::client(service.port, None);
+    let config = wait_ready(&session, PREFIX);
+    assert_eq!(config["ros2"]["domain_id"], 7);
+    assert!(config["ros2"]["joint_states"]["key_expr"].as_str().unwrap().starts_with("7/joint_states/"));
+    drop(service);
+    let mut args = base.to_vec();
+    args.extend(["--ros-domain-id", "9"]);
+    let service = Service::start_with_env(&args, &[("ROS_DOMAIN_ID", "7")]);
+    let session = common::client(service.port, None);
+    assert_eq!(wait_ready(&session, PREFIX)["ros2"]["domain_id"], 9);
 }

@@ -52,6 +52,14 @@ impl Service {
         Self::spawn(command, port, args)
     }
 
+    /// As [`Service::start`] with environment variables set for the service.
+    pub fn start_with_env(args: &[&str], env: &[(&str, &str)]) -> Service {
+        let mut command = Process::new(env!("CARGO_BIN_EXE_brace-service"));
+        command.env("RUST_LOG", std::env::var("RUST_LOG").unwrap_or_else(|_| "warn,zenoh=error".into())).stderr(Stdio::inherit());
+        command.envs(env.iter().copied());
+        Self::spawn(command, free_port(), args)
+    }
+
     /// As [`Service::start`], `RUST_LOG` unset (the service's default filter) and stderr written
     /// to `log`.
     pub fn start_logging_to(log: &std::path::Path, args: &[&str]) -> Service {
