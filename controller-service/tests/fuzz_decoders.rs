@@ -171,6 +171,60 @@ proptest! {
     }
 }
 
+/// A broadcaster's JointState in CDR: the state's joints reversed, with two that are not ours.
+fn ros_state() -> Vec<u8> {
+    let s = state();
+    let mut msg = brace_service::ros2::cdr::RosJointState { stamp: (1, 500), frame_id: "base".into(), ..Default::default() };
+    msg.name.push("head_pan".into());
+    msg.position.push(0.0);
+    msg.velocity.push(0.0);
+    for i in (0..s.name.len()).rev() {
+        msg.name.push(s.name[i].clone());
+        msg.position.push(s.position[i]);
+        msg.velocity.push(s.velocity[i]);
+    }
+    msg.name.push("gripper".into());
+    msg.position.push(f64::NAN);
+    msg.velocity.push(0.0);
+    msg.encode()
+}
+
+fn check_ros_state(bytes: &[u8]) {
+    let joints = state().name;
+    let mut picker = brace_service::ros2::cdr::JointStatePicker::new(&joints);
+    let mut s = JointState::default();
+    match picker.decode_into(bytes, 3, &mut s) {
+        Ok(()) => {
+            assert_eq!(s.name, joints, "our joints, chain order");
+            assert_eq!((s.position.len(), s.velocity.len()), (joints.len(), joints.len()));
+            assert!(s.position.iter().chain(&s.velocity).all(|v| v.is_finite()), "accepted a non-finite state");
+            // What the picker accepts, the engine answers plausibly or refuses by name.
+            match engine().accept(&s, false) {
+                Ok(c) => assert!(c.outputs.tau.iter().all(|t| t.is_finite())),
+                Err(e) => assert!(!e.field().is_empty()),
+            }
+        }
+        Err(e) => assert!(!e.field.is_empty() && !e.message.is_empty(), "{e:?}"),
+    }
+}
+
+proptest! {
+    #[test]
+    fn ros2_joint_state_decoder_survives_random_bytes(bytes in proptest::collection::vec(any::<u8>(), 0..2048), header in any::<bool>()) {
+        // With a valid little-endian header half of the time, so that the fields are reached.
+        let mut bytes = bytes;
+        if header && bytes.len() >= 4 {
+            bytes[..4].copy_from_slice(&brace_service::ros2::cdr::HEADER_LE);
+        }
+        check_ros_state(&bytes);
+    }
+
+    #[test]
+    fn ros2_joint_state_decoder_survives_mutations(edits in proptest::collection::vec((any::<usize>(), any::<u8>()), 0..8), cut in proptest::option::of(any::<usize>())) {
+        check_ros_state(&mutate(ros_state(), &edits, cut));
+    }
+}
+
 #[test]
 fn a_made_up_field_name_names_the_payload() {
     // Found by the mutation property above: a key "`" gave an error with an empty field.
