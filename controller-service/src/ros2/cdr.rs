@@ -90,20 +90,33 @@ impl<'a> Reader<'a> {
 
     /// A string of at most `max` bytes (its NUL not counted); the NUL must be there.
     pub fn str(&mut self, field: &str, max: usize) -> Result<&'a str, FieldError> {
+        let (a, b) = self.str_span(field, max)?;
+        Ok(std::str::from_utf8(&self.bytes[a..b]).expect("checked by str_span"))
+    }
+
+    /// As [`Reader::str`], the string's byte range in [`Reader::body`] (checked UTF-8).
+    pub fn str_span(&mut self, field: &str, max: usize) -> Result<(usize, usize), FieldError> {
         let n = self.u32(field)? as usize;
         if n == 0 {
             // Not valid CDR (the length counts the NUL), but some writers send it for "".
-            return Ok("");
+            return Ok((self.pos, self.pos));
         }
         if n - 1 > max {
             return Err(error(field, format!("a string of {} bytes; at most {max}", n - 1)));
         }
+        let start = self.pos;
         let bytes = self.take(field, n)?;
         let (text, nul) = bytes.split_at(n - 1);
         if nul != [0] {
             return Err(error(field, "string without its terminating NUL"));
         }
-        std::str::from_utf8(text).map_err(|e| error(field, format!("not UTF-8: {e}")))
+        std::str::from_utf8(text).map_err(|e| error(field, format!("not UTF-8: {e}")))?;
+        Ok((start, start + n - 1))
+    }
+
+    /// The payload after the encapsulation header (what [`Reader::str_span`] ranges index).
+    pub fn body(&self) -> &'a [u8] {
+        self.bytes
     }
 
     /// A sequence of `float64`: its count (at most `max`) and its bytes, to be read with [`f64_at`].
@@ -218,16 +231,15 @@ impl JointStatePicker {
         r.str("header.frame_id", MAX_NAME)?;
         let n = r.count("name", MAX_ROS_JOINTS)?;
         self.names.clear();
-        let base = bytes.as_ptr() as usize;
         for i in 0..n {
-            let s = r.str("name", MAX_NAME).map_err(|e| error(&format!("name[{i}]"), e.message))?;
-            let start = s.as_ptr() as usize - base;
-            self.names.push((start, start + s.len()));
+            let span = r.str_span("name", MAX_NAME).map_err(|e| error(&format!("name[{i}]"), e.message))?;
+            self.names.push(span);
         }
+        let body = r.body();
         let (names, index) = (&self.names, &mut self.index);
         let name = |i: usize| -> &str {
             let (a, b) = names[i];
-            std::str::from_utf8(&bytes[a..b]).expect("checked when read")
+            std::str::from_utf8(&body[a..b]).expect("checked when read")
         };
         for (k, joint) in self.joints.iter().enumerate() {
             let mut found = None;
@@ -406,6 +418,21 @@ mod tests {
         assert_eq!(state.position, vec![0.1, 0.2]);
         assert_eq!(state.velocity, vec![1.0, 2.0]);
         assert_eq!((state.stamp_ns, state.seq), (12_000_000_500, 7));
+        // A name written with length 0 (not valid CDR, but seen for "") is read as "".
+        let mut zero = Vec::new();
+        let mut w = Writer::new(&mut zero);
+        w.i32(0);
+        w.u32(0);
+        w.u32(0); // frame_id of length 0
+        w.u32(3);
+        w.u32(0); // name[0] of length 0
+        w.str("j1");
+        w.str("j2");
+        w.f64s([0.0, 0.1, 0.2].into_iter());
+        w.f64s([0.0, 1.0, 2.0].into_iter());
+        w.f64s([].into_iter());
+        picker.decode_into(&zero, 1, &mut state).unwrap();
+        assert_eq!(state.position, vec![0.1, 0.2]);
         // Trailing padding is tolerated, up to 7 bytes.
         bytes.extend([0; 4]);
         picker.decode_into(&bytes, 8, &mut state).unwrap();
