@@ -249,6 +249,22 @@ fn ros2_mode_through_a_router_equals_the_engine_and_refuses_bad_messages_by_name
     put_state(&publisher, good(110).encode(), 300, None);
     assert!(next(&commands, Duration::from_secs(10)).is_some(), "the service keeps serving");
     wait_status(&status, Duration::from_secs(5), |v| v["state"] == "running");
+    // The native lock-step key answers beside the ROS topics, with its checks.
+    let native = JointState {
+        stamp_ns: 1_200_000_000,
+        seq: 9,
+        name: arm.joints.clone(),
+        position: arm.q0.clone(),
+        velocity: vec![0.0; n],
+        wrench: None,
+    };
+    let command = common::step(&ros, PREFIX, &native, brace_service::codec::Format::ZenohExt).expect("a native step answered");
+    assert_eq!(command.seq, 9);
+    let mut bad = native.clone();
+    bad.stamp_ns = 1_300_000_000;
+    bad.position[0] = f64::NAN;
+    let refused = common::step(&ros, PREFIX, &bad, brace_service::codec::Format::ZenohExt).unwrap_err();
+    assert_eq!(refused["field"], "position[0]", "{refused}");
     drop(service);
 }
 
