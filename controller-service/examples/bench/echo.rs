@@ -1,6 +1,7 @@
 //! The benchmark's child processes besides the shipped service: a bare Zenoh echo in its own
-//! process (`echo`), and the service with a second echo on its own session (`serve`, for
-//! `--session-echo`; with `--ros2`, the ROS 2 controller of the comparison).
+//! process (`echo`), and the service with a second echo on its own session (`serve`; with
+//! `--ros2-robot-id`, a ROS 2 controller beside the native one on that same session, for the
+//! comparison of the two paths).
 
 use brace_control::controllers::Method;
 use brace_service::codec::MAX_PAYLOAD;
@@ -54,12 +55,19 @@ pub struct ServeArgs {
     /// `bench/echo-in/pong` (bytes; 0: the ping's payload itself).
     #[arg(long, default_value_t = 0)]
     echo_bytes: usize,
-    /// The controller is a ROS 2 node (as `brace-service --protocol ros2`, defaults: domain 0,
-    /// `/joint_states` in, `/effort_controller/commands` out), its session started from the
-    /// service's ROS 2 default (connecting to a router unless `--zenoh-config` says otherwise);
-    /// no echo on its session.
+    /// Also serve a ROS 2 controller with this robot id (as a `protocol = "ros2"` controller of a
+    /// `brace-service --config` file: defaults, domain 0, `/joint_states` in,
+    /// `/effort_controller/commands` out; same scenario, method and watchdog) beside the native
+    /// one, on the same session; that session then starts from the service's ROS 2 default
+    /// (connecting to a router unless `--zenoh-config` says otherwise), as `brace-service` does.
     #[arg(long)]
-    ros2: bool,
+    ros2_robot_id: Option<String>,
+    /// Also two echoes on the service's session answering with this many bytes (a ROS command's
+    /// size), for `--ros-split`: `bench/echo-ros/ping` back on `bench/echo-ros/pong` (short keys),
+    /// and the ROS-shaped keys of [`crate::ros2::echo_keys`] (long keys, a wildcard subscription
+    /// as the ROS controller's).
+    #[arg(long)]
+    ros_echo_bytes: Option<usize>,
 }
 
 /// A bare Zenoh echo on a session, kept alive by this value (see [`declare_echo`]).
@@ -71,12 +79,17 @@ pub struct EchoServer {
 /// attachment unchanged, the payload itself (`reply_bytes` 0) or `reply_bytes` zero bytes, with
 /// the service's command QoS (`RealTime`, express, `Drop`).
 pub fn declare_echo(session: &Session, prefix: &str, reply_bytes: usize) -> Result<EchoServer, String> {
+    declare_echo_on(session, &format!("{prefix}/ping"), &format!("{prefix}/pong"), reply_bytes)
+}
+
+/// As [`declare_echo`], subscribed to `ping` (a key expression) and answering on `pong`.
+pub fn declare_echo_on(session: &Session, ping: &str, pong: &str, reply_bytes: usize) -> Result<EchoServer, String> {
     if reply_bytes > MAX_PAYLOAD {
         return Err(format!("echo reply size {reply_bytes} bytes: at most {MAX_PAYLOAD}"));
     }
-    let pong = crate::measure::publisher(session, &format!("{prefix}/pong"))?;
+    let pong = crate::measure::publisher(session, pong)?;
     let subscriber = session
-        .declare_subscriber(format!("{prefix}/ping"))
+        .declare_subscriber(ping.to_string())
         .callback(move |sample| {
             // A fresh buffer per pong, as the service hands Zenoh a fresh buffer per command.
             let payload = if reply_bytes == 0 { sample.payload().clone() } else { ZBytes::from(vec![0u8; reply_bytes]) };
@@ -87,7 +100,7 @@ pub fn declare_echo(session: &Session, prefix: &str, reply_bytes: usize) -> Resu
             let _ = put.wait();
         })
         .wait()
-        .map_err(|e| format!("echo subscriber {prefix}/ping: {e}"))?;
+        .map_err(|e| format!("echo subscriber {ping}: {e}"))?;
     Ok(EchoServer { _subscriber: subscriber })
 }
 
@@ -121,28 +134,39 @@ pub fn echo(args: &EchoArgs) -> Result<(), String> {
     waited
 }
 
-/// Runs one controller as `brace-service` does (the library's [`ControllerService`] on one
-/// session) with an echo on the same session: `bench/echo-in/ping` back on `bench/echo-in/pong`
-/// (not with `--ros2`: one echo in the service's session is enough, and two would both answer).
+/// Runs the native controller as `brace-service` does (the library's [`ControllerService`] on
+/// one session), with `--ros2-robot-id` a ROS 2 controller beside it on the same session, and an
+/// echo on that session: `bench/echo-in/ping` back on `bench/echo-in/pong`.
 pub fn serve(args: &ServeArgs) -> Result<(), String> {
-    let mut controller = ControllerSettings::new(&args.robot_id, args.scenario.clone(), args.method);
-    controller.watchdog = Watchdog { timeout_ms: args.watchdog_ms, ..Watchdog::default() };
-    if args.ros2 {
-        controller.ros2 = Some(Ros2Settings::default());
-    }
-    let settings = ServiceSettings { controllers: vec![controller], zenoh_config: args.zenoh_config.clone(), listen: args.listen.clone() };
+    let controller = |robot_id: &str, ros2: bool| {
+        let mut c = ControllerSettings::new(robot_id, args.scenario.clone(), args.method);
+        c.watchdog = Watchdog { timeout_ms: args.watchdog_ms, ..Watchdog::default() };
+        c.ros2 = ros2.then(Ros2Settings::default);
+        c
+    };
+    let mut controllers = vec![controller(&args.robot_id, false)];
+    controllers.extend(args.ros2_robot_id.as_deref().map(|id| controller(id, true)));
+    let settings = ServiceSettings { controllers, zenoh_config: args.zenoh_config.clone(), listen: args.listen.clone() };
     settings.check()?;
     let session = open(settings.zenoh_config.as_deref(), &settings.listen, settings.any_ros2())?;
-    let echo = if args.ros2 { None } else { Some(declare_echo(&session, "bench/echo-in", args.echo_bytes)?) };
-    let service = ControllerService::start(&session, settings.controllers[0].clone()).map_err(|e| with_causes(&e))?;
-    let serving = if args.ros2 {
-        format!("serving robots={} protocols=ros2", args.robot_id)
-    } else {
-        format!("serving robots={} with an echo on bench/echo-in", args.robot_id)
-    };
-    let waited = serve_until_signal(&serving);
-    service.stop();
-    drop(echo);
+    let mut echoes = vec![declare_echo(&session, "bench/echo-in", args.echo_bytes)?];
+    if let Some(bytes) = args.ros_echo_bytes {
+        let (sub, _, pong) = crate::ros2::echo_keys()?;
+        echoes.push(declare_echo(&session, "bench/echo-ros", bytes)?);
+        echoes.push(declare_echo_on(&session, &sub, &pong, bytes)?);
+    }
+    let services = settings
+        .controllers
+        .iter()
+        .map(|c| ControllerService::start(&session, c.clone()).map_err(|e| with_causes(&e)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let robots = settings.controllers.iter().map(|c| c.robot_id.as_str()).collect::<Vec<_>>().join(",");
+    let protocols = settings.controllers.iter().map(|c| format!("{:?}", c.protocol()).to_lowercase()).collect::<Vec<_>>().join(",");
+    let waited = serve_until_signal(&format!("serving robots={robots} protocols={protocols} with an echo on bench/echo-in"));
+    for s in services {
+        s.stop();
+    }
+    drop(echoes);
     let _ = session.close().wait();
     waited
 }

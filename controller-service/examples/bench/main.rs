@@ -17,22 +17,27 @@
 //!   names, for A/B runs of two builds under the same client and echo;
 //! - a bare echo in its own process, this example's `echo` subcommand (`bench/echo/ping` ->
 //!   `bench/echo/pong`);
-//! - unless `--no-ros2`, the ROS 2 service: the same program as the service, a second process,
-//!   with `--protocol ros2` (`serve --ros2`), its own listen port and no router (ros2.rs).
+//! - unless `--no-ros2`, a second controller in the service's process and session, the same
+//!   scenario and method with `protocol = "ros2"` (`serve --ros2-robot-id bench-ros`, or a
+//!   `--config` file with both controllers for the shipped program), no router (ros2.rs).
 //!
 //! Phases, in this order, in one run:
 //! 1. closed loop at `--rate` for `--duration` s: the built-in plant publishes its state, the
 //!    service answers, the plant holds the latest command for one period (zero-order hold; a
 //!    command not there at the next tick is waited for, at most 50 ms);
-//!    latency = command received - state sent (same process, same monotonic clock). A quarter of
-//!    a period after each state the same state goes to the ROS 2 service as a CDR JointState, its
-//!    Float64MultiArray timed the same way (ROS - native is printed); after it, evenly spaced in
-//!    the rest of the period, the same bytes go to the echoes, which answer each with a payload of a command's size, so the floors are
-//!    measured at the same rate, with the same payload sizes both ways, QoS (priority `RealTime`,
-//!    express, `Drop`), encoding and session config (`--zenoh-config` applies to every session),
-//!    interleaved. The echo in the service's session shares the service's process, Zenoh runtime
-//!    and threads: the overhead above it is what the service's callback adds; the echo in its own
-//!    process is the floor of a second, idle process;
+//!    latency = command received - state sent (same process, same monotonic clock). The same state
+//!    goes to the ROS 2 controller as a CDR JointState, its Float64MultiArray timed the same way:
+//!    one path at the tick, the other a quarter of a period later, native first in even periods
+//!    and ROS first in odd ones, so each path has each slot equally often (ROS - native is printed
+//!    overall, per slot and paired state by state; ros2.rs). In the rest of the period the same
+//!    bytes go to the echoes (two slots, their order alternating), which answer each with a payload
+//!    of a command's size, so the floors are measured at the same rate, with the same payload
+//!    sizes both ways, QoS (priority `RealTime`, express, `Drop`), encoding and session config
+//!    (`--zenoh-config` applies to every session), interleaved. The echo in the service's session
+//!    shares the service's process, Zenoh runtime and threads: the overhead above it is what the
+//!    service's callback adds; the echo in its own process is the floor of a second, idle process
+//!    (`--ros-split` adds two echoes on the service's session with ROS payload sizes, one on short
+//!    keys and one on ROS-shaped long keys);
 //! 2. rate search: the states of phase 1 replayed open loop at increasing rates for
 //!    `--search-duration` s each; the highest rate at which every state got its command.
 //!
@@ -55,7 +60,7 @@ use brace_control::scenario::Scenario;
 use brace_service::codec::Format;
 use brace_service::zconf;
 use clap::{Args, Parser, Subcommand};
-use measure::{closed_loop, replay, step_time, Figures, ServiceSide, Setup};
+use measure::{closed_loop, replay, step_time, Echo, Figures, ServiceSide, Setup};
 use process::{free_port, ChildProcess};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -107,6 +112,14 @@ struct BenchArgs {
     /// same closed loop; see ros2.rs).
     #[arg(long)]
     no_ros2: bool,
+    /// Split the ROS 2 - native gap: two more echoes on the service's session, answering with a
+    /// ROS command's size and pinged with the CDR JointState, one on short keys
+    /// (`bench/echo-ros/...`), one on keys as long as the ROS controller's with a wildcard
+    /// subscription as its (ros2.rs, `echo_keys`); with the echo on the service's session (native
+    /// keys and sizes) this separates the payload sizes from the keys. The four echoes then share
+    /// the two echo slots, each pinged every other period.
+    #[arg(long)]
+    ros_split: bool,
 }
 
 /// The service's latency benchmark: a paced, plant-like client against the controller service
@@ -178,14 +191,15 @@ fn run(args: &BenchArgs) -> Result<(), String> {
     let setup = Setup::new(scenario, format);
     let command_bytes = setup.command_bytes(args.method)?;
     let me = std::env::current_exe().map_err(|e| format!("current_exe: {e}"))?;
-    // The program under test and its first arguments: this example's `serve` with the echo on the
-    // service's session, or the shipped service without it.
+    // The program under test: this example's `serve` with the echo on the service's session, or
+    // the shipped service without it. Unless --no-ros2 it serves two controllers on one session:
+    // the native one (`bench`) and a ROS 2 one (`bench-ros`, see ros2.rs).
     let session_echo = !args.no_session_echo && args.service_exe.is_none();
-    let (service_exe, service_first): (PathBuf, Vec<String>) = if session_echo {
-        (me.clone(), vec!["serve".into(), "--echo-bytes".into(), command_bytes.to_string()])
-    } else {
-        (process::service_exe(args.service_exe.as_deref())?, Vec::new())
-    };
+    let ros_split = args.ros_split && session_echo && !args.no_ros2;
+    if args.ros_split && !ros_split {
+        return Err("--ros-split needs the ROS 2 path and this example's serve (not --no-ros2, --no-session-echo or --service-exe)".into());
+    }
+    let service_exe = if session_echo { me.clone() } else { process::service_exe(args.service_exe.as_deref())? };
     let service_label = if session_echo {
         "the library's ControllerService, an echo on its session (this example's serve)".to_string()
     } else {
@@ -197,27 +211,51 @@ fn run(args: &BenchArgs) -> Result<(), String> {
         Some(path) => vec!["--zenoh-config".into(), path.display().to_string()],
         None => Vec::new(),
     };
+    let listen = format!("tcp/127.0.0.1:{p_service}");
+    // With the ROS 2 controller the service's session starts from the ROS 2 default, which
+    // connects to a router: its Zenoh config is --zenoh-config (if given) with `connect.endpoints`
+    // emptied (the client connects to its listen endpoint directly), in a file of our own.
+    let temp = |what: &str| ros2::TempFile(std::env::temp_dir().join(format!("brace-bench-{what}-{}", std::process::id())));
+    let mut temp_files = Vec::new();
+    let service_config_arg: Vec<String> = if args.no_ros2 {
+        config_arg.clone()
+    } else {
+        let file = temp("zenoh.json5");
+        ros2::zenoh_config(args.zenoh_config.as_deref(), &file.0)?;
+        let arg = vec!["--zenoh-config".to_string(), file.0.display().to_string()];
+        temp_files.push(file);
+        arg
+    };
     // Watchdog 5 s: longer than the in-process step timing between the phases (the service would
     // otherwise go stale there, harmless but noisy).
-    let service_args: Vec<String> = service_first
-        .into_iter()
-        .chain(
-            [
-                "--scenario",
-                &scenario_arg,
-                "--method",
-                args.method.name(),
-                "--robot-id",
-                "bench",
-                "--watchdog-ms",
-                "5000",
-                "--listen",
-                &format!("tcp/127.0.0.1:{p_service}"),
-            ]
-            .map(String::from),
-        )
-        .chain(config_arg.iter().cloned())
-        .collect();
+    let controller_args: Vec<String> =
+        ["--scenario", &scenario_arg, "--method", args.method.name(), "--robot-id", "bench", "--watchdog-ms", "5000"]
+            .map(String::from)
+            .into();
+    let mut service_args: Vec<String> = if session_echo {
+        let mut v = vec!["serve".to_string(), "--echo-bytes".into(), command_bytes.to_string()];
+        v.extend(controller_args);
+        if !args.no_ros2 {
+            v.extend(["--ros2-robot-id".to_string(), ros2::ROBOT_ID.into()]);
+        }
+        if ros_split {
+            v.extend(["--ros-echo-bytes".to_string(), ros2::command_bytes(setup.joint_names().len()).to_string()]);
+        }
+        v
+    } else if args.no_ros2 {
+        controller_args
+    } else {
+        // The shipped program serves several controllers from a service config file.
+        let file = temp("service.toml");
+        let scenario = std::fs::canonicalize(&args.scenario).map_err(|e| format!("{}: {e}", args.scenario.display()))?;
+        std::fs::write(&file.0, ros2::service_file(&scenario, args.method.name(), 5000))
+            .map_err(|e| format!("{}: {e}", file.0.display()))?;
+        let arg = vec!["--config".to_string(), file.0.display().to_string()];
+        temp_files.push(file);
+        arg
+    };
+    service_args.extend(["--listen".to_string(), listen]);
+    service_args.extend(service_config_arg);
     let _service = ChildProcess::start(&service_exe, &service_args, "the service")?;
     let echo_args: Vec<String> =
         ["echo".to_string(), "--listen".into(), format!("tcp/127.0.0.1:{p_echo}"), "--reply-bytes".into(), command_bytes.to_string()]
@@ -225,43 +263,8 @@ fn run(args: &BenchArgs) -> Result<(), String> {
             .chain(config_arg.iter().cloned())
             .collect();
     let _echo = ChildProcess::start(&me, &echo_args, "the echo")?;
-    // The ROS 2 service: the same program, `--protocol ros2` (or `serve --ros2`), listening on a
-    // port of its own and connecting to no router (the client connects to it directly).
-    let mut endpoints = vec![format!("tcp/127.0.0.1:{p_service}"), format!("tcp/127.0.0.1:{p_echo}")];
-    let mut ros_process = None;
-    if !args.no_ros2 {
-        let p_ros = free_port()?;
-        let config = ros2::TempFile(std::env::temp_dir().join(format!("brace-bench-ros2-{}.json5", std::process::id())));
-        ros2::zenoh_config(args.zenoh_config.as_deref(), &config.0)?;
-        let first: Vec<String> = if session_echo {
-            vec!["serve".into(), "--ros2".into()]
-        } else {
-            vec!["--protocol".into(), "ros2".into(), "--ros-domain-id".into(), "0".into()]
-        };
-        let ros_args: Vec<String> = first
-            .into_iter()
-            .chain(
-                [
-                    "--scenario",
-                    &scenario_arg,
-                    "--method",
-                    args.method.name(),
-                    "--robot-id",
-                    ros2::ROBOT_ID,
-                    "--watchdog-ms",
-                    "5000",
-                    "--listen",
-                    &format!("tcp/127.0.0.1:{p_ros}"),
-                    "--zenoh-config",
-                    &config.0.display().to_string(),
-                ]
-                .map(String::from),
-            )
-            .collect();
-        let child = ChildProcess::start(&service_exe, &ros_args, "the ROS 2 service")?;
-        endpoints.push(format!("tcp/127.0.0.1:{p_ros}"));
-        ros_process = Some((child, config));
-    }
+    let endpoints = vec![format!("tcp/127.0.0.1:{p_service}"), format!("tcp/127.0.0.1:{p_echo}")];
+    let with_ros = !args.no_ros2;
     let extra = format!("{{ connect: {{ endpoints: {} }} }}", serde_json::to_string(&endpoints).expect("strings serialise"));
     let mut client = zconf::client(p_service, Some(&extra)).map_err(|e| e.to_string())?;
     if let Some(path) = &args.zenoh_config {
@@ -271,7 +274,7 @@ fn run(args: &BenchArgs) -> Result<(), String> {
     let session = zenoh::open(client).wait().map_err(|e| format!("client session: {e}"))?;
     // Wait until the services answer.
     let deadline = Instant::now() + Duration::from_secs(20);
-    let robots: &[&str] = if ros_process.is_some() { &["bench", ros2::ROBOT_ID] } else { &["bench"] };
+    let robots: &[&str] = if with_ros { &["bench", ros2::ROBOT_ID] } else { &["bench"] };
     for robot in robots {
         loop {
             let replies = session.get(format!("brace/{robot}/config")).timeout(Duration::from_secs(1)).wait().map_err(|e| e.to_string())?;
@@ -290,10 +293,11 @@ fn run(args: &BenchArgs) -> Result<(), String> {
         setup.scenario.name, args.method, args.rate, args.duration, args.encoding
     );
     println!("service measured: {service_label}");
-    if ros_process.is_some() {
+    if with_ros {
         println!(
-            "ROS 2 path: the same program in a second process with --protocol ros2, JointState (CDR) in, Float64MultiArray out, \
-             interleaved with the native states; its session connects to no router (the client connects to its listen endpoint)"
+            "ROS 2 path: a second controller in the same service process and session, protocol ros2, JointState (CDR) in, \
+             Float64MultiArray out; each period one path's state at the tick and the other's a quarter of a period later, \
+             native first in even periods, ROS 2 first in odd ones"
         );
     }
     // The service's own figures (status, once a second): time in its callback, paced step.
@@ -308,8 +312,8 @@ fn run(args: &BenchArgs) -> Result<(), String> {
         .wait()
         .map_err(|e| format!("status subscriber: {e}"))?;
     let (ros_status_tx, ros_status_rx) = mpsc::channel::<serde_json::Value>();
-    let ros_status_sub = match &ros_process {
-        Some(_) => Some(
+    let ros_status_sub = if with_ros {
+        Some(
             session
                 .declare_subscriber(format!("brace/{}/status", ros2::ROBOT_ID))
                 .callback(move |sample| {
@@ -319,32 +323,31 @@ fn run(args: &BenchArgs) -> Result<(), String> {
                 })
                 .wait()
                 .map_err(|e| format!("ROS 2 status subscriber: {e}"))?,
-        ),
-        None => None,
+        )
+    } else {
+        None
     };
-    let mut ros_probe = match &ros_process {
-        Some(_) => Some(ros2::RosProbe::new(&session, &ros2::wire()?, count)?),
-        None => None,
-    };
+    let mut ros_probe = if with_ros { Some(ros2::RosProbe::new(&session, &ros2::wire()?, count)?) } else { None };
     // Phase 2 first produces the states; the echo then sends the same bytes.
-    let mut echoes = vec![("bench/echo", "zenoh echo, own process")];
+    let mut echoes = vec![Echo::at("bench/echo", "zenoh echo, own process")];
     if session_echo {
-        echoes.push(("bench/echo-in", "zenoh echo, service's session"));
+        echoes.push(Echo::at("bench/echo-in", "zenoh echo, service's session"));
+    }
+    if ros_split {
+        let (_, ping, pong) = ros2::echo_keys()?;
+        let short = Echo { cdr: true, ..Echo::at("bench/echo-ros", "echo, session, ROS sizes") };
+        echoes.extend([short, Echo { ping, pong, label: "echo, session, ROS keys+sizes", cdr: true }]);
     }
     let measured = closed_loop(&session, &setup, args.rate, count, &echoes, ros_probe.as_mut())?;
+    let ros = ros_probe.as_ref().map(|p| p.compare(args.rate, &measured.sent, &measured.got, &measured.efforts));
     let (service, floors, states) = (measured.service, measured.floors, measured.states);
     let echo = floors[0].clone();
     let session_floor = floors.get(1).cloned();
     drop(status_sub);
     drop(ros_status_sub);
     let inside = ServiceSide::from_statuses(status_rx.try_iter());
-    let ros = ros_probe.as_ref().map(|p| {
-        let (figures, agreement) = p.figures(args.rate, &measured.efforts);
-        (figures, agreement, ServiceSide::from_statuses(ros_status_rx.try_iter()))
-    });
+    let ros = ros.map(|c| (c, ServiceSide::from_statuses(ros_status_rx.try_iter())));
     drop(ros_probe);
-    // The ROS 2 service has done its part: stopped now, it takes no CPU from the rate search.
-    drop(ros_process);
     let state_bytes = states.first().map_or(0, Vec::len);
     let (step_median, step_p99) = step_time(&setup, args.method, &states, None, usize::MAX)?;
     let (slept_median, slept_p99) = step_time(&setup, args.method, &states, Some(Duration::from_secs_f64(1.0 / args.rate)), 2000)?;
@@ -371,7 +374,8 @@ fn run(args: &BenchArgs) -> Result<(), String> {
 
     println!("latency = answer received (first thing in the receiving callback) - state (or ping) sent (just before the put), one process, one clock");
     println!("{:<28} {:>8} {:>8} {:>6} {:>10} {:>10} {:>10}", "path", "sent", "received", "lost", "median_us", "p99_us", "max_us");
-    for f in floors.iter().chain([&service]).chain(ros.iter().map(|r| &r.0)).chain(search.iter()) {
+    let slots = ros.iter().flat_map(|r| r.0.native_slot.iter().chain(&r.0.ros_slot));
+    for f in floors.iter().chain([&service]).chain(ros.iter().map(|r| &r.0.ros)).chain(slots).chain(search.iter()) {
         let label = if f.path == "service open loop" { format!("{} {} Hz", f.path, f.rate_hz) } else { f.path.clone() };
         println!("{:<28} {:>8} {:>8} {:>6} {:>10.1} {:>10.1} {:>10.1}", label, f.sent, f.received, f.lost, f.median_us, f.p99_us, f.max_us);
     }
@@ -400,21 +404,41 @@ fn run(args: &BenchArgs) -> Result<(), String> {
             verdict(inside.step_median_us + 20.0)
         );
     }
-    if let Some((r, agreement, ros_inside)) = &ros {
+    if let Some((c, ros_inside)) = &ros {
+        let r = &c.ros;
         let verdict = if r.median_us - service.median_us <= 5.0 { "met" } else { "missed" };
         println!(
-            "ROS 2 - native (same run, same states, same pacing): median {:+.1} us ({:.3}x), p99 {:+.1} us, max {:+.1} us; target median within 5 us: {verdict}",
+            "ROS 2 - native (same run, same process, same states, slots alternated): median {:+.1} us ({:.3}x), p99 {:+.1} us, max {:+.1} us; target median within 5 us: {verdict}",
             r.median_us - service.median_us,
             r.median_us / service.median_us,
             r.p99_us - service.p99_us,
             r.max_us - service.max_us
         );
+        let [n0, n1] = &c.native_slot;
+        let [r0, r1] = &c.ros_slot;
         println!(
-            "ROS 2 commands equal to the native command to the same state, to the bit: {} of {} ({} differ, left out: a state lost upstream shifts the numbering or the histories; {} without a native command)",
-            agreement.equal,
-            agreement.equal + agreement.differ + agreement.unmatched,
-            agreement.differ,
-            agreement.unmatched
+            "ROS 2 - native by slot: first in period {:+.1} us, a slot later {:+.1} us; a slot later - first: native {:+.1} us, ROS 2 {:+.1} us; \
+             paired, state by state (median of ROS - native, {} states): {:+.1} us",
+            r0.median_us - n0.median_us,
+            r1.median_us - n1.median_us,
+            n1.median_us - n0.median_us,
+            r1.median_us - r0.median_us,
+            c.paired,
+            c.paired_median_us
+        );
+        let a = &c.agreement;
+        let first_loss = a.first_loss.map_or("none".to_string(), |k| format!("state {k}"));
+        println!(
+            "ROS 2 commands equal to the native command to the same state, to the bit: {} of {}; before the first state unanswered on either path ({first_loss}) {} not equal (must be 0); \
+             after it {} within 1e-9 (a controller missed a state: its history diverged), {} differ more (left out), {} without a native command; \
+             numbering re-synced {} times (ROS states lost before the service)",
+            a.equal,
+            a.equal + a.rounding + a.differ + a.unmatched,
+            a.unequal_before_loss,
+            a.rounding,
+            a.differ,
+            a.unmatched,
+            a.resyncs
         );
         if let Ok([(nm, np), (rm, rp)]) = ros2::decode_time(setup.format, &states, setup.joint_names()) {
             println!(
@@ -423,13 +447,15 @@ fn run(args: &BenchArgs) -> Result<(), String> {
             );
         }
         println!(
-            "inside the ROS 2 service ({} windows): callback median {:.1} us (p99 {:.1}), controller step median {:.1} us (p99 {:.1}); native: callback median {:.1} us",
+            "inside the service, ROS 2 controller ({} windows): callback median {:.1} us (p99 {:.1}), controller step median {:.1} us (p99 {:.1}); native: callback median {:.1} us (p99 {:.1}), step {:.1} us",
             ros_inside.windows,
             ros_inside.callback_median_us,
             ros_inside.callback_p99_us,
             ros_inside.step_median_us,
             ros_inside.step_p99_us,
-            inside.callback_median_us
+            inside.callback_median_us,
+            inside.callback_p99_us,
+            inside.step_median_us
         );
     }
     let best = search.iter().filter(|f| f.lost == 0).map(|f| f.rate_hz).reduce(f64::max);
@@ -457,8 +483,7 @@ fn run(args: &BenchArgs) -> Result<(), String> {
             paced_step_p99_us: f64,
             inside: &'a ServiceSide,
             search: &'a [Figures],
-            ros2: Option<&'a Figures>,
-            ros2_agreement: Option<&'a ros2::Agreement>,
+            ros2: Option<&'a ros2::Comparison>,
             ros2_inside: Option<&'a ServiceSide>,
             ros2_minus_native_median_us: Option<f64>,
             ros2_minus_native_p99_us: Option<f64>,
@@ -480,10 +505,9 @@ fn run(args: &BenchArgs) -> Result<(), String> {
             inside: &inside,
             search: &search,
             ros2: ros.as_ref().map(|r| &r.0),
-            ros2_agreement: ros.as_ref().map(|r| &r.1),
-            ros2_inside: ros.as_ref().map(|r| &r.2),
-            ros2_minus_native_median_us: ros.as_ref().map(|r| r.0.median_us - service.median_us),
-            ros2_minus_native_p99_us: ros.as_ref().map(|r| r.0.p99_us - service.p99_us),
+            ros2_inside: ros.as_ref().map(|r| &r.1),
+            ros2_minus_native_median_us: ros.as_ref().map(|r| r.0.ros.median_us - service.median_us),
+            ros2_minus_native_p99_us: ros.as_ref().map(|r| r.0.ros.p99_us - service.p99_us),
         };
         std::fs::write(path, serde_json::to_string_pretty(&out).expect("figures serialise"))
             .map_err(|e| format!("{}: {e}", path.display()))?;

@@ -209,9 +209,32 @@ pub fn publisher(session: &Session, key: &str) -> Result<zenoh::pubsub::Publishe
         .map_err(|e| format!("publisher {key}: {e}"))
 }
 
-/// One echo the closed loop pings: its key prefix, what the figures call it, and its samples.
+/// One echo the closed loop pings: its keys, what the figures call it, and whether it gets the
+/// state as CDR (as the ROS 2 path does) or in the native encoding.
+#[derive(Clone, Debug)]
+pub struct Echo {
+    /// The key pinged.
+    pub ping: String,
+    /// The key of the pongs.
+    pub pong: String,
+    /// The path's name in the figures.
+    pub label: &'static str,
+    /// The ping carries the state as a CDR JointState, no encoding (else the native state's bytes
+    /// and encoding).
+    pub cdr: bool,
+}
+
+impl Echo {
+    /// `<prefix>/ping` -> `<prefix>/pong`, native payloads.
+    pub fn at(prefix: &str, label: &'static str) -> Echo {
+        Echo { ping: format!("{prefix}/ping"), pong: format!("{prefix}/pong"), label, cdr: false }
+    }
+}
+
+/// An echo pinged by the closed loop, and its samples.
 struct EchoProbe {
     label: &'static str,
+    cdr: bool,
     ping: zenoh::pubsub::Publisher<'static>,
     pong: Collector,
     sent: Vec<Option<Instant>>,
@@ -222,20 +245,26 @@ struct EchoProbe {
 const ECHO_BASE: u64 = 1 << 40;
 
 impl EchoProbe {
-    fn new(session: &Session, prefix: &str, label: &'static str, count: usize) -> Result<Self, String> {
-        let ping = publisher(session, &format!("{prefix}/ping"))?;
-        Ok(EchoProbe { label, ping, pong: collector(session, &format!("{prefix}/pong"))?, sent: vec![None; count], got: vec![None; count] })
+    fn new(session: &Session, echo: &Echo, count: usize) -> Result<Self, String> {
+        let ping = publisher(session, &echo.ping)?;
+        Ok(EchoProbe {
+            label: echo.label,
+            cdr: echo.cdr,
+            ping,
+            pong: collector(session, &echo.pong)?,
+            sent: vec![None; count],
+            got: vec![None; count],
+        })
     }
 
     fn ping(&mut self, k: usize, bytes: &[u8], format: Format) -> Result<(), String> {
+        let payload = bytes.to_vec();
+        // As long as the service's (a Zenoh id is at most 32 hex digits).
+        let attachment = attachment(ECHO_BASE + k as u64, 0, "0123456789abcdef0123456789abcdef");
+        let put = self.ping.put(payload).attachment(attachment.as_slice());
+        let put = if self.cdr { put } else { put.encoding(format.encoding()) };
         self.sent[k] = Some(Instant::now());
-        self.ping
-            .put(bytes.to_vec())
-            .encoding(format.encoding())
-            // As long as the service's (a Zenoh id is at most 32 hex digits).
-            .attachment(attachment(ECHO_BASE + k as u64, 0, "0123456789abcdef0123456789abcdef").as_slice())
-            .wait()
-            .map_err(|e| e.to_string())
+        put.wait().map_err(|e| e.to_string())
     }
 
     fn drain(&mut self) {
@@ -255,20 +284,34 @@ pub struct ClosedLoop {
     pub floors: Vec<Figures>,
     /// The states sent (encoded).
     pub states: Vec<Vec<u8>>,
+    /// When each native state was sent.
+    pub sent: Vec<Option<Instant>>,
+    /// When its command arrived.
+    pub got: Vec<Option<Instant>>,
     /// The native command's torques to each state.
     pub efforts: Vec<Option<Vec<f64>>>,
 }
 
-/// The closed loop, with `ros` (if given) and each echo of `echoes` interleaved: with m probes,
-/// probe j (the ROS 2 path first, then the echoes) is sent (j + 1) / (m + 1) of a period after
-/// each state, with that state (the same bytes to the echoes; to the ROS 2 service the same
-/// state as a CDR JointState).
+/// Whether the native state goes first (at the tick) in period `k`, the ROS 2 state a quarter of
+/// a period later (with three echoes, `1 / slots` in general); else the reverse. Even periods
+/// native first, odd ones ROS 2 first: each path has each slot in half the periods.
+pub fn native_first(k: usize) -> bool {
+    k % 2 == 0
+}
+
+/// The closed loop, with `ros` (if given) and the echoes interleaved, the sends of a period evenly
+/// spaced: in period k the native state k and (with `ros`) the same state as a CDR JointState take
+/// the first two slots, in the order [`native_first`] says, then the echoes take the next one or
+/// two slots (two if there are two or more echoes): slot j of period k pings echo (k + j) mod m,
+/// so with two echoes both are pinged every period, in alternating order, and with four each is
+/// pinged every other period, in each echo slot equally often. An echo gets the same state: the
+/// native bytes, or the CDR JointState if it is a CDR echo.
 pub fn closed_loop(
     session: &Session,
     setup: &Setup,
     rate: f64,
     count: usize,
-    echoes: &[(&str, &'static str)],
+    echoes: &[Echo],
     mut ros: Option<&mut RosProbe>,
 ) -> Result<ClosedLoop, String> {
     let s = &setup.scenario;
@@ -288,8 +331,10 @@ pub fn closed_loop(
         .wait()
         .map_err(|e| format!("command subscriber: {e}"))?;
     let states_pub = publisher(session, "brace/bench/state")?;
-    let mut probes = echoes.iter().map(|&(prefix, label)| EchoProbe::new(session, prefix, label, count)).collect::<Result<Vec<_>, _>>()?;
-    let slots = probes.len() as u32 + ros.is_some() as u32 + 1;
+    let mut probes = echoes.iter().map(|e| EchoProbe::new(session, e, count)).collect::<Result<Vec<_>, _>>()?;
+    let echo_slots = probes.len().min(2);
+    let slots = echo_slots as u32 + ros.is_some() as u32 + 1;
+    let any_cdr = ros.is_some() || echoes.iter().any(|e| e.cdr);
     std::thread::sleep(Duration::from_millis(300));
     let mut plant =
         Plant::new(&s.plant_model, &s.q0, &vec![0.0; n], s.plant_wrench, s.integrator, s.plant_rate).map_err(|e| e.to_string())?;
@@ -300,37 +345,12 @@ pub fn closed_loop(
     let mut sent = vec![None; count];
     let mut got = vec![None; count];
     let mut encoded: Vec<Vec<u8>> = Vec::with_capacity(count);
-    let mut ros_encoded: Vec<Vec<u8>> = Vec::with_capacity(if ros.is_some() { count } else { 0 });
     let mut efforts: Vec<Option<Vec<f64>>> = vec![None; count];
     let mut newest = 0u64;
     let start = Instant::now() + Duration::from_millis(10);
-    // The probes between state k - 1 and state k: the same state, same rate, same conditions.
-    let ping_all =
-        |ros: &mut Option<&mut RosProbe>, probes: &mut [EchoProbe], k: usize, bytes: &[u8], ros_bytes: &[Vec<u8>]| -> Result<(), String> {
-            let mut slot = 1;
-            if let Some(r) = ros.as_deref_mut() {
-                pace(start + period * k as u32 + period / slots);
-                r.ping(k, &ros_bytes[k])?;
-                if k % 64 == 63 {
-                    r.drain();
-                }
-                slot += 1;
-            }
-            for probe in probes.iter_mut() {
-                pace(start + period * k as u32 + period * slot / slots);
-                probe.ping(k, bytes, format)?;
-                if k % 64 == 63 {
-                    probe.drain();
-                }
-                slot += 1;
-            }
-            Ok(())
-        };
     for k in 0..count {
-        if k > 0 {
-            ping_all(&mut ros, &mut probes, k - 1, &encoded[k - 1], &ros_encoded)?;
-        }
-        pace(start + period * k as u32);
+        let tick = start + period * k as u32;
+        pace(tick);
         // Zero-order hold of the freshest command. The previous state's command is waited for (at
         // most 50 ms; a late answer only delays this send, which the latency then shows): a plant
         // integrating with stale torques on a stalled machine would diverge, not measure.
@@ -357,16 +377,43 @@ pub fn closed_loop(
             plant.advance(&s.plant_model, &tau, period_s).map_err(|e| format!("plant: {e}"))?;
         }
         let state = setup.state(&plant.q, &plant.qd, k as i64 * period_ns, k as u64);
+        // Both payloads ready before the first send, so either path's send is the same few
+        // microseconds after the tick (or exactly a slot after it).
         let bytes = state.encode(format);
-        if ros.is_some() {
-            ros_encoded.push(ros2::joint_state(&state));
+        let cdr = if any_cdr { ros2::joint_state(&state) } else { Vec::new() };
+        let send_native = |sent: &mut [Option<Instant>]| -> Result<(), String> {
+            let payload = bytes.clone();
+            sent[k] = Some(Instant::now());
+            states_pub.put(payload).encoding(format.encoding()).wait().map_err(|e| e.to_string())
+        };
+        match ros.as_deref_mut() {
+            Some(r) => {
+                if native_first(k) {
+                    send_native(&mut sent)?;
+                    pace(tick + period / slots);
+                    r.ping(k, cdr.clone())?;
+                } else {
+                    r.ping(k, cdr.clone())?;
+                    pace(tick + period / slots);
+                    send_native(&mut sent)?;
+                }
+                if k % 64 == 63 {
+                    r.drain();
+                }
+            }
+            None => send_native(&mut sent)?,
         }
-        sent[k] = Some(Instant::now());
-        states_pub.put(bytes.clone()).encoding(format.encoding()).wait().map_err(|e| e.to_string())?;
+        // The echoes in the rest of the period: the same state, same rate, same conditions.
+        let first_echo = 1 + ros.is_some() as u32;
+        for j in 0..echo_slots {
+            let probe = &mut probes[(k + j) % echoes.len()];
+            pace(tick + period * (first_echo + j as u32) / slots);
+            probe.ping(k, if probe.cdr { &cdr } else { &bytes }, format)?;
+        }
+        if k % 64 == 63 {
+            probes.iter_mut().for_each(EchoProbe::drain);
+        }
         encoded.push(bytes);
-    }
-    if let Some(last) = encoded.last() {
-        ping_all(&mut ros, &mut probes, count - 1, last, &ros_encoded)?;
     }
     std::thread::sleep(Duration::from_millis(500));
     while let Ok((seq, at, effort)) = rx.try_recv() {
@@ -387,6 +434,8 @@ pub fn closed_loop(
         service: figures("service state -> command", rate, &sent, &got),
         floors: probes.iter().map(|p| p.figures(rate)).collect(),
         states: encoded,
+        sent,
+        got,
         efforts,
     })
 }
