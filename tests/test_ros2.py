@@ -181,7 +181,12 @@ def test_rosbags_payloads_in_and_out_and_bad_messages_refused(stack: Stack) -> N
     missing = joint_state(types, 2 * 10**9, [n for n in names if n != joints[2]], [x for n, x in zip(names, q, strict=True) if n != joints[2]], qd[:-1])
     nan_q = list(q)
     nan_q[names.index(joints[4])] = float("nan")
+    # A ROS 2 publisher of another version of JointState: its key (never read by the service) and
+    # its graph token, as every rmw_zenoh publisher declares one (how the service finds it).
     wrong_hash = stack.session.declare_publisher(ros["joint_states"]["key_expr"].replace(HASHES[JOINT_STATE], "RIHS01_" + "0" * 64))
+    talker_token = (f"@ros2_lv/0/{stack.session.zid()}/0/1/MP/%/%/talker/%joint_states/sensor_msgs::msg::dds_::JointState_/"
+                    f"RIHS01_{'0' * 64}/::,10:,:,:,,")
+    tokens: list[Any] = []
     for reply in stack.session.get("brace/sawyer/config", timeout=5.0):
         assert reply.ok is not None
     cases = [
@@ -191,7 +196,8 @@ def test_rosbags_payloads_in_and_out_and_bad_messages_refused(stack: Stack) -> N
         ("attachment", lambda: publisher.put(good, attachment=b"\0" * 40)),
         ("name", lambda: publisher.put(missing, attachment=attachment(102, 0, bytes(16)))),
         (f"position[{names.index(joints[4])}]", lambda: publisher.put(joint_state(types, 2 * 10**9, names, nan_q, qd), attachment=attachment(103, 0, bytes(16)))),
-        ("key_expr", lambda: wrong_hash.put(good, attachment=attachment(104, 0, bytes(16)))),
+        ("key_expr", lambda: (wrong_hash.put(good, attachment=attachment(104, 0, bytes(16))),
+                              tokens.append(stack.session.liveliness().declare_token(talker_token)))),
     ]
     for field, send in cases:
         before, seen = len(got), len(statuses)
@@ -200,10 +206,10 @@ def test_rosbags_payloads_in_and_out_and_bad_messages_refused(stack: Stack) -> N
             s["state"] == "error" and str((s.get("last_error") or {}).get("field", "")).startswith(field) for s in statuses[seen:]))
         assert len(got) == before, f"{field}: no command for a refused message"
     last = statuses[-1]["last_error"]
-    assert "another version" in last["message"] and HASHES[JOINT_STATE] in last["message"], last
+    assert "another version" in last["message"] and HASHES[JOINT_STATE] in last["message"] and "publisher /talker" in last["message"], last
     publisher.put(good, attachment=attachment(200, 0, bytes(16)))
     wait("the next good state answered", lambda: len(got) == 7)
-    for obj in (commands, status, publisher, wrong_hash):
+    for obj in (commands, status, publisher, wrong_hash, *tokens):
         obj.undeclare()
 
 

@@ -97,6 +97,8 @@ pub struct ControllerService {
     tx: std::sync::mpsc::Sender<TimerMsg>,
     thread: Option<JoinHandle<()>>,
     _subscribers: Vec<Subscriber<()>>,
+    /// A ROS 2 controller's subscriber of the domain's publisher tokens.
+    _graph: Option<Subscriber<()>>,
     _queryables: Vec<Queryable<()>>,
 }
 
@@ -257,7 +259,10 @@ impl ControllerService {
             session.declare_subscriber(key.clone()).callback(on_sample(wrap)).wait().map_err(|e| zerr(what, e))
         };
         let states = match &wire {
-            Some(w) => sub(&w.joint_states_any, "the JointState subscriber", Event::RosState)?,
+            // The exact key: a wildcard subscription (to hear other types on the topic) cost about
+            // 12 us per state in Zenoh's delivery; publishers of another type are found through
+            // the graph instead (below).
+            Some(w) => sub(&w.joint_states_key, "the JointState subscriber", Event::RosState)?,
             None => sub(&keys.state, "the state subscriber", Event::State)?,
         };
         let subscribers = vec![
@@ -273,6 +278,35 @@ impl ControllerService {
             queryable(&keys.config, "the config queryable", |q, _| Event::Config(q))?,
             queryable(&keys.reset, "the reset queryable", |q, _| Event::Reset(q))?,
         ];
+        // ROS 2 publishers on the joint-state topic with another type or type hash, from their
+        // graph tokens (history: the ones already there too).
+        let graph = match &wire {
+            Some(w) => {
+                let worker = worker.clone();
+                let wire = w.clone();
+                let on_token = move |sample: Sample| {
+                    if sample.kind() != zenoh::sample::SampleKind::Put {
+                        return;
+                    }
+                    if let Some(e) = wire.check_publisher_token(sample.key_expr().as_str()) {
+                        let mut w = lock(&worker);
+                        if !w.stopped {
+                            w.refuse("state", &e.field, &e.to_string(), None);
+                            w.after_event();
+                        }
+                    }
+                };
+                let s = session
+                    .liveliness()
+                    .declare_subscriber(w.publishers_graph.clone())
+                    .history(true)
+                    .callback(on_token)
+                    .wait()
+                    .map_err(|e| zerr("the ROS 2 graph subscriber", e))?;
+                Some(s)
+            }
+            None => None,
+        };
         let timer = worker.clone();
         let thread = std::thread::Builder::new()
             .name(format!("brace-{}", settings.robot_id))
@@ -286,6 +320,7 @@ impl ControllerService {
             tx,
             thread: Some(thread),
             _subscribers: subscribers,
+            _graph: graph,
             _queryables: queryables,
         })
     }
@@ -297,6 +332,7 @@ impl ControllerService {
 
     fn shutdown(&mut self) {
         self._subscribers.clear();
+        self._graph = None;
         self._queryables.clear();
         // The timer thread publishes `stopped` and drops the token.
         let _ = self.tx.send(TimerMsg::Stop);

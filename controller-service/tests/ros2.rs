@@ -224,7 +224,16 @@ fn ros2_mode_through_a_router_equals_the_engine_and_refuses_bad_messages_by_name
     let mut nan = good(102);
     let at = nan.name.iter().position(|j| j == &arm.joints[4]).unwrap();
     nan.position[at] = f64::NAN;
-    let wrong_hash = ros.declare_publisher(states_key.replace("RIHS01_a1", "RIHS01_ff")).wait().unwrap();
+    // A ROS 2 publisher of another version of JointState: its own key (never read) and its
+    // graph token, which is how the service finds it.
+    let wrong_key = states_key.replace("RIHS01_a1", "RIHS01_ff");
+    let wrong_hash = ros.declare_publisher(wrong_key.clone()).wait().unwrap();
+    let talker_token = format!(
+        "@ros2_lv/0/{}/0/1/MP/%/%/talker/%joint_states/{}/{}/::,10:,:,:,,",
+        ros.zid(),
+        JOINT_STATE.dds_name,
+        wrong_key.rsplit('/').next().unwrap()
+    );
     wait_ready(&ros, PREFIX);
     type Send<'a> = Box<dyn Fn() + 'a>;
     let cases: Vec<(&str, Send)> = vec![
@@ -233,7 +242,6 @@ fn ros2_mode_through_a_router_equals_the_engine_and_refuses_bad_messages_by_name
         ("attachment", Box::new(|| publisher.put(good(103).encode()).wait().unwrap())),
         ("name", Box::new(|| put_state(&publisher, missing.encode(), 202, None))),
         ("position[", Box::new(|| put_state(&publisher, nan.encode(), 203, None))),
-        ("key_expr", Box::new(|| put_state(&wrong_hash, good(104).encode(), 204, None))),
     ];
     for (field, send) in &cases {
         send();
@@ -243,8 +251,13 @@ fn ros2_mode_through_a_router_equals_the_engine_and_refuses_bad_messages_by_name
         assert_eq!(st["last_error"]["source"], "state");
         assert!(next(&commands, Duration::from_millis(50)).is_none(), "{field}: no command for a refused message");
     }
+    put_state(&wrong_hash, good(104).encode(), 204, None);
+    let talker = ros.liveliness().declare_token(talker_token).wait().unwrap();
     let st = wait_status(&status, Duration::from_secs(5), |v| v["last_error"]["field"] == "key_expr");
-    assert!(st["last_error"]["message"].as_str().unwrap().contains("another version"), "{st}");
+    let message = st["last_error"]["message"].as_str().unwrap();
+    assert!(message.contains("publisher /talker") && message.contains("another version"), "{st}");
+    assert!(next(&commands, Duration::from_millis(50)).is_none(), "its samples are not read");
+    drop(talker);
     // The next good state is answered.
     put_state(&publisher, good(110).encode(), 300, None);
     assert!(next(&commands, Duration::from_secs(10)).is_some(), "the service keeps serving");

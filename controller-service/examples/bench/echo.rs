@@ -64,8 +64,8 @@ pub struct ServeArgs {
     ros2_robot_id: Option<String>,
     /// Also two echoes on the service's session answering with this many bytes (a ROS command's
     /// size), for `--ros-split`: `bench/echo-ros/ping` back on `bench/echo-ros/pong` (short keys),
-    /// and the ROS-shaped keys of [`crate::ros2::echo_keys`] (long keys, a wildcard subscription
-    /// as the ROS controller's).
+    /// and the ROS-shaped keys of [`crate::ros2::echo_keys`] (keys as long as the ROS controller's,
+    /// subscribed exactly as it does).
     #[arg(long)]
     ros_echo_bytes: Option<usize>,
 }

@@ -114,8 +114,8 @@ struct BenchArgs {
     no_ros2: bool,
     /// Split the ROS 2 - native gap: two more echoes on the service's session, answering with a
     /// ROS command's size and pinged with the CDR JointState, one on short keys
-    /// (`bench/echo-ros/...`), one on keys as long as the ROS controller's with a wildcard
-    /// subscription as its (ros2.rs, `echo_keys`); with the echo on the service's session (native
+    /// (`bench/echo-ros/...`), one on keys as long as the ROS controller's, subscribed exactly as
+    /// it does (ros2.rs, `echo_keys`); with the echo on the service's session (native
     /// keys and sizes) this separates the payload sizes from the keys. The four echoes then share
     /// the two echo slots, each pinged every other period.
     #[arg(long)]

@@ -40,21 +40,17 @@ pub fn wire() -> Result<Ros2Wire, String> {
     Ros2Settings::default().resolve()
 }
 
-/// The keys of the bare echo on ROS-shaped keys (`--ros-split`): the subscription (a wildcard, as
-/// the ROS controller's `<domain>/<topic>/*/*`), the ping key and the pong key, each as long as
-/// the ROS controller's own (`joint_states` -> `jecho_states`, `effort_controller` ->
-/// `effort_echo_ctrlr`).
+/// The keys of the bare echo on ROS-shaped keys (`--ros-split`): the subscription (the exact key,
+/// as the ROS controller's), the ping key and the pong key, each as long as the ROS controller's
+/// own (`joint_states` -> `jecho_states`, `effort_controller` -> `effort_echo_ctrlr`).
 pub fn echo_keys() -> Result<(String, String, String), String> {
     let w = wire()?;
     let long = |key: &str, from: &str, to: &str| {
         debug_assert_eq!(from.len(), to.len());
         key.replacen(from, to, 1)
     };
-    Ok((
-        long(&w.joint_states_any, "joint_states", "jecho_states"),
-        long(&w.joint_states_key, "joint_states", "jecho_states"),
-        long(&w.commands_key, "effort_controller", "effort_echo_ctrlr"),
-    ))
+    let ping = long(&w.joint_states_key, "joint_states", "jecho_states");
+    Ok((ping.clone(), ping, long(&w.commands_key, "effort_controller", "effort_echo_ctrlr")))
 }
 
 /// The size of the ROS 2 controller's command for `joints` joints (bytes).

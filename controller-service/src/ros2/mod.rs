@@ -12,7 +12,7 @@ pub mod cdr;
 pub mod graph;
 pub mod names;
 
-use names::{check_namespace, check_node_name, resolve_topic, topic_any_type, topic_key, FLOAT64_MULTI_ARRAY, JOINT_STATE, MAX_DOMAIN_ID};
+use names::{check_namespace, check_node_name, mangle, resolve_topic, topic_key, FLOAT64_MULTI_ARRAY, JOINT_STATE, MAX_DOMAIN_ID};
 use serde::Deserialize;
 
 /// Default node name.
@@ -93,9 +93,10 @@ pub struct Ros2Wire {
     pub commands: String,
     /// Data key of the joint states.
     pub joint_states_key: String,
-    /// What the service subscribes to: every type on the joint-state topic, so that a publisher
-    /// of a wrong type or type version is told so in the status.
-    pub joint_states_any: String,
+    /// The graph tokens of every ROS 2 publisher in the domain: one on the joint-state topic with
+    /// another type or type hash is named in the status (its samples, on another key, never reach
+    /// the controller).
+    pub publishers_graph: String,
     /// Data key of the commands.
     pub commands_key: String,
 }
@@ -116,7 +117,7 @@ impl Ros2Settings {
         }
         Ok(Ros2Wire {
             joint_states_key: topic_key(self.domain_id, &joint_states, &JOINT_STATE),
-            joint_states_any: topic_any_type(self.domain_id, &joint_states),
+            publishers_graph: format!("@ros2_lv/{}/**", self.domain_id),
             commands_key: topic_key(self.domain_id, &commands, &FLOAT64_MULTI_ARRAY),
             settings: self.clone(),
             namespace,
@@ -127,8 +128,25 @@ impl Ros2Settings {
 }
 
 impl Ros2Wire {
-    /// Checks the type chunks of a sample's key (it came through [`Ros2Wire::joint_states_any`]):
-    /// another type, or another version of JointState (another hash), is named.
+    /// A publisher's graph token (`@ros2_lv/<domain>/<zid>/<nid>/<eid>/MP/<enclave>/<ns>/<node>/
+    /// <topic>/<type>/<hash>/<qos>`): an error naming it when it publishes on the joint-state
+    /// topic with another type or type hash; `None` for every other token.
+    pub fn check_publisher_token(&self, token: &str) -> Option<crate::codec::FieldError> {
+        let chunks: Vec<&str> = token.splitn(14, '/').collect();
+        if chunks.len() < 13 || chunks[5] != "MP" || chunks[9] != mangle(&self.joint_states) {
+            return None;
+        }
+        let node = format!("{}/{}", chunks[7].replace('%', "/"), chunks[8]).replace("//", "/");
+        let key = format!("{}/{}/{}/{}", self.settings.domain_id, self.joint_states.trim_start_matches('/'), chunks[10], chunks[11]);
+        self.check_state_key(&key).err().map(|mut e| {
+            e.message =
+                format!("publisher {} ({}): {}; its samples are not read", brace_control::limits::excerpt(&node, 80), chunks[2], e.message);
+            e
+        })
+    }
+
+    /// Checks the type chunks of a data key on the joint-state topic: another type, or another
+    /// version of JointState (another hash), is named.
     pub fn check_state_key(&self, key: &str) -> Result<(), crate::codec::FieldError> {
         if key == self.joint_states_key {
             return Ok(());
@@ -176,7 +194,7 @@ mod tests {
     fn settings_resolve_and_name_the_bad_one() {
         let w = Ros2Settings::default().resolve().unwrap();
         assert_eq!(w.joint_states_key, format!("0/joint_states/sensor_msgs::msg::dds_::JointState_/{}", JOINT_STATE.hash));
-        assert_eq!(w.joint_states_any, "0/joint_states/*/*");
+        assert_eq!(w.publishers_graph, "@ros2_lv/0/**");
         assert_eq!(
             w.commands_key,
             format!("0/effort_controller/commands/std_msgs::msg::dds_::Float64MultiArray_/{}", FLOAT64_MULTI_ARRAY.hash)
@@ -195,5 +213,17 @@ mod tests {
         assert!(w.check_state_key(&wrong_hash).unwrap_err().message.contains("another version"));
         let wrong_type = "7/arm1/joint_states/std_msgs::msg::dds_::String_/RIHS01_00";
         assert!(w.check_state_key(wrong_type).unwrap_err().message.contains("std_msgs::msg::dds_::String_"));
+        // Graph tokens: a publisher of another hash on our topic is named; ours, other topics,
+        // subscriptions and nodes are not.
+        let token = |kind: &str, topic: &str, hash: &str| {
+            format!("@ros2_lv/7/aa11/0/3/{kind}/%/%robot/talker/{topic}/sensor_msgs::msg::dds_::JointState_/{hash}/::,10:,:,:,,")
+        };
+        let e = w.check_publisher_token(&token("MP", "%arm1%joint_states", "RIHS01_ff")).unwrap();
+        assert_eq!(e.field, "key_expr");
+        assert!(e.message.contains("publisher /robot/talker (aa11)") && e.message.contains("another version"), "{e}");
+        assert!(w.check_publisher_token(&token("MP", "%arm1%joint_states", JOINT_STATE.hash)).is_none());
+        assert!(w.check_publisher_token(&token("MS", "%arm1%joint_states", "RIHS01_ff")).is_none());
+        assert!(w.check_publisher_token(&token("MP", "%other", "RIHS01_ff")).is_none());
+        assert!(w.check_publisher_token("@ros2_lv/7/aa11/0/0/NN/%/%/talker").is_none());
     }
 }

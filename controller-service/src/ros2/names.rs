@@ -109,13 +109,6 @@ pub fn topic_key(domain: u32, resolved: &str, ty: &MessageType) -> String {
     format!("{domain}/{}/{}/{}", resolved.trim_start_matches('/'), ty.dds_name, ty.hash)
 }
 
-/// The key expression that catches every type published on `resolved`: `<domain>/<topic>/*/*`
-/// (a publisher of another type or another version of the type shows up there and can be told
-/// what is wrong; a longer topic has more chunks and does not match).
-pub fn topic_any_type(domain: u32, resolved: &str) -> String {
-    format!("{domain}/{}/*/*", resolved.trim_start_matches('/'))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
