@@ -97,6 +97,50 @@ pub(crate) fn units_xml(table: &VariableTable) -> String {
     s
 }
 
+/// The enumeration types the table uses, by type name, each once, in table order (the items of
+/// `<SimpleType>` in FMI 2.0 and of `<EnumerationType>` in FMI 3.0).
+pub(crate) fn enumerations(table: &VariableTable) -> Vec<(String, &'static [&'static str])> {
+    let mut enums: Vec<(String, &'static [&'static str])> = Vec::new();
+    for v in table.iter() {
+        if let VariableType::Enumeration(items) = v.ty {
+            let name = enumeration_type(v.declaration);
+            if !enums.iter().any(|(n, _)| *n == name) {
+                enums.push((name, items));
+            }
+        }
+    }
+    enums
+}
+
+/// `<LogCategories>` with each description passed through `say` (FMI 3.0 names its calls fmi3).
+pub(crate) fn log_categories_xml(say: impl Fn(&str) -> String) -> String {
+    let mut s = String::from("  <LogCategories>\n");
+    for (name, what) in crate::LOG_CATEGORIES {
+        let _ = writeln!(s, "    <Category name=\"{name}\" description=\"{}\"/>", xml_escape(&say(what)));
+    }
+    s.push_str("  </LogCategories>\n");
+    s
+}
+
+/// `<DefaultExperiment>`: the scenario's duration, one control period per step.
+pub(crate) fn default_experiment_xml(scenario: &Scenario) -> String {
+    format!(
+        "  <DefaultExperiment startTime=\"0.0\" stopTime=\"{}\" stepSize=\"{}\"/>\n",
+        number(scenario.duration),
+        number(1.0 / scenario.control_rate)
+    )
+}
+
+/// ` min="..." max="..."` of a real variable's plausibility bounds (each when declared).
+pub(crate) fn min_max_attrs(min: Option<f64>, max: Option<f64>, attrs: &mut String) {
+    if let Some(m) = min {
+        let _ = write!(attrs, " min=\"{}\"", number(m));
+    }
+    if let Some(m) = max {
+        let _ = write!(attrs, " max=\"{}\"", number(m));
+    }
+}
+
 /// The whole `modelDescription.xml`. `guid` is left empty for the GUID's own hash.
 pub fn model_description(runtime: &Runtime, scenario: &Scenario, model_identifier: &str, guid: &str) -> String {
     let table = runtime.variables();
@@ -118,33 +162,16 @@ pub fn model_description(runtime: &Runtime, scenario: &Scenario, model_identifie
     );
     s.push_str(&units_xml(table));
     s.push_str("  <TypeDefinitions>\n");
-    let mut enums: Vec<(String, &'static [&'static str])> = Vec::new();
-    for v in table.iter() {
-        if let VariableType::Enumeration(items) = v.ty {
-            let name = enumeration_type(v.declaration);
-            if !enums.iter().any(|(n, _)| *n == name) {
-                enums.push((name, items));
-            }
-        }
-    }
-    for (name, items) in enums {
+    for (name, items) in enumerations(table) {
         let _ = writeln!(s, "    <SimpleType name=\"{name}\">\n      <Enumeration>");
         for (i, item) in items.iter().enumerate() {
             let _ = writeln!(s, "        <Item name=\"{}\" value=\"{}\"/>", xml_escape(item), i + 1);
         }
         s.push_str("      </Enumeration>\n    </SimpleType>\n");
     }
-    s.push_str("  </TypeDefinitions>\n  <LogCategories>\n");
-    for (name, what) in crate::LOG_CATEGORIES {
-        let _ = writeln!(s, "    <Category name=\"{name}\" description=\"{}\"/>", xml_escape(what));
-    }
-    s.push_str("  </LogCategories>\n");
-    let _ = writeln!(
-        s,
-        "  <DefaultExperiment startTime=\"0.0\" stopTime=\"{}\" stepSize=\"{}\"/>",
-        number(scenario.duration),
-        number(1.0 / scenario.control_rate)
-    );
+    s.push_str("  </TypeDefinitions>\n");
+    s.push_str(&log_categories_xml(|what| what.to_string()));
+    s.push_str(&default_experiment_xml(scenario));
     s.push_str("  <ModelVariables>\n");
     for v in table.iter() {
         let initial = if v.causality == Causality::Parameter { " initial=\"exact\"" } else { "" };
@@ -176,12 +203,7 @@ pub fn model_description(runtime: &Runtime, scenario: &Scenario, model_identifie
             }
         }
         if v.ty == VariableType::Real {
-            if let Some(m) = v.min {
-                let _ = write!(attrs, " min=\"{}\"", number(m));
-            }
-            if let Some(m) = v.max {
-                let _ = write!(attrs, " max=\"{}\"", number(m));
-            }
+            min_max_attrs(v.min, v.max, &mut attrs);
             if let Some(u) = v.unit {
                 let _ = write!(attrs, " unit=\"{}\"", xml_escape(u));
             }

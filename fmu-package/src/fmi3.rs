@@ -10,7 +10,10 @@
 //! runtime value references of its elements with [`variables`], the same function the description
 //! is written from.
 
-use crate::description::{depends_on_input, enumeration_type, number, units_xml, xml_escape};
+use crate::description::{
+    default_experiment_xml, depends_on_input, enumeration_type, enumerations, log_categories_xml, min_max_attrs, number, units_xml,
+    xml_escape,
+};
 use brace_control::runtime::declare::Declaration;
 use brace_control::runtime::variables::{causality_name, variability_name};
 use brace_control::runtime::{Causality, Runtime, Variability, VariableTable, VariableType};
@@ -197,33 +200,16 @@ pub fn model_description_3(runtime: &Runtime, scenario: &Scenario, model_identif
     for unit in units {
         let _ = writeln!(s, "    <Float64Type name=\"{0}\" quantity=\"{0}\" unit=\"{1}\"/>", unit_type(unit), xml_escape(unit));
     }
-    let mut enums: Vec<(String, &'static [&'static str])> = Vec::new();
-    for v in table.iter() {
-        if let VariableType::Enumeration(items) = v.ty {
-            let name = enumeration_type(v.declaration);
-            if !enums.iter().any(|(n, _)| *n == name) {
-                enums.push((name, items));
-            }
-        }
-    }
-    for (name, items) in enums {
+    for (name, items) in enumerations(table) {
         let _ = writeln!(s, "    <EnumerationType name=\"{name}\">");
         for (i, item) in items.iter().enumerate() {
             let _ = writeln!(s, "      <Item name=\"{}\" value=\"{}\"/>", xml_escape(item), i + 1);
         }
         s.push_str("    </EnumerationType>\n");
     }
-    s.push_str("  </TypeDefinitions>\n  <LogCategories>\n");
-    for (name, what) in crate::LOG_CATEGORIES {
-        let _ = writeln!(s, "    <Category name=\"{name}\" description=\"{}\"/>", xml_escape(&what.replace("fmi2", "fmi3")));
-    }
-    s.push_str("  </LogCategories>\n");
-    let _ = writeln!(
-        s,
-        "  <DefaultExperiment startTime=\"0.0\" stopTime=\"{}\" stepSize=\"{}\"/>",
-        number(scenario.duration),
-        number(1.0 / scenario.control_rate)
-    );
+    s.push_str("  </TypeDefinitions>\n");
+    s.push_str(&log_categories_xml(|what| what.replace("fmi2", "fmi3")));
+    s.push_str(&default_experiment_xml(scenario));
     s.push_str("  <ModelVariables>\n");
     let _ = writeln!(
         s,
@@ -241,12 +227,7 @@ pub fn model_description_3(runtime: &Runtime, scenario: &Scenario, model_identif
             let _ = write!(attrs, " start=\"{}\"", start_text(v.ty, starts));
         }
         if v.ty == VariableType::Real {
-            if let Some(m) = v.min {
-                let _ = write!(attrs, " min=\"{}\"", number(m));
-            }
-            if let Some(m) = v.max {
-                let _ = write!(attrs, " max=\"{}\"", number(m));
-            }
+            min_max_attrs(v.min, v.max, &mut attrs);
             if let Some(u) = v.unit {
                 let _ = write!(attrs, " declaredType=\"{}\"", unit_type(u));
             }
