@@ -44,7 +44,7 @@ from ..robot import PhysicalRobot
 from ..scenario import Scenario
 from ..spatial import Mat
 from .base import Shell, ShellError
-from .zenoh_service import PUBSUB_WATCHDOG_MS, STAMP0_NS, free_port, robot_id
+from .zenoh_service import PUBSUB_WATCHDOG_MS, STAMP0_NS, free_port, release, robot_id
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 FLOAT64_MULTI_ARRAY = "std_msgs/msg/Float64MultiArray"
@@ -342,20 +342,7 @@ class Ros2Shell(Shell):
 
     # -- closing -------------------------------------------------------------------------
     def close(self) -> None:
-        for name in ("subscribers", "publisher", "alive"):
-            objs = getattr(self, name, None)
-            for obj in objs if isinstance(objs, list) else ([objs] if objs is not None else []):
-                try:
-                    obj.undeclare()
-                except Exception:
-                    pass
-            setattr(self, name, None)
-        if self.session is not None:
-            try:
-                self.session.close()
-            except Exception:
-                pass
-            self.session = None
+        release(self, ("subscribers", "publisher", "alive"))
         # The service first, then the router it connects to.
         for p in reversed(self.processes):
             stop(p)

@@ -146,6 +146,26 @@ def client_config(endpoint: str, file: Path | None = None):  # type: ignore[no-u
     return conf
 
 
+def release(owner: Any, names: tuple[str, ...]) -> None:
+    """Undeclares `owner`'s Zenoh entities named `names` (each one, or a list of them) and closes
+    its `session`; each attribute is set to None, so that closing twice does nothing. Errors of a
+    session already gone are ignored: closing must not fail."""
+    for name in names:
+        objs = getattr(owner, name, None)
+        for obj in objs if isinstance(objs, list) else ([objs] if objs is not None else []):
+            try:
+                obj.undeclare()
+            except Exception:
+                pass
+        setattr(owner, name, None)
+    if getattr(owner, "session", None) is not None:
+        try:
+            owner.session.close()
+        except Exception:
+            pass
+        owner.session = None
+
+
 class ZenohShell(Shell):
     kind = "zenoh"
     #: Free-running pacing: the loop sleeps until this long before each tick (sleep overshoots by
@@ -745,20 +765,7 @@ class ZenohShell(Shell):
             self.watch_stop.set()
             watcher.join(timeout=5)
             self.watcher = None
-        for name in ("subscriber", "status_subscriber", "alive_subscriber", "commands", "publisher", "querier"):
-            obj = getattr(self, name, None)
-            if obj is not None:
-                try:
-                    obj.undeclare()
-                except Exception:
-                    pass
-                setattr(self, name, None)
-        if self.session is not None:
-            try:
-                self.session.close()
-            except Exception:
-                pass
-            self.session = None
+        release(self, ("subscriber", "status_subscriber", "alive_subscriber", "commands", "publisher", "querier"))
         if self.process is not None:
             stop(self.process)
             self.process = None
