@@ -26,13 +26,24 @@ from conftest import SCENARIOS, Packed
 TOLERANCE = 1e-9
 
 
+#: Every logger handed to fmpy's printf proxy, kept for the life of the process. The proxy
+#: (fmpy/logging, `addLoggerProxy`) keeps ONE process-wide pointer to the last logger registered
+#: and sends every FMI 2.0 log message through it, fmpy's default callbacks' included: once that
+#: logger's ctypes thunk is garbage-collected, the next message any FMU logs through the default
+#: callbacks jumps to freed memory (SIGSEGV in fmpy's logMessage). Kept alive, a later message
+#: lands in the last test's list instead.
+KEPT_LOGGERS: list[object] = []
+
+
 class Logged:
     """fmpy callbacks whose logger keeps every message (through fmpy's printf proxy)."""
 
     def __init__(self) -> None:
         self.messages: list[tuple[int, str, str]] = []
         self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        logger = fmi2CallbackLoggerTYPE(self._log)
+        KEPT_LOGGERS.append(logger)  # the thunk itself (reading the field back gives a copy)
+        self.callbacks.logger = logger
         try:
             from fmpy.logging import addLoggerProxy
 
@@ -310,3 +321,21 @@ def test_wrong_guid_and_missing_resources_fail_instantiate(packed: dict[str, Pac
     s = initialised(p)
     s.terminate()
     s.freeInstance()
+
+
+def test_a_message_through_the_default_callbacks_after_a_finished_logger(packed: dict[str, Packed]) -> None:
+    """fmpy's printf proxy keeps one process-wide pointer to the last logger registered (see
+    KEPT_LOGGERS): after a test's logger is gone, an error the FMU logs through fmpy's default
+    callbacks must not crash the process (it did, in fmpy's logMessage, before the loggers were
+    kept)."""
+    import gc
+
+    Logged()  # registered with the proxy, then dropped
+    gc.collect()
+    p = packed["heavy-lift"]
+    s = slave(p)  # fmpy's default callbacks
+    try:
+        with pytest.raises(Exception, match="fmi2SetReal"):
+            s.setReal([p.vr["tau.right_j0"]], [1.0])  # an output: refused with a logged error
+    finally:
+        s.freeInstance()
