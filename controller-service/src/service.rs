@@ -598,6 +598,22 @@ impl Worker {
         }
     }
 
+    /// An engine error about the state in the JointState's own terms: `position[k]` and
+    /// `velocity[k]` (k in chain order) become the message's entry, `stamp_ns` is `header.stamp`.
+    fn in_message_terms(&self, e: EngineError) -> EngineError {
+        let EngineError::Input(mut fe) = e else { return e };
+        if fe.field == "stamp_ns" {
+            fe.field = "header.stamp".into();
+        } else if let Some((list, rest)) = fe.field.split_once('[') {
+            let k = rest.strip_suffix(']').and_then(|k| k.parse::<usize>().ok());
+            let at = k.and_then(|k| self.ros.as_ref()?.picker.message_index(k));
+            if let (true, Some(i)) = (list == "position" || list == "velocity", at) {
+                fe.field = format!("{list}[{i}]");
+            }
+        }
+        EngineError::Input(fe)
+    }
+
     /// After a command is published for a pub/sub state: counters, latency, the watchdog.
     fn commanded(&mut self, at: Instant) {
         self.status.counters.commands_sent += 1;
@@ -621,7 +637,8 @@ impl Worker {
             ros.picker.decode_into(&sample.payload().to_bytes(), attachment.seq as u64, state)
         })();
         let resume = self.status.state == State::Stale;
-        let result = decoded.map_err(EngineError::from).and_then(|_| self.answer(Answer::Ros2, resume));
+        let result =
+            decoded.map_err(EngineError::from).and_then(|_| self.answer(Answer::Ros2, resume)).map_err(|e| self.in_message_terms(e));
         match result {
             Ok(()) => {
                 let payload = self.take_buf();

@@ -236,7 +236,16 @@ fn ros2_mode_through_a_router_equals_the_engine_and_refuses_bad_messages_by_name
     );
     wait_ready(&ros, PREFIX);
     type Send<'a> = Box<dyn Fn() + 'a>;
+    // A value outside its plausible range (the runtime's check): named at its entry in the
+    // message (chain joint 4 is entry 3 of the broadcaster's order), not in chain order.
+    let mut huge = good(105);
+    let at = huge.name.iter().position(|j| j == &arm.joints[4]).unwrap();
+    assert_ne!(at, 4);
+    huge.position[at] = 1e300;
+    let huge_field = format!("position[{at}]");
     let cases: Vec<(&str, Send)> = vec![
+        ("header.stamp", Box::new(|| put_state(&publisher, good(0).encode(), 205, None))),
+        (huge_field.as_str(), Box::new(|| put_state(&publisher, huge.encode(), 206, None))),
         ("payload", Box::new(|| put_state(&publisher, vec![0, 1, 0], 200, None))),
         ("name[", Box::new(|| put_state(&publisher, truncated.clone(), 201, None))),
         ("attachment", Box::new(|| publisher.put(good(103).encode()).wait().unwrap())),

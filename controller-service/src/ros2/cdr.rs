@@ -221,6 +221,12 @@ impl JointStatePicker {
         JointStatePicker { joints: joints.to_vec(), index: vec![0; joints.len()], names: Vec::with_capacity(MAX_ROS_JOINTS) }
     }
 
+    /// Where joint `k` of ours (chain order) was in the last message read: the entry an error
+    /// about `position[k]` of the state must name in the message.
+    pub fn message_index(&self, k: usize) -> Option<usize> {
+        self.index.get(k).copied()
+    }
+
     /// Decodes `bytes` into `state` (our joints in chain order, `stamp_ns` from the header, `seq`
     /// as given: the attachment's sequence number). Allocates nothing once `state` has its shape.
     pub fn decode_into(&mut self, bytes: &[u8], seq: u64, state: &mut JointState) -> Result<(), FieldError> {

@@ -93,9 +93,10 @@ pub struct Ros2Wire {
     pub commands: String,
     /// Data key of the joint states.
     pub joint_states_key: String,
-    /// The graph tokens of every ROS 2 publisher in the domain: one on the joint-state topic with
-    /// another type or type hash is named in the status (its samples, on another key, never reach
-    /// the controller).
+    /// The graph tokens of the ROS 2 publishers on the joint-state topic (any node, type, hash):
+    /// one with another type or type hash is named in the status (its samples, on another key,
+    /// never reach the controller). Only these: the rest of the graph (every node and entity of
+    /// the domain) never reaches the service.
     pub publishers_graph: String,
     /// Data key of the commands.
     pub commands_key: String,
@@ -117,7 +118,7 @@ impl Ros2Settings {
         }
         Ok(Ros2Wire {
             joint_states_key: topic_key(self.domain_id, &joint_states, &JOINT_STATE),
-            publishers_graph: format!("@ros2_lv/{}/**", self.domain_id),
+            publishers_graph: format!("@ros2_lv/{}/*/*/*/MP/*/*/*/{}/**", self.domain_id, mangle(&joint_states)),
             commands_key: topic_key(self.domain_id, &commands, &FLOAT64_MULTI_ARRAY),
             settings: self.clone(),
             namespace,
@@ -138,9 +139,9 @@ impl Ros2Wire {
         }
         let node = format!("{}/{}", chunks[7].replace('%', "/"), chunks[8]).replace("//", "/");
         let key = format!("{}/{}/{}/{}", self.settings.domain_id, self.joint_states.trim_start_matches('/'), chunks[10], chunks[11]);
+        let excerpt = |t: &str| brace_control::limits::excerpt(t, 80);
         self.check_state_key(&key).err().map(|mut e| {
-            e.message =
-                format!("publisher {} ({}): {}; its samples are not read", brace_control::limits::excerpt(&node, 80), chunks[2], e.message);
+            e.message = format!("publisher {} ({}): {}; its samples are not read", excerpt(&node), excerpt(chunks[2]), e.message);
             e
         })
     }
@@ -150,6 +151,16 @@ impl Ros2Wire {
     pub fn check_state_key(&self, key: &str) -> Result<(), crate::codec::FieldError> {
         if key == self.joint_states_key {
             return Ok(());
+        }
+        if key.contains('*') {
+            return Err(crate::codec::FieldError::new(
+                "key_expr",
+                format!(
+                    "a put on the wildcard key expression '{}': a JointState comes on its exact key {}",
+                    brace_control::limits::excerpt(key, 80),
+                    self.joint_states_key
+                ),
+            ));
         }
         let mut chunks = key.rsplitn(3, '/');
         let (hash, ty) = (chunks.next().unwrap_or(""), chunks.next().unwrap_or(""));
@@ -194,7 +205,7 @@ mod tests {
     fn settings_resolve_and_name_the_bad_one() {
         let w = Ros2Settings::default().resolve().unwrap();
         assert_eq!(w.joint_states_key, format!("0/joint_states/sensor_msgs::msg::dds_::JointState_/{}", JOINT_STATE.hash));
-        assert_eq!(w.publishers_graph, "@ros2_lv/0/**");
+        assert_eq!(w.publishers_graph, "@ros2_lv/0/*/*/*/MP/*/*/*/%joint_states/**");
         assert_eq!(
             w.commands_key,
             format!("0/effort_controller/commands/std_msgs::msg::dds_::Float64MultiArray_/{}", FLOAT64_MULTI_ARRAY.hash)
@@ -225,5 +236,10 @@ mod tests {
         assert!(w.check_publisher_token(&token("MS", "%arm1%joint_states", "RIHS01_ff")).is_none());
         assert!(w.check_publisher_token(&token("MP", "%other", "RIHS01_ff")).is_none());
         assert!(w.check_publisher_token("@ros2_lv/7/aa11/0/0/NN/%/%/talker").is_none());
+        let long_zid = token("MP", "%arm1%joint_states", "RIHS01_ff").replace("aa11", &"z".repeat(5000));
+        assert!(w.check_publisher_token(&long_zid).unwrap().message.len() < 600, "every part of a token is cut in the message");
+        for wild in ["7/**", "7/arm1/joint_states/**", "**"] {
+            assert!(w.check_state_key(wild).unwrap_err().message.contains("wildcard"), "{wild}");
+        }
     }
 }
