@@ -637,8 +637,9 @@ impl Worker {
             ros.picker.decode_into(&sample.payload().to_bytes(), attachment.seq as u64, state)
         })();
         let resume = self.status.state == State::Stale;
+        // The reader's errors name the message's entries already; the engine's are mapped.
         let result =
-            decoded.map_err(EngineError::from).and_then(|_| self.answer(Answer::Ros2, resume)).map_err(|e| self.in_message_terms(e));
+            decoded.map_err(EngineError::from).and_then(|_| self.answer(Answer::Ros2, resume).map_err(|e| self.in_message_terms(e)));
         match result {
             Ok(()) => {
                 let payload = self.take_buf();

@@ -224,8 +224,9 @@ fn ros2_mode_through_a_router_equals_the_engine_and_refuses_bad_messages_by_name
     let mut nan = good(102);
     let at = nan.name.iter().position(|j| j == &arm.joints[4]).unwrap();
     nan.position[at] = f64::NAN;
-    // A ROS 2 publisher of another version of JointState: its own key (never read) and its
-    // graph token, which is how the service finds it.
+    let nan_field = format!("position[{at}]"); // the message's entry, not the chain index 4
+                                               // A ROS 2 publisher of another version of JointState: its own key (never read) and its
+                                               // graph token, which is how the service finds it.
     let wrong_key = states_key.replace("RIHS01_a1", "RIHS01_ff");
     let wrong_hash = ros.declare_publisher(wrong_key.clone()).wait().unwrap();
     let talker_token = format!(
@@ -250,12 +251,13 @@ fn ros2_mode_through_a_router_equals_the_engine_and_refuses_bad_messages_by_name
         ("name[", Box::new(|| put_state(&publisher, truncated.clone(), 201, None))),
         ("attachment", Box::new(|| publisher.put(good(103).encode()).wait().unwrap())),
         ("name", Box::new(|| put_state(&publisher, missing.encode(), 202, None))),
-        ("position[", Box::new(|| put_state(&publisher, nan.encode(), 203, None))),
+        (nan_field.as_str(), Box::new(|| put_state(&publisher, nan.encode(), 203, None))),
     ];
     for (field, send) in &cases {
         send();
         let st = wait_status(&status, Duration::from_secs(5), |v| {
-            v["state"] == "error" && v["last_error"]["field"].as_str().is_some_and(|f| f.starts_with(field))
+            v["state"] == "error"
+                && v["last_error"]["field"].as_str().is_some_and(|f| f == *field || (field.ends_with('[') && f.starts_with(field)))
         });
         assert_eq!(st["last_error"]["source"], "state");
         assert!(next(&commands, Duration::from_millis(50)).is_none(), "{field}: no command for a refused message");
