@@ -90,15 +90,10 @@ pub struct ControllerService {
     pub settings: ControllerSettings,
     /// Its keys.
     pub keys: Keys,
-    /// Its ROS 2 names and keys (a ROS 2 controller).
-    pub ros2: Option<Ros2Wire>,
-    /// Its ROS 2 liveliness tokens' keys: node, subscription, publisher (a ROS 2 controller).
-    pub ros2_tokens: Option<NodeTokens>,
     tx: std::sync::mpsc::Sender<TimerMsg>,
     thread: Option<JoinHandle<()>>,
+    /// Its subscribers (a ROS 2 controller's: also the one of its topic's publisher tokens).
     _subscribers: Vec<Subscriber<()>>,
-    /// A ROS 2 controller's subscriber of the domain's publisher tokens.
-    _graph: Option<Subscriber<()>>,
     _queryables: Vec<Queryable<()>>,
 }
 
@@ -265,7 +260,7 @@ impl ControllerService {
             Some(w) => sub(&w.joint_states_key, "the JointState subscriber", Event::RosState)?,
             None => sub(&keys.state, "the state subscriber", Event::State)?,
         };
-        let subscribers = vec![
+        let mut subscribers = vec![
             states,
             sub(&keys.reference, "the reference subscriber", |s, _| Event::Reference(s))?,
             sub(&keys.wrench, "the wrench subscriber", |s, _| Event::Wrench(s))?,
@@ -280,49 +275,37 @@ impl ControllerService {
         ];
         // ROS 2 publishers on the joint-state topic with another type or type hash, from their
         // graph tokens (history: the ones already there too).
-        let graph = match &wire {
-            Some(w) => {
-                let worker = worker.clone();
-                let wire = w.clone();
-                let on_token = move |sample: Sample| {
-                    if sample.kind() != zenoh::sample::SampleKind::Put {
-                        return;
+        if let Some(w) = &wire {
+            let worker = worker.clone();
+            let wire = w.clone();
+            let on_token = move |sample: Sample| {
+                if sample.kind() != zenoh::sample::SampleKind::Put {
+                    return;
+                }
+                if let Some(e) = wire.check_publisher_token(sample.key_expr().as_str()) {
+                    let mut w = lock(&worker);
+                    if !w.stopped {
+                        w.refuse("state", &e.field, &e.to_string(), None);
+                        w.after_event();
                     }
-                    if let Some(e) = wire.check_publisher_token(sample.key_expr().as_str()) {
-                        let mut w = lock(&worker);
-                        if !w.stopped {
-                            w.refuse("state", &e.field, &e.to_string(), None);
-                            w.after_event();
-                        }
-                    }
-                };
-                let s = session
+                }
+            };
+            subscribers.push(
+                session
                     .liveliness()
                     .declare_subscriber(w.publishers_graph.clone())
                     .history(true)
                     .callback(on_token)
                     .wait()
-                    .map_err(|e| zerr("the ROS 2 graph subscriber", e))?;
-                Some(s)
-            }
-            None => None,
-        };
+                    .map_err(|e| zerr("the ROS 2 graph subscriber", e))?,
+            );
+        }
         let timer = worker.clone();
         let thread = std::thread::Builder::new()
             .name(format!("brace-{}", settings.robot_id))
             .spawn(move || run_timer(&timer, &status, rx))
             .map_err(|source| StartError::Thread { robot: robot(), source })?;
-        Ok(ControllerService {
-            settings,
-            keys,
-            ros2: wire,
-            ros2_tokens: ros_tokens,
-            tx,
-            thread: Some(thread),
-            _subscribers: subscribers,
-            _graph: graph,
-            _queryables: queryables,
-        })
+        Ok(ControllerService { settings, keys, tx, thread: Some(thread), _subscribers: subscribers, _queryables: queryables })
     }
 
     /// Publishes status `stopped`, drops the liveliness token, undeclares everything, joins the worker.
@@ -332,7 +315,6 @@ impl ControllerService {
 
     fn shutdown(&mut self) {
         self._subscribers.clear();
-        self._graph = None;
         self._queryables.clear();
         // The timer thread publishes `stopped` and drops the token.
         let _ = self.tx.send(TimerMsg::Stop);
