@@ -29,14 +29,19 @@ from test_zenoh_coupling import stop_every_thread
 PAUSE_S = 0.3
 
 
+def wait_for_periods(shell: ZenohShell, periods: int, done: threading.Event) -> bool:
+    """Waits (at most 60 s) until the run has done `periods` periods; False if it ended first."""
+    deadline = time.monotonic() + 60
+    while shell.periods < periods and not done.is_set():
+        assert time.monotonic() < deadline, "the run did not start"
+        time.sleep(0.01)
+    return not done.is_set()
+
+
 def pause_service(shell: ZenohShell, after_periods: int, done: threading.Event, errors: list[BaseException]) -> None:
     """Once the run has done `after_periods` periods: SIGSTOP the service, wait PAUSE_S, SIGCONT."""
     try:
-        deadline = time.monotonic() + 60
-        while shell.periods < after_periods and not done.is_set():
-            assert time.monotonic() < deadline, "the run did not start"
-            time.sleep(0.01)
-        if done.is_set():
+        if not wait_for_periods(shell, after_periods, done):
             return
         assert shell.process is not None
         stop_every_thread(shell.process.pid)
@@ -142,10 +147,7 @@ def test_a_killed_and_restarted_service_is_reported_and_no_stale_command_applied
 
     def kill_and_restart(shell: ZenohShell) -> None:
         try:
-            deadline = time.monotonic() + 60
-            while shell.periods < 300 and not done.is_set():
-                assert time.monotonic() < deadline, "the run did not start"
-                time.sleep(0.01)
+            assert wait_for_periods(shell, 300, done), "the run ended before 300 periods"
             assert shell.process is not None
             first = shell.process
             first.send_signal(signal.SIGKILL)

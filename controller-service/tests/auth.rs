@@ -25,6 +25,24 @@ fn hardened_config(dir: &std::path::Path) -> std::path::PathBuf {
     config
 }
 
+/// The service on heavy-lift (`proposed-descent`, robot `sawyer`) under the Zenoh config `config`,
+/// with `extra` arguments.
+fn heavy_lift(config: &std::path::Path, extra: &[&str]) -> Service {
+    let path = scenario("heavy-lift");
+    let mut args = vec![
+        "--scenario",
+        path.to_str().unwrap(),
+        "--method",
+        "proposed-descent",
+        "--robot-id",
+        "sawyer",
+        "--zenoh-config",
+        config.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    Service::start(&args)
+}
+
 fn wait_config(session: &zenoh::Session) -> Value {
     let deadline = Instant::now() + Duration::from_secs(20);
     while Instant::now() < deadline {
@@ -40,18 +58,7 @@ fn wait_config(session: &zenoh::Session) -> Value {
 fn without_credentials_nothing_is_accepted_and_acl_separates_plant_and_operator() {
     let dir = brace_testkit::TempDir::new("auth");
     let config = hardened_config(dir.path());
-
-    let path = scenario("heavy-lift");
-    let service = Service::start(&[
-        "--scenario",
-        path.to_str().unwrap(),
-        "--method",
-        "proposed-descent",
-        "--robot-id",
-        "sawyer",
-        "--zenoh-config",
-        config.to_str().unwrap(),
-    ]);
+    let service = heavy_lift(&config, &[]);
     let operator = client(service.port, Some(&credentials("operator", "operator-secret")));
     let before = wait_config(&operator);
     let plant = client(service.port, Some(&credentials("plant", "plant-secret")));
@@ -166,20 +173,8 @@ fn hardened_ros2_controller_serves_the_plant_and_shows_its_graph() {
     use brace_service::ros2::graph;
     let dir = brace_testkit::TempDir::new("auth-ros2");
     let config = hardened_config(dir.path());
-    let path = scenario("heavy-lift");
     // --listen (the test's port) with the ROS 2 default of connecting to a router (none here).
-    let service = Service::start(&[
-        "--scenario",
-        path.to_str().unwrap(),
-        "--method",
-        "proposed-descent",
-        "--robot-id",
-        "sawyer",
-        "--protocol",
-        "ros2",
-        "--zenoh-config",
-        config.to_str().unwrap(),
-    ]);
+    let service = heavy_lift(&config, &["--protocol", "ros2"]);
     let operator = client(service.port, Some(&credentials("operator", "operator-secret")));
     let cfg = wait_config(&operator); // the config is the operator's to read
     let plant = client(service.port, Some(&credentials("plant", "plant-secret")));
